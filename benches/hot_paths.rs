@@ -1,0 +1,40 @@
+//! Criterion benches of the hot paths. `dqaas bench` times the same workloads
+//! (`dqaas::bench`), so the two always measure the same code.
+
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
+use dqaas::bench::{DtwWorkload, EnvWorkload};
+use dqaas::demo::expert::ScriptedChase;
+use dqaas::demo::format;
+use dqaas::demo::record::{record_chase, SplitSizes};
+use dqaas::env::chase::ChaseConfig;
+use std::hint::black_box;
+
+fn env_step(c: &mut Criterion) {
+    let mut g = c.benchmark_group("chase_env");
+    let mut w = EnvWorkload::new(256);
+    g.throughput(Throughput::Elements(256));
+    g.bench_function("step_256_episodes", |b| b.iter(|| black_box(w.step())));
+    g.finish();
+}
+
+fn dtw_align(c: &mut Criterion) {
+    let mut g = c.benchmark_group("dtw");
+    for (n, m, d) in [(85, 85, 4), (150, 150, 6), (300, 300, 6)] {
+        let w = DtwWorkload::new(n, m, d);
+        g.bench_function(format!("align_{n}x{m}x{d}"), |b| b.iter(|| black_box(w.run())));
+    }
+    g.finish();
+}
+
+fn demo_load(c: &mut Criterion) {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("demos.dqd");
+    let data = record_chase(ChaseConfig::default(), &mut ScriptedChase, "scripted", 500, SplitSizes::paper(500), 0).unwrap();
+    format::save(&data, &path).unwrap();
+    c.bench_function("demos/load_500_episodes", |b| {
+        b.iter_batched(|| (), |_| black_box(format::load(&path).unwrap()), BatchSize::SmallInput)
+    });
+}
+
+criterion_group!(benches, env_step, dtw_align, demo_load);
+criterion_main!(benches);

@@ -1,0 +1,133 @@
+//! Workloads timed by `dqaas bench` and by the criterion benches in `benches/`, so both
+//! measure exactly the same code.
+
+use crate::dtw::{align, Alignment, Series, Window};
+use crate::env::chase::{sample_initial, ChaseBatch, ChaseConfig, N_ACTIONS, N_AGENTS, OBS_DIM};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::time::Instant;
+
+/// Chase 2vs1 in the target environment with random actions: each step moves every
+/// running episode, writes rewards and all 54 observation values, and restarts ended
+/// episodes from a fresh random initial state (as the numpy anchor does).
+pub struct EnvWorkload {
+    batch: ChaseBatch,
+    actions: Vec<usize>,
+    rewards: Vec<f32>,
+    obs: Vec<f32>,
+    rng: ChaCha8Rng,
+    cursor: usize,
+}
+
+impl EnvWorkload {
+    /// `episodes` parallel episodes and a pre-drawn table of random actions.
+    pub fn new(episodes: usize) -> Self {
+        let cfg = ChaseConfig::with_ratio(1.1);
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let inits: Vec<Vec<f64>> = (0..episodes)
+            .map(|_| sample_initial(&cfg, &mut rng))
+            .collect();
+        let actions = (0..N_AGENTS * episodes * 64)
+            .map(|_| rng.random_range(0..N_ACTIONS))
+            .collect();
+        Self {
+            batch: ChaseBatch::new(cfg, &inits),
+            actions,
+            rewards: vec![0.0; N_AGENTS * episodes],
+            obs: vec![0.0; N_AGENTS * OBS_DIM * episodes],
+            rng,
+            cursor: 0,
+        }
+    }
+
+    /// Steps every episode once; returns the number of environment steps taken.
+    pub fn step(&mut self) -> usize {
+        let width = N_AGENTS * self.batch.states.len();
+        let start = self.cursor * width;
+        self.cursor = (self.cursor + 1) % (self.actions.len() / width);
+        self.batch
+            .step(&self.actions[start..start + width], &mut self.rewards);
+        self.batch.observe(&mut self.obs);
+        let cfg = self.batch.cfg;
+        for s in &mut self.batch.states {
+            if s.done {
+                *s = crate::env::chase::ChaseState::at_rest(&sample_initial(&cfg, &mut self.rng));
+            }
+        }
+        self.batch.states.len()
+    }
+
+    /// The observations written by the last step (keeps the work observable).
+    pub fn observations(&self) -> &[f32] {
+        &self.obs
+    }
+}
+
+/// Two random trajectories of `n` and `m` steps in `d` dimensions, aligned as the
+/// adaptive learners do (full matrix sweep, per-row argmin, distance).
+pub struct DtwWorkload {
+    a: Vec<f64>,
+    b: Vec<f64>,
+    d: usize,
+}
+
+impl DtwWorkload {
+    /// Seeded random walks, like trajectories of `d / 2` agents in the plane.
+    pub fn new(n: usize, m: usize, d: usize) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let mut walk = |len: usize| {
+            let mut cur = vec![0.0f64; d];
+            let mut out = Vec::with_capacity(len * d);
+            for _ in 0..len {
+                for c in cur.iter_mut() {
+                    *c += rng.random_range(-0.05..0.05);
+                }
+                out.extend_from_slice(&cur);
+            }
+            out
+        };
+        let (a, b) = (walk(n), walk(m));
+        Self { a, b, d }
+    }
+
+    /// One alignment.
+    pub fn run(&self) -> Alignment {
+        align(
+            Series::new(&self.a, self.d),
+            Series::new(&self.b, self.d),
+            Window::Full,
+        )
+    }
+}
+
+/// Environment steps per second on this thread, measured for about `seconds`.
+pub fn env_steps_per_s(seconds: f64) -> f64 {
+    let mut w = EnvWorkload::new(256);
+    for _ in 0..100 {
+        w.step();
+    }
+    let t = Instant::now();
+    let mut steps = 0usize;
+    while t.elapsed().as_secs_f64() < seconds {
+        for _ in 0..100 {
+            steps += w.step();
+        }
+    }
+    std::hint::black_box(w.observations());
+    steps as f64 / t.elapsed().as_secs_f64()
+}
+
+/// Microseconds per 150 x 150 x 6 alignment, measured for about `seconds`.
+pub fn dtw_us_per_call(n: usize, m: usize, d: usize, seconds: f64) -> f64 {
+    let w = DtwWorkload::new(n, m, d);
+    std::hint::black_box(w.run());
+    let t = Instant::now();
+    let mut calls = 0usize;
+    while t.elapsed().as_secs_f64() < seconds {
+        for _ in 0..20 {
+            std::hint::black_box(w.run());
+        }
+        calls += 20;
+    }
+    t.elapsed().as_secs_f64() * 1e6 / calls as f64
+}

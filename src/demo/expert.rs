@@ -1,0 +1,136 @@
+//! Experts that act in the source environment while demonstrations are recorded.
+
+use crate::env::chase::{world_direction, Chase, ChaseConfig, ChaseState, IDLE, N_AGENTS, PREY};
+use nalgebra::Vector2;
+
+/// Chooses the joint action of every agent of a chase episode.
+pub trait ChasePolicy {
+    /// Writes one action per agent for the current state of `env`.
+    fn act(&mut self, env: &Chase, actions: &mut [usize]);
+}
+
+/// A hand-written chase expert: predators steer towards the point where the prey will be
+/// when they arrive (interception), the prey flees its predators and keeps off the walls.
+///
+/// It is deterministic. Its capture rate with the default task is printed by
+/// `dqaas demos chase --expert scripted` and recorded in the README.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ScriptedChase;
+
+fn v2(p: [f64; 2]) -> Vector2<f64> {
+    Vector2::new(p[0], p[1])
+}
+
+/// Terminal speed of an agent accelerating constantly: `gain / damping`.
+fn top_speed(cfg: &ChaseConfig, speed: f64) -> f64 {
+    speed / cfg.mass * cfg.dt / cfg.damping
+}
+
+impl ScriptedChase {
+    /// The action whose world direction best matches the desired acceleration `want`
+    /// (the lowest such action on ties).
+    fn best_action(s: &ChaseState, agent: usize, want: Vector2<f64>) -> usize {
+        let frame = s.frame(agent);
+        let score = |a: usize| v2(world_direction(frame, a)).dot(&want);
+        (1..IDLE).fold(0, |best, a| if score(a) > score(best) { a } else { best })
+    }
+
+    /// Interception: aim at the prey's position extrapolated by the time needed to cover
+    /// the distance at terminal speed, and correct for the predator's own velocity.
+    fn predator(cfg: &ChaseConfig, s: &ChaseState, i: usize) -> Vector2<f64> {
+        let top = top_speed(cfg, cfg.prey_speed * cfg.ratio);
+        let (me, prey, prey_vel) = (v2(s.pos[i]), v2(s.pos[PREY]), v2(s.vel[PREY]));
+        let tau = (prey - me).norm() / top;
+        let aim = prey + prey_vel * tau;
+        unit(aim - me) * top - v2(s.vel[i])
+    }
+
+    /// Evasion by look-ahead: try each action held for `LOOKAHEAD` steps against
+    /// predators in pure pursuit, and keep the one whose closest approach is farthest
+    /// (leaving the arena in the simulation loses; earlier exits lose more).
+    fn prey(cfg: &ChaseConfig, s: &ChaseState) -> usize {
+        let frame = s.frame(PREY);
+        let score = |a: usize| {
+            let mut sim = *s;
+            let push = v2(world_direction(frame, a));
+            let mut closest = f64::INFINITY;
+            for step in 0..LOOKAHEAD {
+                for i in 0..N_AGENTS {
+                    let gain = if i == PREY {
+                        cfg.prey_speed
+                    } else {
+                        cfg.prey_speed * cfg.ratio
+                    } / cfg.mass
+                        * cfg.dt;
+                    let dir = if i == PREY {
+                        push
+                    } else {
+                        unit(v2(sim.pos[PREY]) - v2(sim.pos[i]))
+                    };
+                    let v = v2(sim.vel[i]) * (1.0 - cfg.damping) + dir * gain;
+                    let p = v2(sim.pos[i]) + v * cfg.dt;
+                    sim.vel[i] = [v.x, v.y];
+                    sim.pos[i] = [p.x, p.y];
+                }
+                let me = v2(sim.pos[PREY]);
+                if me.x.abs() > cfg.arena || me.y.abs() > cfg.arena {
+                    return step as f64 - LOOKAHEAD as f64 - 10.0;
+                }
+                for i in 0..PREY {
+                    closest = closest.min((me - v2(sim.pos[i])).norm());
+                }
+            }
+            closest
+        };
+        (1..=IDLE).fold(0, |best, a| if score(a) > score(best) { a } else { best })
+    }
+}
+
+/// Steps the prey looks ahead.
+const LOOKAHEAD: usize = 8;
+
+impl ChasePolicy for ScriptedChase {
+    fn act(&mut self, env: &Chase, actions: &mut [usize]) {
+        let s = &env.state;
+        for (i, a) in actions.iter_mut().enumerate().take(N_AGENTS) {
+            *a = if i == PREY {
+                Self::prey(&env.cfg, s)
+            } else {
+                Self::best_action(s, i, Self::predator(&env.cfg, s, i))
+            };
+        }
+    }
+}
+
+fn unit(a: Vector2<f64>) -> Vector2<f64> {
+    a.try_normalize(0.0).unwrap_or_else(Vector2::x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::env::MultiAgentEnv;
+
+    fn act(initial: &[f64]) -> [usize; 3] {
+        let mut env = Chase::new(ChaseConfig::default());
+        env.reset(initial);
+        let mut a = [0; 3];
+        ScriptedChase.act(&env, &mut a);
+        a
+    }
+
+    #[test]
+    fn predators_head_for_a_resting_prey_and_the_prey_runs_away() {
+        // Prey at the origin, predator 0 to its right, predator 1 far in a corner.
+        let a = act(&[0.3, 0.0, -0.9, 0.9, 0.0, 0.0]);
+        assert_eq!(a[0], 0, "predator 0 accelerates straight at the prey");
+        assert_eq!(a[1], 0, "predator 1 too");
+        // The prey accelerates away from both predators (right and upper left).
+        let dir = world_direction([1.0, 0.0], a[2]);
+        assert!(
+            dir[0] < 0.0 && -0.9 * dir[0] + 0.9 * dir[1] < 0.0,
+            "prey chose {}",
+            a[2]
+        );
+    }
+}

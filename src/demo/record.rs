@@ -1,0 +1,154 @@
+//! Recording demonstrations: run an expert in the source environment from seeded
+//! initial states and split the episodes as the paper does.
+
+use super::expert::ChasePolicy;
+use super::{Dataset, DatasetMeta, Episode, Split};
+use crate::env::chase::{Chase, ChaseConfig};
+use crate::env::MultiAgentEnv;
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+/// How many episodes go where. [`SplitSizes::paper`] gives the paper's 400/50/50 and
+/// 50/10 for 500 episodes and scales with the episode count.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SplitSizes {
+    /// Pre-training episodes (the first ones recorded).
+    pub pretrain: usize,
+    /// Pre-training validation episodes (next).
+    pub valid: usize,
+    /// Pre-training test episodes (last).
+    pub test: usize,
+    /// Target-training initial states, drawn from the episodes outside `pretrain`.
+    pub target_train: usize,
+    /// Held-out evaluation initial states, drawn from the same episodes.
+    pub target_test: usize,
+}
+
+impl SplitSizes {
+    /// 80/10/10 for pre-training; half and a tenth of the remaining 20% for target
+    /// training and evaluation (400/50/50 and 50/10 for 500 episodes).
+    pub fn paper(episodes: usize) -> Self {
+        let pretrain = episodes * 4 / 5;
+        let rest = episodes - pretrain;
+        Self {
+            pretrain,
+            valid: rest / 2,
+            test: rest - rest / 2,
+            target_train: rest / 2,
+            target_test: (rest / 10).max(1).min(rest - rest / 2),
+        }
+    }
+
+    /// Checks the sizes fit `episodes`, naming the problem otherwise.
+    pub fn check(&self, episodes: usize) -> Result<(), String> {
+        let outside = episodes.saturating_sub(self.pretrain);
+        if self.pretrain + self.valid + self.test != episodes {
+            return Err(format!(
+                "the pre-training split {}/{}/{} does not add up to {episodes} episodes",
+                self.pretrain, self.valid, self.test
+            ));
+        }
+        if self.target_train + self.target_test > outside {
+            return Err(format!(
+                "{} target-train + {} target-test initial states need that many episodes outside the {} pre-training ones, but there are {outside}",
+                self.target_train, self.target_test, self.pretrain
+            ));
+        }
+        if self.pretrain == 0 || self.target_train == 0 || self.target_test == 0 {
+            return Err("every split needs at least one episode".into());
+        }
+        Ok(())
+    }
+
+    /// The split for a seed: pre-training ranges in recording order, target states
+    /// shuffled (seeded) from the episodes outside pre-training.
+    fn split(&self, rng: &mut ChaCha8Rng) -> Split {
+        let p = self.pretrain;
+        let mut outside: Vec<usize> = (p..p + self.valid + self.test).collect();
+        outside.shuffle(rng);
+        Split {
+            pretrain_train: (0..p).collect(),
+            pretrain_valid: (p..p + self.valid).collect(),
+            pretrain_test: (p + self.valid..p + self.valid + self.test).collect(),
+            target_train: outside[..self.target_train].to_vec(),
+            target_test: outside[self.target_train..self.target_train + self.target_test].to_vec(),
+        }
+    }
+}
+
+/// Plays one episode of `policy` from `initial` and records it.
+pub fn record_episode(env: &mut Chase, policy: &mut dyn ChasePolicy, initial: &[f64]) -> Episode {
+    let spec = env.spec();
+    let (na, od) = (spec.n_agents, spec.obs_dim);
+    env.reset(initial);
+    let mut ep = Episode {
+        initial: initial.to_vec(),
+        len: 0,
+        positions: Vec::new(),
+        velocities: Vec::new(),
+        observations: Vec::new(),
+        actions: Vec::new(),
+        rewards: Vec::new(),
+    };
+    let mut pos = vec![0.0; na * spec.pos_dim];
+    let mut obs = vec![0.0f32; od];
+    let mut actions = vec![0usize; na];
+    let mut rewards = vec![0.0f32; na];
+    let mut snapshot = |env: &Chase, ep: &mut Episode| {
+        env.positions(&mut pos);
+        ep.positions.extend(pos.iter().map(|&v| v as f32));
+        env.velocities(&mut pos);
+        ep.velocities.extend(pos.iter().map(|&v| v as f32));
+        for i in 0..na {
+            env.observe(i, &mut obs);
+            ep.observations.extend_from_slice(&obs);
+        }
+    };
+    snapshot(env, &mut ep);
+    loop {
+        policy.act(env, &mut actions);
+        let done = env.step(&actions, &mut rewards);
+        ep.actions.extend(actions.iter().map(|&a| a as u8));
+        ep.rewards.extend_from_slice(&rewards);
+        ep.len += 1;
+        snapshot(env, &mut ep);
+        if done {
+            return ep;
+        }
+    }
+}
+
+/// Records `episodes` chase demonstrations of `policy` (named `expert`) in the
+/// environment `cfg`, from initial states drawn with `seed`.
+pub fn record_chase(
+    cfg: ChaseConfig,
+    policy: &mut dyn ChasePolicy,
+    expert: &str,
+    episodes: usize,
+    sizes: SplitSizes,
+    seed: u64,
+) -> Result<Dataset, String> {
+    sizes.check(episodes)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut env = Chase::new(cfg);
+    let initials: Vec<Vec<f64>> = (0..episodes)
+        .map(|_| env.sample_initial(&mut rng))
+        .collect();
+    let recorded = initials
+        .iter()
+        .map(|init| record_episode(&mut env, policy, init))
+        .collect();
+    Ok(Dataset {
+        meta: DatasetMeta {
+            task: "chase_2vs1".into(),
+            spec: env.spec(),
+            env: serde_json::to_string(&cfg).expect("config serialises"),
+            expert: expert.into(),
+            seed,
+            dqaas_version: env!("CARGO_PKG_VERSION").into(),
+        },
+        episodes: recorded,
+        split: sizes.split(&mut rng),
+    })
+}

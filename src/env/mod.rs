@@ -1,0 +1,51 @@
+//! Multi-agent environments: the interface the learners, the evaluator and the
+//! demonstration recorder share, and the tasks that implement it.
+
+pub mod chase;
+
+use rand::Rng;
+
+/// The sizes a learner needs to build its networks and buffers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct EnvSpec {
+    /// Agents acting in every step (learning or not).
+    pub n_agents: usize,
+    /// Discrete actions per agent.
+    pub n_actions: usize,
+    /// Observation values per agent.
+    pub obs_dim: usize,
+    /// Position values per agent (2 in the plane); DTW runs over these.
+    pub pos_dim: usize,
+}
+
+/// A multi-agent environment with a joint discrete action and per-agent rewards.
+///
+/// An episode starts from an *initial state*, a task-defined flat vector of `f64`
+/// (for the chase task: the agents' positions), so demonstrations, evaluation and
+/// target training can all restart from exactly the same situation.
+pub trait MultiAgentEnv {
+    /// Sizes of agents, actions, observations and positions.
+    fn spec(&self) -> EnvSpec;
+
+    /// Draws an initial state from the task's distribution.
+    fn sample_initial<R: Rng + ?Sized>(&self, rng: &mut R) -> Vec<f64>;
+
+    /// Restarts the episode from `initial` (as produced by [`Self::sample_initial`]).
+    fn reset(&mut self, initial: &[f64]);
+
+    /// Applies the joint action (one per agent), writes each agent's reward and returns
+    /// whether the episode has ended. Stepping an ended episode is a logic error.
+    fn step(&mut self, actions: &[usize], rewards: &mut [f32]) -> bool;
+
+    /// Writes agent `agent`'s observation (`obs_dim` values).
+    fn observe(&self, agent: usize, out: &mut [f32]);
+
+    /// Writes every agent's position (`n_agents * pos_dim` values, agent-major).
+    fn positions(&self, out: &mut [f64]);
+
+    /// Writes every agent's velocity (same layout as [`Self::positions`]).
+    fn velocities(&self, out: &mut [f64]);
+
+    /// Steps taken since the last reset.
+    fn steps(&self) -> usize;
+}
