@@ -1,4 +1,5 @@
 //! Criterion benches of the hot paths. `dqaas bench` times the same workloads
+#![allow(missing_docs)] // criterion_group! generates an undocumented function.
 //! (`dqaas::bench`), so the two always measure the same code.
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
@@ -21,7 +22,9 @@ fn dtw_align(c: &mut Criterion) {
     let mut g = c.benchmark_group("dtw");
     for (n, m, d) in [(85, 85, 4), (150, 150, 6), (300, 300, 6)] {
         let w = DtwWorkload::new(n, m, d);
-        g.bench_function(format!("align_{n}x{m}x{d}"), |b| b.iter(|| black_box(w.run())));
+        g.bench_function(format!("align_{n}x{m}x{d}"), |b| {
+            b.iter(|| black_box(w.run()))
+        });
     }
     g.finish();
 }
@@ -29,12 +32,28 @@ fn dtw_align(c: &mut Criterion) {
 fn demo_load(c: &mut Criterion) {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("demos.dqd");
-    let data = record_chase(ChaseConfig::default(), &mut ScriptedChase, "scripted", 500, SplitSizes::paper(500), 0).unwrap();
+    let data = record_chase(
+        ChaseConfig::default(),
+        &mut ScriptedChase,
+        "scripted",
+        500,
+        SplitSizes::paper(500),
+        0,
+    )
+    .unwrap();
     format::save(&data, &path).unwrap();
     c.bench_function("demos/load_500_episodes", |b| {
-        b.iter_batched(|| (), |_| black_box(format::load(&path).unwrap()), BatchSize::SmallInput)
+        b.iter_batched(
+            || (),
+            |_| black_box(format::load(&path).unwrap()),
+            BatchSize::SmallInput,
+        )
     });
 }
 
-criterion_group!(benches, env_step, dtw_align, demo_load);
+criterion_group! {
+    name = benches;
+    config = Criterion::default();
+    targets = env_step, dtw_align, demo_load
+}
 criterion_main!(benches);

@@ -131,3 +131,80 @@ pub fn dtw_us_per_call(n: usize, m: usize, d: usize, seconds: f64) -> f64 {
     }
     t.elapsed().as_secs_f64() * 1e6 / calls as f64
 }
+
+/// One update of two chase predators (input 18 observations + 13 one-hot last action) on
+/// a random batch of `n` transitions, with the anchor's losses (Double-DQN TD +
+/// cross-entropy action supervision, gradient clipping).
+pub struct UpdateWorkload {
+    agents: Vec<crate::learn::agent::Agent>,
+    batch: crate::learn::replay::Batch,
+    method: crate::learn::method::Method,
+}
+
+impl UpdateWorkload {
+    /// Random inputs, actions, rewards and expert actions for `n` transitions: episodes of
+    /// 150 steps (`n / 150` of them), or one episode of `n` steps when `n < 150`.
+    pub fn new(n: usize) -> Self {
+        use crate::learn::method::{LossWeights, Method, MethodName};
+        use crate::learn::qnet::QNetConfig;
+        let (k, d, a) = (2, OBS_DIM + N_ACTIONS, N_ACTIONS);
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let agents = (0..k)
+            .map(|i| {
+                crate::learn::agent::Agent::new(i, &QNetConfig::default(), d, a, 1e-4, &mut rng)
+            })
+            .collect();
+        // `n` transitions laid out as in an episode batch of length-150 episodes.
+        let len = n.min(150);
+        let episodes = n / len;
+        let mut batch = crate::learn::replay::Batch::with_capacity(k, n + episodes, d);
+        for _ in 0..episodes {
+            let ep = crate::learn::replay::StoredEpisode {
+                len,
+                inputs: (0..(len + 1) * k * d)
+                    .map(|_| rng.random_range(-1.0..1.0))
+                    .collect(),
+                actions: (0..len * k).map(|_| rng.random_range(0..a) as u8).collect(),
+                rewards: (0..len * k).map(|_| rng.random_range(-1.0..1.0)).collect(),
+                targets: (0..len * k).map(|_| rng.random_range(0..a) as u8).collect(),
+                terminal: true,
+                demo: false,
+            };
+            for t in 0..len {
+                batch.push_row(&ep, t, 1.0);
+            }
+            batch.push_row(&ep, len, 0.0);
+        }
+        let mut method = Method::new(MethodName::Dqas, LossWeights::default());
+        method.l2 = false;
+        Self {
+            agents,
+            batch,
+            method,
+        }
+    }
+
+    /// One update of every agent.
+    pub fn run(&mut self) {
+        for agent in &mut self.agents {
+            agent
+                .update(&self.batch, &self.method, 0.9)
+                .expect("finite losses");
+        }
+    }
+}
+
+/// Milliseconds per update of two agents on `n` transitions, measured for about `seconds`.
+pub fn update_ms(n: usize, seconds: f64) -> f64 {
+    let mut w = UpdateWorkload::new(n);
+    for _ in 0..3 {
+        w.run();
+    }
+    let t = Instant::now();
+    let mut calls = 0usize;
+    while t.elapsed().as_secs_f64() < seconds || calls < 3 {
+        w.run();
+        calls += 1;
+    }
+    t.elapsed().as_secs_f64() * 1e3 / calls as f64
+}

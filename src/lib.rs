@@ -13,4 +13,5 @@ pub mod bench;
 pub mod demo;
 pub mod dtw;
 pub mod env;
+pub mod learn;
 pub mod trajectory;

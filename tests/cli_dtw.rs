@@ -22,7 +22,8 @@ fn stderr(o: &Output) -> String {
 
 #[test]
 fn json_output_matches_the_library_on_a_shared_vector() {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/dtw.json")).unwrap();
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/dtw.json"))
+        .unwrap();
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();
     let case = &v["cases"][4]; // has a window
     let dir = tempfile::tempdir().unwrap();
@@ -33,7 +34,12 @@ fn json_output_matches_the_library_on_a_shared_vector() {
         s.push_str(&header.join(","));
         s.push('\n');
         for r in rows.as_array().unwrap() {
-            let cells: Vec<String> = r.as_array().unwrap().iter().map(|x| format!("{}", x.as_f64().unwrap())).collect();
+            let cells: Vec<String> = r
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| format!("{}", x.as_f64().unwrap()))
+                .collect();
             s.push_str(&cells.join(","));
             s.push('\n');
         }
@@ -42,7 +48,14 @@ fn json_output_matches_the_library_on_a_shared_vector() {
     let a = write(dir.path(), "a.csv", &to_csv(&case["a"]));
     let b = write(dir.path(), "b.csv", &to_csv(&case["b"]));
     let w = case["window"].as_u64().unwrap().to_string();
-    let out = dqaas(&["dtw", a.to_str().unwrap(), b.to_str().unwrap(), "--window", &w, "--json"]);
+    let out = dqaas(&[
+        "dtw",
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        "--window",
+        &w,
+        "--json",
+    ]);
     assert!(out.status.success(), "{}", stderr(&out));
     let got: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let keys: Vec<&String> = got.as_object().unwrap().keys().collect();
@@ -70,10 +83,22 @@ fn bad_files_exit_2_naming_file_line_and_problem() {
     let dir = tempfile::tempdir().unwrap();
     let good = write(dir.path(), "good.csv", "1,2\n3,4\n");
     let cases = [
-        ("ragged.csv", "1,2\n3,4,5\n", "ragged.csv:2: 3 columns, but line 1 has 2"),
-        ("text.csv", "x,y\n1,2\n3,abc\n", "text.csv:3: column 2: expected a finite number, found \"abc\""),
+        (
+            "ragged.csv",
+            "1,2\n3,4,5\n",
+            "ragged.csv:2: 3 columns, but line 1 has 2",
+        ),
+        (
+            "text.csv",
+            "x,y\n1,2\n3,abc\n",
+            "text.csv:3: column 2: expected a finite number, found \"abc\"",
+        ),
         ("empty.csv", "", "empty.csv: no data rows"),
-        ("nan.csv", "1,nan\n", "nan.csv:1: column 2: expected a finite number"),
+        (
+            "nan.csv",
+            "1,nan\n",
+            "nan.csv:1: column 2: expected a finite number",
+        ),
         ("three.csv", "1,2,3\n", "has 2 columns but"),
     ];
     for (name, text, needle) in cases {
@@ -87,5 +112,9 @@ fn bad_files_exit_2_naming_file_line_and_problem() {
     let missing = dir.path().join("missing.csv");
     let out = dqaas(&["dtw", missing.to_str().unwrap(), good.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(stderr(&out).contains("missing.csv: cannot read the file"), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("missing.csv: cannot read the file"),
+        "{}",
+        stderr(&out)
+    );
 }

@@ -8,11 +8,23 @@ use std::process::Command;
 
 fn record(dir: &std::path::Path, episodes: &str, seed: &str) -> std::path::PathBuf {
     let out = Command::new(env!("CARGO_BIN_EXE_dqaas"))
-        .args(["demos", "chase", "--episodes", episodes, "--seed", seed, "--out"])
+        .args([
+            "demos",
+            "chase",
+            "--episodes",
+            episodes,
+            "--seed",
+            seed,
+            "--out",
+        ])
         .arg(dir)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     dir.join("demos.dqd")
 }
 
@@ -24,7 +36,11 @@ fn recorded_dataset_loads_splits_and_replays_exactly() {
     assert_eq!(data.episodes.len(), 500);
     let s = &data.split;
     assert_eq!(
-        [s.pretrain_train.len(), s.pretrain_valid.len(), s.pretrain_test.len()],
+        [
+            s.pretrain_train.len(),
+            s.pretrain_valid.len(),
+            s.pretrain_test.len()
+        ],
         [400, 50, 50]
     );
     assert_eq!([s.target_train.len(), s.target_test.len()], [50, 10]);
@@ -43,9 +59,12 @@ fn recorded_dataset_loads_splits_and_replays_exactly() {
     for ep in data.episodes.iter().take(50) {
         env.reset(&ep.initial);
         for t in 0..ep.len {
-            let a: Vec<usize> = ep.actions[t * 3..t * 3 + 3].iter().map(|&a| a as usize).collect();
-            let done = env.step(&a, &mut rewards);
-            assert_eq!(done, t + 1 == ep.len);
+            let a: Vec<usize> = ep.actions[t * 3..t * 3 + 3]
+                .iter()
+                .map(|&a| a as usize)
+                .collect();
+            let status = env.step(&a, &mut rewards);
+            assert_eq!(status.is_done(), t + 1 == ep.len);
             assert_eq!(&rewards[..], &ep.rewards[t * 3..t * 3 + 3]);
             env.positions(&mut pos);
             let rec = &ep.positions[(t + 1) * 6..(t + 2) * 6];
@@ -61,7 +80,11 @@ fn recorded_dataset_loads_splits_and_replays_exactly() {
 
 #[test]
 fn same_seed_same_bytes_other_seed_other_data() {
-    let (d1, d2, d3) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let (d1, d2, d3) = (
+        tempfile::tempdir().unwrap(),
+        tempfile::tempdir().unwrap(),
+        tempfile::tempdir().unwrap(),
+    );
     let a = std::fs::read(record(d1.path(), "60", "9")).unwrap();
     let b = std::fs::read(record(d2.path(), "60", "9")).unwrap();
     let c = std::fs::read(record(d3.path(), "60", "10")).unwrap();
@@ -77,14 +100,27 @@ fn corrupt_truncated_foreign_and_future_files_are_rejected() {
     let mut flipped = bytes.clone();
     let last = flipped.len() - 1;
     flipped[last] ^= 0xff;
-    assert!(matches!(format::decode(&flipped, "x.dqd"), Err(FormatError::Corrupt { .. })));
-    assert!(matches!(format::decode(&bytes[..bytes.len() - 10], "x.dqd"), Err(FormatError::Corrupt { .. })));
-    assert!(matches!(format::decode(b"hello world", "x.dqd"), Err(FormatError::Magic { .. })));
+    assert!(matches!(
+        format::decode(&flipped, "x.dqd"),
+        Err(FormatError::Corrupt { .. })
+    ));
+    assert!(matches!(
+        format::decode(&bytes[..bytes.len() - 10], "x.dqd"),
+        Err(FormatError::Corrupt { .. })
+    ));
+    assert!(matches!(
+        format::decode(b"hello world", "x.dqd"),
+        Err(FormatError::Magic { .. })
+    ));
     let mut future = bytes.clone();
     future[8] = 99;
     let err = format::decode(&future, "x.dqd").unwrap_err();
     assert!(matches!(err, FormatError::Version { found: 99, .. }));
-    assert!(err.to_string().contains("x.dqd: demonstration format version 99"), "{err}");
+    assert!(
+        err.to_string()
+            .contains("x.dqd: demonstration format version 99"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -1,7 +1,7 @@
 //! `dqaas bench env|dtw [--json]`: the hot paths, on one thread.
 
 use super::CliResult;
-use dqaas::bench::{dtw_us_per_call, env_steps_per_s};
+use dqaas::bench::{dtw_us_per_call, env_steps_per_s, update_ms};
 
 /// What to time.
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -10,6 +10,8 @@ enum Target {
     Env,
     /// 150 x 150 x 6 DTW alignment, microseconds per call.
     Dtw,
+    /// One update of two agents on 32 episodes x 150 steps and on 32 transitions, ms.
+    Update,
 }
 
 /// Arguments of `dqaas bench`.
@@ -46,6 +48,19 @@ pub fn run(args: Args) -> CliResult {
                 );
             } else {
                 println!("DTW {n} x {m} x {d} (matrix + alignment): {us:.2} us per call");
+            }
+        }
+        Target::Update => {
+            let episodes = update_ms(32 * 150, args.seconds);
+            let transitions = update_ms(32, args.seconds);
+            if args.json {
+                println!(
+                    "{}",
+                    serde_json::json!({ "episode_batch_ms": episodes, "transition_batch_ms": transitions })
+                );
+            } else {
+                println!("update of 2 agents, 32 episodes x 150 steps: {episodes:.2} ms");
+                println!("update of 2 agents, 32 transitions: {transitions:.3} ms");
             }
         }
     }

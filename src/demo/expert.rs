@@ -3,10 +3,11 @@
 use crate::env::chase::{world_direction, Chase, ChaseConfig, ChaseState, IDLE, N_AGENTS, PREY};
 use nalgebra::Vector2;
 
-/// Chooses the joint action of every agent of a chase episode.
-pub trait ChasePolicy {
+/// Chooses the joint action of every agent of an environment `E`: experts recording
+/// demonstrations, and the fixed (non-learning) agents during target training.
+pub trait Policy<E> {
     /// Writes one action per agent for the current state of `env`.
-    fn act(&mut self, env: &Chase, actions: &mut [usize]);
+    fn act(&mut self, env: &E, actions: &mut [usize]);
 }
 
 /// A hand-written chase expert: predators steer towards the point where the prey will be
@@ -89,7 +90,7 @@ impl ScriptedChase {
 /// Steps the prey looks ahead.
 const LOOKAHEAD: usize = 8;
 
-impl ChasePolicy for ScriptedChase {
+impl Policy<Chase> for ScriptedChase {
     fn act(&mut self, env: &Chase, actions: &mut [usize]) {
         let s = &env.state;
         for (i, a) in actions.iter_mut().enumerate().take(N_AGENTS) {

@@ -27,6 +27,9 @@ pub struct Episode {
     pub actions: Vec<u8>,
     /// `len x n_agents` rewards.
     pub rewards: Vec<f32>,
+    /// Whether the episode ended in a terminal state (capture, exit) rather than at the
+    /// time limit; learners bootstrap from the last state only when it is not terminal.
+    pub terminal: bool,
 }
 
 impl Episode {

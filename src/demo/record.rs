@@ -1,10 +1,10 @@
 //! Recording demonstrations: run an expert in the source environment from seeded
 //! initial states and split the episodes as the paper does.
 
-use super::expert::ChasePolicy;
+use super::expert::Policy;
 use super::{Dataset, DatasetMeta, Episode, Split};
 use crate::env::chase::{Chase, ChaseConfig};
-use crate::env::MultiAgentEnv;
+use crate::env::{MultiAgentEnv, Status};
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -78,7 +78,11 @@ impl SplitSizes {
 }
 
 /// Plays one episode of `policy` from `initial` and records it.
-pub fn record_episode(env: &mut Chase, policy: &mut dyn ChasePolicy, initial: &[f64]) -> Episode {
+pub fn record_episode<E: MultiAgentEnv>(
+    env: &mut E,
+    policy: &mut dyn Policy<E>,
+    initial: &[f64],
+) -> Episode {
     let spec = env.spec();
     let (na, od) = (spec.n_agents, spec.obs_dim);
     env.reset(initial);
@@ -90,12 +94,13 @@ pub fn record_episode(env: &mut Chase, policy: &mut dyn ChasePolicy, initial: &[
         observations: Vec::new(),
         actions: Vec::new(),
         rewards: Vec::new(),
+        terminal: false,
     };
     let mut pos = vec![0.0; na * spec.pos_dim];
     let mut obs = vec![0.0f32; od];
     let mut actions = vec![0usize; na];
     let mut rewards = vec![0.0f32; na];
-    let mut snapshot = |env: &Chase, ep: &mut Episode| {
+    let mut snapshot = |env: &E, ep: &mut Episode| {
         env.positions(&mut pos);
         ep.positions.extend(pos.iter().map(|&v| v as f32));
         env.velocities(&mut pos);
@@ -108,12 +113,13 @@ pub fn record_episode(env: &mut Chase, policy: &mut dyn ChasePolicy, initial: &[
     snapshot(env, &mut ep);
     loop {
         policy.act(env, &mut actions);
-        let done = env.step(&actions, &mut rewards);
+        let status = env.step(&actions, &mut rewards);
         ep.actions.extend(actions.iter().map(|&a| a as u8));
         ep.rewards.extend_from_slice(&rewards);
         ep.len += 1;
         snapshot(env, &mut ep);
-        if done {
+        if status.is_done() {
+            ep.terminal = status == Status::Terminal;
             return ep;
         }
     }
@@ -123,7 +129,7 @@ pub fn record_episode(env: &mut Chase, policy: &mut dyn ChasePolicy, initial: &[
 /// environment `cfg`, from initial states drawn with `seed`.
 pub fn record_chase(
     cfg: ChaseConfig,
-    policy: &mut dyn ChasePolicy,
+    policy: &mut dyn Policy<Chase>,
     expert: &str,
     episodes: usize,
     sizes: SplitSizes,

@@ -29,7 +29,7 @@
 //!
 //! The relative frame needs no trigonometry: it is the normalised direction vector.
 
-use super::{EnvSpec, MultiAgentEnv};
+use super::{EnvSpec, MultiAgentEnv, Status};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
@@ -135,6 +135,8 @@ pub struct ChaseState {
     pub t: usize,
     /// Whether a predator has captured the prey.
     pub captured: bool,
+    /// Whether an agent has left the arena.
+    pub out: bool,
     /// Whether the episode has ended.
     pub done: bool,
 }
@@ -213,15 +215,14 @@ impl ChaseState {
         if self.captured {
             rewards[PREY] -= 1.0;
         }
-        let mut out = false;
         for i in 0..N_AGENTS {
             if self.pos[i][0].abs() > cfg.arena || self.pos[i][1].abs() > cfg.arena {
                 rewards[i] -= 1.0;
-                out = true;
+                self.out = true;
             }
         }
         self.t += 1;
-        self.done = self.captured || out || self.t >= cfg.max_steps;
+        self.done = self.captured || self.out || self.t >= cfg.max_steps;
         self.done
     }
 
@@ -299,17 +300,15 @@ impl Chase {
     }
 }
 
-/// The chase task's sizes.
-pub const SPEC: EnvSpec = EnvSpec {
-    n_agents: N_AGENTS,
-    n_actions: N_ACTIONS,
-    obs_dim: OBS_DIM,
-    pos_dim: 2,
-};
-
 impl MultiAgentEnv for Chase {
     fn spec(&self) -> EnvSpec {
-        SPEC
+        EnvSpec {
+            n_agents: N_AGENTS,
+            n_actions: N_ACTIONS,
+            obs_dim: OBS_DIM,
+            pos_dim: 2,
+            max_steps: self.cfg.max_steps,
+        }
     }
 
     fn sample_initial<R: Rng + ?Sized>(&self, rng: &mut R) -> Vec<f64> {
@@ -320,9 +319,19 @@ impl MultiAgentEnv for Chase {
         self.state = ChaseState::at_rest(initial);
     }
 
-    fn step(&mut self, actions: &[usize], rewards: &mut [f32]) -> bool {
-        self.state
-            .step(&self.cfg, [actions[0], actions[1], actions[2]], rewards)
+    fn step(&mut self, actions: &[usize], rewards: &mut [f32]) -> Status {
+        let s = &mut self.state;
+        if !s.step(&self.cfg, [actions[0], actions[1], actions[2]], rewards) {
+            Status::Running
+        } else if s.captured || s.out {
+            Status::Terminal
+        } else {
+            Status::TimeLimit
+        }
+    }
+
+    fn success(&self) -> bool {
+        self.state.captured
     }
 
     fn observe(&self, agent: usize, out: &mut [f32]) {
@@ -484,7 +493,7 @@ mod tests {
             batch.step(&acts, &mut rb);
             for (k, e) in singles.iter_mut().enumerate() {
                 if !e.state.done {
-                    e.step(&acts[3 * k..3 * k + 3], &mut rs);
+                    let _ = e.step(&acts[3 * k..3 * k + 3], &mut rs);
                     assert_eq!(&rb[3 * k..3 * k + 3], &rs);
                 }
                 assert_eq!(e.state, batch.states[k]);

@@ -16,6 +16,26 @@ pub struct EnvSpec {
     pub obs_dim: usize,
     /// Position values per agent (2 in the plane); DTW runs over these.
     pub pos_dim: usize,
+    /// Longest possible episode in steps (the time limit).
+    pub max_steps: usize,
+}
+
+/// How an episode stands after a step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Status {
+    /// The episode goes on.
+    Running,
+    /// The episode ended in a terminal state (no value after it).
+    Terminal,
+    /// The episode was cut by the time limit (the last state still has a value).
+    TimeLimit,
+}
+
+impl Status {
+    /// True unless the episode goes on.
+    pub fn is_done(self) -> bool {
+        self != Status::Running
+    }
 }
 
 /// A multi-agent environment with a joint discrete action and per-agent rewards.
@@ -34,8 +54,12 @@ pub trait MultiAgentEnv {
     fn reset(&mut self, initial: &[f64]);
 
     /// Applies the joint action (one per agent), writes each agent's reward and returns
-    /// whether the episode has ended. Stepping an ended episode is a logic error.
-    fn step(&mut self, actions: &[usize], rewards: &mut [f32]) -> bool;
+    /// whether the episode goes on. Stepping an ended episode is a logic error.
+    fn step(&mut self, actions: &[usize], rewards: &mut [f32]) -> Status;
+
+    /// Whether the learning team reached the task's goal in this episode so far (chase:
+    /// a predator captured the prey). Evaluation reports its rate as the reward.
+    fn success(&self) -> bool;
 
     /// Writes agent `agent`'s observation (`obs_dim` values).
     fn observe(&self, agent: usize, out: &mut [f32]);

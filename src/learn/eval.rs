@@ -1,0 +1,168 @@
+//! Evaluation: greedy episodes from held-out initial states, scored by reward and by the
+//! DTW distance to the demonstration that started from the same state.
+
+use super::agent::Agent;
+use super::train::{input_of, Task};
+use crate::dtw::{distance, Series, Window};
+use crate::env::MultiAgentEnv;
+use serde::{Deserialize, Serialize};
+
+/// Metrics of one checkpoint, averaged over the evaluation episodes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EvalMetrics {
+    /// Target-environment steps taken before this checkpoint (0 = right after
+    /// pre-training).
+    pub step: usize,
+    /// Share of episodes in which the learning team reached its goal (chase: capture).
+    pub reward: f64,
+    /// Mean return of the learning agents.
+    pub team_return: f64,
+    /// Mean DTW distance between the episode's positions (all agents) and its
+    /// demonstration's; `None` without demonstrations.
+    pub dtw: Option<f64>,
+    /// Mean episode length in steps.
+    pub length: f64,
+    /// Episodes evaluated.
+    pub episodes: usize,
+}
+
+/// One evaluation episode's trajectory.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Rollout {
+    /// `(len + 1) x n_agents x pos_dim` positions.
+    pub positions: Vec<f64>,
+    /// Whether the learning team succeeded.
+    pub success: bool,
+    /// Sum of the learning agents' rewards divided by their number.
+    pub team_return: f64,
+    /// Steps.
+    pub len: usize,
+}
+
+/// Plays greedy episodes of `agents` (with the task's fixed policy for the other agents)
+/// from every initial state in `initials`, all at once so the networks see one batch per
+/// step.
+pub fn rollouts<E: MultiAgentEnv + Clone>(
+    agents: &[Agent],
+    task: &mut Task<E>,
+    initials: &[Vec<f64>],
+) -> Vec<Rollout> {
+    let spec = task.env.spec();
+    let (na, pd, a) = (spec.n_agents, spec.pos_dim, spec.n_actions);
+    let input_dim = spec.obs_dim + a;
+    let mut envs: Vec<E> = initials
+        .iter()
+        .map(|init| {
+            let mut e = task.env.clone();
+            e.reset(init);
+            e
+        })
+        .collect();
+    let mut out: Vec<Rollout> = envs
+        .iter()
+        .map(|e| {
+            let mut positions = vec![0.0; na * pd];
+            e.positions(&mut positions);
+            Rollout {
+                positions,
+                success: false,
+                team_return: 0.0,
+                len: 0,
+            }
+        })
+        .collect();
+    let mut last: Vec<Vec<Option<usize>>> = vec![vec![None; na]; envs.len()];
+    let mut running: Vec<usize> = (0..envs.len()).collect();
+    let (mut actions, mut rewards, mut pos) =
+        (vec![0usize; na], vec![0.0f32; na], vec![0.0; na * pd]);
+    let mut obs = vec![0.0f32; spec.obs_dim];
+    while !running.is_empty() {
+        let mut chosen = vec![vec![0usize; task.learners.len()]; running.len()];
+        for (li, (&agent_idx, agent)) in task.learners.iter().zip(agents).enumerate() {
+            let mut inputs = Vec::with_capacity(running.len() * input_dim);
+            for &e in &running {
+                input_of(
+                    &envs[e],
+                    agent_idx,
+                    last[e][agent_idx],
+                    a,
+                    &mut obs,
+                    &mut inputs,
+                );
+            }
+            for (r, act) in agent.greedy(&inputs).into_iter().enumerate() {
+                chosen[r][li] = act;
+            }
+        }
+        let mut still = Vec::with_capacity(running.len());
+        for (r, &e) in running.iter().enumerate() {
+            task.fixed.act(&envs[e], &mut actions);
+            for (li, &agent_idx) in task.learners.iter().enumerate() {
+                actions[agent_idx] = chosen[r][li];
+            }
+            let status = envs[e].step(&actions, &mut rewards);
+            for i in 0..na {
+                last[e][i] = Some(actions[i]);
+            }
+            let ro = &mut out[e];
+            ro.team_return += task
+                .learners
+                .iter()
+                .map(|&i| f64::from(rewards[i]))
+                .sum::<f64>()
+                / task.learners.len() as f64;
+            ro.len += 1;
+            envs[e].positions(&mut pos);
+            ro.positions.extend_from_slice(&pos);
+            if status.is_done() {
+                ro.success = envs[e].success();
+            } else {
+                still.push(e);
+            }
+        }
+        running = still;
+    }
+    out
+}
+
+/// Evaluates `agents` from the initial states of the dataset episodes `indices` (or, with
+/// no demonstrations, from `initials`), after `step` target steps.
+pub fn evaluate<E: MultiAgentEnv + Clone>(
+    agents: &[Agent],
+    task: &mut Task<E>,
+    indices: &[usize],
+    step: usize,
+) -> EvalMetrics {
+    let spec = task.env.spec();
+    let initials: Vec<Vec<f64>> = indices.iter().map(|&i| task.initial(i)).collect();
+    let rolls = rollouts(agents, task, &initials);
+    let n = rolls.len().max(1) as f64;
+    let dim = spec.n_agents * spec.pos_dim;
+    let dtw = task.demos.map(|demos| {
+        rolls
+            .iter()
+            .zip(indices)
+            .map(|(r, &i)| {
+                let demo: Vec<f64> = demos.episodes[i]
+                    .positions
+                    .iter()
+                    .map(|&v| f64::from(v))
+                    .collect();
+                distance(
+                    Series::new(&r.positions, dim),
+                    Series::new(&demo, dim),
+                    Window::Full,
+                )
+            })
+            .sum::<f64>()
+            / n
+    });
+    EvalMetrics {
+        step,
+        reward: rolls.iter().filter(|r| r.success).count() as f64 / n,
+        team_return: rolls.iter().map(|r| r.team_return).sum::<f64>() / n,
+        dtw,
+        length: rolls.iter().map(|r| r.len as f64).sum::<f64>() / n,
+        episodes: rolls.len(),
+    }
+}

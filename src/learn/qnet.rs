@@ -1,0 +1,112 @@
+//! The per-agent Q-network: an MLP with dueling heads, as in the authors' code.
+//!
+//! `input -> hidden -> hidden` (ReLU), then a value head `hidden -> head -> 1` and an
+//! advantage head `hidden -> head -> A`, combined as `Q = V + A - mean(A)`.
+
+use burn::module::{Module, Param};
+use burn::nn::Linear;
+use burn::tensor::activation::relu;
+use burn::tensor::{Device, Tensor, TensorData};
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+/// Layer sizes of [`QNet`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct QNetConfig {
+    /// Width of the two shared hidden layers.
+    pub hidden: usize,
+    /// Width of the hidden layer of each dueling head.
+    pub head_hidden: usize,
+}
+
+impl Default for QNetConfig {
+    fn default() -> Self {
+        Self {
+            hidden: 64,
+            head_hidden: 32,
+        }
+    }
+}
+
+/// Dueling MLP Q-network of one agent.
+#[derive(Module, Debug)]
+pub struct QNet {
+    fc1: Linear,
+    fc2: Linear,
+    value_hidden: Linear,
+    value_out: Linear,
+    adv_hidden: Linear,
+    adv_out: Linear,
+}
+
+/// A linear layer initialised like PyTorch's default (`U(-1/sqrt(fan_in), 1/sqrt(fan_in))`
+/// for weights and biases) from our own seeded RNG, so that initialisation is
+/// deterministic per job whatever else runs in the process.
+fn linear<R: Rng>(d_in: usize, d_out: usize, rng: &mut R, device: &Device) -> Linear {
+    let bound = 1.0 / (d_in as f32).sqrt();
+    let mut draw =
+        |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-bound..bound)).collect() };
+    let weight = TensorData::new(draw(d_in * d_out), [d_in, d_out]);
+    let bias = TensorData::new(draw(d_out), [d_out]);
+    Linear {
+        weight: Param::from_data(weight, device),
+        bias: Some(Param::from_data(bias, device)),
+    }
+}
+
+impl QNet {
+    /// A freshly initialised network for `input` features and `actions` actions.
+    pub fn new<R: Rng>(
+        cfg: &QNetConfig,
+        input: usize,
+        actions: usize,
+        rng: &mut R,
+        device: &Device,
+    ) -> Self {
+        let (h, g) = (cfg.hidden, cfg.head_hidden);
+        Self {
+            fc1: linear(input, h, rng, device),
+            fc2: linear(h, h, rng, device),
+            value_hidden: linear(h, g, rng, device),
+            value_out: linear(g, 1, rng, device),
+            adv_hidden: linear(h, g, rng, device),
+            adv_out: linear(g, actions, rng, device),
+        }
+    }
+
+    /// Q-values `[batch, actions]` for inputs `[batch, input]`.
+    pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
+        let h = relu(self.fc2.forward(relu(self.fc1.forward(x))));
+        let value = self
+            .value_out
+            .forward(relu(self.value_hidden.forward(h.clone())));
+        let adv = self.adv_out.forward(relu(self.adv_hidden.forward(h)));
+        let centred = adv.clone() - adv.mean_dim(1);
+        centred + value
+    }
+
+    /// Sum of squared weights and biases (the regulariser of paper Eq. 7).
+    pub fn squared_norm(&self) -> Tensor<1> {
+        let layers = [
+            &self.fc1,
+            &self.fc2,
+            &self.value_hidden,
+            &self.value_out,
+            &self.adv_hidden,
+            &self.adv_out,
+        ];
+        let mut total: Option<Tensor<1>> = None;
+        for l in layers {
+            let mut s = l.weight.val().powi_scalar(2).sum();
+            if let Some(b) = &l.bias {
+                s = s + b.val().powi_scalar(2).sum();
+            }
+            total = Some(match total {
+                Some(t) => t + s,
+                None => s,
+            });
+        }
+        total.expect("six layers")
+    }
+}

@@ -1,0 +1,374 @@
+//! Prioritized replay of whole episodes (Schaul et al.; DQfD's demonstration bonus).
+//!
+//! Episodes are stored whole, because the adaptive methods align a complete RL
+//! trajectory with the demonstration from the same initial state (the alignment is done
+//! once, when the episode is stored, see [`crate::learn::targets`]). Demonstration
+//! episodes occupy fixed slots for the whole run and are never overwritten; agent episodes
+//! live in a ring of `capacity` slots.
+//!
+//! Sampling is over *transitions*: slot `e` owns sum-tree leaves `e * max_len ..` (one
+//! per step), each with priority `(|delta| + eps)^alpha`, `eps = eps_demo` for
+//! demonstration and `eps_agent` for agent data. New transitions get the largest priority
+//! seen so far. Importance weights `(N P(i))^-beta`, normalised by their batch maximum,
+//! correct the bias; `beta` is annealed to 1 by the trainer.
+
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+/// Marks a step without an expert action (e.g. an RL step past the end of a shorter
+/// demonstration, for same-time targets).
+pub const NO_TARGET: u8 = u8::MAX;
+
+/// Replay settings. `batch_size` counts transitions or episodes, after `sampling`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReplayConfig {
+    /// Agent episodes kept (ring buffer); demonstrations are kept in addition.
+    pub capacity: usize,
+    /// Transitions (or episodes) per update.
+    pub batch_size: usize,
+    /// Priority exponent.
+    pub alpha: f64,
+    /// Initial importance-sampling exponent (annealed to 1).
+    pub beta0: f64,
+    /// Priority bonus of demonstration transitions.
+    pub eps_demo: f64,
+    /// Priority bonus of agent transitions.
+    pub eps_agent: f64,
+    /// Transitions by priority, or whole episodes.
+    pub sampling: Sampling,
+}
+
+impl Default for ReplayConfig {
+    fn default() -> Self {
+        Self {
+            capacity: 5000,
+            batch_size: 32,
+            alpha: 0.4,
+            beta0: 0.6,
+            eps_demo: 1.0,
+            eps_agent: 0.001,
+            sampling: Sampling::Transitions,
+        }
+    }
+}
+
+/// A binary sum tree over `leaves` priorities: O(log n) update and proportional lookup.
+#[derive(Clone, Debug)]
+pub struct SumTree {
+    leaves: usize,
+    nodes: Vec<f64>,
+}
+
+impl SumTree {
+    /// A tree of `n` zero-priority leaves.
+    pub fn new(n: usize) -> Self {
+        let leaves = n.max(1).next_power_of_two();
+        Self {
+            leaves,
+            nodes: vec![0.0; 2 * leaves],
+        }
+    }
+
+    /// Sum of all priorities.
+    pub fn total(&self) -> f64 {
+        self.nodes[1]
+    }
+
+    /// Priority of leaf `i`.
+    pub fn get(&self, i: usize) -> f64 {
+        self.nodes[self.leaves + i]
+    }
+
+    /// Sets the priority of leaf `i`.
+    pub fn set(&mut self, i: usize, p: f64) {
+        let mut k = self.leaves + i;
+        self.nodes[k] = p;
+        while k > 1 {
+            k /= 2;
+            self.nodes[k] = self.nodes[2 * k] + self.nodes[2 * k + 1];
+        }
+    }
+
+    /// The leaf where the prefix sum of priorities passes `u` (`0 <= u < total`). Never
+    /// returns a zero-priority leaf while the total is positive.
+    pub fn find(&self, mut u: f64) -> usize {
+        let mut k = 1;
+        while k < self.leaves {
+            let left = 2 * k;
+            if u < self.nodes[left] || self.nodes[left + 1] <= 0.0 {
+                k = left;
+            } else {
+                u -= self.nodes[left];
+                k = left + 1;
+            }
+        }
+        k - self.leaves
+    }
+}
+
+/// One stored episode of the learning agents. Arrays are time-major, then agent-major.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StoredEpisode {
+    /// Steps.
+    pub len: usize,
+    /// `(len + 1) x n_learners x input_dim` network inputs, one per state.
+    pub inputs: Vec<f32>,
+    /// `len x n_learners` actions taken.
+    pub actions: Vec<u8>,
+    /// `len x n_learners` rewards.
+    pub rewards: Vec<f32>,
+    /// `len x n_learners` expert actions supervising each step, or [`NO_TARGET`].
+    pub targets: Vec<u8>,
+    /// Whether the last state is terminal (no bootstrap); false after a time limit.
+    pub terminal: bool,
+    /// Whether this is a demonstration.
+    pub demo: bool,
+}
+
+/// A sampled batch on the host, laid out as *rows of states*: row `i` holds a state and,
+/// when `weights[i] > 0`, the transition from it to row `i + 1`. Transition sampling
+/// stores pairs (`s_t`, then `s_{t+1}`); episode sampling stores whole episodes back to
+/// back (every row but an episode's last has a transition). One forward pass over the
+/// rows then gives both `Q(s_t)` and `Q(s_{t+1})`.
+///
+/// - per learning agent `k`: `inputs[k]` (`rows x input_dim`), `actions[k]`,
+///   `rewards[k]` and `targets[k]` (`rows` each; meaningful on transition rows);
+/// - shared: `not_done` (0 when the next row is terminal) and `weights` (importance
+///   weights, 0 on rows without a transition);
+/// - `leaves`: `(row, sum-tree leaf)` of prioritized transitions.
+#[derive(Clone, Debug, Default)]
+pub struct Batch {
+    /// Per agent, `rows x input_dim` network inputs.
+    pub inputs: Vec<Vec<f32>>,
+    /// Per agent, action taken at each row.
+    pub actions: Vec<Vec<i64>>,
+    /// Per agent, reward of each row's transition.
+    pub rewards: Vec<Vec<f32>>,
+    /// Per agent, expert action of each row or [`NO_TARGET`].
+    pub targets: Vec<Vec<u8>>,
+    /// 0 where the next row is terminal, else 1.
+    pub not_done: Vec<f32>,
+    /// Importance weights; 0 on rows without a transition.
+    pub weights: Vec<f32>,
+    /// `(row, leaf)` of every prioritized transition.
+    pub leaves: Vec<(usize, usize)>,
+    /// Number of transitions.
+    pub transitions: usize,
+}
+
+impl Batch {
+    /// An empty batch for `k` agents with room for `rows` rows of `d` inputs.
+    pub fn with_capacity(k: usize, rows: usize, d: usize) -> Self {
+        Self {
+            inputs: vec![Vec::with_capacity(rows * d); k],
+            actions: vec![Vec::with_capacity(rows); k],
+            rewards: vec![Vec::with_capacity(rows); k],
+            targets: vec![Vec::with_capacity(rows); k],
+            ..Self::default()
+        }
+    }
+
+    /// Number of state rows.
+    pub fn rows(&self) -> usize {
+        self.weights.len()
+    }
+
+    /// Appends state `t` of `ep`; with `weight > 0` the row carries the transition to
+    /// state `t + 1`, which the caller appends next.
+    pub fn push_row(&mut self, ep: &StoredEpisode, t: usize, weight: f32) {
+        let k = self.inputs.len();
+        let d = ep.inputs.len() / ((ep.len + 1) * k);
+        let has = weight > 0.0;
+        for a in 0..k {
+            let at = (t * k + a) * d;
+            self.inputs[a].extend_from_slice(&ep.inputs[at..at + d]);
+            let step = t * k + a;
+            self.actions[a].push(if has { i64::from(ep.actions[step]) } else { 0 });
+            self.rewards[a].push(if has { ep.rewards[step] } else { 0.0 });
+            self.targets[a].push(if has { ep.targets[step] } else { NO_TARGET });
+        }
+        let last = t + 1 == ep.len;
+        self.not_done
+            .push(if has && last && ep.terminal { 0.0 } else { 1.0 });
+        self.weights.push(weight);
+        self.transitions += usize::from(has);
+    }
+}
+
+/// What one update draws from the buffer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Sampling {
+    /// `batch_size` transitions by priority (DQfD).
+    Transitions,
+    /// `batch_size` whole episodes, uniformly (the authors' pymarl-style learner).
+    Episodes,
+}
+
+/// The replay buffer.
+#[derive(Clone, Debug)]
+pub struct Replay {
+    cfg: ReplayConfig,
+    n_learners: usize,
+    input_dim: usize,
+    max_len: usize,
+    slots: Vec<Option<StoredEpisode>>,
+    n_demo: usize,
+    next_agent: usize,
+    tree: SumTree,
+    transitions: usize,
+    max_priority: f64,
+}
+
+impl Replay {
+    /// A buffer holding `demos` permanently plus `cfg.capacity` agent episodes of at most
+    /// `max_len` steps.
+    pub fn new(
+        cfg: ReplayConfig,
+        n_learners: usize,
+        input_dim: usize,
+        max_len: usize,
+        demos: Vec<StoredEpisode>,
+    ) -> Self {
+        let n_demo = demos.len();
+        let slots_total = n_demo + cfg.capacity;
+        let mut r = Self {
+            cfg,
+            n_learners,
+            input_dim,
+            max_len,
+            slots: vec![None; slots_total],
+            n_demo,
+            next_agent: 0,
+            tree: SumTree::new(slots_total * max_len),
+            transitions: 0,
+            max_priority: 1.0,
+        };
+        for (i, ep) in demos.into_iter().enumerate() {
+            r.place(i, ep);
+        }
+        r
+    }
+
+    /// Stored transitions.
+    pub fn transitions(&self) -> usize {
+        self.transitions
+    }
+
+    fn place(&mut self, slot: usize, ep: StoredEpisode) {
+        assert!(
+            ep.len <= self.max_len,
+            "episode of {} steps exceeds {}",
+            ep.len,
+            self.max_len
+        );
+        if let Some(old) = self.slots[slot].take() {
+            for t in 0..old.len {
+                self.tree.set(slot * self.max_len + t, 0.0);
+            }
+            self.transitions -= old.len;
+        }
+        let p = self.max_priority;
+        for t in 0..ep.len {
+            self.tree.set(slot * self.max_len + t, p);
+        }
+        self.transitions += ep.len;
+        self.slots[slot] = Some(ep);
+    }
+
+    /// Stores an agent episode, overwriting the oldest agent episode when full.
+    pub fn push(&mut self, ep: StoredEpisode) {
+        let slot = self.n_demo + self.next_agent;
+        self.next_agent = (self.next_agent + 1) % self.cfg.capacity.max(1);
+        self.place(slot, ep);
+    }
+
+    /// Draws a batch: prioritized transitions (stratified, importance weights with
+    /// exponent `beta`, normalised by their maximum) or uniform whole episodes.
+    pub fn sample<R: Rng + ?Sized>(&self, rng: &mut R, beta: f64) -> Batch {
+        match self.cfg.sampling {
+            Sampling::Transitions => self.sample_transitions(rng, beta),
+            Sampling::Episodes => self.sample_episodes(rng),
+        }
+    }
+
+    fn sample_transitions<R: Rng + ?Sized>(&self, rng: &mut R, beta: f64) -> Batch {
+        let n = self.cfg.batch_size;
+        let (total, count) = (self.tree.total(), self.transitions);
+        assert!(total > 0.0, "sampling from an empty replay buffer");
+        let mut b = Batch::with_capacity(self.n_learners, 2 * n, self.input_dim);
+        let seg = total / n as f64;
+        let mut picks = Vec::with_capacity(n);
+        let mut max_w = 0.0f64;
+        for i in 0..n {
+            let u = (i as f64 + rng.random::<f64>()) * seg;
+            let leaf = self.tree.find(u.min(total * (1.0 - 1e-12)));
+            let w = (count as f64 * self.tree.get(leaf) / total).powf(-beta);
+            max_w = max_w.max(w);
+            picks.push((leaf, w));
+        }
+        for (leaf, w) in picks {
+            let (slot, t) = (leaf / self.max_len, leaf % self.max_len);
+            let ep = self.slots[slot]
+                .as_ref()
+                .expect("sampled leaves belong to stored episodes");
+            b.leaves.push((b.rows(), leaf));
+            b.push_row(ep, t, (w / max_w) as f32);
+            b.push_row(ep, t + 1, 0.0);
+        }
+        b
+    }
+
+    fn sample_episodes<R: Rng + ?Sized>(&self, rng: &mut R) -> Batch {
+        let stored: Vec<&StoredEpisode> = self.slots.iter().flatten().collect();
+        assert!(!stored.is_empty(), "sampling from an empty replay buffer");
+        let rows = self.cfg.batch_size * (self.max_len + 1);
+        let mut b = Batch::with_capacity(self.n_learners, rows, self.input_dim);
+        for _ in 0..self.cfg.batch_size {
+            let ep = stored[rng.random_range(0..stored.len())];
+            for t in 0..ep.len {
+                b.push_row(ep, t, 1.0);
+            }
+            b.push_row(ep, ep.len, 0.0);
+        }
+        b
+    }
+
+    /// Sets new priorities `(|delta| + eps)^alpha` for the batch's prioritized
+    /// transitions; `abs_td[row]` is the absolute TD error of each row (for several
+    /// agents, their mean).
+    pub fn update_priorities(&mut self, leaves: &[(usize, usize)], abs_td: &[f32]) {
+        for &(row, leaf) in leaves {
+            let d = abs_td[row];
+            let demo = leaf / self.max_len < self.n_demo;
+            let eps = if demo {
+                self.cfg.eps_demo
+            } else {
+                self.cfg.eps_agent
+            };
+            let p = (f64::from(d) + eps).powf(self.cfg.alpha);
+            self.max_priority = self.max_priority.max(p);
+            self.tree.set(leaf, p);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sum_tree_finds_by_prefix_sum() {
+        let mut t = SumTree::new(5);
+        for (i, p) in [1.0, 0.0, 2.0, 3.0, 4.0].into_iter().enumerate() {
+            t.set(i, p);
+        }
+        assert_eq!(t.total(), 10.0);
+        assert_eq!(t.find(0.5), 0);
+        assert_eq!(t.find(1.0), 2);
+        assert_eq!(t.find(2.99), 2);
+        assert_eq!(t.find(3.0), 3);
+        assert_eq!(t.find(9.99), 4);
+    }
+}
