@@ -14,4 +14,7 @@ pub mod demo;
 pub mod dtw;
 pub mod env;
 pub mod learn;
+pub mod report;
+pub mod runner;
+pub mod spec;
 pub mod trajectory;

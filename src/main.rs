@@ -10,11 +10,21 @@ use std::process::ExitCode;
 #[command(name = "dqaas", version, about, long_about = None)]
 struct Cli {
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
 }
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run the jobs of experiment specs (without a spec: the quickstart).
+    Run(cli::run::Args),
+    /// Validate specs and print them resolved.
+    Check(cli::check::CheckArgs),
+    /// List the jobs specs expand to.
+    Plan(cli::check::PlanArgs),
+    /// Run one job from its JSON config (the worker of `run`, for schedulers).
+    Job(cli::run::JobArgs),
+    /// Rebuild an experiment's summary and table from its job files.
+    Table(cli::table::Args),
     /// DTW distance and Eq. 5 alignment of two CSV trajectories.
     Dtw(cli::dtw::Args),
     /// Record demonstration datasets.
@@ -26,7 +36,15 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let result = match cli.command {
+    let command = cli
+        .command
+        .unwrap_or_else(|| Command::Run(cli::run::Args::quickstart()));
+    let result = match command {
+        Command::Run(args) => cli::run::run(args),
+        Command::Check(args) => cli::check::check(args),
+        Command::Plan(args) => cli::check::plan(args),
+        Command::Job(args) => cli::run::job(args),
+        Command::Table(args) => cli::table::run(args),
         Command::Dtw(args) => cli::dtw::run(args),
         Command::Demos(cmd) => cli::demos::run(cmd),
         Command::Bench(args) => cli::bench::run(args),

@@ -4,7 +4,7 @@ use dqaas::demo::expert::ScriptedChase;
 use dqaas::demo::record::{record_chase, SplitSizes};
 use dqaas::env::chase::{Chase, ChaseConfig};
 use dqaas::learn::method::{LossWeights, Method, MethodName};
-use dqaas::learn::train::{Task, TrainConfig, Trainer};
+use dqaas::learn::train::{LearnerConfig, Task, TrainConfig, Trainer};
 
 fn chase_task(data: &dqaas::demo::Dataset) -> Task<'_, Chase> {
     Task {
@@ -27,11 +27,14 @@ fn every_method_runs_both_phases_with_finite_metrics() {
         4,
     )
     .unwrap();
-    let cfg = TrainConfig {
-        pretrain_updates: 20,
-        target_steps: 400,
-        eval_every: 200,
-        ..TrainConfig::default()
+    let cfg = LearnerConfig {
+        train: TrainConfig {
+            pretrain_updates: 20,
+            target_steps: 400,
+            eval_every: 200,
+            ..TrainConfig::default()
+        },
+        ..LearnerConfig::default()
     };
     for name in MethodName::ALL {
         let method = Method::new(name, LossWeights::default());
@@ -63,11 +66,14 @@ fn same_seed_same_numbers() {
         4,
     )
     .unwrap();
-    let cfg = TrainConfig {
-        pretrain_updates: 10,
-        target_steps: 200,
-        eval_every: 200,
-        ..TrainConfig::default()
+    let cfg = LearnerConfig {
+        train: TrainConfig {
+            pretrain_updates: 10,
+            target_steps: 200,
+            eval_every: 200,
+            ..TrainConfig::default()
+        },
+        ..LearnerConfig::default()
     };
     let method = Method::new(MethodName::Dqaas, LossWeights::default());
     let run = |seed| {

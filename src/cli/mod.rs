@@ -1,8 +1,12 @@
 //! Subcommands. Each module holds one command's arguments and its `run`.
 
 pub mod bench;
+pub mod check;
 pub mod demos;
 pub mod dtw;
+pub mod run;
+pub mod spec_args;
+pub mod table;
 
 use std::fmt;
 

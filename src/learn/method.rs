@@ -27,7 +27,7 @@ pub enum ActionTarget {
 
 /// Weights of the terms of Eq. 7.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct LossWeights {
     /// Weight of the TD loss (Eq. 2).
     pub td: f32,

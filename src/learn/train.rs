@@ -43,10 +43,6 @@ pub struct TrainConfig {
     pub epsilon_end: f64,
     /// Steps over which epsilon decays.
     pub epsilon_decay_steps: usize,
-    /// Network sizes.
-    pub network: QNetConfig,
-    /// Replay settings.
-    pub replay: ReplayConfig,
 }
 
 impl Default for TrainConfig {
@@ -63,10 +59,19 @@ impl Default for TrainConfig {
             epsilon_start: 0.2,
             epsilon_end: 0.02,
             epsilon_decay_steps: 100_000,
-            network: QNetConfig::default(),
-            replay: ReplayConfig::default(),
         }
     }
+}
+
+/// Everything a trainer needs besides the method and the task.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct LearnerConfig {
+    /// Budgets and hyper-parameters.
+    pub train: TrainConfig,
+    /// Network sizes.
+    pub network: QNetConfig,
+    /// Replay settings.
+    pub replay: ReplayConfig,
 }
 
 /// What is learned where: the target environment, which agents learn, who acts for the
@@ -225,6 +230,7 @@ struct Slot<E> {
 /// The trainer of one job.
 pub struct Trainer<'a, E> {
     cfg: TrainConfig,
+    replay_cfg: ReplayConfig,
     method: Method,
     task: Task<'a, E>,
     spec: EnvSpec,
@@ -238,7 +244,12 @@ pub struct Trainer<'a, E> {
 
 impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
     /// A trainer with fresh networks (seeded by `seed`) and the demonstrations in replay.
-    pub fn new(cfg: TrainConfig, method: Method, task: Task<'a, E>, seed: u64) -> Self {
+    pub fn new(config: LearnerConfig, method: Method, task: Task<'a, E>, seed: u64) -> Self {
+        let LearnerConfig {
+            train: cfg,
+            network,
+            replay: replay_cfg,
+        } = config;
         let spec = task.env.spec();
         let input_dim = spec.obs_dim + spec.n_actions;
         let mut init_rng = ChaCha8Rng::seed_from_u64(seed);
@@ -247,7 +258,7 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
             .map(|k| {
                 Agent::new(
                     k,
-                    &cfg.network,
+                    &network,
                     input_dim,
                     spec.n_actions,
                     cfg.lr,
@@ -264,7 +275,7 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
                 .collect()
         });
         let replay = Replay::new(
-            cfg.replay,
+            replay_cfg,
             task.learners.len(),
             input_dim,
             spec.max_steps,
@@ -274,6 +285,7 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
         rng.set_stream(2);
         Self {
             cfg,
+            replay_cfg,
             method,
             task,
             spec,
@@ -329,7 +341,7 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
     fn update(&mut self, phase: &'static str) -> Result<(), TrainError> {
         let t0 = Instant::now();
         let progress = (self.steps as f64 / self.cfg.target_steps.max(1) as f64).min(1.0);
-        let beta = self.cfg.replay.beta0 + (1.0 - self.cfg.replay.beta0) * progress;
+        let beta = self.replay_cfg.beta0 + (1.0 - self.replay_cfg.beta0) * progress;
         let batch = self.replay.sample(&mut self.rng, beta);
         let mut mean_td = vec![0.0f32; batch.rows()];
         let k = self.agents.len() as f32;

@@ -1,0 +1,116 @@
+//! `dqaas run [SPEC...]` and its worker `dqaas job`.
+
+use super::spec_args::SpecArgs;
+use super::{CliError, CliResult};
+use dqaas::report::write_reports;
+use dqaas::runner::job::{run_job, JobConfig, JobPaths};
+use dqaas::runner::store::{write_atomic, Store};
+use dqaas::runner::{run as run_jobs, RunOptions};
+use std::path::PathBuf;
+
+/// Arguments of `dqaas run`.
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    spec: SpecArgs,
+    /// Jobs run in parallel (default: the number of cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Results root; each experiment writes to OUT/<name>/.
+    #[arg(long, default_value = "results")]
+    out: PathBuf,
+    /// Rerun jobs that already have a result.
+    #[arg(long)]
+    fresh: bool,
+}
+
+impl Args {
+    /// `dqaas run` with no arguments: the embedded quickstart.
+    pub fn quickstart() -> Self {
+        Self {
+            spec: SpecArgs {
+                specs: Vec::new(),
+                sets: Vec::new(),
+            },
+            jobs: None,
+            out: PathBuf::from("results"),
+            fresh: false,
+        }
+    }
+}
+
+/// Runs every job, writes the reports and prints each experiment's table.
+pub fn run(args: Args) -> CliResult {
+    let (loaded, jobs) = args.spec.jobs()?;
+    let opts = RunOptions {
+        jobs: args
+            .jobs
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+        out: args.out.clone(),
+        fresh: args.fresh,
+    };
+    let t = std::time::Instant::now();
+    let summary = run_jobs(&jobs, &opts)?;
+    for l in &loaded {
+        let store = Store::new(&args.out, &l.spec.name);
+        let table = write_reports(&store)?;
+        println!("\n{} ({}):\n\n{table}", l.spec.name, store.dir.display());
+    }
+    eprintln!(
+        "{} jobs run, {} skipped, {} failed in {:.1} s",
+        summary.ran,
+        summary.skipped,
+        summary.failed,
+        t.elapsed().as_secs_f64()
+    );
+    if summary.failed > 0 {
+        return Err(CliError::Failed(anyhow::anyhow!(
+            "{} jobs failed; their errors are in the job files",
+            summary.failed
+        )));
+    }
+    Ok(())
+}
+
+/// Arguments of `dqaas job`.
+#[derive(clap::Args)]
+pub struct JobArgs {
+    /// A job config (JSON, as `dqaas plan --json` prints one per job).
+    config: PathBuf,
+    /// Where to write the job result (JSON).
+    #[arg(long)]
+    out: PathBuf,
+    /// Directory of generated demonstrations.
+    #[arg(long, default_value = "results/cache/demos")]
+    demo_cache: PathBuf,
+    /// Directory for the network checkpoints.
+    #[arg(long, default_value = "checkpoints")]
+    checkpoints: PathBuf,
+}
+
+/// Runs one job from its config file: the worker interface for schedulers.
+pub fn job(args: JobArgs) -> CliResult {
+    let text = std::fs::read_to_string(&args.config).map_err(|e| {
+        CliError::Input(format!(
+            "{}: cannot read the job config: {e}",
+            args.config.display()
+        ))
+    })?;
+    let job: JobConfig = serde_json::from_str(&text).map_err(|e| {
+        CliError::Input(format!("{}: not a job config: {e}", args.config.display()))
+    })?;
+    let paths = JobPaths {
+        demo_cache: args.demo_cache,
+        checkpoints: args.checkpoints,
+    };
+    let r = run_job(&job, &paths, &mut |_| {});
+    let json = serde_json::to_string_pretty(&r).expect("serialises") + "\n";
+    write_atomic(&args.out, json.as_bytes()).map_err(|e| CliError::Failed(e.into()))?;
+    match r.error {
+        None => Ok(()),
+        Some(e) => Err(CliError::Failed(anyhow::anyhow!(
+            "job {} failed: {e}",
+            job.id
+        ))),
+    }
+}

@@ -1,0 +1,42 @@
+//! Arguments shared by the commands that read specs, and their loading.
+
+use super::CliError;
+use dqaas::runner::expand;
+use dqaas::runner::job::JobConfig;
+use dqaas::spec::load::{load, Loaded};
+use std::path::PathBuf;
+
+/// Spec files and overrides.
+#[derive(clap::Args, Clone)]
+pub struct SpecArgs {
+    /// Spec files (TOML). Without one, the embedded quickstart.
+    pub specs: Vec<PathBuf>,
+    /// Override a key after every other layer: `--set train.target_steps=20000` (TOML
+    /// value syntax; repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+}
+
+impl SpecArgs {
+    /// Loads every spec (or the quickstart).
+    pub fn load(&self) -> Result<Vec<Loaded>, CliError> {
+        let input = |e: dqaas::spec::load::SpecError| CliError::Input(e.to_string());
+        if self.specs.is_empty() {
+            return Ok(vec![load(None, &self.sets).map_err(input)?]);
+        }
+        self.specs
+            .iter()
+            .map(|p| load(Some(p), &self.sets).map_err(input))
+            .collect()
+    }
+
+    /// Loads and expands every spec into jobs.
+    pub fn jobs(&self) -> Result<(Vec<Loaded>, Vec<JobConfig>), CliError> {
+        let loaded = self.load()?;
+        let mut jobs = Vec::new();
+        for l in &loaded {
+            jobs.extend(expand(l).map_err(|e| CliError::Input(e.to_string()))?);
+        }
+        Ok((loaded, jobs))
+    }
+}

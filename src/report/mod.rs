@@ -1,0 +1,260 @@
+//! Reports: per method (and sweep point), the mean and standard error over seeds of every
+//! checkpoint's metrics, as `summary.json`, `summary.csv` and the paper-style `table.md`.
+//! Everything is computed from the job files alone, so `dqaas table` rebuilds the same
+//! bytes.
+
+use crate::learn::method::MethodName;
+use crate::runner::job::JobResult;
+use crate::runner::store::{write_atomic, Store};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use tabled::builder::Builder;
+use tabled::settings::Style;
+
+/// Mean and standard error (sample standard deviation / sqrt(n)).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Stat {
+    /// Mean.
+    pub mean: f64,
+    /// Standard error; `None` for fewer than two values.
+    pub se: Option<f64>,
+    /// Number of values.
+    pub n: usize,
+}
+
+impl Stat {
+    /// The statistic of `values` (`None` when empty).
+    pub fn of(values: &[f64]) -> Option<Self> {
+        let n = values.len();
+        if n == 0 {
+            return None;
+        }
+        let mean = values.iter().sum::<f64>() / n as f64;
+        let se = (n > 1).then(|| {
+            let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+            (var / n as f64).sqrt()
+        });
+        Some(Self { mean, se, n })
+    }
+
+    fn cell(&self) -> String {
+        match self.se {
+            Some(se) => format!("{:.2} ± {:.2}", self.mean, se),
+            None => format!("{:.2}", self.mean),
+        }
+    }
+}
+
+/// One checkpoint of one row.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CheckpointSummary {
+    /// Target steps.
+    pub step: usize,
+    /// Reward (chase: capture rate).
+    pub reward: Option<Stat>,
+    /// DTW distance to the demonstrations.
+    pub dtw: Option<Stat>,
+    /// Episode length.
+    pub length: Option<Stat>,
+}
+
+/// One row: a method at a sweep point.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Row {
+    /// Method.
+    pub method: String,
+    /// Sweep point labels.
+    pub point: Vec<String>,
+    /// Successful seeds.
+    pub n: usize,
+    /// Failed seeds.
+    pub failed: usize,
+    /// Per checkpoint.
+    pub checkpoints: Vec<CheckpointSummary>,
+}
+
+impl Row {
+    fn label(&self) -> String {
+        if self.point.is_empty() {
+            self.method.clone()
+        } else {
+            format!("{} [{}]", self.method, self.point.join(", "))
+        }
+    }
+}
+
+/// Aggregates job results into rows, ordered by sweep point then the paper's method order.
+pub fn summarise(results: &[JobResult]) -> Vec<Row> {
+    let mut groups: BTreeMap<(Vec<String>, MethodName), Vec<&JobResult>> = BTreeMap::new();
+    for r in results {
+        groups
+            .entry((r.config.point.clone(), r.config.method))
+            .or_default()
+            .push(r);
+    }
+    groups
+        .into_iter()
+        .map(|((point, method), rs)| {
+            let ok: Vec<&&JobResult> = rs.iter().filter(|r| r.status == "ok").collect();
+            let mut steps: Vec<usize> = ok
+                .iter()
+                .flat_map(|r| r.checkpoints.iter().map(|c| c.step))
+                .collect();
+            steps.sort_unstable();
+            steps.dedup();
+            let checkpoints = steps
+                .into_iter()
+                .map(|step| {
+                    let at: Vec<_> = ok
+                        .iter()
+                        .filter_map(|r| r.checkpoints.iter().find(|c| c.step == step))
+                        .collect();
+                    let reward: Vec<f64> = at.iter().map(|c| c.reward).collect();
+                    let dtw: Vec<f64> = at.iter().filter_map(|c| c.dtw).collect();
+                    let length: Vec<f64> = at.iter().map(|c| c.length).collect();
+                    CheckpointSummary {
+                        step,
+                        reward: Stat::of(&reward),
+                        dtw: Stat::of(&dtw),
+                        length: Stat::of(&length),
+                    }
+                })
+                .collect();
+            Row {
+                method: method.as_str().into(),
+                point,
+                n: ok.len(),
+                failed: rs.len() - ok.len(),
+                checkpoints,
+            }
+        })
+        .collect()
+}
+
+/// `0` is "pre-trained"; other steps as `0.5M steps` or `20k steps`.
+pub fn step_label(step: usize) -> String {
+    match step {
+        0 => "pre-trained".into(),
+        s if s >= 100_000 => format!("{}M steps", trim(s as f64 / 1e6)),
+        s if s >= 1000 => format!("{}k steps", trim(s as f64 / 1e3)),
+        s => format!("{s} steps"),
+    }
+}
+
+fn trim(x: f64) -> String {
+    let s = format!("{x:.3}");
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
+/// The Markdown table: Reward and DTW-distance columns per checkpoint, `mean ± s.e.`,
+/// the best of each column in bold (highest reward, lowest DTW distance), n per row.
+pub fn markdown_table(rows: &[Row]) -> String {
+    let mut steps: Vec<usize> = rows
+        .iter()
+        .flat_map(|r| r.checkpoints.iter().map(|c| c.step))
+        .collect();
+    steps.sort_unstable();
+    steps.dedup();
+    let get = |r: &Row, step: usize, dtw: bool| -> Option<Stat> {
+        r.checkpoints
+            .iter()
+            .find(|c| c.step == step)
+            .and_then(|c| if dtw { c.dtw } else { c.reward })
+    };
+    let best = |step: usize, dtw: bool| -> Option<f64> {
+        let vals = rows
+            .iter()
+            .filter_map(|r| get(r, step, dtw))
+            .map(|s| s.mean);
+        if dtw {
+            vals.reduce(f64::min)
+        } else {
+            vals.reduce(f64::max)
+        }
+    };
+    let mut b = Builder::default();
+    let mut header = vec!["Method".to_string(), "n".to_string()];
+    for (name, _) in [("Reward", false), ("DTW distance", true)] {
+        for &s in &steps {
+            header.push(format!("{name} ({})", step_label(s)));
+        }
+    }
+    b.push_record(header);
+    for r in rows {
+        let mut rec = vec![
+            r.label(),
+            if r.failed > 0 {
+                format!("{} ({} failed)", r.n, r.failed)
+            } else {
+                r.n.to_string()
+            },
+        ];
+        for dtw in [false, true] {
+            for &s in &steps {
+                rec.push(match get(r, s, dtw) {
+                    Some(st) if Some(st.mean) == best(s, dtw) => format!("**{}**", st.cell()),
+                    Some(st) => st.cell(),
+                    None => "-".into(),
+                });
+            }
+        }
+        b.push_record(rec);
+    }
+    let mut t = b.build();
+    t.with(Style::markdown());
+    format!("{t}\n")
+}
+
+/// `summary.csv`: one line per row and checkpoint.
+pub fn csv(rows: &[Row]) -> String {
+    let mut out = String::from(
+        "method,point,n,failed,step,reward_mean,reward_se,dtw_mean,dtw_se,length_mean\n",
+    );
+    let f = |x: Option<f64>| x.map_or(String::new(), |v| v.to_string());
+    for r in rows {
+        for c in &r.checkpoints {
+            out.push_str(&format!(
+                "{},\"{}\",{},{},{},{},{},{},{},{}\n",
+                r.method,
+                r.point.join("; "),
+                r.n,
+                r.failed,
+                c.step,
+                f(c.reward.map(|s| s.mean)),
+                f(c.reward.and_then(|s| s.se)),
+                f(c.dtw.map(|s| s.mean)),
+                f(c.dtw.and_then(|s| s.se)),
+                f(c.length.map(|s| s.mean)),
+            ));
+        }
+    }
+    out
+}
+
+/// Writes `summary.json`, `summary.csv` and `table.md` of a store; returns the table.
+pub fn write_reports(store: &Store) -> anyhow::Result<String> {
+    let results = store.all()?;
+    let rows = summarise(&results);
+    let table = markdown_table(&rows);
+    let json = serde_json::to_string_pretty(&rows)? + "\n";
+    write_atomic(&store.dir.join("summary.json"), json.as_bytes())?;
+    write_atomic(&store.dir.join("summary.csv"), csv(&rows).as_bytes())?;
+    write_atomic(&store.dir.join("table.md"), table.as_bytes())?;
+    Ok(table)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn standard_error_is_sample_sd_over_sqrt_n() {
+        let s = Stat::of(&[1.0, 2.0, 3.0, 4.0]).unwrap();
+        assert_eq!(s.mean, 2.5);
+        let sd = (5.0f64 / 3.0).sqrt();
+        assert!((s.se.unwrap() - sd / 2.0).abs() < 1e-12);
+        assert_eq!(Stat::of(&[7.0]).unwrap().se, None);
+        assert_eq!(step_label(500_000), "0.5M steps");
+        assert_eq!(step_label(20_000), "20k steps");
+    }
+}

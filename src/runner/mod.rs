@@ -1,0 +1,119 @@
+//! From specs to results: expand specs into jobs, run them in parallel (deterministic
+//! per job whatever the thread count), store every result atomically, skip finished jobs
+//! on a rerun, and report progress.
+
+pub mod job;
+pub mod progress;
+pub mod store;
+
+use crate::learn::method::MethodName;
+use crate::spec::load::{Loaded, SpecError};
+use job::{JobConfig, JobPaths, JobResult};
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+use store::Store;
+
+/// Expands a loaded spec into its jobs: sweep points x methods x seeds.
+pub fn expand(loaded: &Loaded) -> Result<Vec<JobConfig>, SpecError> {
+    let spec = &loaded.spec;
+    let mut jobs = Vec::new();
+    for point in &loaded.points {
+        let labels: Vec<String> = point
+            .assignments
+            .iter()
+            .map(|(k, v)| format!("{k}={v}"))
+            .collect();
+        for m in &spec.methods {
+            let method = MethodName::parse(m).expect("methods are validated on load");
+            let mut settings = loaded.settings(point, m)?;
+            if let Some(p) = &settings.demos.path {
+                let base = loaded.file.parent().unwrap_or(Path::new("."));
+                settings.demos.path = Some(base.join(p).display().to_string());
+            }
+            for s in spec.seeds.indices() {
+                jobs.push(JobConfig::new(
+                    &spec.name,
+                    method,
+                    s,
+                    spec.seed,
+                    labels.clone(),
+                    settings.clone(),
+                ));
+            }
+        }
+    }
+    Ok(jobs)
+}
+
+/// Options of `dqaas run`.
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    /// Parallel jobs.
+    pub jobs: usize,
+    /// Results root.
+    pub out: PathBuf,
+    /// Rerun finished jobs too.
+    pub fresh: bool,
+}
+
+/// How a run went.
+#[derive(Clone, Debug, Default)]
+pub struct RunSummary {
+    /// Jobs run now.
+    pub ran: usize,
+    /// Jobs skipped because a result existed.
+    pub skipped: usize,
+    /// Jobs that failed.
+    pub failed: usize,
+}
+
+/// Runs `jobs` (which may span experiments) and writes every result.
+pub fn run(jobs: &[JobConfig], opts: &RunOptions) -> anyhow::Result<RunSummary> {
+    let cache = opts.out.join("cache").join("demos");
+    let mut summary = RunSummary::default();
+    let mut todo = Vec::new();
+    for j in jobs {
+        let store = Store::new(&opts.out, &j.experiment);
+        if !opts.fresh && store.finished(&j.id).is_some() {
+            summary.skipped += 1;
+        } else {
+            todo.push((j, store));
+        }
+    }
+    // Generate each distinct demonstration set once, before jobs share it.
+    let mut seen = std::collections::BTreeSet::new();
+    for (j, _) in &todo {
+        let key =
+            serde_json::to_string(&(&j.settings.task, &j.settings.demos)).expect("serialises");
+        if seen.insert(key) {
+            job::demonstrations(&j.settings, &cache)?;
+        }
+    }
+    let progress = progress::Progress::new(todo.len(), summary.skipped);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.jobs.max(1))
+        .build()?;
+    let results: Vec<(JobResult, std::io::Result<()>)> = pool.install(|| {
+        todo.par_iter()
+            .map(|(j, store)| {
+                let paths = JobPaths {
+                    demo_cache: cache.clone(),
+                    checkpoints: store.checkpoint_dir(&j.id),
+                };
+                let bar = progress.start(j);
+                let r = job::run_job(j, &paths, &mut |m| bar.checkpoint(m));
+                let saved = store.save(&r);
+                progress.finish(&bar, &r);
+                (r, saved)
+            })
+            .collect()
+    });
+    for (r, saved) in results {
+        saved?;
+        summary.ran += 1;
+        if r.status != "ok" {
+            summary.failed += 1;
+        }
+    }
+    Ok(summary)
+}

@@ -1,0 +1,89 @@
+//! The results directory of an experiment:
+//!
+//! ```text
+//! <out>/<experiment>/jobs/<id>.json         one per job, written atomically
+//! <out>/<experiment>/checkpoints/<id>/      networks per checkpoint (burnpack)
+//! <out>/<experiment>/summary.json|.csv      aggregated over seeds
+//! <out>/<experiment>/table.md               the paper-style table
+//! <out>/cache/demos/<hash>.dqd              generated demonstrations
+//! ```
+
+use super::job::JobResult;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same directory, then a
+/// rename, so a crash never leaves a half-written file.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir)?;
+    let mut tmp = tempfile::NamedTempFile::new_in(dir)?;
+    tmp.write_all(bytes)?;
+    tmp.persist(path).map_err(|e| e.error)?;
+    Ok(())
+}
+
+/// An experiment's results directory.
+#[derive(Clone, Debug)]
+pub struct Store {
+    /// `<out>/<experiment>`.
+    pub dir: PathBuf,
+}
+
+impl Store {
+    /// The store of `experiment` under `out`.
+    pub fn new(out: &Path, experiment: &str) -> Self {
+        Self {
+            dir: out.join(experiment),
+        }
+    }
+
+    /// Path of a job's result file.
+    pub fn job_file(&self, id: &str) -> PathBuf {
+        self.dir.join("jobs").join(format!("{id}.json"))
+    }
+
+    /// Directory of a job's network checkpoints.
+    pub fn checkpoint_dir(&self, id: &str) -> PathBuf {
+        self.dir.join("checkpoints").join(id)
+    }
+
+    /// A finished (successful) result of job `id`, if there is one.
+    pub fn finished(&self, id: &str) -> Option<JobResult> {
+        let text = std::fs::read_to_string(self.job_file(id)).ok()?;
+        let r: JobResult = serde_json::from_str(&text).ok()?;
+        (r.status == "ok").then_some(r)
+    }
+
+    /// Saves a job's result atomically.
+    pub fn save(&self, r: &JobResult) -> std::io::Result<()> {
+        let text = serde_json::to_string_pretty(r).expect("a result serialises");
+        write_atomic(&self.job_file(&r.config.id), format!("{text}\n").as_bytes())
+    }
+
+    /// Every job result in the directory, sorted by id.
+    pub fn all(&self) -> anyhow::Result<Vec<JobResult>> {
+        let dir = self.dir.join("jobs");
+        let mut out = Vec::new();
+        let entries = std::fs::read_dir(&dir).map_err(|e| {
+            anyhow::anyhow!(
+                "{}: {e}; expected a results directory written by `dqaas run`",
+                dir.display()
+            )
+        })?;
+        for entry in entries {
+            let path = entry?.path();
+            if path.extension().is_some_and(|e| e == "json") {
+                let text = std::fs::read_to_string(&path)?;
+                let r: JobResult = serde_json::from_str(&text)
+                    .map_err(|e| anyhow::anyhow!("{}: not a job result: {e}", path.display()))?;
+                out.push(r);
+            }
+        }
+        out.sort_by(|a, b| a.config.id.cmp(&b.config.id));
+        Ok(out)
+    }
+}

@@ -1,0 +1,336 @@
+//! Experiment specs: the TOML schema ([`Spec`]), layered loading with located errors
+//! ([`load`]) and the expansion of sweeps ([`sweep`]).
+//!
+//! A spec names an experiment, the task, the demonstrations, the methods, the loss
+//! weights, the network, replay and training settings, the seeds, per-method overrides
+//! and a sweep grid. Every key has a default, so a spec only says what differs.
+
+pub mod load;
+pub mod sweep;
+
+use crate::learn::method::{LossWeights, MethodName};
+use crate::learn::qnet::QNetConfig;
+use crate::learn::replay::ReplayConfig;
+use crate::learn::train::TrainConfig;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// The tasks dqaas knows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TaskKind {
+    /// Chase-and-escape, two predators learn against a fixed prey.
+    #[serde(rename = "chase_2vs1")]
+    Chase2vs1,
+}
+
+/// `[task]`: the environment and its source/target mobility.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TaskSpec {
+    /// Which task.
+    pub kind: TaskKind,
+    /// Mobility ratio (predator / prey speed) where the demonstrations are recorded.
+    pub source_ratio: f64,
+    /// Mobility ratio of the target environment the agents learn in.
+    pub target_ratio: f64,
+    /// Time limit in steps.
+    pub max_steps: usize,
+}
+
+impl Default for TaskSpec {
+    fn default() -> Self {
+        Self {
+            kind: TaskKind::Chase2vs1,
+            source_ratio: 1.2,
+            target_ratio: 1.1,
+            max_steps: 300,
+        }
+    }
+}
+
+/// The expert that records demonstrations.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ExpertKind {
+    /// The scripted interception / evasion expert.
+    Scripted,
+}
+
+/// `[demos]`: a dataset file, or how to generate one (cached by this config's hash).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DemoSpec {
+    /// An existing `.dqd` file (relative to the spec file); generated when absent.
+    pub path: Option<String>,
+    /// Expert for generated demonstrations.
+    pub expert: ExpertKind,
+    /// Episodes to record (split 80/10/10; target states from the last 20%).
+    pub episodes: usize,
+    /// Seed of the recorded initial states and of the split.
+    pub seed: u64,
+}
+
+impl Default for DemoSpec {
+    fn default() -> Self {
+        Self {
+            path: None,
+            expert: ExpertKind::Scripted,
+            episodes: 500,
+            seed: 0,
+        }
+    }
+}
+
+/// `seeds`: a count (`5` = seed indices 0..5) or an explicit list.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Seeds {
+    /// Seed indices `0..n`.
+    Count(usize),
+    /// These seed indices.
+    List(Vec<u64>),
+}
+
+impl Seeds {
+    /// The seed indices.
+    pub fn indices(&self) -> Vec<u64> {
+        match self {
+            Seeds::Count(n) => (0..*n as u64).collect(),
+            Seeds::List(v) => v.clone(),
+        }
+    }
+}
+
+/// Settings that make up one job (everything but the method and the seed).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Settings {
+    /// `[task]`.
+    pub task: TaskSpec,
+    /// `[demos]`.
+    pub demos: DemoSpec,
+    /// `[loss]`: weights of Eq. 7 and the margin of Eq. 3.
+    pub loss: LossWeights,
+    /// `[network]`.
+    pub network: QNetConfig,
+    /// `[replay]`.
+    pub replay: ReplayConfig,
+    /// `[train]`.
+    pub train: TrainConfig,
+}
+
+/// A whole spec file (after layering).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Spec {
+    /// Experiment name: results go to `<out>/<name>/`.
+    pub name: String,
+    /// A base spec this one extends (path relative to this file).
+    pub extends: Option<String>,
+    /// Methods to run, by the paper's names.
+    pub methods: Vec<String>,
+    /// Seeds per method and sweep point.
+    pub seeds: Seeds,
+    /// Base seed mixed into every job's seed.
+    pub seed: u64,
+    /// `[task]`.
+    pub task: TaskSpec,
+    /// `[demos]`.
+    pub demos: DemoSpec,
+    /// `[loss]`: weights of Eq. 7 and the margin of Eq. 3.
+    pub loss: LossWeights,
+    /// `[network]`.
+    pub network: QNetConfig,
+    /// `[replay]`.
+    pub replay: ReplayConfig,
+    /// `[train]`.
+    pub train: TrainConfig,
+    /// Per-method overrides, e.g. `[overrides.DQAS] loss.sup = 5.0`.
+    pub overrides: BTreeMap<String, toml::Table>,
+    /// Sweep grid: `key.path = [values]` (cartesian product) and `[[sweep.zip]]`
+    /// groups of equally long lists varied together.
+    pub sweep: toml::Table,
+}
+
+impl Default for Spec {
+    fn default() -> Self {
+        Self {
+            name: "experiment".into(),
+            extends: None,
+            methods: MethodName::ALL
+                .iter()
+                .map(|m| m.as_str().to_string())
+                .collect(),
+            seeds: Seeds::Count(5),
+            seed: 0,
+            task: TaskSpec::default(),
+            demos: DemoSpec::default(),
+            loss: LossWeights::default(),
+            network: QNetConfig::default(),
+            replay: ReplayConfig::default(),
+            train: TrainConfig::default(),
+            overrides: BTreeMap::new(),
+            sweep: toml::Table::new(),
+        }
+    }
+}
+
+impl Spec {
+    /// The job settings of this spec.
+    pub fn settings(&self) -> Settings {
+        Settings {
+            task: self.task.clone(),
+            demos: self.demos.clone(),
+            loss: self.loss,
+            network: self.network,
+            replay: self.replay,
+            train: self.train.clone(),
+        }
+    }
+}
+
+impl Settings {
+    /// Checks values that parse but make no sense; returns `(key, expected, found)`.
+    pub fn check(&self) -> Vec<(String, String, String)> {
+        let mut bad = Vec::new();
+        let mut need = |ok: bool, key: &str, expected: &str, found: String| {
+            if !ok {
+                bad.push((key.to_string(), expected.to_string(), found));
+            }
+        };
+        let positive = "a positive number";
+        let t = &self.task;
+        need(
+            t.source_ratio.is_finite() && t.source_ratio > 0.0,
+            "task.source_ratio",
+            positive,
+            t.source_ratio.to_string(),
+        );
+        need(
+            t.target_ratio.is_finite() && t.target_ratio > 0.0,
+            "task.target_ratio",
+            positive,
+            t.target_ratio.to_string(),
+        );
+        need(
+            t.max_steps > 0,
+            "task.max_steps",
+            "at least 1",
+            t.max_steps.to_string(),
+        );
+        need(
+            self.demos.episodes >= 10,
+            "demos.episodes",
+            "at least 10 episodes",
+            self.demos.episodes.to_string(),
+        );
+        let l = &self.loss;
+        for (k, v) in [
+            ("loss.td", l.td),
+            ("loss.sup", l.sup),
+            ("loss.l2", l.l2),
+            ("loss.margin", l.margin),
+        ] {
+            need(v.is_finite() && v >= 0.0, k, "a number >= 0", v.to_string());
+        }
+        need(
+            self.network.hidden > 0,
+            "network.hidden",
+            "at least 1",
+            self.network.hidden.to_string(),
+        );
+        need(
+            self.network.head_hidden > 0,
+            "network.head_hidden",
+            "at least 1",
+            self.network.head_hidden.to_string(),
+        );
+        let r = &self.replay;
+        need(
+            r.capacity > 0,
+            "replay.capacity",
+            "at least 1",
+            r.capacity.to_string(),
+        );
+        need(
+            r.batch_size > 0,
+            "replay.batch_size",
+            "at least 1",
+            r.batch_size.to_string(),
+        );
+        need(
+            (0.0..=1.0).contains(&r.alpha),
+            "replay.alpha",
+            "a number in [0, 1]",
+            r.alpha.to_string(),
+        );
+        need(
+            (0.0..=1.0).contains(&r.beta0),
+            "replay.beta0",
+            "a number in [0, 1]",
+            r.beta0.to_string(),
+        );
+        need(
+            r.eps_demo >= 0.0,
+            "replay.eps_demo",
+            "a number >= 0",
+            r.eps_demo.to_string(),
+        );
+        need(
+            r.eps_agent > 0.0,
+            "replay.eps_agent",
+            positive,
+            r.eps_agent.to_string(),
+        );
+        let tr = &self.train;
+        need(
+            tr.gamma > 0.0 && tr.gamma <= 1.0,
+            "train.gamma",
+            "a number in (0, 1]",
+            tr.gamma.to_string(),
+        );
+        need(
+            tr.lr > 0.0 && tr.lr.is_finite(),
+            "train.lr",
+            positive,
+            tr.lr.to_string(),
+        );
+        need(
+            tr.eval_every > 0,
+            "train.eval_every",
+            "at least 1",
+            tr.eval_every.to_string(),
+        );
+        need(
+            tr.update_every > 0,
+            "train.update_every",
+            "at least 1",
+            tr.update_every.to_string(),
+        );
+        need(
+            tr.target_update > 0,
+            "train.target_update",
+            "at least 1",
+            tr.target_update.to_string(),
+        );
+        need(
+            tr.parallel_envs > 0,
+            "train.parallel_envs",
+            "at least 1",
+            tr.parallel_envs.to_string(),
+        );
+        for (k, v) in [
+            ("train.epsilon_start", tr.epsilon_start),
+            ("train.epsilon_end", tr.epsilon_end),
+        ] {
+            need(
+                (0.0..=1.0).contains(&v),
+                k,
+                "a probability in [0, 1]",
+                v.to_string(),
+            );
+        }
+        bad
+    }
+}
