@@ -3,6 +3,7 @@
 use super::{CliError, CliResult};
 use dqaas::demo::expert::ScriptedChase;
 use dqaas::demo::format;
+use dqaas::demo::learned::train_chase_expert;
 use dqaas::demo::record::{record_chase, SplitSizes};
 use dqaas::env::chase::ChaseConfig;
 use std::path::PathBuf;
@@ -19,6 +20,8 @@ pub enum Command {
 enum Expert {
     /// Hand-written interception (predators) and evasion (prey).
     Scripted,
+    /// A DQN trained in the source environment for predators and prey (the paper's).
+    Dqn,
 }
 
 /// Arguments of `dqaas demos chase`.
@@ -36,7 +39,11 @@ pub struct ChaseArgs {
     /// Who acts.
     #[arg(long, value_enum, default_value_t = Expert::Scripted)]
     expert: Expert,
-    /// Output directory; the dataset is written to DIR/demos.dqd.
+    /// Training steps of the DQN expert (`--expert dqn`).
+    #[arg(long, default_value_t = 1_000_000)]
+    expert_steps: usize,
+    /// Output directory; the dataset is written to DIR/demos.dqd (and the DQN expert's
+    /// networks to DIR/demos.expert-<agent>.bpk).
     #[arg(long)]
     out: PathBuf,
 }
@@ -52,19 +59,38 @@ pub fn run(cmd: Command) -> CliResult {
     }
     let cfg = ChaseConfig::with_ratio(args.ratio);
     let sizes = SplitSizes::paper(args.episodes);
-    let (mut policy, name) = match args.expert {
-        Expert::Scripted => (ScriptedChase, "scripted"),
-    };
-    let t = std::time::Instant::now();
-    let data = record_chase(cfg, &mut policy, name, args.episodes, sizes, args.seed)
+    sizes
+        .check(args.episodes)
         .map_err(|e| CliError::Input(format!("--episodes {}: {e}", args.episodes)))?;
     let path = args.out.join("demos.dqd");
+    let t = std::time::Instant::now();
+    let data = match args.expert {
+        Expert::Scripted => record_chase(cfg, &mut ScriptedChase, "scripted", args.episodes, sizes, args.seed),
+        Expert::Dqn => {
+            let (mut expert, out) = train_chase_expert(cfg, args.expert_steps, args.seed)?;
+            let final_eval = out.checkpoints.last().expect("a final checkpoint");
+            println!(
+                "trained the DQN expert for {} steps ({} updates) in {:.1} s: greedy capture rate {:.2} on {} random initial states",
+                args.expert_steps,
+                out.updates,
+                out.timings.total,
+                final_eval.reward,
+                final_eval.episodes
+            );
+            let name = format!("dqn ({} steps)", args.expert_steps);
+            let data = record_chase(cfg, &mut expert, &name, args.episodes, sizes, args.seed);
+            expert.save(&path)?;
+            data
+        }
+    }
+    .map_err(|e| CliError::Input(format!("--episodes {}: {e}", args.episodes)))?;
     format::save(&data, &path).map_err(|e| CliError::Failed(e.into()))?;
     let s = &data.split;
     println!(
-        "wrote {} ({} episodes by the {name} expert in {:.2} s; ratio {}; seed {})",
+        "wrote {} ({} episodes by the {} expert in {:.2} s; ratio {}; seed {})",
         path.display(),
         data.episodes.len(),
+        data.meta.expert,
         t.elapsed().as_secs_f64(),
         args.ratio,
         args.seed

@@ -3,11 +3,14 @@
 use crate::env::chase::{world_direction, Chase, ChaseConfig, ChaseState, IDLE, N_AGENTS, PREY};
 use nalgebra::Vector2;
 
-/// Chooses the joint action of every agent of an environment `E`: experts recording
-/// demonstrations, and the fixed (non-learning) agents during target training.
+/// Chooses the joint action of every agent of environments `E`: experts recording
+/// demonstrations, and the fixed (non-learning) agents during target training. Policies
+/// act on many episodes at once (networks then see one batch) and keep no state: the
+/// caller passes each episode's previous joint action.
 pub trait Policy<E> {
-    /// Writes one action per agent for the current state of `env`.
-    fn act(&mut self, env: &E, actions: &mut [usize]);
+    /// For every episode `envs[e]`, whose previous joint action is `last[e]` (`None` at
+    /// the start), writes one action per agent to `actions[e * n_agents..]`.
+    fn act(&mut self, envs: &[&E], last: &[Vec<Option<usize>>], actions: &mut [usize]);
 }
 
 /// A hand-written chase expert: predators steer towards the point where the prey will be
@@ -91,14 +94,16 @@ impl ScriptedChase {
 const LOOKAHEAD: usize = 8;
 
 impl Policy<Chase> for ScriptedChase {
-    fn act(&mut self, env: &Chase, actions: &mut [usize]) {
-        let s = &env.state;
-        for (i, a) in actions.iter_mut().enumerate().take(N_AGENTS) {
-            *a = if i == PREY {
-                Self::prey(&env.cfg, s)
-            } else {
-                Self::best_action(s, i, Self::predator(&env.cfg, s, i))
-            };
+    fn act(&mut self, envs: &[&Chase], _last: &[Vec<Option<usize>>], actions: &mut [usize]) {
+        for (env, out) in envs.iter().zip(actions.chunks_exact_mut(N_AGENTS)) {
+            let s = &env.state;
+            for (i, a) in out.iter_mut().enumerate() {
+                *a = if i == PREY {
+                    Self::prey(&env.cfg, s)
+                } else {
+                    Self::best_action(s, i, Self::predator(&env.cfg, s, i))
+                };
+            }
         }
     }
 }
@@ -116,7 +121,7 @@ mod tests {
         let mut env = Chase::new(ChaseConfig::default());
         env.reset(initial);
         let mut a = [0; 3];
-        ScriptedChase.act(&env, &mut a);
+        ScriptedChase.act(&[&env], &[vec![None; 3]], &mut a);
         a
     }
 

@@ -3,6 +3,7 @@
 
 pub mod expert;
 pub mod format;
+pub mod learned;
 pub mod record;
 
 use crate::env::EnvSpec;

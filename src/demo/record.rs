@@ -111,8 +111,10 @@ pub fn record_episode<E: MultiAgentEnv>(
         }
     };
     snapshot(env, &mut ep);
+    let mut last = vec![vec![None; na]];
     loop {
-        policy.act(env, &mut actions);
+        policy.act(&[&*env], &last, &mut actions);
+        last[0] = actions.iter().map(|&a| Some(a)).collect();
         let status = env.step(&actions, &mut rewards);
         ep.actions.extend(actions.iter().map(|&a| a as u8));
         ep.rewards.extend_from_slice(&rewards);

@@ -88,24 +88,12 @@ impl Agent {
 
     /// Q-values `[n, A]` (row-major) of the current online network for `n` inputs.
     pub fn q_values(&self, inputs: &[f32]) -> Vec<f32> {
-        let n = inputs.len() / self.input_dim;
-        let x = Tensor::<2>::from_data(
-            TensorData::new(inputs.to_vec(), [n, self.input_dim]),
-            &self.device,
-        );
-        self.acting
-            .forward(x)
-            .into_data()
-            .try_into_vec::<f32>()
-            .expect("f32 Q-values")
+        self.acting.q_values(inputs, self.input_dim)
     }
 
     /// Greedy actions (lowest index on ties) for `n` inputs.
     pub fn greedy(&self, inputs: &[f32]) -> Vec<usize> {
-        self.q_values(inputs)
-            .chunks_exact(self.n_actions)
-            .map(|q| (1..q.len()).fold(0, |b, a| if q[a] > q[b] { a } else { b }))
-            .collect()
+        self.acting.greedy(inputs, self.input_dim)
     }
 
     /// The network, for saving.

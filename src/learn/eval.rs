@@ -73,8 +73,7 @@ pub fn rollouts<E: MultiAgentEnv + Clone>(
         .collect();
     let mut last: Vec<Vec<Option<usize>>> = vec![vec![None; na]; envs.len()];
     let mut running: Vec<usize> = (0..envs.len()).collect();
-    let (mut actions, mut rewards, mut pos) =
-        (vec![0usize; na], vec![0.0f32; na], vec![0.0; na * pd]);
+    let (mut rewards, mut pos) = (vec![0.0f32; na], vec![0.0; na * pd]);
     let mut obs = vec![0.0f32; spec.obs_dim];
     while !running.is_empty() {
         let mut chosen = vec![vec![0usize; task.learners.len()]; running.len()];
@@ -95,12 +94,16 @@ pub fn rollouts<E: MultiAgentEnv + Clone>(
             }
         }
         let mut still = Vec::with_capacity(running.len());
+        let refs: Vec<&E> = running.iter().map(|&e| &envs[e]).collect();
+        let lasts: Vec<Vec<Option<usize>>> = running.iter().map(|&e| last[e].clone()).collect();
+        let mut joint = vec![0usize; running.len() * na];
+        task.fixed.act(&refs, &lasts, &mut joint);
         for (r, &e) in running.iter().enumerate() {
-            task.fixed.act(&envs[e], &mut actions);
+            let actions = &mut joint[r * na..(r + 1) * na];
             for (li, &agent_idx) in task.learners.iter().enumerate() {
                 actions[agent_idx] = chosen[r][li];
             }
-            let status = envs[e].step(&actions, &mut rewards);
+            let status = envs[e].step(actions, &mut rewards);
             for i in 0..na {
                 last[e][i] = Some(actions[i]);
             }

@@ -29,6 +29,9 @@ impl Default for QNetConfig {
     }
 }
 
+/// Rows per block of [`QNet::forward`].
+pub const BLOCK_ROWS: usize = 1024;
+
 /// Dueling MLP Q-network of one agent.
 #[derive(Module, Debug)]
 pub struct QNet {
@@ -75,8 +78,25 @@ impl QNet {
         }
     }
 
-    /// Q-values `[batch, actions]` for inputs `[batch, input]`.
+    /// Q-values `[batch, actions]` for inputs `[batch, input]`. Large batches run in
+    /// blocks of [`BLOCK_ROWS`] rows: a block's activations stay in the CPU cache, which
+    /// makes the matrix products several times faster than on the whole batch at once.
     pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
+        let rows = x.dims()[0];
+        if rows <= BLOCK_ROWS {
+            return self.forward_block(x);
+        }
+        let blocks = (0..rows)
+            .step_by(BLOCK_ROWS)
+            .map(|start| {
+                self.forward_block(x.clone().narrow(0, start, BLOCK_ROWS.min(rows - start)))
+            })
+            .collect();
+        Tensor::cat(blocks, 0)
+    }
+
+    /// [`Self::forward`] on one block of rows.
+    fn forward_block(&self, x: Tensor<2>) -> Tensor<2> {
         let h = relu(self.fc2.forward(relu(self.fc1.forward(x))));
         let value = self
             .value_out
@@ -84,6 +104,26 @@ impl QNet {
         let adv = self.adv_out.forward(relu(self.adv_hidden.forward(h)));
         let centred = adv.clone() - adv.mean_dim(1);
         centred + value
+    }
+
+    /// Q-values (`n x A`, row-major) for `n` inputs of `input_dim` values.
+    pub fn q_values(&self, inputs: &[f32], input_dim: usize) -> Vec<f32> {
+        let n = inputs.len() / input_dim;
+        let device = self.fc1.weight.val().device();
+        let x = Tensor::<2>::from_data(TensorData::new(inputs.to_vec(), [n, input_dim]), &device);
+        self.forward(x)
+            .into_data()
+            .try_into_vec::<f32>()
+            .expect("f32 Q-values")
+    }
+
+    /// Greedy actions (the lowest index on ties) for `n` inputs.
+    pub fn greedy(&self, inputs: &[f32], input_dim: usize) -> Vec<usize> {
+        let q = self.q_values(inputs, input_dim);
+        let a = q.len() / (inputs.len() / input_dim).max(1);
+        q.chunks_exact(a.max(1))
+            .map(|q| (1..q.len()).fold(0, |b, i| if q[i] > q[b] { i } else { b }))
+            .collect()
     }
 
     /// Sum of squared weights and biases (the regulariser of paper Eq. 7).

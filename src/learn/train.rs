@@ -464,7 +464,8 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
         for slot in &mut slots {
             self.reset_slot(slot);
         }
-        let (mut actions, mut rewards) = (vec![0usize; na], vec![0.0f32; na]);
+        let mut joint = vec![0usize; slots.len() * na];
+        let mut rewards = vec![0.0f32; na];
         let mut pending = 0usize;
         let mut next_eval = self.cfg.eval_every.max(1);
         while self.steps < self.cfg.target_steps {
@@ -489,12 +490,15 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
             }
             self.timings.act += t0.elapsed().as_secs_f64();
             let t1 = Instant::now();
+            let envs: Vec<&E> = slots.iter().map(|s| &s.env).collect();
+            let lasts: Vec<Vec<Option<usize>>> = slots.iter().map(|s| s.last.clone()).collect();
+            self.task.fixed.act(&envs, &lasts, &mut joint);
             for (si, slot) in slots.iter_mut().enumerate() {
-                self.task.fixed.act(&slot.env, &mut actions);
+                let actions = &mut joint[si * na..(si + 1) * na];
                 for (li, &i) in self.task.learners.iter().enumerate() {
                     actions[i] = chosen[si * k + li];
                 }
-                let status = slot.env.step(&actions, &mut rewards);
+                let status = slot.env.step(actions, &mut rewards);
                 for i in 0..na {
                     slot.last[i] = Some(actions[i]);
                 }

@@ -1,7 +1,8 @@
 //! A job: one method, one seed, one sweep point; its stable id; and `run_job`, the one
 //! function the runner, the `dqaas job` worker (and a cluster array task) call.
 
-use crate::demo::expert::ScriptedChase;
+use crate::demo::expert::{Policy, ScriptedChase};
+use crate::demo::learned::{train_chase_expert, LearnedChase};
 use crate::demo::record::{record_chase, SplitSizes};
 use crate::demo::{format, Dataset};
 use crate::env::chase::{Chase, ChaseConfig};
@@ -114,39 +115,55 @@ fn demo_key(s: &Settings) -> String {
     let key = serde_json::json!({
         "task": s.task.kind, "ratio": s.task.source_ratio, "max_steps": s.task.max_steps,
         "expert": s.demos.expert, "episodes": s.demos.episodes, "seed": s.demos.seed,
+        "expert_steps": (s.demos.expert == ExpertKind::Dqn).then_some(s.demos.expert_steps),
         "format": format::FORMAT_VERSION,
     });
     blake3::hash(key.to_string().as_bytes()).to_hex()[..16].to_string()
 }
 
-/// The demonstrations of a job: the spec's file, or a cached (generated once) dataset.
-pub fn demonstrations(s: &Settings, cache: &Path) -> anyhow::Result<Dataset> {
+/// The demonstrations of a job and the file they live in: the spec's file, or a cached
+/// dataset generated once per configuration (with the DQN expert's networks beside it).
+pub fn demonstrations(s: &Settings, cache: &Path) -> anyhow::Result<(Dataset, PathBuf)> {
     if let Some(p) = &s.demos.path {
-        return format::load(Path::new(p)).with_context(|| format!("demos.path = {p:?}"));
+        let path = PathBuf::from(p);
+        let data = format::load(&path).with_context(|| format!("demos.path = {p:?}"))?;
+        return Ok((data, path));
     }
     let path = cache.join(format!("{}.dqd", demo_key(s)));
-    if path.exists() {
+    let complete = s.demos.expert == ExpertKind::Scripted
+        || LearnedChase::files(&path).iter().all(|f| f.exists());
+    if complete {
         if let Ok(d) = format::load(&path) {
-            return Ok(d);
+            return Ok((d, path));
         }
     }
+    let data = generate(s, &path)?;
+    Ok((data, path))
+}
+
+/// Records the demonstrations a spec asks for and saves them to `path`.
+fn generate(s: &Settings, path: &Path) -> anyhow::Result<Dataset> {
     let cfg = ChaseConfig {
         ratio: s.task.source_ratio,
         max_steps: s.task.max_steps,
         ..ChaseConfig::default()
     };
+    let (n, seed) = (s.demos.episodes, s.demos.seed);
+    let sizes = SplitSizes::paper(n);
+    let episodes_error = |e: String| anyhow::anyhow!("demos.episodes = {n}: {e}");
     let data = match s.demos.expert {
-        ExpertKind::Scripted => record_chase(
-            cfg,
-            &mut ScriptedChase,
-            "scripted",
-            s.demos.episodes,
-            SplitSizes::paper(s.demos.episodes),
-            s.demos.seed,
-        ),
-    }
-    .map_err(|e| anyhow::anyhow!("demos.episodes = {}: {e}", s.demos.episodes))?;
-    format::save(&data, &path)?;
+        ExpertKind::Scripted => record_chase(cfg, &mut ScriptedChase, "scripted", n, sizes, seed)
+            .map_err(episodes_error)?,
+        ExpertKind::Dqn => {
+            let (mut expert, _) = train_chase_expert(cfg, s.demos.expert_steps, seed)?;
+            let name = format!("dqn ({} steps)", s.demos.expert_steps);
+            let data =
+                record_chase(cfg, &mut expert, &name, n, sizes, seed).map_err(episodes_error)?;
+            expert.save(path)?;
+            data
+        }
+    };
+    format::save(&data, path)?;
     Ok(data)
 }
 
@@ -196,8 +213,14 @@ fn train_job(
     on_checkpoint: &mut dyn FnMut(&EvalMetrics),
 ) -> anyhow::Result<crate::learn::train::TrainOutcome> {
     let s = &job.settings;
-    let data = demonstrations(s, &paths.demo_cache)?;
+    let (data, demo_file) = demonstrations(s, &paths.demo_cache)?;
     let TaskKind::Chase2vs1 = s.task.kind;
+    // The prey keeps the expert's policy while the predators learn.
+    let fixed: Box<dyn Policy<Chase>> = if data.meta.expert.starts_with("dqn") {
+        Box::new(LearnedChase::load(&demo_file)?)
+    } else {
+        Box::new(ScriptedChase)
+    };
     let env_cfg = ChaseConfig {
         ratio: s.task.target_ratio,
         max_steps: s.task.max_steps,
@@ -206,7 +229,7 @@ fn train_job(
     let task = Task {
         env: Chase::new(env_cfg),
         learners: vec![0, 1],
-        fixed: Box::new(ScriptedChase),
+        fixed,
         demos: Some(&data),
         eval_initials: Vec::new(),
     };

@@ -55,6 +55,8 @@ impl Default for TaskSpec {
 pub enum ExpertKind {
     /// The scripted interception / evasion expert.
     Scripted,
+    /// A DQN trained in the source environment for predators and prey (the paper's).
+    Dqn,
 }
 
 /// `[demos]`: a dataset file, or how to generate one (cached by this config's hash).
@@ -67,8 +69,10 @@ pub struct DemoSpec {
     pub expert: ExpertKind,
     /// Episodes to record (split 80/10/10; target states from the last 20%).
     pub episodes: usize,
-    /// Seed of the recorded initial states and of the split.
+    /// Seed of the recorded initial states, the split and the DQN expert's training.
     pub seed: u64,
+    /// Training steps of the DQN expert.
+    pub expert_steps: usize,
 }
 
 impl Default for DemoSpec {
@@ -78,6 +82,7 @@ impl Default for DemoSpec {
             expert: ExpertKind::Scripted,
             episodes: 500,
             seed: 0,
+            expert_steps: 1_000_000,
         }
     }
 }

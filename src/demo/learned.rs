@@ -1,0 +1,132 @@
+//! The learned chase expert, as the paper builds its demonstrations: a DQN trained from
+//! scratch in the source environment for the predators and the prey together, then
+//! played greedily.
+
+use super::expert::Policy;
+use crate::env::chase::{Chase, ChaseConfig, N_ACTIONS, N_AGENTS, OBS_DIM};
+use crate::env::MultiAgentEnv;
+use crate::learn::method::{LossWeights, Method, MethodName};
+use crate::learn::qnet::{QNet, QNetConfig};
+use crate::learn::train::{input_of, LearnerConfig, Task, TrainConfig, TrainOutcome, Trainer};
+use burn::module::Module;
+use burn::tensor::Device;
+use rand::SeedableRng;
+use std::path::{Path, PathBuf};
+
+/// Greedy play of one network per agent (input: observation + one-hot last action).
+#[derive(Clone, Debug)]
+pub struct LearnedChase {
+    nets: Vec<QNet>,
+}
+
+impl LearnedChase {
+    /// Plays `nets[i]` for agent `i`.
+    pub fn new(nets: Vec<QNet>) -> Self {
+        assert_eq!(nets.len(), N_AGENTS, "one network per chase agent");
+        Self { nets }
+    }
+
+    /// The networks.
+    pub fn networks(&self) -> &[QNet] {
+        &self.nets
+    }
+
+    /// The files `save` writes next to a dataset `path` (`x.dqd` -> `x.expert-<i>.bpk`).
+    pub fn files(path: &Path) -> Vec<PathBuf> {
+        (0..N_AGENTS)
+            .map(|i| path.with_extension(format!("expert-{i}.bpk")))
+            .collect()
+    }
+
+    /// Saves the networks next to the dataset `path`.
+    pub fn save(&self, path: &Path) -> anyhow::Result<()> {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)?;
+        }
+        for (net, file) in self.nets.iter().zip(Self::files(path)) {
+            net.clone()
+                .save_file(&file)
+                .map_err(|e| anyhow::anyhow!("saving {}: {e:?}", file.display()))?;
+        }
+        Ok(())
+    }
+
+    /// Loads the networks saved next to the dataset `path`.
+    pub fn load(path: &Path) -> anyhow::Result<Self> {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+        let device = Device::flex();
+        let nets = Self::files(path)
+            .into_iter()
+            .map(|file| {
+                QNet::new(&QNetConfig::default(), OBS_DIM + N_ACTIONS, N_ACTIONS, &mut rng, &device)
+                    .try_load_file(&file)
+                    .map_err(|e| anyhow::anyhow!("{}: cannot load the expert network ({e:?}); regenerate the demonstrations with `dqaas demos chase --expert dqn`", file.display()))
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        Ok(Self::new(nets))
+    }
+}
+
+impl Policy<Chase> for LearnedChase {
+    fn act(&mut self, envs: &[&Chase], last: &[Vec<Option<usize>>], actions: &mut [usize]) {
+        let d = OBS_DIM + N_ACTIONS;
+        let mut obs = vec![0.0f32; OBS_DIM];
+        for (i, net) in self.nets.iter().enumerate() {
+            let mut inputs = Vec::with_capacity(envs.len() * d);
+            for (env, l) in envs.iter().zip(last) {
+                input_of(*env, i, l[i], N_ACTIONS, &mut obs, &mut inputs);
+            }
+            for (e, a) in net.greedy(&inputs, d).into_iter().enumerate() {
+                actions[e * N_AGENTS + i] = a;
+            }
+        }
+    }
+}
+
+/// A policy that acts for nobody: every agent learns.
+struct Nobody;
+
+impl Policy<Chase> for Nobody {
+    fn act(&mut self, _: &[&Chase], _: &[Vec<Option<usize>>], _: &mut [usize]) {}
+}
+
+/// Trains the chase expert: independent Double DQNs for both predators and the prey in
+/// the source environment `cfg`, from random initial states, for `steps` steps.
+pub fn train_chase_expert(
+    cfg: ChaseConfig,
+    steps: usize,
+    seed: u64,
+) -> anyhow::Result<(LearnedChase, TrainOutcome)> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
+    let env = Chase::new(cfg);
+    let eval_initials = (0..100).map(|_| env.sample_initial(&mut rng)).collect();
+    let task = Task {
+        env,
+        learners: vec![0, 1, 2],
+        fixed: Box::new(Nobody),
+        demos: None,
+        eval_initials,
+    };
+    let train = TrainConfig {
+        pretrain_updates: 0,
+        target_steps: steps,
+        eval_every: steps.max(1),
+        epsilon_start: 1.0,
+        epsilon_end: 0.05,
+        epsilon_decay_steps: steps / 2,
+        ..TrainConfig::default()
+    };
+    let config = LearnerConfig {
+        train,
+        ..LearnerConfig::default()
+    };
+    let method = Method::new(MethodName::Dqn, LossWeights::default());
+    let mut trainer = Trainer::new(config, method, task, seed);
+    let out = trainer.run(&mut |_, _| {})?;
+    let nets = trainer
+        .agents()
+        .iter()
+        .map(|a| a.network().clone())
+        .collect();
+    Ok((LearnedChase::new(nets), out))
+}
