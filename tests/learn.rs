@@ -84,3 +84,216 @@ fn same_seed_same_numbers() {
     };
     assert_eq!(run(3), run(3));
 }
+
+/// A chain of 5 states; action 1 moves right, action 0 left (or stays at 0). Reaching
+/// state 4 pays 1 and ends the episode. With gamma 0.9 the optimal values are
+/// `Q(s, right) = 0.9^(3 - s)` and `Q(s, left) = 0.9 V(max(s - 1, 0))`.
+#[derive(Clone, Debug)]
+struct Chain {
+    pos: usize,
+    t: usize,
+}
+
+impl dqaas::env::MultiAgentEnv for Chain {
+    fn spec(&self) -> dqaas::env::EnvSpec {
+        dqaas::env::EnvSpec {
+            n_agents: 1,
+            n_actions: 2,
+            obs_dim: 5,
+            pos_dim: 1,
+            max_steps: 30,
+        }
+    }
+    fn sample_initial<R: rand::Rng + ?Sized>(&self, rng: &mut R) -> Vec<f64> {
+        vec![rng.random_range(0..4) as f64]
+    }
+    fn reset(&mut self, initial: &[f64]) {
+        self.pos = initial[0] as usize;
+        self.t = 0;
+    }
+    fn step(&mut self, actions: &[usize], rewards: &mut [f32]) -> dqaas::env::Status {
+        self.pos = if actions[0] == 1 {
+            self.pos + 1
+        } else {
+            self.pos.saturating_sub(1)
+        };
+        self.t += 1;
+        rewards[0] = if self.pos == 4 { 1.0 } else { 0.0 };
+        if self.pos == 4 {
+            dqaas::env::Status::Terminal
+        } else if self.t >= 30 {
+            dqaas::env::Status::TimeLimit
+        } else {
+            dqaas::env::Status::Running
+        }
+    }
+    fn success(&self) -> bool {
+        self.pos == 4
+    }
+    fn observe(&self, _: usize, out: &mut [f32]) {
+        out[..5].fill(0.0);
+        out[self.pos] = 1.0;
+    }
+    fn positions(&self, out: &mut [f64]) {
+        out[0] = self.pos as f64;
+    }
+    fn velocities(&self, out: &mut [f64]) {
+        out[0] = 0.0;
+    }
+    fn steps(&self) -> usize {
+        self.t
+    }
+}
+
+struct Nobody;
+impl dqaas::demo::expert::Policy<Chain> for Nobody {
+    fn act(&mut self, _: &[&Chain], _: &[Vec<Option<usize>>], _: &mut [usize]) {}
+}
+
+#[test]
+fn dqn_converges_to_the_optimal_q_values_of_a_chain() {
+    let task = Task {
+        env: Chain { pos: 0, t: 0 },
+        learners: vec![0],
+        fixed: Box::new(Nobody),
+        demos: None,
+        eval_initials: vec![vec![0.0]],
+    };
+    let cfg = LearnerConfig {
+        train: TrainConfig {
+            gamma: 0.9,
+            lr: 2e-3,
+            target_steps: 12_000,
+            eval_every: 12_000,
+            update_every: 2,
+            target_update: 100,
+            parallel_envs: 4,
+            epsilon_start: 1.0,
+            epsilon_end: 0.3,
+            epsilon_decay_steps: 6000,
+            ..TrainConfig::default()
+        },
+        ..LearnerConfig::default()
+    };
+    let mut t = Trainer::new(
+        cfg,
+        Method::new(
+            MethodName::Dqn,
+            LossWeights {
+                l2: 0.0,
+                ..LossWeights::default()
+            },
+        ),
+        task,
+        0,
+    );
+    let out = t.run(&mut |_, _| {}).unwrap();
+    assert_eq!(
+        out.checkpoints.last().unwrap().reward,
+        1.0,
+        "the greedy policy walks to the end"
+    );
+    let agent = &t.agents()[0];
+    for s in 0..4 {
+        // Input: one-hot state, then the one-hot last action (moved right).
+        let mut input = vec![0.0f32; 7];
+        input[s] = 1.0;
+        input[5 + 1] = 1.0;
+        let q = agent.q_values(&input);
+        let right = 0.9f32.powi(3 - s as i32);
+        assert!(
+            (q[1] - right).abs() < 0.1,
+            "Q({s}, right) = {} vs {right}",
+            q[1]
+        );
+        assert!(q[1] > q[0], "right is better than left in state {s}: {q:?}");
+    }
+}
+
+#[test]
+fn dqas_pretraining_reproduces_the_demonstrated_actions() {
+    let data = record_chase(
+        ChaseConfig::default(),
+        &mut ScriptedChase,
+        "scripted",
+        300,
+        SplitSizes::paper(300),
+        2,
+    )
+    .unwrap();
+    let cfg = LearnerConfig {
+        train: TrainConfig {
+            pretrain_updates: 3000,
+            target_steps: 0,
+            lr: 1e-3,
+            ..TrainConfig::default()
+        },
+        replay: dqaas::learn::replay::ReplayConfig {
+            batch_size: 128,
+            ..Default::default()
+        },
+        ..LearnerConfig::default()
+    };
+    let method = Method::new(MethodName::Dqas, LossWeights::default());
+    let mut t = Trainer::new(cfg, method, chase_task(&data), 0);
+    t.run(&mut |_, _| {}).unwrap();
+    let spec = data.meta.spec;
+    let (mut agree, mut total) = (0usize, 0usize);
+    for &i in &data.split.pretrain_train {
+        let stored = dqaas::learn::train::stored_demo(&data.episodes[i], &spec, &[0, 1]);
+        let d = spec.obs_dim + spec.n_actions;
+        for (k, agent) in t.agents().iter().enumerate() {
+            let inputs: Vec<f32> = (0..stored.len)
+                .flat_map(|s| stored.inputs[(s * 2 + k) * d..(s * 2 + k + 1) * d].to_vec())
+                .collect();
+            for (s, a) in agent.greedy(&inputs).into_iter().enumerate() {
+                agree += usize::from(a == stored.actions[s * 2 + k] as usize);
+                total += 1;
+            }
+        }
+    }
+    let share = agree as f64 / total as f64;
+    assert!(
+        share >= 0.8,
+        "DQAS reproduces {:.1}% of {total} demonstrated actions",
+        100.0 * share
+    );
+}
+
+#[test]
+fn a_diverging_loss_stops_the_job_naming_phase_step_and_term() {
+    let data = record_chase(
+        ChaseConfig::default(),
+        &mut ScriptedChase,
+        "scripted",
+        60,
+        SplitSizes::paper(60),
+        4,
+    )
+    .unwrap();
+    let cfg = LearnerConfig {
+        train: TrainConfig {
+            pretrain_updates: 50,
+            target_steps: 0,
+            lr: 1e38,
+            ..TrainConfig::default()
+        },
+        ..LearnerConfig::default()
+    };
+    let mut t = Trainer::new(
+        cfg,
+        Method::new(MethodName::Dqfd, LossWeights::default()),
+        chase_task(&data),
+        0,
+    );
+    let err = t.run(&mut |_, _| {}).unwrap_err();
+    let msg = err.to_string();
+    assert!(
+        msg.starts_with("pre-training, after 0 target steps: non-finite"),
+        "{msg}"
+    );
+    assert!(
+        msg.contains("loss") && msg.contains("agent") && msg.contains("update"),
+        "{msg}"
+    );
+}

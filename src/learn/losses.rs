@@ -88,3 +88,85 @@ pub fn total_loss(
     }
     loss
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::tensor::{Device, TensorData};
+
+    fn t1(v: &[f32]) -> Tensor<1> {
+        Tensor::from_data(TensorData::new(v.to_vec(), [v.len()]), &Device::flex())
+    }
+    fn t2(v: &[f32], cols: usize) -> Tensor<2> {
+        Tensor::from_data(
+            TensorData::new(v.to_vec(), [v.len() / cols, cols]),
+            &Device::flex(),
+        )
+    }
+    fn col(v: &[i64]) -> Tensor<2, Int> {
+        Tensor::from_data(TensorData::new(v.to_vec(), [v.len(), 1]), &Device::flex())
+    }
+    fn vals(t: Tensor<1>) -> Vec<f32> {
+        t.into_data().try_into_vec::<f32>().unwrap()
+    }
+    fn close(a: f32, b: f32) {
+        assert!((a - b).abs() < 1e-5, "{a} != {b}");
+    }
+
+    #[test]
+    fn double_dqn_target_takes_the_online_argmax_from_the_target_net() {
+        // argmax of the online net: [1, 0]; target values there: [20, 30].
+        let y = double_dqn_target(
+            t2(&[1., 3., 2., 0.], 2),
+            t2(&[10., 20., 30., 40.], 2),
+            t1(&[1., 2.]),
+            t1(&[1., 0.]),
+            0.5,
+        );
+        assert_eq!(vals(y), vec![11.0, 2.0]);
+    }
+
+    #[test]
+    fn td_loss_is_the_weighted_squared_error_over_transitions() {
+        // Q(s, a) = [2, 3]; errors [1, -2]; (1 * 1 + 0.5 * 4) / 2 = 1.5.
+        let (loss, err) = td_loss(
+            t2(&[1., 2., 3., 4.], 2),
+            col(&[1, 0]),
+            t1(&[3., 1.]),
+            t1(&[1., 0.5]),
+            2.0,
+        );
+        close(vals(loss)[0], 1.5);
+        assert_eq!(vals(err), vec![1.0, -2.0]);
+    }
+
+    #[test]
+    fn margin_loss_matches_eq_3() {
+        // Row 1: max(1, 2.8, 3.8) - 1 = 2.8; row 2: expert already best by > margin: 0.
+        let q = t2(&[1., 2., 3., 0., 0., 5.], 3);
+        let onehot = t2(&[1., 0., 0., 0., 0., 1.], 3);
+        let loss = margin_loss(q, col(&[0, 2]), onehot, t1(&[1., 1.]), 2.0, 0.8);
+        close(vals(loss)[0], 1.4);
+    }
+
+    #[test]
+    fn action_supervision_is_the_cross_entropy_of_softmax_q() {
+        // -log(1/2) and -log(3/4), averaged; the third row has no expert action.
+        let q = t2(&[0., 0., 3f32.ln(), 0., 9., -9.], 2);
+        let loss = action_supervision_loss(q, col(&[0, 0, 1]), t1(&[1., 1., 0.]), 2.0);
+        close(vals(loss)[0], (2f32.ln() + (4f32 / 3.).ln()) / 2.0);
+    }
+
+    #[test]
+    fn total_loss_weights_each_term() {
+        let w = crate::learn::method::LossWeights {
+            td: 1.0,
+            sup: 0.5,
+            l2: 0.1,
+            margin: 0.8,
+        };
+        let j = total_loss(t1(&[1.]), Some(t1(&[2.])), Some(t1(&[3.])), &w);
+        close(vals(j)[0], 2.3);
+        close(vals(total_loss(t1(&[1.]), None, None, &w))[0], 1.0);
+    }
+}

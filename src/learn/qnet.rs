@@ -150,3 +150,65 @@ impl QNet {
         total.expect("six layers")
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn squared_norm_is_the_sum_of_squared_parameters() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+        let net = QNet::new(
+            &QNetConfig {
+                hidden: 4,
+                head_hidden: 3,
+            },
+            5,
+            2,
+            &mut rng,
+            &Device::flex(),
+        );
+        let mut want = 0.0f64;
+        for l in [
+            &net.fc1,
+            &net.fc2,
+            &net.value_hidden,
+            &net.value_out,
+            &net.adv_hidden,
+            &net.adv_out,
+        ] {
+            let mut vals = l.weight.val().into_data().try_into_vec::<f32>().unwrap();
+            vals.extend(
+                l.bias
+                    .as_ref()
+                    .unwrap()
+                    .val()
+                    .into_data()
+                    .try_into_vec::<f32>()
+                    .unwrap(),
+            );
+            want += vals
+                .iter()
+                .map(|&v| f64::from(v) * f64::from(v))
+                .sum::<f64>();
+        }
+        let got = f64::from(net.squared_norm().into_scalar::<f32>());
+        assert!((got - want).abs() < 1e-4 * want, "{got} vs {want}");
+    }
+
+    #[test]
+    fn a_blocked_batch_gives_the_same_q_values_as_one_row() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let net = QNet::new(&QNetConfig::default(), 3, 4, &mut rng, &Device::flex());
+        let rows = BLOCK_ROWS + 7;
+        let inputs: Vec<f32> = (0..rows * 3)
+            .map(|i| ((i * 37) % 11) as f32 / 11.0 - 0.5)
+            .collect();
+        let all = net.q_values(&inputs, 3);
+        let one = net.q_values(&inputs[(rows - 1) * 3..], 3);
+        for (a, b) in all[(rows - 1) * 4..].iter().zip(&one) {
+            assert!((a - b).abs() < 1e-5);
+        }
+    }
+}

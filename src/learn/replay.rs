@@ -357,6 +357,97 @@ impl Replay {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::SeedableRng;
+
+    fn episode(len: usize, demo: bool) -> StoredEpisode {
+        StoredEpisode {
+            len,
+            inputs: (0..(len + 1) * 2).map(|i| i as f32).collect(),
+            actions: vec![1; len],
+            rewards: vec![0.5; len],
+            targets: vec![2; len],
+            terminal: true,
+            demo,
+        }
+    }
+
+    #[test]
+    fn sampling_frequencies_follow_priorities() {
+        let cfg = ReplayConfig {
+            batch_size: 8,
+            alpha: 1.0,
+            eps_demo: 0.0,
+            eps_agent: 0.0,
+            ..ReplayConfig::default()
+        };
+        let mut r = Replay::new(cfg, 1, 2, 4, vec![episode(4, true)]);
+        r.push(episode(4, false));
+        // Priorities 1..=8 over the eight transitions (leaves 0-3 and 4-7).
+        let leaves: Vec<(usize, usize)> = (0..8).map(|i| (i, i)).collect();
+        let td: Vec<f32> = (1..=8).map(|p| p as f32).collect();
+        r.update_priorities(&leaves, &td);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut counts = [0usize; 8];
+        let draws = 40_000;
+        for _ in 0..draws / 8 {
+            for &(_, leaf) in &r.sample(&mut rng, 1.0).leaves {
+                counts[leaf] += 1;
+            }
+        }
+        for (i, &c) in counts.iter().enumerate() {
+            let p = (i + 1) as f64 / 36.0;
+            let sd = (draws as f64 * p * (1.0 - p)).sqrt();
+            // Stratified sampling has less variance than independent draws; 5 sd is safe.
+            assert!(
+                (c as f64 - draws as f64 * p).abs() < 5.0 * sd,
+                "leaf {i}: {c} vs {}",
+                draws as f64 * p
+            );
+        }
+    }
+
+    #[test]
+    fn importance_weights_correct_for_priority_and_rows_pair_up() {
+        let cfg = ReplayConfig {
+            batch_size: 4,
+            alpha: 1.0,
+            eps_demo: 0.0,
+            eps_agent: 0.0,
+            ..ReplayConfig::default()
+        };
+        let mut r = Replay::new(cfg, 1, 2, 4, vec![episode(2, true)]);
+        r.update_priorities(&[(0, 0), (1, 1)], &[1.0, 3.0]);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let b = r.sample(&mut rng, 1.0);
+        assert_eq!(b.rows(), 8);
+        for &(row, leaf) in &b.leaves {
+            // w = (N P)^-1 normalised by the largest: the rarer transition weighs 1.
+            let want = if leaf == 0 { 1.0 } else { 1.0 / 3.0 };
+            assert!((b.weights[row] - want).abs() < 1e-6);
+            assert_eq!(
+                b.weights[row + 1],
+                0.0,
+                "the next-state row carries no transition"
+            );
+            // Row t holds state t, row t + 1 state t + 1 (inputs are 2 values per state).
+            assert_eq!(b.inputs[0][2 * (row + 1)], b.inputs[0][2 * row] + 2.0);
+            assert_eq!(b.not_done[row], if leaf == 1 { 0.0 } else { 1.0 });
+        }
+    }
+
+    #[test]
+    fn demonstrations_are_never_overwritten() {
+        let cfg = ReplayConfig {
+            capacity: 2,
+            ..ReplayConfig::default()
+        };
+        let mut r = Replay::new(cfg, 1, 2, 4, vec![episode(3, true)]);
+        for _ in 0..5 {
+            r.push(episode(4, false));
+        }
+        assert_eq!(r.transitions(), 3 + 2 * 4);
+        assert!(r.slots[0].as_ref().unwrap().demo);
+    }
 
     #[test]
     fn sum_tree_finds_by_prefix_sum() {

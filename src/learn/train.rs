@@ -29,8 +29,12 @@ pub struct TrainConfig {
     pub pretrain_updates: usize,
     /// Environment steps of target training.
     pub target_steps: usize,
-    /// Evaluate (and checkpoint) every this many target steps, and at the end.
+    /// Evaluate and checkpoint (save networks, report in tables) every this many target
+    /// steps, and at the end.
     pub eval_every: usize,
+    /// Also evaluate every this many target steps for the learning curve (0: only at
+    /// checkpoints).
+    pub curve_every: usize,
     /// Environment steps per update during target training.
     pub update_every: usize,
     /// Updates between hard copies of the online into the target network.
@@ -53,6 +57,7 @@ impl Default for TrainConfig {
             pretrain_updates: 2000,
             target_steps: 500_000,
             eval_every: 500_000,
+            curve_every: 50_000,
             update_every: 8,
             target_update: 500,
             parallel_envs: 8,
@@ -143,6 +148,8 @@ pub struct Timings {
 pub struct TrainOutcome {
     /// Metrics at every checkpoint, the first right after pre-training.
     pub checkpoints: Vec<EvalMetrics>,
+    /// Metrics at every evaluation (checkpoints and learning-curve points).
+    pub curve: Vec<EvalMetrics>,
     /// Where the time went.
     pub timings: Timings,
     /// Target steps per second (updates included).
@@ -172,7 +179,7 @@ pub fn input_of<E: MultiAgentEnv>(
 
 /// A demonstration as stored in replay: the learners' inputs, actions and rewards, and
 /// its own actions as targets (a demonstration aligned with itself is same-time).
-fn stored_demo(ep: &Episode, spec: &EnvSpec, learners: &[usize]) -> StoredEpisode {
+pub fn stored_demo(ep: &Episode, spec: &EnvSpec, learners: &[usize]) -> StoredEpisode {
     let (na, od, a) = (spec.n_agents, spec.obs_dim, spec.n_actions);
     let k = learners.len();
     let mut inputs = Vec::with_capacity((ep.len + 1) * k * (od + a));
@@ -309,27 +316,31 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
         on_checkpoint: &mut dyn FnMut(&EvalMetrics, &[Agent]),
     ) -> Result<TrainOutcome, TrainError> {
         let start = Instant::now();
-        let mut checkpoints = Vec::new();
+        let (mut checkpoints, mut curve) = (Vec::new(), Vec::new());
         if self.task.demos.is_some() {
             for _ in 0..self.cfg.pretrain_updates {
                 self.update("pre-training")?;
             }
         }
-        let mut checkpoint = |t: &mut Self, checkpoints: &mut Vec<EvalMetrics>| {
+        let mut evaluation = |t: &mut Self, is_checkpoint: bool| {
             let t0 = Instant::now();
             let idx = t.task.eval_indices();
             let m = evaluate(&t.agents, &mut t.task, &idx, t.steps);
             t.timings.eval += t0.elapsed().as_secs_f64();
-            on_checkpoint(&m, &t.agents);
-            checkpoints.push(m);
+            if is_checkpoint {
+                on_checkpoint(&m, &t.agents);
+                checkpoints.push(m.clone());
+            }
+            curve.push(m);
         };
-        checkpoint(self, &mut checkpoints);
+        evaluation(self, true);
         let target_start = Instant::now();
-        self.target_phase(&mut |t| checkpoint(t, &mut checkpoints))?;
+        self.target_phase(&mut evaluation)?;
         let target_s = target_start.elapsed().as_secs_f64();
         self.timings.total = start.elapsed().as_secs_f64();
         Ok(TrainOutcome {
             checkpoints,
+            curve,
             timings: self.timings,
             target_steps_per_s: self.steps as f64 / target_s.max(1e-9),
             updates: self.updates,
@@ -446,7 +457,10 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
 
     /// Target training: `parallel_envs` episodes at a time, epsilon-greedy learners, the
     /// fixed policy for the others; an update every `update_every` steps.
-    fn target_phase(&mut self, checkpoint: &mut dyn FnMut(&mut Self)) -> Result<(), TrainError> {
+    fn target_phase(
+        &mut self,
+        evaluation: &mut dyn FnMut(&mut Self, bool),
+    ) -> Result<(), TrainError> {
         let (na, a) = (self.spec.n_agents, self.spec.n_actions);
         let k = self.task.learners.len();
         let input_dim = self.spec.obs_dim + a;
@@ -468,7 +482,14 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
         let mut rewards = vec![0.0f32; na];
         let mut pending = 0usize;
         let mut next_eval = self.cfg.eval_every.max(1);
+        let mut next_curve = self.cfg.curve_every.max(1);
         while self.steps < self.cfg.target_steps {
+            // Step only as many episodes as land exactly on the next evaluation.
+            let mut boundary = next_eval.min(self.cfg.target_steps);
+            if self.cfg.curve_every > 0 {
+                boundary = boundary.min(next_curve);
+            }
+            let active = slots.len().min(boundary - self.steps);
             let t0 = Instant::now();
             let eps = self.epsilon();
             let mut chosen = vec![0usize; slots.len() * k];
@@ -493,7 +514,7 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
             let envs: Vec<&E> = slots.iter().map(|s| &s.env).collect();
             let lasts: Vec<Vec<Option<usize>>> = slots.iter().map(|s| s.last.clone()).collect();
             self.task.fixed.act(&envs, &lasts, &mut joint);
-            for (si, slot) in slots.iter_mut().enumerate() {
+            for (si, slot) in slots.iter_mut().enumerate().take(active) {
                 let actions = &mut joint[si * na..(si + 1) * na];
                 for (li, &i) in self.task.learners.iter().enumerate() {
                     actions[i] = chosen[si * k + li];
@@ -514,16 +535,20 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
                 }
             }
             self.timings.env += t1.elapsed().as_secs_f64();
-            pending += slots.len();
+            pending += active;
             while pending >= self.cfg.update_every.max(1) {
                 pending -= self.cfg.update_every.max(1);
                 self.update("target training")?;
             }
-            if self.steps >= next_eval || self.steps >= self.cfg.target_steps {
-                checkpoint(self);
-                while next_eval <= self.steps {
-                    next_eval += self.cfg.eval_every.max(1);
-                }
+            let is_checkpoint = self.steps >= next_eval || self.steps >= self.cfg.target_steps;
+            if is_checkpoint || (self.cfg.curve_every > 0 && self.steps >= next_curve) {
+                evaluation(self, is_checkpoint);
+            }
+            while next_eval <= self.steps {
+                next_eval += self.cfg.eval_every.max(1);
+            }
+            while self.cfg.curve_every > 0 && next_curve <= self.steps {
+                next_curve += self.cfg.curve_every;
             }
         }
         Ok(())

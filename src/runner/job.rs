@@ -89,6 +89,8 @@ pub struct JobResult {
     pub error: Option<String>,
     /// Metrics per checkpoint (empty when failed).
     pub checkpoints: Vec<EvalMetrics>,
+    /// Metrics at every evaluation, for learning curves (empty when failed).
+    pub curve: Vec<EvalMetrics>,
     /// Where the time went.
     pub timings: Option<Timings>,
     /// Target steps per second, updates included.
@@ -184,21 +186,30 @@ pub fn run_job(
             .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()));
         Err(anyhow::anyhow!("panicked: {}", msg.unwrap_or_default()))
     });
-    let (status, error, checkpoints, timings, sps) = match outcome {
+    let (status, error, checkpoints, curve, timings, sps) = match outcome {
         Ok(o) => (
             "ok",
             None,
             o.checkpoints,
+            o.curve,
             Some(o.timings),
             Some(o.target_steps_per_s),
         ),
-        Err(e) => ("failed", Some(format!("{e:#}")), Vec::new(), None, None),
+        Err(e) => (
+            "failed",
+            Some(format!("{e:#}")),
+            Vec::new(),
+            Vec::new(),
+            None,
+            None,
+        ),
     };
     JobResult {
         config: job.clone(),
         status: status.into(),
         error,
         checkpoints,
+        curve,
         timings,
         target_steps_per_s: sps,
         wall_s: start.elapsed().as_secs_f64(),

@@ -301,7 +301,9 @@ fn extract(figment: &Figment) -> Result<Spec, SpecError> {
         use figment::error::Kind;
         let (message, hint) = match &e.kind {
             Kind::UnknownField(field, expected) => {
-                key.push(field.clone());
+                if key.last() != Some(field) {
+                    key.push(field.clone());
+                }
                 let names: Vec<String> = expected.iter().map(|s| s.to_string()).collect();
                 (
                     format!("unknown key; expected one of: {}", names.join(", ")),

@@ -1,0 +1,274 @@
+//! Specs and the runner end to end through the binary: located errors, layering,
+//! sweeps, resume, determinism across `--jobs`, failed jobs, and table rebuilds.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn dqaas(dir: &Path, args: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_dqaas"));
+    c.current_dir(dir).args(args);
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c.output().expect("the binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+const TINY: &str = r#"
+name = "tiny"
+methods = ["DQN", "DQAAS"]
+seeds = 2
+
+[demos]
+episodes = 40
+
+[train]
+pretrain_updates = 20
+target_steps = 300
+eval_every = 300
+parallel_envs = 4
+"#;
+
+fn spec(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn spec_errors_name_file_line_key_and_suggest() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases = [
+        (
+            "[train]\npretrain_update = 5\n",
+            "bad.toml:2:1: key `train.pretrain_update`: unknown key",
+            Some("did you mean `pretrain_updates`?"),
+        ),
+        (
+            "[task]\ntarget_ratio = -1.0\n",
+            "bad.toml:2:1: key `task.target_ratio`: expected a positive number, found -1",
+            None,
+        ),
+        (
+            "methods = [\"DQAAS\", \"DQASS\"]\n",
+            "bad.toml:1:1: key `methods`: method 2 is \"DQASS\", which does not exist",
+            Some("did you mean"),
+        ),
+        (
+            "[train]\ntarget_steps = -5\n",
+            "key `train.target_steps`: expected",
+            None,
+        ),
+        ("seeds = \"five\"\n", "key `seeds`", None),
+        (
+            "[task]\nkind = \"chase\"\n",
+            "key `task.kind`: expected one of chase_2vs1, found \"chase\"",
+            Some("did you mean \"chase_2vs1\"?"),
+        ),
+        (
+            "[overrides.DQNN]\nloss.sup = 2.0\n",
+            "key `overrides.DQNN`",
+            Some("did you mean [overrides.DQN]?"),
+        ),
+        ("name = \"x\"\n[loss\n", "bad.toml:2:", None),
+        (
+            "extends = \"missing.toml\"\n",
+            "key `extends`: expected an existing spec file",
+            None,
+        ),
+    ];
+    for (text, needle, hint) in cases {
+        spec(dir.path(), "bad.toml", text);
+        for cmd in ["check", "plan", "run"] {
+            let out = dqaas(dir.path(), &[cmd, "bad.toml"], &[]);
+            let msg = stderr(&out);
+            assert_eq!(out.status.code(), Some(2), "{cmd} {text:?}: {msg}");
+            assert!(msg.contains(needle), "{cmd} {text:?}: {msg}");
+            if let Some(h) = hint {
+                assert!(msg.contains(h), "{cmd} {text:?}: {msg}");
+            }
+            assert!(!msg.contains("panicked"), "{msg}");
+        }
+        assert!(
+            !dir.path().join("results").exists(),
+            "nothing is written for a bad spec"
+        );
+    }
+    let out = dqaas(dir.path(), &["check", "--set", "train.lr=-1"], &[]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        stderr(&out).contains("key `train.lr`: expected a positive number"),
+        "{}",
+        stderr(&out)
+    );
+}
+
+#[test]
+fn layers_apply_in_order_defaults_extends_file_env_set() {
+    let dir = tempfile::tempdir().unwrap();
+    spec(
+        dir.path(),
+        "base.toml",
+        "name = \"base\"\nseeds = 3\n[train]\nlr = 0.01\ntarget_steps = 100\ngamma = 0.5\n",
+    );
+    spec(dir.path(), "child.toml", "extends = \"base.toml\"\nname = \"child\"\n[train]\ntarget_steps = 200\nupdate_every = 3\n");
+    let out = dqaas(
+        dir.path(),
+        &["check", "child.toml", "--set", "train.update_every=7"],
+        &[
+            ("DQAAS_TRAIN__TARGET_STEPS", "300"),
+            ("DQAAS_TRAIN__GAMMA", "0.8"),
+        ],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = String::from_utf8(out.stdout).unwrap();
+    for want in [
+        "name = \"child\"",
+        "lr = 0.01",
+        "target_steps = 300",
+        "gamma = 0.8",
+        "update_every = 7",
+        "seeds = 3",
+    ] {
+        assert!(text.contains(want), "{want} missing from\n{text}");
+    }
+    // A cycle is an error.
+    spec(dir.path(), "a.toml", "extends = \"b.toml\"\n");
+    spec(dir.path(), "b.toml", "extends = \"a.toml\"\n");
+    let out = dqaas(dir.path(), &["check", "a.toml"], &[]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("a cycle"), "{}", stderr(&out));
+}
+
+#[test]
+fn sweeps_expand_to_stable_jobs() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = format!("{TINY}\n[sweep]\n\"loss.sup\" = [0.0, 1.0, 5.0]\n[[sweep.zip]]\n\"task.target_ratio\" = [1.0, 1.1]\n\"train.lr\" = [0.001, 0.0005]\n");
+    spec(dir.path(), "sweep.toml", &text);
+    let plan = |d: &Path| {
+        let out = dqaas(d, &["plan", "sweep.toml", "--json"], &[]);
+        assert!(out.status.success(), "{}", stderr(&out));
+        serde_json::from_slice::<Vec<serde_json::Value>>(&out.stdout).unwrap()
+    };
+    let jobs = plan(dir.path());
+    assert_eq!(
+        jobs.len(),
+        3 * 2 * 2 * 2,
+        "3 x 2 points, 2 methods, 2 seeds"
+    );
+    let ids: std::collections::BTreeSet<&str> =
+        jobs.iter().map(|j| j["id"].as_str().unwrap()).collect();
+    assert_eq!(ids.len(), jobs.len(), "ids are distinct");
+    assert_eq!(plan(dir.path()), jobs, "expansion is stable");
+    let point = &jobs[jobs.len() - 1]["point"];
+    assert_eq!(
+        point,
+        &serde_json::json!(["loss.sup=5.0", "task.target_ratio=1.1", "train.lr=0.0005"])
+    );
+}
+
+#[test]
+fn runs_resume_are_deterministic_and_tables_rebuild_byte_for_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    spec(dir.path(), "tiny.toml", TINY);
+    let first = dqaas(
+        dir.path(),
+        &["run", "tiny.toml", "--jobs", "2", "--out", "a"],
+        &[],
+    );
+    assert!(first.status.success(), "{}", stderr(&first));
+    let table = String::from_utf8(first.stdout).unwrap();
+    assert!(
+        table.contains("| DQN ") && table.contains("| DQAAS "),
+        "{table}"
+    );
+    let store = dir.path().join("a/tiny");
+    let jobs: Vec<PathBuf> = std::fs::read_dir(store.join("jobs"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(jobs.len(), 4);
+    assert!(
+        store.join("checkpoints").read_dir().unwrap().count() == 4,
+        "networks saved per job"
+    );
+
+    // A rerun skips every finished job.
+    let again = dqaas(dir.path(), &["run", "tiny.toml", "--out", "a"], &[]);
+    assert!(again.status.success());
+    assert!(
+        stderr(&again).contains("4 finished jobs skipped"),
+        "{}",
+        stderr(&again)
+    );
+
+    // One job at a time gives the same numbers.
+    let serial = dqaas(
+        dir.path(),
+        &["run", "tiny.toml", "--jobs", "1", "--out", "b"],
+        &[],
+    );
+    assert!(serial.status.success());
+    for job in &jobs {
+        let read = |p: &Path| {
+            serde_json::from_str::<serde_json::Value>(&std::fs::read_to_string(p).unwrap()).unwrap()
+        };
+        let a = read(job);
+        let b = read(
+            &dir.path()
+                .join("b/tiny/jobs")
+                .join(job.file_name().unwrap()),
+        );
+        assert_eq!(a["checkpoints"], b["checkpoints"], "{}", job.display());
+    }
+
+    // `dqaas table` rebuilds the three reports exactly.
+    let names = ["summary.json", "summary.csv", "table.md"];
+    let before: Vec<Vec<u8>> = names
+        .iter()
+        .map(|n| std::fs::read(store.join(n)).unwrap())
+        .collect();
+    for n in names {
+        std::fs::remove_file(store.join(n)).unwrap();
+    }
+    let rebuilt = dqaas(dir.path(), &["table", "a/tiny"], &[]);
+    assert!(rebuilt.status.success(), "{}", stderr(&rebuilt));
+    for (n, b) in names.iter().zip(before) {
+        assert_eq!(std::fs::read(store.join(n)).unwrap(), b, "{n}");
+    }
+}
+
+#[test]
+fn a_failing_job_is_recorded_and_the_others_go_on() {
+    let dir = tempfile::tempdir().unwrap();
+    spec(
+        dir.path(),
+        "tiny.toml",
+        &format!("{TINY}\n[overrides.DQN]\ntrain.lr = 1e38\n"),
+    );
+    let out = dqaas(dir.path(), &["run", "tiny.toml", "--out", "r"], &[]);
+    assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+    assert!(stderr(&out).contains("2 jobs failed"), "{}", stderr(&out));
+    let table = std::fs::read_to_string(dir.path().join("r/tiny/table.md")).unwrap();
+    assert!(table.contains("| DQN    | 0 (2 failed)"), "{table}");
+    assert!(table.contains("| DQAAS  | 2 "), "{table}");
+    let failed: Vec<serde_json::Value> = std::fs::read_dir(dir.path().join("r/tiny/jobs"))
+        .unwrap()
+        .map(|e| {
+            serde_json::from_str(&std::fs::read_to_string(e.unwrap().path()).unwrap()).unwrap()
+        })
+        .filter(|j: &serde_json::Value| j["status"] == "failed")
+        .collect();
+    assert_eq!(failed.len(), 2);
+    assert!(
+        failed[0]["error"]
+            .as_str()
+            .unwrap()
+            .contains("pre-training"),
+        "{}",
+        failed[0]["error"]
+    );
+}
