@@ -25,6 +25,8 @@ enum Command {
     Job(cli::run::JobArgs),
     /// Rebuild an experiment's summary and table from its job files.
     Table(cli::table::Args),
+    /// Draw an experiment's figures (trajectories and Q-values, learning curves).
+    Plot(cli::plot::Args),
     /// DTW distance and Eq. 5 alignment of two CSV trajectories.
     Dtw(cli::dtw::Args),
     /// Record demonstration datasets.
@@ -45,6 +47,7 @@ fn main() -> ExitCode {
         Command::Plan(args) => cli::check::plan(args),
         Command::Job(args) => cli::run::job(args),
         Command::Table(args) => cli::table::run(args),
+        Command::Plot(args) => cli::plot::run(args),
         Command::Dtw(args) => cli::dtw::run(args),
         Command::Demos(cmd) => cli::demos::run(cmd),
         Command::Bench(args) => cli::bench::run(args),

@@ -75,6 +75,7 @@ pub fn save(dataset: &Dataset, path: &Path) -> Result<(), FormatError> {
     let dir = dir.unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir).map_err(io)?;
     let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(io)?;
+    crate::runner::store::readable(tmp.as_file()).map_err(io)?;
     tmp.write_all(&bytes).map_err(io)?;
     tmp.persist(path).map_err(|e| io(e.error))?;
     Ok(())

@@ -1,7 +1,7 @@
 //! Evaluation: greedy episodes from held-out initial states, scored by reward and by the
 //! DTW distance to the demonstration that started from the same state.
 
-use super::agent::Agent;
+use super::qnet::QNet;
 use super::train::{input_of, Task};
 use crate::dtw::{distance, Series, Window};
 use crate::env::MultiAgentEnv;
@@ -39,11 +39,11 @@ pub struct Rollout {
     pub len: usize,
 }
 
-/// Plays greedy episodes of `agents` (with the task's fixed policy for the other agents)
-/// from every initial state in `initials`, all at once so the networks see one batch per
-/// step.
+/// Plays greedy episodes of the learners' networks `nets` (with the task's fixed policy
+/// for the other agents) from every initial state in `initials`, all at once so the
+/// networks see one batch per step.
 pub fn rollouts<E: MultiAgentEnv + Clone>(
-    agents: &[Agent],
+    nets: &[&QNet],
     task: &mut Task<E>,
     initials: &[Vec<f64>],
 ) -> Vec<Rollout> {
@@ -77,7 +77,7 @@ pub fn rollouts<E: MultiAgentEnv + Clone>(
     let mut obs = vec![0.0f32; spec.obs_dim];
     while !running.is_empty() {
         let mut chosen = vec![vec![0usize; task.learners.len()]; running.len()];
-        for (li, (&agent_idx, agent)) in task.learners.iter().zip(agents).enumerate() {
+        for (li, (&agent_idx, net)) in task.learners.iter().zip(nets).enumerate() {
             let mut inputs = Vec::with_capacity(running.len() * input_dim);
             for &e in &running {
                 input_of(
@@ -89,7 +89,7 @@ pub fn rollouts<E: MultiAgentEnv + Clone>(
                     &mut inputs,
                 );
             }
-            for (r, act) in agent.greedy(&inputs).into_iter().enumerate() {
+            for (r, act) in net.greedy(&inputs, input_dim).into_iter().enumerate() {
                 chosen[r][li] = act;
             }
         }
@@ -128,17 +128,18 @@ pub fn rollouts<E: MultiAgentEnv + Clone>(
     out
 }
 
-/// Evaluates `agents` from the initial states of the dataset episodes `indices` (or, with
-/// no demonstrations, from `initials`), after `step` target steps.
+/// Evaluates the learners' networks `nets` from the initial states `indices` (dataset
+/// episodes, or the task's evaluation states without demonstrations), after `step`
+/// target steps.
 pub fn evaluate<E: MultiAgentEnv + Clone>(
-    agents: &[Agent],
+    nets: &[&QNet],
     task: &mut Task<E>,
     indices: &[usize],
     step: usize,
 ) -> EvalMetrics {
     let spec = task.env.spec();
     let initials: Vec<Vec<f64>> = indices.iter().map(|&i| task.initial(i)).collect();
-    let rolls = rollouts(agents, task, &initials);
+    let rolls = rollouts(nets, task, &initials);
     let n = rolls.len().max(1) as f64;
     let dim = spec.n_agents * spec.pos_dim;
     let dtw = task.demos.map(|demos| {

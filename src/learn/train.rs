@@ -6,7 +6,7 @@
 use super::agent::{Agent, NumericError};
 use super::eval::{evaluate, EvalMetrics};
 use super::method::{ActionTarget, Method, Supervision};
-use super::qnet::QNetConfig;
+use super::qnet::{QNet, QNetConfig};
 use super::replay::{Replay, ReplayConfig, StoredEpisode, NO_TARGET};
 use super::targets::{adapted_targets, same_time_targets};
 use crate::demo::expert::Policy;
@@ -325,7 +325,8 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
         let mut evaluation = |t: &mut Self, is_checkpoint: bool| {
             let t0 = Instant::now();
             let idx = t.task.eval_indices();
-            let m = evaluate(&t.agents, &mut t.task, &idx, t.steps);
+            let nets: Vec<&QNet> = t.agents.iter().map(Agent::network).collect();
+            let m = evaluate(&nets, &mut t.task, &idx, t.steps);
             t.timings.eval += t0.elapsed().as_secs_f64();
             if is_checkpoint {
                 on_checkpoint(&m, &t.agents);

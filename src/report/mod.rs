@@ -3,6 +3,8 @@
 //! Everything is computed from the job files alone, so `dqaas table` rebuilds the same
 //! bytes.
 
+pub mod plot;
+
 use crate::learn::method::MethodName;
 use crate::runner::job::JobResult;
 use crate::runner::store::{write_atomic, Store};

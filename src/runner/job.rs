@@ -225,25 +225,7 @@ fn train_job(
 ) -> anyhow::Result<crate::learn::train::TrainOutcome> {
     let s = &job.settings;
     let (data, demo_file) = demonstrations(s, &paths.demo_cache)?;
-    let TaskKind::Chase2vs1 = s.task.kind;
-    // The prey keeps the expert's policy while the predators learn.
-    let fixed: Box<dyn Policy<Chase>> = if data.meta.expert.starts_with("dqn") {
-        Box::new(LearnedChase::load(&demo_file)?)
-    } else {
-        Box::new(ScriptedChase)
-    };
-    let env_cfg = ChaseConfig {
-        ratio: s.task.target_ratio,
-        max_steps: s.task.max_steps,
-        ..ChaseConfig::default()
-    };
-    let task = Task {
-        env: Chase::new(env_cfg),
-        learners: vec![0, 1],
-        fixed,
-        demos: Some(&data),
-        eval_initials: Vec::new(),
-    };
+    let task = target_task(s, &data, &demo_file)?;
     let learner = LearnerConfig {
         train: s.train.clone(),
         network: s.network,
@@ -267,6 +249,31 @@ fn train_job(
         anyhow::bail!(e);
     }
     Ok(out)
+}
+
+/// The target-training task of a job: the target environment, the two predators as
+/// learners, and the expert's prey (scripted, or the DQN expert saved beside
+/// `demo_file`).
+pub fn target_task<'a>(s: &Settings, data: &'a Dataset, demo_file: &Path) -> anyhow::Result<Task<'a, Chase>> {
+    let TaskKind::Chase2vs1 = s.task.kind;
+    // The prey keeps the expert's policy while the predators learn.
+    let fixed: Box<dyn Policy<Chase>> = if data.meta.expert.starts_with("dqn") {
+        Box::new(LearnedChase::load(demo_file)?)
+    } else {
+        Box::new(ScriptedChase)
+    };
+    let env_cfg = ChaseConfig {
+        ratio: s.task.target_ratio,
+        max_steps: s.task.max_steps,
+        ..ChaseConfig::default()
+    };
+    Ok(Task {
+        env: Chase::new(env_cfg),
+        learners: vec![0, 1],
+        fixed,
+        demos: Some(data),
+        eval_initials: Vec::new(),
+    })
 }
 
 /// The short git revision of the current directory's repository, or `unknown`.
