@@ -13,6 +13,11 @@ use std::path::PathBuf;
 pub enum Command {
     /// Chase 2vs1 demonstrations recorded in the source environment.
     Chase(ChaseArgs),
+    /// Describe a demonstration file.
+    Info {
+        /// A `.dqd` file.
+        file: PathBuf,
+    },
 }
 
 /// The expert that acts in the source environment.
@@ -50,7 +55,24 @@ pub struct ChaseArgs {
 
 /// Records, saves and summarises the dataset.
 pub fn run(cmd: Command) -> CliResult {
-    let Command::Chase(args) = cmd;
+    let args = match cmd {
+        Command::Chase(args) => args,
+        Command::Info { file } => {
+            let data = format::load(&file).map_err(|e| CliError::Input(e.to_string()))?;
+            println!(
+                "{}: {} episodes, task {}, expert {}, seed {}, written by dqaas {}",
+                file.display(),
+                data.episodes.len(),
+                data.meta.task,
+                data.meta.expert,
+                data.meta.seed,
+                data.meta.dqaas_version
+            );
+            println!("source environment: {}", data.meta.env);
+            summarise(&data);
+            return Ok(());
+        }
+    };
     if !(args.ratio.is_finite() && args.ratio > 0.0) {
         return Err(CliError::Input(format!(
             "--ratio: expected a positive number, found {}",
@@ -85,7 +107,6 @@ pub fn run(cmd: Command) -> CliResult {
     }
     .map_err(|e| CliError::Input(format!("--episodes {}: {e}", args.episodes)))?;
     format::save(&data, &path).map_err(|e| CliError::Failed(e.into()))?;
-    let s = &data.split;
     println!(
         "wrote {} ({} episodes by the {} expert in {:.2} s; ratio {}; seed {})",
         path.display(),
@@ -95,6 +116,13 @@ pub fn run(cmd: Command) -> CliResult {
         args.ratio,
         args.seed
     );
+    summarise(&data);
+    Ok(())
+}
+
+/// Prints the capture rate, the mean length and the split of a dataset.
+fn summarise(data: &dqaas::demo::Dataset) {
+    let s = &data.split;
     println!(
         "capture rate {:.3}, mean length {:.1} steps; split: pre-training {}/{}/{}, target train {}, target test {}",
         data.success_rate(&[0, 1]),
@@ -105,5 +133,4 @@ pub fn run(cmd: Command) -> CliResult {
         s.target_train.len(),
         s.target_test.len()
     );
-    Ok(())
 }

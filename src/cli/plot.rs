@@ -15,7 +15,8 @@ pub struct Args {
 
 /// Writes DIR/figures/{trajectories,curves}.{svg,png}.
 pub fn run(args: Args) -> CliResult {
-    let files = dqaas::report::plot::plot(&args.dir, args.episode).map_err(|e| CliError::Input(format!("{e:#}")))?;
+    let files = dqaas::report::plot::plot(&args.dir, args.episode)
+        .map_err(|e| CliError::Input(format!("{e:#}")))?;
     for f in files {
         println!("wrote {}", f.display());
     }

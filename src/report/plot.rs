@@ -36,7 +36,11 @@ fn register_font() {
 }
 
 /// Agent colours: predator 0, predator 1, prey.
-const COLOURS: [RGBColor; 3] = [RGBColor(214, 39, 40), RGBColor(255, 127, 14), RGBColor(31, 119, 180)];
+const COLOURS: [RGBColor; 3] = [
+    RGBColor(214, 39, 40),
+    RGBColor(255, 127, 14),
+    RGBColor(31, 119, 180),
+];
 /// Method colours in table order.
 const METHOD_COLOURS: [RGBColor; 5] = [
     RGBColor(127, 127, 127),
@@ -63,8 +67,14 @@ struct Panel {
 /// held-out initial state of the trajectory figure. Returns the files written.
 pub fn plot(dir: &Path, episode: usize) -> anyhow::Result<Vec<PathBuf>> {
     register_font();
-    let store = Store { dir: dir.to_path_buf() };
-    let results: Vec<JobResult> = store.all()?.into_iter().filter(|r| r.status == "ok").collect();
+    let store = Store {
+        dir: dir.to_path_buf(),
+    };
+    let results: Vec<JobResult> = store
+        .all()?
+        .into_iter()
+        .filter(|r| r.status == "ok")
+        .collect();
     if results.is_empty() {
         anyhow::bail!("{}: no successful job results to plot", dir.display());
     }
@@ -78,11 +88,23 @@ pub fn plot(dir: &Path, episode: usize) -> anyhow::Result<Vec<PathBuf>> {
         let curve = out.join(format!("curves.{ext}"));
         let (tw, th, cw, ch) = (1500, 900, 1200, 500);
         if ext == "svg" {
-            draw_trajectories(SVGBackend::new(&traj, (tw, th)).into_drawing_area(), &panels)?;
-            draw_curves(SVGBackend::new(&curve, (cw, ch)).into_drawing_area(), &curves)?;
+            draw_trajectories(
+                SVGBackend::new(&traj, (tw, th)).into_drawing_area(),
+                &panels,
+            )?;
+            draw_curves(
+                SVGBackend::new(&curve, (cw, ch)).into_drawing_area(),
+                &curves,
+            )?;
         } else {
-            draw_trajectories(BitMapBackend::new(&traj, (tw, th)).into_drawing_area(), &panels)?;
-            draw_curves(BitMapBackend::new(&curve, (cw, ch)).into_drawing_area(), &curves)?;
+            draw_trajectories(
+                BitMapBackend::new(&traj, (tw, th)).into_drawing_area(),
+                &panels,
+            )?;
+            draw_curves(
+                BitMapBackend::new(&curve, (cw, ch)).into_drawing_area(),
+                &curves,
+            )?;
         }
         files.push(traj);
         files.push(curve);
@@ -91,27 +113,46 @@ pub fn plot(dir: &Path, episode: usize) -> anyhow::Result<Vec<PathBuf>> {
 }
 
 /// The demonstration, DQfD and DQAAS panels for held-out state number `episode`.
-fn trajectory_panels(dir: &Path, results: &[JobResult], episode: usize) -> anyhow::Result<Vec<Panel>> {
+fn trajectory_panels(
+    dir: &Path,
+    results: &[JobResult],
+    episode: usize,
+) -> anyhow::Result<Vec<Panel>> {
     let first = |method: &str| {
         results
             .iter()
             .filter(|r| r.config.method.as_str() == method && r.config.point.is_empty())
             .min_by_key(|r| r.config.seed_index)
-            .ok_or_else(|| anyhow!("{}: no {method} job without a sweep point to plot", dir.display()))
+            .ok_or_else(|| {
+                anyhow!(
+                    "{}: no {method} job without a sweep point to plot",
+                    dir.display()
+                )
+            })
     };
     let dqfd = first("DQfD")?;
     let settings = &dqfd.config.settings;
-    let cache = dir.parent().unwrap_or(Path::new(".")).join("cache").join("demos");
+    let cache = dir
+        .parent()
+        .unwrap_or(Path::new("."))
+        .join("cache")
+        .join("demos");
     let (data, demo_file) = demonstrations(settings, &cache)?;
     let tests = &data.split.target_test;
-    let idx = *tests
-        .get(episode)
-        .ok_or_else(|| anyhow!("--episode {episode}: there are {} held-out initial states (0..{})", tests.len(), tests.len()))?;
+    let idx = *tests.get(episode).ok_or_else(|| {
+        anyhow!(
+            "--episode {episode}: there are {} held-out initial states (0..{})",
+            tests.len(),
+            tests.len()
+        )
+    })?;
     let demo = &data.episodes[idx];
     let spec = data.meta.spec;
     let row = spec.n_agents * spec.pos_dim;
     let to_states = |pos: &[f64]| -> Vec<Vec<(f64, f64)>> {
-        pos.chunks_exact(row).map(|s| s.chunks_exact(2).map(|p| (p[0], p[1])).collect()).collect()
+        pos.chunks_exact(row)
+            .map(|s| s.chunks_exact(2).map(|p| (p[0], p[1])).collect())
+            .collect()
     };
     let demo_pos: Vec<f64> = demo.positions.iter().map(|&v| f64::from(v)).collect();
     let mut panels = vec![Panel {
@@ -129,9 +170,12 @@ fn trajectory_panels(dir: &Path, results: &[JobResult], episode: usize) -> anyho
         let nets = (0..2)
             .map(|k| {
                 let file = ckpt.join(format!("step-{last}-agent-{k}.bpk"));
-                burn::module::Module::try_load_file(QNet::new(&s.network, d, spec.n_actions, &mut rng, &device), &file)
-                    .map_err(|e| anyhow!("{e:?}"))
-                    .with_context(|| format!("loading {}", file.display()))
+                burn::module::Module::try_load_file(
+                    QNet::new(&s.network, d, spec.n_actions, &mut rng, &device),
+                    &file,
+                )
+                .map_err(|e| anyhow!("{e:?}"))
+                .with_context(|| format!("loading {}", file.display()))
             })
             .collect::<anyhow::Result<Vec<QNet>>>()?;
         let mut task = target_task(s, &data, &demo_file)?;
@@ -168,7 +212,10 @@ fn trajectory_panels(dir: &Path, results: &[JobResult], episode: usize) -> anyho
     Ok(panels)
 }
 
-fn draw_trajectories<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, panels: &[Panel]) -> anyhow::Result<()> {
+fn draw_trajectories<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    panels: &[Panel],
+) -> anyhow::Result<()> {
     root.fill(&WHITE).map_err(err)?;
     let (top, bottom) = root.split_vertically(560);
     let columns = top.split_evenly((1, panels.len()));
@@ -189,10 +236,16 @@ fn draw_trajectories<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, panels: &
                 .draw_series(LineSeries::new(path.clone(), colour.stroke_width(2)))
                 .map_err(err)?
                 .label(name)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], colour.stroke_width(2)));
-            chart.draw_series(std::iter::once(Circle::new(path[0], 5, colour.filled()))).map_err(err)?;
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 16, y)], colour.stroke_width(2))
+                });
+            chart
+                .draw_series(std::iter::once(Circle::new(path[0], 5, colour.filled())))
+                .map_err(err)?;
             let end = *path.last().expect("a trajectory has a state");
-            chart.draw_series(std::iter::once(Cross::new(end, 6, colour.stroke_width(2)))).map_err(err)?;
+            chart
+                .draw_series(std::iter::once(Cross::new(end, 6, colour.stroke_width(2))))
+                .map_err(err)?;
         }
         chart
             .configure_series_labels()
@@ -203,17 +256,34 @@ fn draw_trajectories<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, panels: &
             .draw()
             .map_err(err)?;
         let Some(q) = &panel.q else {
-            bar_area
-                .draw(&Text::new(
-                    "Circles: start, crosses: end. Q-values at the first step; action 0 accelerates towards the prey, 12 is no acceleration.",
-                    (10, 150),
-                    ("sans-serif", 13),
-                ))
-                .map_err(err)?;
+            let note = [
+                "Circles: start; crosses: end.",
+                "Bars: each predator's Q-values at the first step",
+                "(predator 1 left, predator 2 right of each action).",
+                "Action 0 accelerates towards the prey, actions 1-11",
+                "turn clockwise in 30-degree steps, 12 is no acceleration.",
+            ];
+            for (i, line) in note.iter().enumerate() {
+                bar_area
+                    .draw(&Text::new(
+                        *line,
+                        (30, 90 + 22 * i as i32),
+                        ("sans-serif", 15),
+                    ))
+                    .map_err(err)?;
+            }
             continue;
         };
-        let lo = q.iter().flatten().fold(f32::INFINITY, |a, &b| a.min(b)).min(0.0) as f64;
-        let hi = q.iter().flatten().fold(f32::NEG_INFINITY, |a, &b| a.max(b)).max(0.0) as f64;
+        let lo = q
+            .iter()
+            .flatten()
+            .fold(f32::INFINITY, |a, &b| a.min(b))
+            .min(0.0) as f64;
+        let hi = q
+            .iter()
+            .flatten()
+            .fold(f32::NEG_INFINITY, |a, &b| a.max(b))
+            .max(0.0) as f64;
         let pad = (hi - lo).max(1e-3) * 0.1;
         let mut chart = ChartBuilder::on(bar_area)
             .caption("Q-values at the first step", ("sans-serif", 15))
@@ -222,7 +292,14 @@ fn draw_trajectories<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, panels: &
             .y_label_area_size(44)
             .build_cartesian_2d(-0.5..12.5, (lo - pad)..(hi + pad))
             .map_err(err)?;
-        chart.configure_mesh().disable_x_mesh().x_labels(13).x_desc("action").draw().map_err(err)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(13)
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .x_desc("action")
+            .draw()
+            .map_err(err)?;
         for (k, values) in q.iter().enumerate() {
             let colour = COLOURS[k];
             chart
@@ -241,35 +318,57 @@ fn draw_trajectories<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, panels: &
 type Curves = Vec<(String, Vec<(usize, Stat, Option<Stat>)>)>;
 
 fn curve_series(results: &[JobResult]) -> Curves {
-    let mut groups: BTreeMap<(Vec<String>, crate::learn::method::MethodName), Vec<&JobResult>> = BTreeMap::new();
+    let mut groups: BTreeMap<(Vec<String>, crate::learn::method::MethodName), Vec<&JobResult>> =
+        BTreeMap::new();
     for r in results {
-        groups.entry((r.config.point.clone(), r.config.method)).or_default().push(r);
+        groups
+            .entry((r.config.point.clone(), r.config.method))
+            .or_default()
+            .push(r);
     }
     groups
         .into_iter()
         .map(|((point, method), rs)| {
-            let mut steps: Vec<usize> = rs.iter().flat_map(|r| r.curve.iter().map(|c| c.step)).collect();
+            let mut steps: Vec<usize> = rs
+                .iter()
+                .flat_map(|r| r.curve.iter().map(|c| c.step))
+                .collect();
             steps.sort_unstable();
             steps.dedup();
             let series = steps
                 .into_iter()
                 .filter_map(|step| {
-                    let at: Vec<_> = rs.iter().filter_map(|r| r.curve.iter().find(|c| c.step == step)).collect();
+                    let at: Vec<_> = rs
+                        .iter()
+                        .filter_map(|r| r.curve.iter().find(|c| c.step == step))
+                        .collect();
                     let reward = Stat::of(&at.iter().map(|c| c.reward).collect::<Vec<_>>())?;
                     let dtw = Stat::of(&at.iter().filter_map(|c| c.dtw).collect::<Vec<_>>());
                     Some((step, reward, dtw))
                 })
                 .collect();
-            let label = if point.is_empty() { method.as_str().to_string() } else { format!("{} [{}]", method.as_str(), point.join(", ")) };
+            let label = if point.is_empty() {
+                method.as_str().to_string()
+            } else {
+                format!("{} [{}]", method.as_str(), point.join(", "))
+            };
             (label, series)
         })
         .collect()
 }
 
-fn draw_curves<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, curves: &Curves) -> anyhow::Result<()> {
+fn draw_curves<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    curves: &Curves,
+) -> anyhow::Result<()> {
     root.fill(&WHITE).map_err(err)?;
     let halves = root.split_evenly((1, 2));
-    let max_step = curves.iter().flat_map(|(_, s)| s.iter().map(|p| p.0)).max().unwrap_or(1).max(1) as f64;
+    let max_step = curves
+        .iter()
+        .flat_map(|(_, s)| s.iter().map(|p| p.0))
+        .max()
+        .unwrap_or(1)
+        .max(1) as f64;
     for (half, dtw) in halves.iter().zip([false, true]) {
         let value = |p: &(usize, Stat, Option<Stat>)| if dtw { p.2 } else { Some(p.1) };
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
@@ -284,7 +383,11 @@ fn draw_curves<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, curves: &Curves
             (lo, hi) = (0.0, 1.0);
         }
         let pad = (hi - lo).max(1e-3) * 0.08;
-        let title = if dtw { "DTW distance to the demonstrations" } else { "Reward (capture rate)" };
+        let title = if dtw {
+            "DTW distance to the demonstrations"
+        } else {
+            "Reward (capture rate)"
+        };
         let mut chart = ChartBuilder::on(half)
             .caption(title, ("sans-serif", 18))
             .margin(14)
@@ -292,18 +395,40 @@ fn draw_curves<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, curves: &Curves
             .y_label_area_size(48)
             .build_cartesian_2d(0.0..max_step, (lo - pad)..(hi + pad))
             .map_err(err)?;
-        chart.configure_mesh().x_desc("target steps").x_label_formatter(&|x| format!("{:.0}k", x / 1e3)).draw().map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("target steps")
+            .x_label_formatter(&|x| format!("{:.0}k", x / 1e3))
+            .draw()
+            .map_err(err)?;
         for (i, (label, series)) in curves.iter().enumerate() {
             let colour = METHOD_COLOURS[i % METHOD_COLOURS.len()];
-            let pts: Vec<(f64, Stat)> = series.iter().filter_map(|p| value(p).map(|v| (p.0 as f64, v))).collect();
-            let mut band: Vec<(f64, f64)> = pts.iter().map(|(x, s)| (*x, s.mean + s.se.unwrap_or(0.0))).collect();
-            band.extend(pts.iter().rev().map(|(x, s)| (*x, s.mean - s.se.unwrap_or(0.0))));
-            chart.draw_series(std::iter::once(Polygon::new(band, colour.mix(0.15)))).map_err(err)?;
+            let pts: Vec<(f64, Stat)> = series
+                .iter()
+                .filter_map(|p| value(p).map(|v| (p.0 as f64, v)))
+                .collect();
+            let mut band: Vec<(f64, f64)> = pts
+                .iter()
+                .map(|(x, s)| (*x, s.mean + s.se.unwrap_or(0.0)))
+                .collect();
+            band.extend(
+                pts.iter()
+                    .rev()
+                    .map(|(x, s)| (*x, s.mean - s.se.unwrap_or(0.0))),
+            );
             chart
-                .draw_series(LineSeries::new(pts.iter().map(|(x, s)| (*x, s.mean)), colour.stroke_width(2)))
+                .draw_series(std::iter::once(Polygon::new(band, colour.mix(0.15))))
+                .map_err(err)?;
+            chart
+                .draw_series(LineSeries::new(
+                    pts.iter().map(|(x, s)| (*x, s.mean)),
+                    colour.stroke_width(2),
+                ))
                 .map_err(err)?
                 .label(label.clone())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], colour.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 16, y)], colour.stroke_width(2))
+                });
         }
         chart
             .configure_series_labels()

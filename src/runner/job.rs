@@ -254,7 +254,11 @@ fn train_job(
 /// The target-training task of a job: the target environment, the two predators as
 /// learners, and the expert's prey (scripted, or the DQN expert saved beside
 /// `demo_file`).
-pub fn target_task<'a>(s: &Settings, data: &'a Dataset, demo_file: &Path) -> anyhow::Result<Task<'a, Chase>> {
+pub fn target_task<'a>(
+    s: &Settings,
+    data: &'a Dataset,
+    demo_file: &Path,
+) -> anyhow::Result<Task<'a, Chase>> {
     let TaskKind::Chase2vs1 = s.task.kind;
     // The prey keeps the expert's policy while the predators learn.
     let fixed: Box<dyn Policy<Chase>> = if data.meta.expert.starts_with("dqn") {
