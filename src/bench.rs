@@ -208,3 +208,38 @@ pub fn update_ms(n: usize, seconds: f64) -> f64 {
     }
     t.elapsed().as_secs_f64() * 1e3 / calls as f64
 }
+
+/// Wall seconds of two copies of the quick chase job run one after the other, then side by
+/// side on two threads (as `dqaas run --jobs 2` does). Returns `(serial, parallel)`.
+pub fn parallel_jobs() -> anyhow::Result<(f64, f64)> {
+    use crate::runner::job::{run_job, JobConfig, JobPaths};
+    use crate::spec::load::load;
+    let dir = tempfile::tempdir()?;
+    let sets = [
+        "train.target_steps=20000".to_string(),
+        "train.curve_every=0".to_string(),
+    ];
+    let loaded = load(None, &sets).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let jobs: Vec<JobConfig> =
+        crate::runner::expand(&loaded).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let pick = [jobs[0].clone(), jobs[1].clone()];
+    let paths = |k: usize| JobPaths {
+        demo_cache: dir.path().join("demos"),
+        checkpoints: dir.path().join(format!("ckpt-{k}")),
+    };
+    // Generate the shared demonstrations before timing.
+    crate::runner::job::demonstrations(&pick[0].settings, &paths(0).demo_cache)?;
+    let t = Instant::now();
+    for (k, j) in pick.iter().enumerate() {
+        run_job(j, &paths(k), &mut |_| {});
+    }
+    let serial = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    std::thread::scope(|s| {
+        for (k, j) in pick.iter().enumerate() {
+            let p = paths(k + 2);
+            s.spawn(move || run_job(j, &p, &mut |_| {}));
+        }
+    });
+    Ok((serial, t.elapsed().as_secs_f64()))
+}

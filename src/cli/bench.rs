@@ -1,7 +1,7 @@
 //! `dqaas bench env|dtw [--json]`: the hot paths, on one thread.
 
 use super::CliResult;
-use dqaas::bench::{dtw_us_per_call, env_steps_per_s, update_ms};
+use dqaas::bench::{dtw_us_per_call, env_steps_per_s, parallel_jobs, update_ms};
 
 /// What to time.
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -12,6 +12,8 @@ enum Target {
     Dtw,
     /// One update of two agents on 32 episodes x 150 steps and on 32 transitions, ms.
     Update,
+    /// Two quickstart jobs one after the other, then on two threads: the speed-up.
+    Parallel,
 }
 
 /// Arguments of `dqaas bench`.
@@ -61,6 +63,18 @@ pub fn run(args: Args) -> CliResult {
             } else {
                 println!("update of 2 agents, 32 episodes x 150 steps: {episodes:.2} ms");
                 println!("update of 2 agents, 32 transitions: {transitions:.3} ms");
+            }
+        }
+        Target::Parallel => {
+            let (serial, parallel) = parallel_jobs()?;
+            let speedup = serial / parallel;
+            if args.json {
+                println!(
+                    "{}",
+                    serde_json::json!({ "serial_s": serial, "parallel_s": parallel, "speedup": speedup })
+                );
+            } else {
+                println!("2 jobs one after the other: {serial:.2} s; on 2 threads: {parallel:.2} s; speed-up {speedup:.2}");
             }
         }
     }

@@ -5,6 +5,7 @@
 
 pub mod plot;
 
+use crate::learn::eval::EvalMetrics;
 use crate::learn::method::MethodName;
 use crate::runner::job::JobResult;
 use crate::runner::store::{write_atomic, Store};
@@ -77,40 +78,91 @@ pub struct Row {
 
 impl Row {
     fn label(&self) -> String {
-        if self.point.is_empty() {
-            self.method.clone()
-        } else {
-            format!("{} [{}]", self.method, self.point.join(", "))
-        }
+        row_label(&self.method, &self.point)
     }
 }
 
-/// Aggregates job results into rows, ordered by sweep point then the paper's method order.
-pub fn summarise(results: &[JobResult]) -> Vec<Row> {
-    let mut groups: BTreeMap<(Vec<String>, MethodName), Vec<&JobResult>> = BTreeMap::new();
+/// One table row's key (sweep point labels, method) and its job results.
+pub type Group<'a> = ((Vec<String>, MethodName), Vec<&'a JobResult>);
+
+/// Job results grouped into table rows: by sweep point (numbers in numeric order), then
+/// in the paper's method order.
+pub fn groups(results: &[JobResult]) -> Vec<Group<'_>> {
+    let mut groups: BTreeMap<_, Vec<&JobResult>> = BTreeMap::new();
     for r in results {
         groups
             .entry((r.config.point.clone(), r.config.method))
             .or_default()
             .push(r);
     }
-    groups
+    let mut out: Vec<_> = groups.into_iter().collect();
+    out.sort_by(|((pa, ma), _), ((pb, mb), _)| compare_points(pa, pb).then(ma.cmp(mb)));
+    out
+}
+
+/// Orders sweep points label by label; `key=value` labels with numeric values compare as
+/// numbers, so `loss.sup=5` comes before `loss.sup=10`.
+fn compare_points(a: &[String], b: &[String]) -> std::cmp::Ordering {
+    for (x, y) in a.iter().zip(b) {
+        let (kx, vx) = x.split_once('=').unwrap_or((x, ""));
+        let (ky, vy) = y.split_once('=').unwrap_or((y, ""));
+        let ord = kx
+            .cmp(ky)
+            .then_with(|| match (vx.parse::<f64>(), vy.parse::<f64>()) {
+                (Ok(p), Ok(q)) => p.total_cmp(&q),
+                _ => vx.cmp(vy),
+            });
+        if ord.is_ne() {
+            return ord;
+        }
+    }
+    a.len().cmp(&b.len())
+}
+
+/// Every evaluation step found in any of `series`, with each series' metrics there.
+pub fn by_step<'a>(series: &[&'a [EvalMetrics]]) -> Vec<(usize, Vec<&'a EvalMetrics>)> {
+    let mut steps: Vec<usize> = series
+        .iter()
+        .flat_map(|s| s.iter().map(|c| c.step))
+        .collect();
+    steps.sort_unstable();
+    steps.dedup();
+    steps
+        .into_iter()
+        .map(|step| {
+            (
+                step,
+                series
+                    .iter()
+                    .filter_map(|s| s.iter().find(|c| c.step == step))
+                    .collect(),
+            )
+        })
+        .collect()
+}
+
+/// A row's label: the method, and the sweep point if any.
+pub fn row_label(method: &str, point: &[String]) -> String {
+    if point.is_empty() {
+        method.to_string()
+    } else {
+        format!("{method} [{}]", point.join(", "))
+    }
+}
+
+/// Aggregates job results into rows, ordered by sweep point then the paper's method order.
+pub fn summarise(results: &[JobResult]) -> Vec<Row> {
+    groups(results)
         .into_iter()
         .map(|((point, method), rs)| {
-            let ok: Vec<&&JobResult> = rs.iter().filter(|r| r.status == "ok").collect();
-            let mut steps: Vec<usize> = ok
+            let ok: Vec<&[EvalMetrics]> = rs
                 .iter()
-                .flat_map(|r| r.checkpoints.iter().map(|c| c.step))
+                .filter(|r| r.status == "ok")
+                .map(|r| r.checkpoints.as_slice())
                 .collect();
-            steps.sort_unstable();
-            steps.dedup();
-            let checkpoints = steps
+            let checkpoints = by_step(&ok)
                 .into_iter()
-                .map(|step| {
-                    let at: Vec<_> = ok
-                        .iter()
-                        .filter_map(|r| r.checkpoints.iter().find(|c| c.step == step))
-                        .collect();
+                .map(|(step, at)| {
                     let reward: Vec<f64> = at.iter().map(|c| c.reward).collect();
                     let dtw: Vec<f64> = at.iter().filter_map(|c| c.dtw).collect();
                     let length: Vec<f64> = at.iter().map(|c| c.length).collect();
@@ -124,9 +176,9 @@ pub fn summarise(results: &[JobResult]) -> Vec<Row> {
                 .collect();
             Row {
                 method: method.as_str().into(),
-                point,
                 n: ok.len(),
                 failed: rs.len() - ok.len(),
+                point,
                 checkpoints,
             }
         })
@@ -258,5 +310,16 @@ mod tests {
         assert_eq!(Stat::of(&[7.0]).unwrap().se, None);
         assert_eq!(step_label(500_000), "0.5M steps");
         assert_eq!(step_label(20_000), "20k steps");
+    }
+
+    #[test]
+    fn sweep_points_sort_numerically() {
+        let p = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        assert!(compare_points(&p(&["loss.sup=5.0"]), &p(&["loss.sup=10.0"])).is_lt());
+        assert!(compare_points(
+            &p(&["loss.l2=0.0", "loss.sup=10.0"]),
+            &p(&["loss.l2=0.00001", "loss.sup=0.0"])
+        )
+        .is_lt());
     }
 }

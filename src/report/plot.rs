@@ -12,16 +12,16 @@
 
 use crate::env::MultiAgentEnv;
 use crate::learn::eval::rollouts;
+use crate::learn::eval::EvalMetrics;
 use crate::learn::qnet::QNet;
 use crate::learn::train::input_of;
-use crate::report::Stat;
+use crate::report::{by_step, groups, row_label, Stat};
 use crate::runner::job::{demonstrations, target_task, JobResult};
 use crate::runner::store::Store;
 use anyhow::{anyhow, Context};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use rand::SeedableRng;
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// The font every figure uses, embedded so figures look the same on every machine.
@@ -318,41 +318,19 @@ fn draw_trajectories<DB: DrawingBackend>(
 type Curves = Vec<(String, Vec<(usize, Stat, Option<Stat>)>)>;
 
 fn curve_series(results: &[JobResult]) -> Curves {
-    let mut groups: BTreeMap<(Vec<String>, crate::learn::method::MethodName), Vec<&JobResult>> =
-        BTreeMap::new();
-    for r in results {
-        groups
-            .entry((r.config.point.clone(), r.config.method))
-            .or_default()
-            .push(r);
-    }
-    groups
+    groups(results)
         .into_iter()
         .map(|((point, method), rs)| {
-            let mut steps: Vec<usize> = rs
-                .iter()
-                .flat_map(|r| r.curve.iter().map(|c| c.step))
-                .collect();
-            steps.sort_unstable();
-            steps.dedup();
-            let series = steps
+            let curves: Vec<&[EvalMetrics]> = rs.iter().map(|r| r.curve.as_slice()).collect();
+            let series = by_step(&curves)
                 .into_iter()
-                .filter_map(|step| {
-                    let at: Vec<_> = rs
-                        .iter()
-                        .filter_map(|r| r.curve.iter().find(|c| c.step == step))
-                        .collect();
+                .filter_map(|(step, at)| {
                     let reward = Stat::of(&at.iter().map(|c| c.reward).collect::<Vec<_>>())?;
                     let dtw = Stat::of(&at.iter().filter_map(|c| c.dtw).collect::<Vec<_>>());
                     Some((step, reward, dtw))
                 })
                 .collect();
-            let label = if point.is_empty() {
-                method.as_str().to_string()
-            } else {
-                format!("{} [{}]", method.as_str(), point.join(", "))
-            };
-            (label, series)
+            (row_label(method.as_str(), &point), series)
         })
         .collect()
 }

@@ -70,11 +70,7 @@ impl JobConfig {
 
     /// Row label in tables: the method, and the sweep point if any.
     pub fn row_label(&self) -> String {
-        if self.point.is_empty() {
-            self.method.as_str().to_string()
-        } else {
-            format!("{} [{}]", self.method.as_str(), self.point.join(", "))
-        }
+        crate::report::row_label(self.method.as_str(), &self.point)
     }
 }
 
@@ -99,7 +95,7 @@ pub struct JobResult {
     pub wall_s: f64,
     /// dqaas version.
     pub dqaas_version: String,
-    /// Git revision of the working tree the run started in (`unknown` outside git).
+    /// Git revision dqaas was built from (`unknown` outside git).
     pub git_rev: String,
 }
 
@@ -214,7 +210,7 @@ pub fn run_job(
         target_steps_per_s: sps,
         wall_s: start.elapsed().as_secs_f64(),
         dqaas_version: env!("CARGO_PKG_VERSION").into(),
-        git_rev: git_rev(),
+        git_rev: env!("BUILD_GIT_REVISION").into(),
     }
 }
 
@@ -278,15 +274,4 @@ pub fn target_task<'a>(
         demos: Some(data),
         eval_initials: Vec::new(),
     })
-}
-
-/// The short git revision of the current directory's repository, or `unknown`.
-pub fn git_rev() -> String {
-    std::process::Command::new("git")
-        .args(["rev-parse", "--short", "HEAD"])
-        .output()
-        .ok()
-        .filter(|o| o.status.success())
-        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-        .unwrap_or_else(|| "unknown".into())
 }
