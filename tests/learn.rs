@@ -297,3 +297,13 @@ fn a_diverging_loss_stops_the_job_naming_phase_step_and_term() {
         "{msg}"
     );
 }
+
+#[test]
+fn learning_from_scratch_waits_for_the_first_finished_episode() {
+    // No demonstrations: the replay is empty until an episode ends, whatever the seed.
+    for seed in 0..6 {
+        let (_, out) =
+            dqaas::demo::learned::train_chase_expert(ChaseConfig::default(), 64, seed).unwrap();
+        assert_eq!(out.checkpoints.len(), 2, "seed {seed}");
+    }
+}

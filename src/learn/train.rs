@@ -537,7 +537,8 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
             }
             self.timings.env += t1.elapsed().as_secs_f64();
             pending += active;
-            while pending >= self.cfg.update_every.max(1) {
+            // Without demonstrations the buffer fills only as episodes end: updates wait.
+            while pending >= self.cfg.update_every.max(1) && self.replay.transitions() > 0 {
                 pending -= self.cfg.update_every.max(1);
                 self.update("target training")?;
             }

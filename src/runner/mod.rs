@@ -67,11 +67,47 @@ pub struct RunSummary {
     pub failed: usize,
 }
 
+/// Warns about job files of the same experiments that these jobs do not include (an
+/// earlier version of the spec): the reports aggregate every job file in the directory.
+fn warn_stale(jobs: &[JobConfig], out: &Path) {
+    let mut by_experiment: std::collections::BTreeMap<&str, std::collections::BTreeSet<&str>> =
+        Default::default();
+    for j in jobs {
+        by_experiment
+            .entry(&j.experiment)
+            .or_default()
+            .insert(&j.id);
+    }
+    for (experiment, ids) in by_experiment {
+        let store = Store::new(out, experiment);
+        let Ok(entries) = std::fs::read_dir(store.dir.join("jobs")) else {
+            continue;
+        };
+        let stale = entries
+            .flatten()
+            .filter(|e| {
+                e.path()
+                    .file_stem()
+                    .and_then(|s| s.to_str())
+                    .is_some_and(|id| !ids.contains(id))
+            })
+            .count();
+        if stale > 0 {
+            eprintln!(
+                "warning: {} holds {stale} job files that this spec does not produce (an earlier version of it?); \
+                 the reports include them: move them away or use another --out or name",
+                store.dir.join("jobs").display()
+            );
+        }
+    }
+}
+
 /// Runs `jobs` (which may span experiments) and writes every result.
 pub fn run(jobs: &[JobConfig], opts: &RunOptions) -> anyhow::Result<RunSummary> {
     let cache = opts.out.join("cache").join("demos");
     let mut summary = RunSummary::default();
     let mut todo = Vec::new();
+    warn_stale(jobs, &opts.out);
     for j in jobs {
         let store = Store::new(&opts.out, &j.experiment);
         if !opts.fresh && store.finished(&j.id).is_some() {
