@@ -16,26 +16,36 @@ fn chase_task(data: &dqaas::demo::Dataset) -> Task<'_, Chase> {
     }
 }
 
-#[test]
-fn every_method_runs_both_phases_with_finite_metrics() {
-    let data = record_chase(
+/// Scripted chase demonstrations, split as the paper does.
+fn scripted_demos(episodes: usize, seed: u64) -> dqaas::demo::Dataset {
+    record_chase(
         ChaseConfig::default(),
         &mut ScriptedChase,
         "scripted",
-        60,
-        SplitSizes::paper(60),
-        4,
+        episodes,
+        SplitSizes::paper(episodes),
+        seed,
     )
-    .unwrap();
-    let cfg = LearnerConfig {
-        train: TrainConfig {
-            pretrain_updates: 20,
-            target_steps: 400,
-            eval_every: 200,
-            ..TrainConfig::default()
-        },
+    .unwrap()
+}
+
+/// Default learner settings with these training budgets.
+fn learner(train: TrainConfig) -> LearnerConfig {
+    LearnerConfig {
+        train,
         ..LearnerConfig::default()
-    };
+    }
+}
+
+#[test]
+fn every_method_runs_both_phases_with_finite_metrics() {
+    let data = scripted_demos(60, 4);
+    let cfg = learner(TrainConfig {
+        pretrain_updates: 20,
+        target_steps: 400,
+        eval_every: 200,
+        ..TrainConfig::default()
+    });
     for name in MethodName::ALL {
         let method = Method::new(name, LossWeights::default());
         let mut t = Trainer::new(cfg.clone(), method, chase_task(&data), 1);
@@ -57,24 +67,13 @@ fn every_method_runs_both_phases_with_finite_metrics() {
 
 #[test]
 fn same_seed_same_numbers() {
-    let data = record_chase(
-        ChaseConfig::default(),
-        &mut ScriptedChase,
-        "scripted",
-        60,
-        SplitSizes::paper(60),
-        4,
-    )
-    .unwrap();
-    let cfg = LearnerConfig {
-        train: TrainConfig {
-            pretrain_updates: 10,
-            target_steps: 200,
-            eval_every: 200,
-            ..TrainConfig::default()
-        },
-        ..LearnerConfig::default()
-    };
+    let data = scripted_demos(60, 4);
+    let cfg = learner(TrainConfig {
+        pretrain_updates: 10,
+        target_steps: 200,
+        eval_every: 200,
+        ..TrainConfig::default()
+    });
     let method = Method::new(MethodName::Dqaas, LossWeights::default());
     let run = |seed| {
         Trainer::new(cfg.clone(), method, chase_task(&data), seed)
@@ -159,22 +158,19 @@ fn dqn_converges_to_the_optimal_q_values_of_a_chain() {
         demos: None,
         eval_initials: vec![vec![0.0]],
     };
-    let cfg = LearnerConfig {
-        train: TrainConfig {
-            gamma: 0.9,
-            lr: 2e-3,
-            target_steps: 12_000,
-            eval_every: 12_000,
-            update_every: 2,
-            target_update: 100,
-            parallel_envs: 4,
-            epsilon_start: 1.0,
-            epsilon_end: 0.3,
-            epsilon_decay_steps: 6000,
-            ..TrainConfig::default()
-        },
-        ..LearnerConfig::default()
-    };
+    let cfg = learner(TrainConfig {
+        gamma: 0.9,
+        lr: 2e-3,
+        target_steps: 12_000,
+        eval_every: 12_000,
+        update_every: 2,
+        target_update: 100,
+        parallel_envs: 4,
+        epsilon_start: 1.0,
+        epsilon_end: 0.3,
+        epsilon_decay_steps: 6000,
+        ..TrainConfig::default()
+    });
     let mut t = Trainer::new(
         cfg,
         Method::new(
@@ -212,15 +208,7 @@ fn dqn_converges_to_the_optimal_q_values_of_a_chain() {
 
 #[test]
 fn dqas_pretraining_reproduces_the_demonstrated_actions() {
-    let data = record_chase(
-        ChaseConfig::default(),
-        &mut ScriptedChase,
-        "scripted",
-        300,
-        SplitSizes::paper(300),
-        2,
-    )
-    .unwrap();
+    let data = scripted_demos(300, 2);
     let cfg = LearnerConfig {
         train: TrainConfig {
             pretrain_updates: 3000,
@@ -262,24 +250,13 @@ fn dqas_pretraining_reproduces_the_demonstrated_actions() {
 
 #[test]
 fn a_diverging_loss_stops_the_job_naming_phase_step_and_term() {
-    let data = record_chase(
-        ChaseConfig::default(),
-        &mut ScriptedChase,
-        "scripted",
-        60,
-        SplitSizes::paper(60),
-        4,
-    )
-    .unwrap();
-    let cfg = LearnerConfig {
-        train: TrainConfig {
-            pretrain_updates: 50,
-            target_steps: 0,
-            lr: 1e38,
-            ..TrainConfig::default()
-        },
-        ..LearnerConfig::default()
-    };
+    let data = scripted_demos(60, 4);
+    let cfg = learner(TrainConfig {
+        pretrain_updates: 50,
+        target_steps: 0,
+        lr: 1e38,
+        ..TrainConfig::default()
+    });
     let mut t = Trainer::new(
         cfg,
         Method::new(MethodName::Dqfd, LossWeights::default()),
