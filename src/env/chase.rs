@@ -9,8 +9,9 @@
 //! `v' = v (1 - damping) + (u / mass) speed dt`, `p' = p + v' dt`.
 //!
 //! Rewards: a predator gets +1 when it captures the prey (distance < 0.1) and -1 when it
-//! leaves the arena; the prey gets -1 when captured or out. Predators do not share
-//! rewards. An episode ends on a capture, on any agent leaving the arena, or after
+//! leaves the arena; the prey gets -1 when captured and -1 when out (each event counts, so
+//! -2 when both happen in one step, as a predator that captures while leaving gets 0).
+//! Predators do not share rewards. An episode ends on a capture, on any agent leaving the arena, or after
 //! `max_steps` steps.
 //!
 //! Observation of agent `i` (18 values; "frame" is `i`'s relative frame, whose x-axis
