@@ -50,10 +50,13 @@ impl Progress {
         let bar = self.multi.as_ref().map(|m| {
             let b = m.add(ProgressBar::new(job.settings.train.target_steps as u64));
             b.set_style(
-                ProgressStyle::with_template("{msg:>40} checkpoint at {pos} steps")
-                    .expect("template"),
+                ProgressStyle::with_template(
+                    "{spinner} {msg:>40} {elapsed:>4} [{bar:20}] last checkpoint at {pos}/{len} steps",
+                )
+                .expect("template"),
             );
             b.set_message(label.clone());
+            b.enable_steady_tick(std::time::Duration::from_millis(250));
             b
         });
         if bar.is_none() {
