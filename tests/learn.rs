@@ -139,9 +139,6 @@ impl dqaas::env::MultiAgentEnv for Chain {
     fn velocities(&self, out: &mut [f64]) {
         out[0] = 0.0;
     }
-    fn steps(&self) -> usize {
-        self.t
-    }
 }
 
 struct Nobody;

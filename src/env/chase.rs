@@ -346,10 +346,6 @@ impl MultiAgentEnv for Chase {
     fn velocities(&self, out: &mut [f64]) {
         out[..6].copy_from_slice(self.state.vel.as_flattened());
     }
-
-    fn steps(&self) -> usize {
-        self.state.t
-    }
 }
 
 /// Many chase episodes stepped together (evaluation, demonstration recording and

@@ -69,7 +69,4 @@ pub trait MultiAgentEnv {
 
     /// Writes every agent's velocity (same layout as [`Self::positions`]).
     fn velocities(&self, out: &mut [f64]);
-
-    /// Steps taken since the last reset.
-    fn steps(&self) -> usize;
 }
