@@ -3,7 +3,7 @@
 //! (`dqaas::bench`), so the two always measure the same code.
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
-use dqaas::bench::{DtwWorkload, EnvWorkload};
+use dqaas::bench::{DtwWorkload, EnvWorkload, UpdateWorkload};
 use dqaas::demo::expert::ScriptedChase;
 use dqaas::demo::format;
 use dqaas::demo::record::{record_chase, SplitSizes};
@@ -25,6 +25,19 @@ fn dtw_align(c: &mut Criterion) {
         g.bench_function(format!("align_{n}x{m}x{d}"), |b| {
             b.iter(|| black_box(w.run()))
         });
+    }
+    g.finish();
+}
+
+fn update(c: &mut Criterion) {
+    let mut g = c.benchmark_group("update_2_agents");
+    g.sample_size(20);
+    for (name, n) in [
+        ("32_transitions", 32),
+        ("32_episodes_x_150_steps", 32 * 150),
+    ] {
+        let mut w = UpdateWorkload::new(n);
+        g.bench_function(name, |b| b.iter(|| w.run()));
     }
     g.finish();
 }
@@ -54,6 +67,6 @@ fn demo_load(c: &mut Criterion) {
 criterion_group! {
     name = benches;
     config = Criterion::default();
-    targets = env_step, dtw_align, demo_load
+    targets = env_step, dtw_align, update, demo_load
 }
 criterion_main!(benches);
