@@ -203,33 +203,22 @@ fn extends_chain(path: &Path) -> Result<Vec<PathBuf>, SpecError> {
         let Some(base) = table.get("extends") else {
             break;
         };
+        let bad = |message: String| SpecError::new(Some(&current), Some("extends".into()), message);
         let Some(base) = base.as_str() else {
-            return Err(SpecError::new(
-                Some(&current),
-                Some("extends".into()),
-                format!("expected a file path string, found {base}"),
-            ));
+            return Err(bad(format!("expected a file path string, found {base}")));
         };
         let next = current.parent().unwrap_or(Path::new(".")).join(base);
         if chain.iter().any(|p| same_file(p, &next)) {
-            return Err(SpecError::new(
-                Some(&current),
-                Some("extends".into()),
-                format!(
-                    "{} is already in the extends chain (a cycle)",
-                    next.display()
-                ),
-            ));
+            return Err(bad(format!(
+                "{} is already in the extends chain (a cycle)",
+                next.display()
+            )));
         }
         if !next.exists() {
-            return Err(SpecError::new(
-                Some(&current),
-                Some("extends".into()),
-                format!(
-                    "expected an existing spec file, found {} (no such file)",
-                    next.display()
-                ),
-            ));
+            return Err(bad(format!(
+                "expected an existing spec file, found {} (no such file)",
+                next.display()
+            )));
         }
         chain.insert(0, next.clone());
         current = next;

@@ -139,6 +139,8 @@ pub struct Spec {
     pub seeds: Seeds,
     /// Base seed mixed into every job's seed.
     pub seed: u64,
+    // The sections below repeat `Settings` field by field: `#[serde(flatten)]` would
+    // silently disable `deny_unknown_fields`, and unknown keys must stay errors.
     /// `[task]`.
     pub task: TaskSpec,
     /// `[demos]`.
@@ -239,31 +241,19 @@ impl Settings {
         ] {
             need(v.is_finite() && v >= 0.0, k, "a number >= 0", v.to_string());
         }
-        need(
-            self.network.hidden > 0,
-            "network.hidden",
-            "at least 1",
-            self.network.hidden.to_string(),
-        );
-        need(
-            self.network.head_hidden > 0,
-            "network.head_hidden",
-            "at least 1",
-            self.network.head_hidden.to_string(),
-        );
+        for (k, v) in [
+            ("network.hidden", self.network.hidden),
+            ("network.head_hidden", self.network.head_hidden),
+        ] {
+            need(v > 0, k, "at least 1", v.to_string());
+        }
         let r = &self.replay;
-        need(
-            r.capacity > 0,
-            "replay.capacity",
-            "at least 1",
-            r.capacity.to_string(),
-        );
-        need(
-            r.batch_size > 0,
-            "replay.batch_size",
-            "at least 1",
-            r.batch_size.to_string(),
-        );
+        for (k, v) in [
+            ("replay.capacity", r.capacity),
+            ("replay.batch_size", r.batch_size),
+        ] {
+            need(v > 0, k, "at least 1", v.to_string());
+        }
         need(
             (0.0..=1.0).contains(&r.alpha),
             "replay.alpha",
@@ -301,30 +291,14 @@ impl Settings {
             positive,
             tr.lr.to_string(),
         );
-        need(
-            tr.eval_every > 0,
-            "train.eval_every",
-            "at least 1",
-            tr.eval_every.to_string(),
-        );
-        need(
-            tr.update_every > 0,
-            "train.update_every",
-            "at least 1",
-            tr.update_every.to_string(),
-        );
-        need(
-            tr.target_update > 0,
-            "train.target_update",
-            "at least 1",
-            tr.target_update.to_string(),
-        );
-        need(
-            tr.parallel_envs > 0,
-            "train.parallel_envs",
-            "at least 1",
-            tr.parallel_envs.to_string(),
-        );
+        for (k, v) in [
+            ("train.eval_every", tr.eval_every),
+            ("train.update_every", tr.update_every),
+            ("train.target_update", tr.target_update),
+            ("train.parallel_envs", tr.parallel_envs),
+        ] {
+            need(v > 0, k, "at least 1", v.to_string());
+        }
         for (k, v) in [
             ("train.epsilon_start", tr.epsilon_start),
             ("train.epsilon_end", tr.epsilon_end),
