@@ -1,6 +1,6 @@
 //! Criterion benches of the hot paths. `dqaas bench` times the same workloads
+//! (`dqaas::bench`) with the same allocator, so the two always measure the same code.
 #![allow(missing_docs)] // criterion_group! generates an undocumented function.
-//! (`dqaas::bench`), so the two always measure the same code.
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use dqaas::bench::{DtwWorkload, EnvWorkload, UpdateWorkload};
@@ -9,6 +9,9 @@ use dqaas::demo::format;
 use dqaas::demo::record::{record_chase, SplitSizes};
 use dqaas::env::chase::ChaseConfig;
 use std::hint::black_box;
+
+#[global_allocator]
+static ALLOC: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn env_step(c: &mut Criterion) {
     let mut g = c.benchmark_group("chase_env");

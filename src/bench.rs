@@ -136,7 +136,7 @@ pub fn dtw_us_per_call(n: usize, m: usize, d: usize, seconds: f64) -> f64 {
 /// a random batch of `n` transitions, with the anchor's losses (Double-DQN TD +
 /// cross-entropy action supervision, gradient clipping).
 pub struct UpdateWorkload {
-    agents: Vec<crate::learn::agent::Agent>,
+    learner: crate::learn::learner::Learner,
     batch: crate::learn::replay::Batch,
     method: crate::learn::method::Method,
 }
@@ -149,11 +149,8 @@ impl UpdateWorkload {
         use crate::learn::qnet::QNetConfig;
         let (k, d, a) = (2, OBS_DIM + N_ACTIONS, N_ACTIONS);
         let mut rng = ChaCha8Rng::seed_from_u64(2);
-        let agents = (0..k)
-            .map(|i| {
-                crate::learn::agent::Agent::new(i, &QNetConfig::default(), d, a, 1e-4, &mut rng)
-            })
-            .collect();
+        let learner =
+            crate::learn::learner::Learner::new(&QNetConfig::default(), k, d, a, 1e-4, &mut rng);
         // `n` transitions laid out as in an episode batch of length-150 episodes.
         let len = n.min(150);
         let episodes = n / len;
@@ -178,7 +175,7 @@ impl UpdateWorkload {
         let mut method = Method::new(MethodName::Dqas, LossWeights::default());
         method.l2 = false;
         Self {
-            agents,
+            learner,
             batch,
             method,
         }
@@ -186,11 +183,9 @@ impl UpdateWorkload {
 
     /// One update of every agent.
     pub fn run(&mut self) {
-        for agent in &mut self.agents {
-            agent
-                .update(&self.batch, &self.method, 0.9)
-                .expect("finite losses");
-        }
+        self.learner
+            .update(&self.batch, &self.method, 0.9)
+            .expect("finite losses");
     }
 }
 

@@ -5,6 +5,11 @@ mod cli;
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+/// mimalloc keeps freed tensor buffers for reuse; the system allocator hands them back to
+/// the kernel and page-faults them in again on every update.
+#[global_allocator]
+static ALLOC: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// Deep Q-learning with adaptive action supervision from multi-agent demonstrations.
 #[derive(Parser)]
 #[command(name = "dqaas", version, about, long_about = None)]

@@ -186,13 +186,13 @@ fn dqn_converges_to_the_optimal_q_values_of_a_chain() {
         1.0,
         "the greedy policy walks to the end"
     );
-    let agent = &t.agents()[0];
+    let nets = t.networks();
     for s in 0..4 {
         // Input: one-hot state, then the one-hot last action (moved right).
         let mut input = vec![0.0f32; 7];
         input[s] = 1.0;
         input[5 + 1] = 1.0;
-        let q = agent.q_values(&input);
+        let q = nets.q_values(&input);
         let right = 0.9f32.powi(3 - s as i32);
         assert!(
             (q[1] - right).abs() < 0.1,
@@ -227,14 +227,18 @@ fn dqas_pretraining_reproduces_the_demonstrated_actions() {
     for &i in &data.split.pretrain_train {
         let stored = dqaas::learn::train::stored_demo(&data.episodes[i], &spec, &[0, 1]);
         let d = spec.obs_dim + spec.n_actions;
-        for (k, agent) in t.agents().iter().enumerate() {
-            let inputs: Vec<f32> = (0..stored.len)
-                .flat_map(|s| stored.inputs[(s * 2 + k) * d..(s * 2 + k + 1) * d].to_vec())
-                .collect();
-            for (s, a) in agent.greedy(&inputs).into_iter().enumerate() {
-                agree += usize::from(a == stored.actions[s * 2 + k] as usize);
-                total += 1;
-            }
+        // Both agents' inputs, agent-major.
+        let inputs: Vec<f32> = (0..2)
+            .flat_map(|k| {
+                (0..stored.len)
+                    .flat_map(move |s| (s * 2 + k) * d..(s * 2 + k + 1) * d)
+                    .map(|i| stored.inputs[i])
+            })
+            .collect();
+        for (j, a) in t.networks().greedy(&inputs).into_iter().enumerate() {
+            let (k, s) = (j / stored.len, j % stored.len);
+            agree += usize::from(a == stored.actions[s * 2 + k] as usize);
+            total += 1;
         }
     }
     let share = agree as f64 / total as f64;

@@ -13,29 +13,32 @@ use burn::tensor::Device;
 use rand::SeedableRng;
 use std::path::{Path, PathBuf};
 
-/// Greedy play of one network per agent (input: observation + one-hot last action).
+/// Bumped whenever training the expert gives other networks for the same settings, so
+/// that demonstrations cached by an earlier version are not reused.
+pub const EXPERT_VERSION: u32 = 2;
+
+/// Greedy play of one network per chase agent (input: observation + one-hot last
+/// action), stacked in one [`QNet`] of `N_AGENTS` agents.
 #[derive(Clone, Debug)]
 pub struct LearnedChase {
-    nets: Vec<QNet>,
+    nets: QNet,
 }
 
 impl LearnedChase {
-    /// Plays `nets[i]` for agent `i`.
-    pub fn new(nets: Vec<QNet>) -> Self {
-        assert_eq!(nets.len(), N_AGENTS, "one network per chase agent");
+    /// Plays agent `i`'s network of `nets` for agent `i`.
+    pub fn new(nets: QNet) -> Self {
+        assert_eq!(nets.agents(), N_AGENTS, "one network per chase agent");
         Self { nets }
     }
 
     /// The networks.
-    pub fn networks(&self) -> &[QNet] {
+    pub fn networks(&self) -> &QNet {
         &self.nets
     }
 
-    /// The files `save` writes next to a dataset `path` (`x.dqd` -> `x.expert-<i>.bpk`).
-    pub fn files(path: &Path) -> Vec<PathBuf> {
-        (0..N_AGENTS)
-            .map(|i| path.with_extension(format!("expert-{i}.bpk")))
-            .collect()
+    /// The file `save` writes next to a dataset `path` (`x.dqd` -> `x.expert.bpk`).
+    pub fn file(path: &Path) -> PathBuf {
+        path.with_extension("expert.bpk")
     }
 
     /// Saves the networks next to the dataset `path`.
@@ -43,42 +46,48 @@ impl LearnedChase {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir)?;
         }
-        for (net, file) in self.nets.iter().zip(Self::files(path)) {
-            net.clone()
-                .save_file(&file)
-                .map_err(|e| anyhow::anyhow!("saving {}: {e:?}", file.display()))?;
-        }
-        Ok(())
+        let file = Self::file(path);
+        self.nets
+            .clone()
+            .save_file(&file)
+            .map_err(|e| anyhow::anyhow!("saving {}: {e:?}", file.display()))
     }
 
     /// Loads the networks saved next to the dataset `path`.
     pub fn load(path: &Path) -> anyhow::Result<Self> {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-        let device = Device::flex();
-        let nets = Self::files(path)
-            .into_iter()
-            .map(|file| {
-                QNet::new(&QNetConfig::default(), OBS_DIM + N_ACTIONS, N_ACTIONS, &mut rng, &device)
-                    .try_load_file(&file)
-                    .map_err(|e| anyhow::anyhow!("{}: cannot load the expert network ({e:?}); regenerate the demonstrations with `dqaas demos chase --expert dqn`", file.display()))
-            })
-            .collect::<anyhow::Result<Vec<_>>>()?;
+        let file = Self::file(path);
+        let template = QNet::new(
+            &QNetConfig::default(),
+            N_AGENTS,
+            OBS_DIM + N_ACTIONS,
+            N_ACTIONS,
+            &mut rng,
+            &Device::flex(),
+        );
+        let nets = template.try_load_file(&file).map_err(|e| {
+            anyhow::anyhow!(
+                "{}: cannot load the expert networks ({e:?}); regenerate the demonstrations \
+                 with `dqaas demos chase --expert dqn`",
+                file.display()
+            )
+        })?;
         Ok(Self::new(nets))
     }
 }
 
 impl Policy<Chase> for LearnedChase {
     fn act(&mut self, envs: &[&Chase], last: &[Vec<Option<usize>>], actions: &mut [usize]) {
-        let d = OBS_DIM + N_ACTIONS;
         let mut obs = vec![0.0f32; OBS_DIM];
-        for (i, net) in self.nets.iter().enumerate() {
-            let mut inputs = Vec::with_capacity(envs.len() * d);
+        let mut inputs = Vec::with_capacity(N_AGENTS * envs.len() * (OBS_DIM + N_ACTIONS));
+        for i in 0..N_AGENTS {
             for (env, l) in envs.iter().zip(last) {
                 input_of(*env, i, l[i], N_ACTIONS, &mut obs, &mut inputs);
             }
-            for (e, a) in net.greedy(&inputs, d).into_iter().enumerate() {
-                actions[e * N_AGENTS + i] = a;
-            }
+        }
+        // Greedy actions come agent-major; `actions` is episode-major.
+        for (j, a) in self.nets.greedy(&inputs).into_iter().enumerate() {
+            actions[(j % envs.len()) * N_AGENTS + j / envs.len()] = a;
         }
     }
 }
@@ -123,10 +132,5 @@ pub fn train_chase_expert(
     let method = Method::new(MethodName::Dqn, LossWeights::default());
     let mut trainer = Trainer::new(config, method, task, seed);
     let out = trainer.run(&mut |_, _| {})?;
-    let nets = trainer
-        .agents()
-        .iter()
-        .map(|a| a.network().clone())
-        .collect();
-    Ok((LearnedChase::new(nets), out))
+    Ok((LearnedChase::new(trainer.networks().clone()), out))
 }

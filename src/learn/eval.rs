@@ -43,7 +43,7 @@ pub struct Rollout {
 /// for the other agents) from every initial state in `initials`, all at once so the
 /// networks see one batch per step.
 pub fn rollouts<E: MultiAgentEnv + Clone>(
-    nets: &[&QNet],
+    nets: &QNet,
     task: &mut Task<E>,
     initials: &[Vec<f64>],
 ) -> Vec<Rollout> {
@@ -76,9 +76,10 @@ pub fn rollouts<E: MultiAgentEnv + Clone>(
     let (mut rewards, mut pos) = (vec![0.0f32; na], vec![0.0; na * pd]);
     let mut obs = vec![0.0f32; spec.obs_dim];
     while !running.is_empty() {
-        let mut chosen = vec![vec![0usize; task.learners.len()]; running.len()];
-        for (li, (&agent_idx, net)) in task.learners.iter().zip(nets).enumerate() {
-            let mut inputs = Vec::with_capacity(running.len() * input_dim);
+        let k = task.learners.len();
+        let mut chosen = vec![vec![0usize; k]; running.len()];
+        let mut inputs = Vec::with_capacity(k * running.len() * input_dim);
+        for &agent_idx in &task.learners {
             for &e in &running {
                 input_of(
                     &envs[e],
@@ -89,9 +90,9 @@ pub fn rollouts<E: MultiAgentEnv + Clone>(
                     &mut inputs,
                 );
             }
-            for (r, act) in net.greedy(&inputs, input_dim).into_iter().enumerate() {
-                chosen[r][li] = act;
-            }
+        }
+        for (i, act) in nets.greedy(&inputs).into_iter().enumerate() {
+            chosen[i % running.len()][i / running.len()] = act;
         }
         let mut still = Vec::with_capacity(running.len());
         let refs: Vec<&E> = running.iter().map(|&e| &envs[e]).collect();
@@ -132,7 +133,7 @@ pub fn rollouts<E: MultiAgentEnv + Clone>(
 /// episodes, or the task's evaluation states without demonstrations), after `step`
 /// target steps.
 pub fn evaluate<E: MultiAgentEnv + Clone>(
-    nets: &[&QNet],
+    nets: &QNet,
     task: &mut Task<E>,
     indices: &[usize],
     step: usize,

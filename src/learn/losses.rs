@@ -1,27 +1,48 @@
 //! The paper's losses, one function each. Every function takes the online Q-values of a
-//! batch of transitions and returns a scalar tensor, so a method is a weighted sum of
-//! them (Eq. 7, [`total_loss`]).
+//! batch of transitions of every learning agent and returns one loss per agent, so a
+//! method is a weighted sum of them (Eq. 7, [`total_loss`]).
 //!
-//! Shapes: `q` is `[N, A]`; actions are `[N, 1]` integer tensors; per-transition values
-//! are `[N]`. Sums over time in the paper become means over the batch here (the scale is
-//! absorbed by the learning rate); masked means divide by the number of transitions that
-//! have an expert action.
+//! Shapes: `q` is `[K, N, A]` (agents, rows, actions); actions are `[K, N, 1]` integer
+//! tensors; per-transition values are `[K, N]`; losses are `[K]`. Sums over time in the
+//! paper become means over the batch here (the scale is absorbed by the learning rate);
+//! masked means divide by the number of transitions that have an expert action.
 
 use burn::tensor::activation::log_softmax;
 use burn::tensor::{Int, Tensor};
 
+/// `[K, N, 1]` -> `[K, N]`.
+fn squeeze(t: Tensor<3>) -> Tensor<2> {
+    t.squeeze_dim::<2>(2)
+}
+
+/// Sum over rows: `[K, N]` -> `[K]`.
+fn per_agent(t: Tensor<2>) -> Tensor<1> {
+    let k = t.dims()[0];
+    t.sum_dim(1).reshape([k])
+}
+
 /// Eq. 2 target: `y = r + gamma (1 - done) Q(s', argmax_a Q(s', a; theta); theta')`.
-/// `online_next` and `target_next` are the online and target networks' Q-values at `s'`
-/// (both without gradient).
+/// `online` and `target` are the online and target networks' Q-values (both without
+/// gradient) of every row of a batch in row layout, where the next state of row `t` is
+/// row `t + 1` (see [`crate::learn::replay::Batch`]); the last row has no next state and
+/// gets `y = r`.
 pub fn double_dqn_target(
-    online_next: Tensor<2>,
-    target_next: Tensor<2>,
-    rewards: Tensor<1>,
-    not_done: Tensor<1>,
+    online: Tensor<3>,
+    target: Tensor<3>,
+    rewards: Tensor<2>,
+    not_done: Tensor<2>,
     gamma: f32,
-) -> Tensor<1> {
-    let a_max = online_next.argmax(1);
-    let q_next = target_next.gather(1, a_max).squeeze_dim::<1>(1);
+) -> Tensor<2> {
+    let a_max = online.argmax(2);
+    let q_best = squeeze(target.gather(2, a_max));
+    let [k, n] = q_best.dims();
+    let q_next = Tensor::cat(
+        vec![
+            q_best.narrow(1, 1, n - 1),
+            Tensor::zeros([k, 1], &rewards.device()),
+        ],
+        1,
+    );
     rewards + q_next * not_done * gamma
 }
 
@@ -29,50 +50,49 @@ pub fn double_dqn_target(
 /// divided by the `n` transitions (rows with `w = 0` carry no transition). Also returns
 /// the TD errors `y - Q(s, a)` (for replay priorities).
 pub fn td_loss(
-    q: Tensor<2>,
-    actions: Tensor<2, Int>,
-    y: Tensor<1>,
-    weights: Tensor<1>,
+    q: Tensor<3>,
+    actions: Tensor<3, Int>,
+    y: Tensor<2>,
+    weights: Tensor<2>,
     n: f32,
-) -> (Tensor<1>, Tensor<1>) {
-    let q_taken = q.gather(1, actions).squeeze_dim::<1>(1);
-    let td = y - q_taken;
-    let loss = (td.clone().powi_scalar(2) * weights.clone()).sum() / n.max(1.0);
+) -> (Tensor<1>, Tensor<2>) {
+    let td = y - squeeze(q.gather(2, actions));
+    let loss = per_agent(td.clone().powi_scalar(2) * weights.clone()) / n.max(1.0);
     (loss, (td * weights.sign()).detach())
 }
 
 /// Eq. 3: large-margin classification
 /// `max_a [Q(s, a) + l(a_E, a)] - Q(s, a_E)`, with `l = margin` for `a != a_E`, 0 otherwise.
-/// `expert_onehot` is `[N, A]`; `has_expert` masks transitions without an expert action.
+/// `expert_onehot` is `[K, N, A]`; `expert_weight` is `1 / n_E` on the `n_E` rows of an
+/// agent that have an expert action and 0 elsewhere, so the sum is the masked mean.
 pub fn margin_loss(
-    q: Tensor<2>,
-    expert: Tensor<2, Int>,
-    expert_onehot: Tensor<2>,
-    has_expert: Tensor<1>,
-    n_expert: f32,
+    q: Tensor<3>,
+    expert: Tensor<3, Int>,
+    expert_onehot: Tensor<3>,
+    expert_weight: Tensor<2>,
     margin: f32,
 ) -> Tensor<1> {
     let margins = expert_onehot.neg().add_scalar(1.0) * margin;
-    let best = (q.clone() + margins).max_dim(1).squeeze_dim::<1>(1);
-    let q_expert = q.gather(1, expert).squeeze_dim::<1>(1);
-    ((best - q_expert) * has_expert).sum() / n_expert.max(1.0)
+    let best = squeeze((q.clone() + margins).max_dim(2));
+    let q_expert = squeeze(q.gather(2, expert));
+    per_agent((best - q_expert) * expert_weight)
 }
 
 /// Eq. 4 (and Eq. 6 with adapted targets): action supervision, the cross-entropy
-/// `-a_E . log softmax(q_s)` of the Q-values against the expert action.
+/// `-a_E . log softmax(q_s)` of the Q-values against the expert action (masked mean with
+/// `expert_weight` as in [`margin_loss`]).
 pub fn action_supervision_loss(
-    q: Tensor<2>,
-    expert: Tensor<2, Int>,
-    has_expert: Tensor<1>,
-    n_expert: f32,
+    q: Tensor<3>,
+    expert: Tensor<3, Int>,
+    expert_weight: Tensor<2>,
 ) -> Tensor<1> {
-    let log_p = log_softmax(q, 1).gather(1, expert).squeeze_dim::<1>(1);
-    (log_p * has_expert).sum().neg() / n_expert.max(1.0)
+    let log_p = squeeze(log_softmax(q, 2).gather(2, expert));
+    per_agent(log_p * expert_weight).neg()
 }
 
 /// Eq. 7: `J = lambda_td J_DQ + lambda_sup J_sup + lambda_l2 J_L2`, where `J_sup` is the
 /// margin (Eq. 3) or the action-supervision (Eq. 4/6) loss and `J_L2` the sum of squared
-/// network parameters.
+/// network parameters, per agent.
 pub fn total_loss(
     td: Tensor<1>,
     sup: Option<Tensor<1>>,
@@ -94,19 +114,25 @@ mod tests {
     use super::*;
     use burn::tensor::{Device, TensorData};
 
+    // One agent unless a test says otherwise: `[1, N]` rows, `[1, N, A]` Q-values.
     fn t1(v: &[f32]) -> Tensor<1> {
         Tensor::from_data(TensorData::new(v.to_vec(), [v.len()]), &Device::flex())
     }
-    fn t2(v: &[f32], cols: usize) -> Tensor<2> {
+    fn rows(v: &[f32]) -> Tensor<2> {
+        Tensor::from_data(TensorData::new(v.to_vec(), [1, v.len()]), &Device::flex())
+    }
+    fn q3(v: &[f32], agents: usize, cols: usize) -> Tensor<3> {
+        let n = v.len() / (agents * cols);
         Tensor::from_data(
-            TensorData::new(v.to_vec(), [v.len() / cols, cols]),
+            TensorData::new(v.to_vec(), [agents, n, cols]),
             &Device::flex(),
         )
     }
-    fn col(v: &[i64]) -> Tensor<2, Int> {
-        Tensor::from_data(TensorData::new(v.to_vec(), [v.len(), 1]), &Device::flex())
+    fn col(v: &[i64], agents: usize) -> Tensor<3, Int> {
+        let n = v.len() / agents;
+        Tensor::from_data(TensorData::new(v.to_vec(), [agents, n, 1]), &Device::flex())
     }
-    fn vals(t: Tensor<1>) -> Vec<f32> {
+    fn vals<const D: usize>(t: Tensor<D>) -> Vec<f32> {
         t.into_data().try_into_vec::<f32>().unwrap()
     }
     fn close(a: f32, b: f32) {
@@ -115,25 +141,26 @@ mod tests {
 
     #[test]
     fn double_dqn_target_takes_the_online_argmax_from_the_target_net() {
-        // argmax of the online net: [1, 0]; target values there: [20, 30].
+        // Next states are rows 1 and 2: online argmax [1, 0], target values there [40, 50];
+        // row 2 has no next state.
         let y = double_dqn_target(
-            t2(&[1., 3., 2., 0.], 2),
-            t2(&[10., 20., 30., 40.], 2),
-            t1(&[1., 2.]),
-            t1(&[1., 0.]),
+            q3(&[9., 9., 1., 3., 2., 0.], 1, 2),
+            q3(&[0., 0., 30., 40., 50., 60.], 1, 2),
+            rows(&[1., 2., 3.]),
+            rows(&[1., 0., 1.]),
             0.5,
         );
-        assert_eq!(vals(y), vec![11.0, 2.0]);
+        assert_eq!(vals(y), vec![21.0, 2.0, 3.0]);
     }
 
     #[test]
     fn td_loss_is_the_weighted_squared_error_over_transitions() {
         // Q(s, a) = [2, 3]; errors [1, -2]; (1 * 1 + 0.5 * 4) / 2 = 1.5.
         let (loss, err) = td_loss(
-            t2(&[1., 2., 3., 4.], 2),
-            col(&[1, 0]),
-            t1(&[3., 1.]),
-            t1(&[1., 0.5]),
+            q3(&[1., 2., 3., 4.], 1, 2),
+            col(&[1, 0], 1),
+            rows(&[3., 1.]),
+            rows(&[1., 0.5]),
             2.0,
         );
         close(vals(loss)[0], 1.5);
@@ -143,18 +170,39 @@ mod tests {
     #[test]
     fn margin_loss_matches_eq_3() {
         // Row 1: max(1, 2.8, 3.8) - 1 = 2.8; row 2: expert already best by > margin: 0.
-        let q = t2(&[1., 2., 3., 0., 0., 5.], 3);
-        let onehot = t2(&[1., 0., 0., 0., 0., 1.], 3);
-        let loss = margin_loss(q, col(&[0, 2]), onehot, t1(&[1., 1.]), 2.0, 0.8);
+        let q = q3(&[1., 2., 3., 0., 0., 5.], 1, 3);
+        let onehot = q3(&[1., 0., 0., 0., 0., 1.], 1, 3);
+        let loss = margin_loss(q, col(&[0, 2], 1), onehot, rows(&[0.5, 0.5]), 0.8);
         close(vals(loss)[0], 1.4);
     }
 
     #[test]
     fn action_supervision_is_the_cross_entropy_of_softmax_q() {
         // -log(1/2) and -log(3/4), averaged; the third row has no expert action.
-        let q = t2(&[0., 0., 3f32.ln(), 0., 9., -9.], 2);
-        let loss = action_supervision_loss(q, col(&[0, 0, 1]), t1(&[1., 1., 0.]), 2.0);
+        let q = q3(&[0., 0., 3f32.ln(), 0., 9., -9.], 1, 2);
+        let loss = action_supervision_loss(q, col(&[0, 0, 1], 1), rows(&[0.5, 0.5, 0.]));
         close(vals(loss)[0], (2f32.ln() + (4f32 / 3.).ln()) / 2.0);
+    }
+
+    #[test]
+    fn every_agent_gets_its_own_loss() {
+        // Agent 0 as in the test above; agent 1 has one expert row: -log(1/2).
+        let q = q3(
+            &[0., 0., 3f32.ln(), 0., 9., -9., 0., 0., 1., 1., 2., 2.],
+            2,
+            2,
+        );
+        let weight = Tensor::from_data(
+            TensorData::new(vec![0.5, 0.5, 0., 0., 1., 0.], [2, 3]),
+            &Device::flex(),
+        );
+        let loss = vals(action_supervision_loss(
+            q,
+            col(&[0, 0, 1, 1, 0, 1], 2),
+            weight,
+        ));
+        close(loss[0], (2f32.ln() + (4f32 / 3.).ln()) / 2.0);
+        close(loss[1], 2f32.ln());
     }
 
     #[test]

@@ -1,8 +1,8 @@
 //! Q-learning from demonstrations: networks, replay, losses, methods, training and
 //! evaluation.
 
-pub mod agent;
 pub mod eval;
+pub mod learner;
 pub mod losses;
 pub mod method;
 pub mod qnet;

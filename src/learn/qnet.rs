@@ -1,10 +1,13 @@
-//! The per-agent Q-network: an MLP with dueling heads, as in the authors' code.
+//! The learning agents' Q-networks: one dueling MLP per agent, as in the authors' code,
+//! stored *stacked* so that every layer of every agent is one batched matrix product.
 //!
-//! `input -> hidden -> hidden` (ReLU), then a value head `hidden -> head -> 1` and an
-//! advantage head `hidden -> head -> A`, combined as `Q = V + A - mean(A)`.
+//! Per agent: `input -> hidden -> hidden` (ReLU), then a value head `hidden -> head -> 1`
+//! and an advantage head `hidden -> head -> A`, combined as `Q = V + A - mean(A)`. Each
+//! parameter tensor has a leading agent dimension, so agent `k`'s network is slice `k` of
+//! every tensor; agents share no parameters. Stacking halves the number of tensor
+//! operations (and their overhead) for two agents compared with one network each.
 
-use burn::module::{Module, Param};
-use burn::nn::Linear;
+use burn::module::{Module, Param, ParamId};
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::Rng;
@@ -29,125 +32,201 @@ impl Default for QNetConfig {
     }
 }
 
-/// Rows per block of [`QNet::forward`].
-pub const BLOCK_ROWS: usize = 1024;
-
-/// Dueling MLP Q-network of one agent.
+/// One linear layer of every agent: `y[k] = x[k] W[k] + b[k]`.
 #[derive(Module, Debug)]
-pub struct QNet {
-    fc1: Linear,
-    fc2: Linear,
-    value_hidden: Linear,
-    value_out: Linear,
-    adv_hidden: Linear,
-    adv_out: Linear,
+pub struct StackedLinear {
+    /// `[agents, d_in, d_out]`.
+    weight: Param<Tensor<3>>,
+    /// `[agents, 1, d_out]`.
+    bias: Param<Tensor<3>>,
 }
 
-/// A linear layer initialised like PyTorch's default (`U(-1/sqrt(fan_in), 1/sqrt(fan_in))`
-/// for weights and biases) from our own seeded RNG, so that initialisation is
-/// deterministic per job whatever else runs in the process.
-fn linear<R: Rng>(d_in: usize, d_out: usize, rng: &mut R, device: &Device) -> Linear {
-    let bound = 1.0 / (d_in as f32).sqrt();
-    let mut draw =
-        |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-bound..bound)).collect() };
-    let weight = TensorData::new(draw(d_in * d_out), [d_in, d_out]);
-    let bias = TensorData::new(draw(d_out), [d_out]);
-    Linear {
-        weight: Param::from_data(weight, device),
-        bias: Some(Param::from_data(bias, device)),
+impl StackedLinear {
+    /// `[agents, rows, d_in]` -> `[agents, rows, d_out]`.
+    fn forward(&self, x: Tensor<3>) -> Tensor<3> {
+        x.matmul(self.weight.val()) + self.bias.val()
+    }
+
+    /// Per agent, the sum of squared weights and biases: `[agents]`.
+    fn squared_norm(&self) -> Tensor<1> {
+        let per_agent = |t: Tensor<3>| {
+            let k = t.dims()[0];
+            t.powi_scalar(2).sum_dim(2).sum_dim(1).reshape([k])
+        };
+        per_agent(self.weight.val()) + per_agent(self.bias.val())
     }
 }
 
+/// Dueling MLP Q-networks of `agents` agents, stacked (see the module docs).
+///
+/// The two heads run as one layer each: `heads` holds the value head's hidden layer
+/// (columns `..head`) beside the advantage head's (columns `head..`), and `out` maps them
+/// to `[V, A_1 .. A_A]` through a block-diagonal weight (value rows to column 0,
+/// advantage rows to the others). The off-diagonal blocks are masked out of the forward
+/// pass, so they get no gradient and stay zero: the function and its parameters are those
+/// of two separate heads, in fewer tensor operations. The dueling combination
+/// `Q = V + A - mean(A)` is linear in `[V, A]`, so it is folded into `out` too (see
+/// [`QNet::forward`]).
+#[derive(Module, Debug)]
+pub struct QNet {
+    fc1: StackedLinear,
+    fc2: StackedLinear,
+    heads: StackedLinear,
+    out: StackedLinear,
+}
+
 impl QNet {
-    /// A freshly initialised network for `input` features and `actions` actions.
+    /// Fresh networks for `agents` agents with `input` features and `actions` actions.
+    ///
+    /// Every weight and bias of the six layers (trunk, value head, advantage head) is drawn
+    /// like PyTorch's default, `U(-1/sqrt(fan_in), 1/sqrt(fan_in))`, from our own seeded
+    /// RNG (deterministic per job whatever else runs in the process), agent after agent
+    /// and layer after layer, so agent `k`'s initial network does not depend on how many
+    /// agents follow it.
     pub fn new<R: Rng>(
         cfg: &QNetConfig,
+        agents: usize,
         input: usize,
         actions: usize,
         rng: &mut R,
         device: &Device,
     ) -> Self {
-        let (h, g) = (cfg.hidden, cfg.head_hidden);
+        let (h, g, a) = (cfg.hidden, cfg.head_hidden, actions);
+        let mut draw = |d_in: usize, n: usize| -> Vec<f32> {
+            let bound = 1.0 / (d_in as f32).sqrt();
+            (0..n).map(|_| rng.random_range(-bound..bound)).collect()
+        };
+        // Per layer: the agents' weights and biases, agent-major.
+        let mut w: [Vec<f32>; 4] = Default::default();
+        let mut b: [Vec<f32>; 4] = Default::default();
+        for _ in 0..agents {
+            for (l, d_in, d_out) in [(0, input, h), (1, h, h)] {
+                w[l].extend(draw(d_in, d_in * d_out));
+                b[l].extend(draw(d_in, d_out));
+            }
+            let (value_w, value_b) = (draw(h, h * g), draw(h, g));
+            let (value_out_w, value_out_b) = (draw(g, g), draw(g, 1));
+            let (adv_w, adv_b) = (draw(h, h * g), draw(h, g));
+            let (adv_out_w, adv_out_b) = (draw(g, g * a), draw(g, a));
+            for i in 0..h {
+                w[2].extend_from_slice(&value_w[i * g..(i + 1) * g]);
+                w[2].extend_from_slice(&adv_w[i * g..(i + 1) * g]);
+            }
+            b[2].extend(value_b.into_iter().chain(adv_b));
+            let mut out = vec![0.0f32; 2 * g * (1 + a)];
+            for j in 0..g {
+                out[j * (1 + a)] = value_out_w[j];
+                out[(g + j) * (1 + a) + 1..(g + j + 1) * (1 + a)]
+                    .copy_from_slice(&adv_out_w[j * a..(j + 1) * a]);
+            }
+            w[3].extend(out);
+            b[3].extend(value_out_b.into_iter().chain(adv_out_b));
+        }
+        let shapes = [(input, h), (h, h), (h, 2 * g), (2 * g, 1 + a)];
+        let mut layers = shapes
+            .iter()
+            .zip(w.into_iter().zip(b))
+            .map(|(&(d_in, d_out), (w, b))| StackedLinear {
+                weight: Param::from_data(TensorData::new(w, [agents, d_in, d_out]), device),
+                bias: Param::from_data(TensorData::new(b, [agents, 1, d_out]), device),
+            });
+        let mut next = || layers.next().expect("four layers");
         Self {
-            fc1: linear(input, h, rng, device),
-            fc2: linear(h, h, rng, device),
-            value_hidden: linear(h, g, rng, device),
-            value_out: linear(g, 1, rng, device),
-            adv_hidden: linear(h, g, rng, device),
-            adv_out: linear(g, actions, rng, device),
+            fc1: next(),
+            fc2: next(),
+            heads: next(),
+            out: next(),
         }
     }
 
-    /// Q-values `[batch, actions]` for inputs `[batch, input]`. Large batches run in
-    /// blocks of [`BLOCK_ROWS`] rows: a block's activations stay in the CPU cache, which
-    /// makes the matrix products several times faster than on the whole batch at once.
-    pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
-        let rows = x.dims()[0];
-        if rows <= BLOCK_ROWS {
-            return self.forward_block(x);
-        }
-        let blocks = (0..rows)
-            .step_by(BLOCK_ROWS)
-            .map(|start| {
-                self.forward_block(x.clone().narrow(0, start, BLOCK_ROWS.min(rows - start)))
+    /// Number of agents.
+    pub fn agents(&self) -> usize {
+        self.fc1.weight.dims()[0]
+    }
+
+    /// Network input size.
+    pub fn input_dim(&self) -> usize {
+        self.fc1.weight.dims()[1]
+    }
+
+    fn layers(&self) -> [&StackedLinear; 4] {
+        [&self.fc1, &self.fc2, &self.heads, &self.out]
+    }
+
+    /// Number of actions.
+    fn actions(&self) -> usize {
+        self.out.weight.dims()[2] - 1
+    }
+    /// The output layer's effective weight `[agents, 2 head, A]` and bias
+    /// `[agents, 1, A]`: `(W * M) C` and `b C`, where the mask `M` keeps the value rows of
+    /// column 0 and the advantage rows of the others, and `C` (`(1 + A) x A`) is the
+    /// dueling combination: `C[0][j] = 1`, `C[1 + i][j] = [i = j] - 1 / A`.
+    fn dueling_out(&self) -> (Tensor<3>, Tensor<3>) {
+        let [_, rows, cols] = self.out.weight.dims();
+        let (g, a) = (rows / 2, cols - 1);
+        let device = self.out.weight.device();
+        let mask: Vec<f32> = (0..rows * cols)
+            .map(|i| f32::from(u8::from((i / cols < g) == (i % cols == 0))))
+            .collect();
+        let combine: Vec<f32> = (0..cols * a)
+            .map(|i| match (i / a, i % a) {
+                (0, _) => 1.0,
+                (r, j) => f32::from(u8::from(r - 1 == j)) - 1.0 / a as f32,
             })
             .collect();
-        Tensor::cat(blocks, 0)
+        let mask = Tensor::<3>::from_data(TensorData::new(mask, [1, rows, cols]), &device);
+        let combine = Tensor::<3>::from_data(TensorData::new(combine, [1, cols, a]), &device);
+        let weight = (self.out.weight.val() * mask).matmul(combine.clone());
+        (weight, self.out.bias.val().matmul(combine))
     }
 
-    /// [`Self::forward`] on one block of rows.
-    fn forward_block(&self, x: Tensor<2>) -> Tensor<2> {
+    /// Ids of all parameter tensors (each `[agents, ..]`).
+    pub fn param_ids(&self) -> Vec<ParamId> {
+        self.layers()
+            .iter()
+            .flat_map(|l| [l.weight.id, l.bias.id])
+            .collect()
+    }
+
+    /// Q-values `[agents, rows, actions]` for inputs `[agents, rows, input]`:
+    /// `Q = V + A - mean(A)` with the combination folded into the output layer.
+    pub fn forward(&self, x: Tensor<3>) -> Tensor<3> {
         let h = relu(self.fc2.forward(relu(self.fc1.forward(x))));
-        let value = self
-            .value_out
-            .forward(relu(self.value_hidden.forward(h.clone())));
-        let adv = self.adv_out.forward(relu(self.adv_hidden.forward(h)));
-        let centred = adv.clone() - adv.mean_dim(1);
-        centred + value
+        let z = relu(self.heads.forward(h));
+        let (weight, bias) = self.dueling_out();
+        z.matmul(weight) + bias
     }
 
-    /// Q-values (`n x A`, row-major) for `n` inputs of `input_dim` values.
-    pub fn q_values(&self, inputs: &[f32], input_dim: usize) -> Vec<f32> {
-        let n = inputs.len() / input_dim;
+    /// Q-values for `n` inputs per agent, agent-major: `inputs` is `agents x n x input`
+    /// and the result `agents x n x actions`, both row-major.
+    pub fn q_values(&self, inputs: &[f32]) -> Vec<f32> {
+        let (k, d) = (self.agents(), self.input_dim());
+        let n = inputs.len() / (k * d);
         let device = self.fc1.weight.val().device();
-        let x = Tensor::<2>::from_data(TensorData::new(inputs.to_vec(), [n, input_dim]), &device);
+        let x = Tensor::<3>::from_data(TensorData::new(inputs.to_vec(), [k, n, d]), &device);
         self.forward(x)
             .into_data()
             .try_into_vec::<f32>()
             .expect("f32 Q-values")
     }
 
-    /// Greedy actions (the lowest index on ties) for `n` inputs.
-    pub fn greedy(&self, inputs: &[f32], input_dim: usize) -> Vec<usize> {
-        let q = self.q_values(inputs, input_dim);
-        let a = q.len() / (inputs.len() / input_dim).max(1);
-        q.chunks_exact(a.max(1))
+    /// Greedy actions (the lowest index on ties), `agents x n`, for inputs laid out as in
+    /// [`Self::q_values`].
+    pub fn greedy(&self, inputs: &[f32]) -> Vec<usize> {
+        let q = self.q_values(inputs);
+        q.chunks_exact(self.actions())
             .map(|q| (1..q.len()).fold(0, |b, i| if q[i] > q[b] { i } else { b }))
             .collect()
     }
 
-    /// Sum of squared weights and biases (the regulariser of paper Eq. 7).
+    /// Per agent, the sum of squared weights and biases (the regulariser of paper Eq. 7):
+    /// `[agents]`.
     pub fn squared_norm(&self) -> Tensor<1> {
-        let layers = [
-            &self.fc1,
-            &self.fc2,
-            &self.value_hidden,
-            &self.value_out,
-            &self.adv_hidden,
-            &self.adv_out,
-        ];
-        let mut total: Option<Tensor<1>> = None;
-        for l in layers {
-            let mut s = l.weight.val().powi_scalar(2).sum();
-            if let Some(b) = &l.bias {
-                s = s + b.val().powi_scalar(2).sum();
-            }
-            total = Some(match total {
-                Some(t) => t + s,
-                None => s,
-            });
-        }
-        total.expect("six layers")
+        self.layers()
+            .iter()
+            .map(|l| l.squared_norm())
+            .reduce(|a, b| a + b)
+            .expect("four layers")
     }
 }
 
@@ -156,59 +235,53 @@ mod tests {
     use super::*;
     use rand::SeedableRng;
 
-    #[test]
-    fn squared_norm_is_the_sum_of_squared_parameters() {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-        let net = QNet::new(
-            &QNetConfig {
-                hidden: 4,
-                head_hidden: 3,
-            },
-            5,
-            2,
-            &mut rng,
-            &Device::flex(),
-        );
-        let mut want = 0.0f64;
-        for l in [
-            &net.fc1,
-            &net.fc2,
-            &net.value_hidden,
-            &net.value_out,
-            &net.adv_hidden,
-            &net.adv_out,
-        ] {
-            let mut vals = l.weight.val().into_data().try_into_vec::<f32>().unwrap();
-            vals.extend(
-                l.bias
-                    .as_ref()
-                    .unwrap()
-                    .val()
-                    .into_data()
-                    .try_into_vec::<f32>()
-                    .unwrap(),
-            );
-            want += vals
-                .iter()
-                .map(|&v| f64::from(v) * f64::from(v))
-                .sum::<f64>();
-        }
-        let got = f64::from(net.squared_norm().into_scalar::<f32>());
-        assert!((got - want).abs() < 1e-4 * want, "{got} vs {want}");
+    fn net(agents: usize, seed: u64) -> QNet {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let cfg = QNetConfig {
+            hidden: 4,
+            head_hidden: 3,
+        };
+        QNet::new(&cfg, agents, 5, 2, &mut rng, &Device::flex())
     }
 
     #[test]
-    fn a_blocked_batch_gives_the_same_q_values_as_one_row() {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-        let net = QNet::new(&QNetConfig::default(), 3, 4, &mut rng, &Device::flex());
-        let rows = BLOCK_ROWS + 7;
-        let inputs: Vec<f32> = (0..rows * 3)
-            .map(|i| ((i * 37) % 11) as f32 / 11.0 - 0.5)
-            .collect();
-        let all = net.q_values(&inputs, 3);
-        let one = net.q_values(&inputs[(rows - 1) * 3..], 3);
-        for (a, b) in all[(rows - 1) * 4..].iter().zip(&one) {
-            assert!((a - b).abs() < 1e-5);
+    fn squared_norm_is_the_sum_of_squared_parameters_per_agent() {
+        let net = net(2, 0);
+        let mut want = [0.0f64; 2];
+        for l in net.layers() {
+            for t in [l.weight.val(), l.bias.val()] {
+                let vals = t.into_data().try_into_vec::<f32>().unwrap();
+                let half = vals.len() / 2;
+                for (k, w) in want.iter_mut().enumerate() {
+                    *w += vals[k * half..(k + 1) * half]
+                        .iter()
+                        .map(|&v| f64::from(v) * f64::from(v))
+                        .sum::<f64>();
+                }
+            }
         }
+        let got = net
+            .squared_norm()
+            .into_data()
+            .try_into_vec::<f32>()
+            .unwrap();
+        for (g, w) in got.iter().zip(want) {
+            assert!((f64::from(*g) - w).abs() < 1e-4 * w, "{got:?} vs {want:?}");
+        }
+    }
+
+    #[test]
+    fn each_agent_is_its_own_network() {
+        // Agent 0 of a two-agent stack is the one-agent network drawn first from the same
+        // seed, and its Q-values do not depend on agent 1's inputs.
+        let (one, two) = (net(1, 3), net(2, 3));
+        let x: Vec<f32> = (0..3 * 5).map(|i| (i as f32 * 0.37).sin()).collect();
+        let y: Vec<f32> = (0..3 * 5).map(|i| (i as f32 * 0.91).cos()).collect();
+        let alone = one.q_values(&x);
+        let stacked = two.q_values(&[x.clone(), y].concat());
+        assert_eq!(alone, stacked[..alone.len()]);
+        let other = two.q_values(&[x, vec![0.0; 15]].concat());
+        assert_eq!(stacked[..alone.len()], other[..alone.len()]);
+        assert_ne!(stacked[alone.len()..], other[alone.len()..]);
     }
 }

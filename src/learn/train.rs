@@ -3,8 +3,8 @@
 //! losses. Methods differ only by data ([`Method`]): which supervised loss and which
 //! action target the stored episodes carry.
 
-use super::agent::{Agent, NumericError};
 use super::eval::{evaluate, EvalMetrics};
+use super::learner::{Learner, NumericError};
 use super::method::{ActionTarget, Method, Supervision};
 use super::qnet::{QNet, QNetConfig};
 use super::replay::{Replay, ReplayConfig, StoredEpisode, NO_TARGET};
@@ -241,7 +241,7 @@ pub struct Trainer<'a, E> {
     method: Method,
     task: Task<'a, E>,
     spec: EnvSpec,
-    agents: Vec<Agent>,
+    learner: Learner,
     replay: Replay,
     rng: ChaCha8Rng,
     updates: usize,
@@ -261,18 +261,14 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
         let input_dim = spec.obs_dim + spec.n_actions;
         let mut init_rng = ChaCha8Rng::seed_from_u64(seed);
         init_rng.set_stream(1);
-        let agents = (0..task.learners.len())
-            .map(|k| {
-                Agent::new(
-                    k,
-                    &network,
-                    input_dim,
-                    spec.n_actions,
-                    cfg.lr,
-                    &mut init_rng,
-                )
-            })
-            .collect();
+        let learner = Learner::new(
+            &network,
+            task.learners.len(),
+            input_dim,
+            spec.n_actions,
+            cfg.lr,
+            &mut init_rng,
+        );
         let demos = task.demos.map_or_else(Vec::new, |d| {
             d.split
                 .pretrain_train
@@ -296,7 +292,7 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
             method,
             task,
             spec,
-            agents,
+            learner,
             replay,
             rng,
             updates: 0,
@@ -305,15 +301,15 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
         }
     }
 
-    /// The learning agents.
-    pub fn agents(&self) -> &[Agent] {
-        &self.agents
+    /// The learning agents' current networks.
+    pub fn networks(&self) -> &QNet {
+        self.learner.networks()
     }
 
     /// Runs both phases, calling `on_checkpoint` after every evaluation.
     pub fn run(
         &mut self,
-        on_checkpoint: &mut dyn FnMut(&EvalMetrics, &[Agent]),
+        on_checkpoint: &mut dyn FnMut(&EvalMetrics, &QNet),
     ) -> Result<TrainOutcome, TrainError> {
         let start = Instant::now();
         let (mut checkpoints, mut curve) = (Vec::new(), Vec::new());
@@ -325,11 +321,10 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
         let mut evaluation = |t: &mut Self, is_checkpoint: bool| {
             let t0 = Instant::now();
             let idx = t.task.eval_indices();
-            let nets: Vec<&QNet> = t.agents.iter().map(Agent::network).collect();
-            let m = evaluate(&nets, &mut t.task, &idx, t.steps);
+            let m = evaluate(t.learner.networks(), &mut t.task, &idx, t.steps);
             t.timings.eval += t0.elapsed().as_secs_f64();
             if is_checkpoint {
-                on_checkpoint(&m, &t.agents);
+                on_checkpoint(&m, t.learner.networks());
                 checkpoints.push(m.clone());
             }
             curve.push(m);
@@ -355,27 +350,18 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
         let progress = (self.steps as f64 / self.cfg.target_steps.max(1) as f64).min(1.0);
         let beta = self.replay_cfg.beta0 + (1.0 - self.replay_cfg.beta0) * progress;
         let batch = self.replay.sample(&mut self.rng, beta);
-        let mut mean_td = vec![0.0f32; batch.rows()];
-        let k = self.agents.len() as f32;
-        for agent in &mut self.agents {
-            let (_, abs_td) =
-                agent
-                    .update(&batch, &self.method, self.cfg.gamma)
-                    .map_err(|source| TrainError {
-                        phase,
-                        step: self.steps,
-                        source,
-                    })?;
-            for (m, d) in mean_td.iter_mut().zip(abs_td) {
-                *m += d / k;
-            }
-        }
+        let (_, mean_td) = self
+            .learner
+            .update(&batch, &self.method, self.cfg.gamma)
+            .map_err(|source| TrainError {
+                phase,
+                step: self.steps,
+                source,
+            })?;
         self.replay.update_priorities(&batch.leaves, &mean_td);
         self.updates += 1;
         if self.updates.is_multiple_of(self.cfg.target_update.max(1)) {
-            for agent in &mut self.agents {
-                agent.sync_target();
-            }
+            self.learner.sync_target();
         }
         self.timings.update += t0.elapsed().as_secs_f64();
         Ok(())
@@ -493,17 +479,19 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
             let active = slots.len().min(boundary - self.steps);
             let t0 = Instant::now();
             let eps = self.epsilon();
-            let mut chosen = vec![0usize; slots.len() * k];
-            for (li, agent) in self.agents.iter().enumerate() {
-                let mut inputs = Vec::with_capacity(slots.len() * input_dim);
+            // Inputs agent-major (`k x slots x input_dim`); `chosen` is slot-major.
+            let mut inputs = Vec::with_capacity(k * slots.len() * input_dim);
+            for li in 0..k {
                 for s in &slots {
                     let t = s.inputs.len() / (k * input_dim) - 1;
                     let at = (t * k + li) * input_dim;
                     inputs.extend_from_slice(&s.inputs[at..at + input_dim]);
                 }
-                for (si, g) in agent.greedy(&inputs).into_iter().enumerate() {
-                    chosen[si * k + li] = g;
-                }
+            }
+            let greedy = self.learner.greedy(&inputs);
+            let mut chosen = vec![0usize; slots.len() * k];
+            for (i, g) in greedy.into_iter().enumerate() {
+                chosen[(i % slots.len()) * k + i / slots.len()] = g;
             }
             for c in chosen.iter_mut() {
                 if self.rng.random::<f64>() < eps {

@@ -167,31 +167,24 @@ fn trajectory_panels(
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
         let device = burn::tensor::Device::flex();
         let d = spec.obs_dim + spec.n_actions;
-        let nets = (0..2)
-            .map(|k| {
-                let file = ckpt.join(format!("step-{last}-agent-{k}.bpk"));
-                burn::module::Module::try_load_file(
-                    QNet::new(&s.network, d, spec.n_actions, &mut rng, &device),
-                    &file,
-                )
-                .map_err(|e| anyhow!("{e:?}"))
-                .with_context(|| format!("loading {}", file.display()))
-            })
-            .collect::<anyhow::Result<Vec<QNet>>>()?;
+        let file = ckpt.join(format!("step-{last}.bpk"));
+        let template = QNet::new(&s.network, 2, d, spec.n_actions, &mut rng, &device);
+        let nets = burn::module::Module::try_load_file(template, &file)
+            .map_err(|e| anyhow!("{e:?}"))
+            .with_context(|| format!("loading {}", file.display()))?;
         let mut task = target_task(s, &data, &demo_file)?;
-        let refs: Vec<&QNet> = nets.iter().collect();
-        let roll = rollouts(&refs, &mut task, std::slice::from_ref(&demo.initial)).remove(0);
+        let roll = rollouts(&nets, &mut task, std::slice::from_ref(&demo.initial)).remove(0);
         let mut env = task.env.clone();
         env.reset(&demo.initial);
         let mut obs = vec![0.0f32; spec.obs_dim];
+        let mut input = Vec::new();
+        for k in 0..2 {
+            input_of(&env, k, None, spec.n_actions, &mut obs, &mut input);
+        }
         let q = nets
-            .iter()
-            .enumerate()
-            .map(|(k, net)| {
-                let mut input = Vec::new();
-                input_of(&env, k, None, spec.n_actions, &mut obs, &mut input);
-                net.q_values(&input, d)
-            })
+            .q_values(&input)
+            .chunks_exact(spec.n_actions)
+            .map(<[f32]>::to_vec)
             .collect();
         let dist = crate::dtw::distance(
             crate::dtw::Series::new(&roll.positions, row),

@@ -2,7 +2,7 @@
 //! function the runner, the `dqaas job` worker (and a cluster array task) call.
 
 use crate::demo::expert::{Policy, ScriptedChase};
-use crate::demo::learned::{train_chase_expert, LearnedChase};
+use crate::demo::learned::{train_chase_expert, LearnedChase, EXPERT_VERSION};
 use crate::demo::record::{record_chase, SplitSizes};
 use crate::demo::{format, Dataset};
 use crate::env::chase::{Chase, ChaseConfig};
@@ -114,6 +114,7 @@ fn demo_key(s: &Settings) -> String {
         "task": s.task.kind, "ratio": s.task.source_ratio, "max_steps": s.task.max_steps,
         "expert": s.demos.expert, "episodes": s.demos.episodes, "seed": s.demos.seed,
         "expert_steps": (s.demos.expert == ExpertKind::Dqn).then_some(s.demos.expert_steps),
+        "expert_version": (s.demos.expert == ExpertKind::Dqn).then_some(EXPERT_VERSION),
         "format": format::FORMAT_VERSION,
     });
     blake3::hash(key.to_string().as_bytes()).to_hex()[..16].to_string()
@@ -128,8 +129,7 @@ pub fn demonstrations(s: &Settings, cache: &Path) -> anyhow::Result<(Dataset, Pa
         return Ok((data, path));
     }
     let path = cache.join(format!("{}.dqd", demo_key(s)));
-    let complete = s.demos.expert == ExpertKind::Scripted
-        || LearnedChase::files(&path).iter().all(|f| f.exists());
+    let complete = s.demos.expert == ExpertKind::Scripted || LearnedChase::file(&path).exists();
     if complete {
         if let Ok(d) = format::load(&path) {
             return Ok((d, path));
@@ -231,13 +231,11 @@ fn train_job(
     let mut trainer = Trainer::new(learner, method, task, job.seed);
     let dir = &paths.checkpoints;
     let mut save_error = None;
-    let out = trainer.run(&mut |m, agents| {
+    let out = trainer.run(&mut |m, nets| {
         std::fs::create_dir_all(dir).ok();
-        for (k, agent) in agents.iter().enumerate() {
-            let file = dir.join(format!("step-{}-agent-{k}.bpk", m.step));
-            if let Err(e) = burn::module::Module::save_file(agent.network().clone(), &file) {
-                save_error.get_or_insert(format!("saving {}: {e:?}", file.display()));
-            }
+        let file = dir.join(format!("step-{}.bpk", m.step));
+        if let Err(e) = burn::module::Module::save_file(nets.clone(), &file) {
+            save_error.get_or_insert(format!("saving {}: {e:?}", file.display()));
         }
         on_checkpoint(m);
     })?;

@@ -1,0 +1,300 @@
+//! The learning agents: online and target Q-networks (stacked, see [`QNet`]), the
+//! optimiser, greedy action selection and the update that applies a method's losses.
+
+use super::losses::{action_supervision_loss, double_dqn_target, margin_loss, td_loss, total_loss};
+use super::method::{Method, Supervision};
+use super::qnet::{QNet, QNetConfig};
+use super::replay::{Batch, NO_TARGET};
+use burn::module::{Module, ParamId};
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::tensor::{Device, Int, Tensor, TensorData};
+use rand::Rng;
+
+/// Each agent's gradient is rescaled to at most this L2 norm before the Adam step.
+pub const MAX_GRAD_NORM: f32 = 10.0;
+
+/// A loss or Q-value that is not finite: the job stops with this error.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("non-finite {term} ({value}) for agent {agent} at update {update}")]
+pub struct NumericError {
+    /// Which term: `td loss`, `supervised loss`, `l2 loss`.
+    pub term: &'static str,
+    /// The offending value.
+    pub value: f32,
+    /// Learning agent index.
+    pub agent: usize,
+    /// Update counter.
+    pub update: usize,
+}
+
+/// What one update measured for one agent.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct UpdateStats {
+    /// TD loss (Eq. 2).
+    pub td: f32,
+    /// Supervised loss (Eq. 3 or 4/6), 0 without supervision.
+    pub sup: f32,
+    /// L2 term.
+    pub l2: f32,
+}
+
+/// The learning agents of one job, updated together.
+pub struct Learner {
+    online: QNet,
+    /// `online.valid()` as of the last update: acting and Double-DQN action selection.
+    acting: QNet,
+    target: QNet,
+    optim: ModuleOptimizer,
+    lr: f64,
+    agents: usize,
+    n_actions: usize,
+    input_dim: usize,
+    updates: usize,
+    device: Device,
+}
+
+impl Learner {
+    /// `agents` learning agents with freshly initialised networks (target = online).
+    pub fn new<R: Rng>(
+        cfg: &QNetConfig,
+        agents: usize,
+        input_dim: usize,
+        n_actions: usize,
+        lr: f64,
+        rng: &mut R,
+    ) -> Self {
+        let device = Device::flex();
+        let online = QNet::new(
+            cfg,
+            agents,
+            input_dim,
+            n_actions,
+            rng,
+            &device.clone().autodiff(),
+        );
+        let acting = online.valid();
+        Self {
+            target: acting.clone(),
+            acting,
+            online,
+            optim: AdamConfig::new().init(),
+            lr,
+            agents,
+            n_actions,
+            input_dim,
+            updates: 0,
+            device,
+        }
+    }
+
+    /// Copies the online networks into the target networks (hard update).
+    pub fn sync_target(&mut self) {
+        self.target = self.acting.clone();
+    }
+
+    /// Greedy actions, `agents x n` (lowest index on ties), for `agents x n` inputs.
+    pub fn greedy(&self, inputs: &[f32]) -> Vec<usize> {
+        self.acting.greedy(inputs)
+    }
+
+    /// The current online networks, for acting elsewhere and saving.
+    pub fn networks(&self) -> &QNet {
+        &self.acting
+    }
+
+    /// One gradient step of `method`'s losses for every agent on `batch` (row layout, see
+    /// [`Batch`]). Agents share no parameters, so one backward pass of the summed losses
+    /// gives every agent the gradient of its own loss. Returns each agent's loss terms
+    /// and, per row, the agents' mean absolute TD error (for priorities; 0 on rows
+    /// without a transition).
+    pub fn update(
+        &mut self,
+        batch: &Batch,
+        method: &Method,
+        gamma: f32,
+    ) -> Result<(Vec<UpdateStats>, Vec<f32>), NumericError> {
+        let (k, m, d, a) = (self.agents, batch.rows(), self.input_dim, self.n_actions);
+        let ad = self.device.clone().autodiff();
+        // Host vectors to `[K, m]` tensors: per agent, or one shared row for every agent.
+        let per_agent =
+            |v: &[Vec<f32>]| Tensor::<2>::from_data(TensorData::new(v.concat(), [k, m]), &ad);
+        let shared = |v: &[f32]| per_agent(&vec![v.to_vec(); k]);
+        let int_col =
+            |data: Vec<i64>| Tensor::<3, Int>::from_data(TensorData::new(data, [k, m, 1]), &ad);
+
+        // One pass of each network over all rows: Q(s_t) is row t, Q(s_{t+1}) row t + 1.
+        // Rows without a transition have weight 0 and no expert action, so every loss
+        // runs over all rows.
+        let x = Tensor::<3>::from_data(TensorData::new(batch.inputs.concat(), [k, m, d]), &ad);
+        let q = self.online.forward(x.clone());
+        let target = Tensor::from_inner(self.target.forward(x.inner()));
+        let y = double_dqn_target(
+            q.clone().detach(),
+            target,
+            per_agent(&batch.rewards),
+            shared(&batch.not_done),
+            gamma,
+        );
+        let n = batch.transitions as f32;
+        let (td, td_err) = td_loss(
+            q.clone(),
+            int_col(batch.actions.concat()),
+            y,
+            shared(&batch.weights),
+            n,
+        );
+        let sup = match method.supervision {
+            Supervision::None => None,
+            kind => {
+                // 1 / n_E on an agent's rows with an expert action: the masked mean.
+                let weight: Vec<Vec<f32>> = batch
+                    .targets
+                    .iter()
+                    .map(|t| {
+                        let n_expert = t.iter().filter(|&&e| e != NO_TARGET).count().max(1);
+                        t.iter()
+                            .map(|&e| f32::from(u8::from(e != NO_TARGET)) / n_expert as f32)
+                            .collect()
+                    })
+                    .collect();
+                let idx: Vec<i64> = batch
+                    .targets
+                    .iter()
+                    .flatten()
+                    .map(|&e| if e == NO_TARGET { 0 } else { i64::from(e) })
+                    .collect();
+                Some(match kind {
+                    Supervision::Margin => {
+                        let mut onehot = vec![0.0f32; k * m * a];
+                        for (i, &e) in idx.iter().enumerate() {
+                            onehot[i * a + e as usize] = 1.0;
+                        }
+                        let onehot =
+                            Tensor::<3>::from_data(TensorData::new(onehot, [k, m, a]), &ad);
+                        margin_loss(
+                            q,
+                            int_col(idx),
+                            onehot,
+                            per_agent(&weight),
+                            method.weights.margin,
+                        )
+                    }
+                    _ => action_supervision_loss(q, int_col(idx), per_agent(&weight)),
+                })
+            }
+        };
+        let l2 = method.l2.then(|| self.online.squared_norm());
+        self.updates += 1;
+        let stats = self.check_finite(&td, sup.as_ref(), l2.as_ref())?;
+
+        let loss = total_loss(td, sup, l2, &method.weights).sum();
+        let mut grads = GradientsParams::from_grads(loss.backward(), &self.online);
+        clip_grad_norm_per_agent(&mut grads, &self.online.param_ids(), k, MAX_GRAD_NORM);
+        self.online = self.optim.step(self.lr, self.online.clone(), grads);
+        self.acting = self.online.valid();
+        let abs_td = td_err
+            .abs()
+            .mean_dim(0)
+            .into_data()
+            .try_into_vec::<f32>()
+            .expect("f32");
+        Ok((stats, abs_td))
+    }
+
+    /// Each agent's loss terms, or the first one that is not finite.
+    fn check_finite(
+        &self,
+        td: &Tensor<1>,
+        sup: Option<&Tensor<1>>,
+        l2: Option<&Tensor<1>>,
+    ) -> Result<Vec<UpdateStats>, NumericError> {
+        let host = |t: Option<&Tensor<1>>| -> Vec<f32> {
+            t.map_or_else(
+                || vec![0.0; self.agents],
+                |t| t.clone().into_data().try_into_vec::<f32>().expect("f32"),
+            )
+        };
+        let (td, sup, l2) = (host(Some(td)), host(sup), host(l2));
+        let mut stats = Vec::with_capacity(self.agents);
+        for agent in 0..self.agents {
+            for (term, value) in [
+                ("td loss", td[agent]),
+                ("supervised loss", sup[agent]),
+                ("l2 loss", l2[agent]),
+            ] {
+                if !value.is_finite() {
+                    return Err(NumericError {
+                        term,
+                        value,
+                        agent,
+                        update: self.updates,
+                    });
+                }
+            }
+            stats.push(UpdateStats {
+                td: td[agent],
+                sup: sup[agent],
+                l2: l2[agent],
+            });
+        }
+        Ok(stats)
+    }
+}
+
+/// Rescales each agent's whole gradient (all its parameter tensors together) to an L2
+/// norm of at most `max_norm`, as `torch.nn.utils.clip_grad_norm_` does per network.
+/// Every parameter in `ids` is `[agents, ..]`.
+fn clip_grad_norm_per_agent(
+    grads: &mut GradientsParams,
+    ids: &[ParamId],
+    agents: usize,
+    max_norm: f32,
+) {
+    let squared = ids
+        .iter()
+        .filter_map(|&id| grads.get::<3>(id))
+        .map(|g| g.powi_scalar(2).sum_dim(2).sum_dim(1))
+        .reduce(|a, b| a + b);
+    let Some(squared) = squared else { return };
+    let scale = (squared.sqrt().add_scalar(1e-6).recip() * max_norm)
+        .clamp_max(1.0)
+        .reshape([agents, 1, 1]);
+    for &id in ids {
+        if let Some(g) = grads.remove::<3>(id) {
+            grads.register(id, g * scale.clone());
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn clipping_bounds_each_agent_by_its_own_norm() {
+        // Agent 0: norm 50 over two tensors -> scaled to 10; agent 1: norm 5 -> unchanged.
+        let device = Device::flex();
+        let t = |v: Vec<f32>| Tensor::<3>::from_data(TensorData::new(v, [2, 1, 2]), &device);
+        let (a, b) = (ParamId::new(), ParamId::new());
+        let mut grads = GradientsParams::new();
+        grads.register(a, t(vec![30.0, 0.0, 3.0, 0.0]));
+        grads.register(b, t(vec![0.0, 40.0, 0.0, 4.0]));
+        clip_grad_norm_per_agent(&mut grads, &[a, b], 2, 10.0);
+        let host = |id| {
+            grads
+                .get::<3>(id)
+                .unwrap()
+                .into_data()
+                .try_into_vec::<f32>()
+                .unwrap()
+        };
+        let (ga, gb) = (host(a), host(b));
+        for (got, want) in ga
+            .iter()
+            .chain(&gb)
+            .zip([6.0, 0.0, 3.0, 0.0, 0.0, 8.0, 0.0, 4.0])
+        {
+            assert!((got - want).abs() < 1e-4, "{ga:?} {gb:?}");
+        }
+    }
+}
