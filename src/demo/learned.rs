@@ -13,10 +13,6 @@ use burn::tensor::Device;
 use rand::SeedableRng;
 use std::path::{Path, PathBuf};
 
-/// Bumped whenever training the expert gives other networks for the same settings, so
-/// that demonstrations cached by an earlier version are not reused.
-pub const EXPERT_VERSION: u32 = 2;
-
 /// Greedy play of one network per chase agent (input: observation + one-hot last
 /// action), stacked in one [`QNet`] of `N_AGENTS` agents.
 #[derive(Clone, Debug)]

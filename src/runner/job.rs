@@ -2,7 +2,7 @@
 //! function the runner, the `dqaas job` worker (and a cluster array task) call.
 
 use crate::demo::expert::{Policy, ScriptedChase};
-use crate::demo::learned::{train_chase_expert, LearnedChase, EXPERT_VERSION};
+use crate::demo::learned::{train_chase_expert, LearnedChase};
 use crate::demo::record::{record_chase, SplitSizes};
 use crate::demo::{format, Dataset};
 use crate::env::chase::{Chase, ChaseConfig};
@@ -18,8 +18,8 @@ use std::path::{Path, PathBuf};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct JobConfig {
-    /// Stable id: a hash of the experiment, method, seed index, base seed, sweep point and
-    /// settings.
+    /// Stable id: a hash of the experiment, method, seed index, base seed, sweep point,
+    /// settings and [`crate::learn::NUMERICS_VERSION`].
     pub id: String,
     /// Experiment name.
     pub experiment: String,
@@ -52,6 +52,7 @@ impl JobConfig {
         let content = serde_json::json!({
             "experiment": experiment, "method": method, "seed_index": seed_index,
             "base_seed": base_seed, "point": point, "settings": settings,
+            "numerics": crate::learn::NUMERICS_VERSION,
         });
         let hash = blake3::hash(content.to_string().as_bytes());
         let id = hash.to_hex()[..16].to_string();
@@ -114,7 +115,7 @@ fn demo_key(s: &Settings) -> String {
         "task": s.task.kind, "ratio": s.task.source_ratio, "max_steps": s.task.max_steps,
         "expert": s.demos.expert, "episodes": s.demos.episodes, "seed": s.demos.seed,
         "expert_steps": (s.demos.expert == ExpertKind::Dqn).then_some(s.demos.expert_steps),
-        "expert_version": (s.demos.expert == ExpertKind::Dqn).then_some(EXPERT_VERSION),
+        "numerics": (s.demos.expert == ExpertKind::Dqn).then_some(crate::learn::NUMERICS_VERSION),
         "format": format::FORMAT_VERSION,
     });
     blake3::hash(key.to_string().as_bytes()).to_hex()[..16].to_string()
