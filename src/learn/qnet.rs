@@ -270,6 +270,73 @@ mod tests {
         }
     }
 
+    fn host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+        t.into_data().try_into_vec::<f32>().unwrap()
+    }
+
+    #[test]
+    fn the_folded_output_layer_is_the_dueling_combination_of_two_heads() {
+        // Recompute Q = V + A - mean(A) by hand from the layers' parameters.
+        let net = net(1, 5);
+        let x: Vec<f32> = (0..5).map(|i| (i as f32 * 0.7).sin()).collect();
+        let dense = |x: &[f32], l: &StackedLinear, relu: bool| -> Vec<f32> {
+            let (w, b) = (host(l.weight.val()), host(l.bias.val()));
+            (0..b.len())
+                .map(|o| {
+                    let v = b[o]
+                        + x.iter()
+                            .enumerate()
+                            .map(|(i, xi)| xi * w[i * b.len() + o])
+                            .sum::<f32>();
+                    if relu {
+                        v.max(0.0)
+                    } else {
+                        v
+                    }
+                })
+                .collect()
+        };
+        let z = dense(
+            &dense(&dense(&x, &net.fc1, true), &net.fc2, true),
+            &net.heads,
+            true,
+        );
+        let out = dense(&z, &net.out, false);
+        let adv = &out[1..];
+        let mean = adv.iter().sum::<f32>() / adv.len() as f32;
+        let q = net.q_values(&x);
+        for (qa, a) in q.iter().zip(adv) {
+            assert!((qa - (out[0] + a - mean)).abs() < 1e-5, "{q:?} vs {out:?}");
+        }
+    }
+
+    #[test]
+    fn the_off_diagonal_output_blocks_get_no_gradient() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(6);
+        let device = Device::flex().autodiff();
+        let net = QNet::new(&QNetConfig::default(), 2, 5, 4, &mut rng, &device);
+        let x = Tensor::<3>::from_data(
+            TensorData::new(
+                (0..2 * 7 * 5).map(|i| (i as f32).cos()).collect::<Vec<_>>(),
+                [2, 7, 5],
+            ),
+            &device,
+        );
+        let grads = net.forward(x).powi_scalar(2).sum().backward();
+        let g = host(net.out.weight.val().grad(&grads).expect("out weight gradient"));
+        let [_, rows, cols] = net.out.weight.dims();
+        let mut nonzero = 0;
+        for (i, v) in g.iter().enumerate() {
+            let (r, c) = ((i / cols) % rows, i % cols);
+            if (r < rows / 2) != (c == 0) {
+                assert_eq!(*v, 0.0, "off-diagonal gradient at row {r}, column {c}");
+            } else {
+                nonzero += usize::from(*v != 0.0);
+            }
+        }
+        assert!(nonzero > 0, "the diagonal blocks learn");
+    }
+
     #[test]
     fn each_agent_is_its_own_network() {
         // Agent 0 of a two-agent stack is the one-agent network drawn first from the same
