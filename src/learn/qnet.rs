@@ -323,7 +323,13 @@ mod tests {
             &device,
         );
         let grads = net.forward(x).powi_scalar(2).sum().backward();
-        let g = host(net.out.weight.val().grad(&grads).expect("out weight gradient"));
+        let g = net
+            .out
+            .weight
+            .val()
+            .grad(&grads)
+            .expect("out weight gradient");
+        let g = host(g);
         let [_, rows, cols] = net.out.weight.dims();
         let mut nonzero = 0;
         for (i, v) in g.iter().enumerate() {
