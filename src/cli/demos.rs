@@ -48,7 +48,7 @@ pub struct ChaseArgs {
     #[arg(long, default_value_t = 1_000_000)]
     expert_steps: usize,
     /// Output directory; the dataset is written to DIR/demos.dqd (and the DQN expert's
-    /// networks to DIR/demos.expert-<agent>.bpk).
+    /// networks to DIR/demos.expert.bpk).
     #[arg(long)]
     out: PathBuf,
 }
