@@ -157,6 +157,7 @@ impl QNet {
     fn actions(&self) -> usize {
         self.out.weight.dims()[2] - 1
     }
+
     /// The output layer's effective weight `[agents, 2 head, A]` and bias
     /// `[agents, 1, A]`: `(W * M) C` and `b C`, where the mask `M` keeps the value rows of
     /// column 0 and the advantage rows of the others, and `C` (`(1 + A) x A`) is the
