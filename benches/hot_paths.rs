@@ -4,10 +4,8 @@
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use dqaas::bench::{DtwWorkload, EnvWorkload, UpdateWorkload};
-use dqaas::demo::expert::ScriptedChase;
 use dqaas::demo::format;
-use dqaas::demo::record::{record_chase, SplitSizes};
-use dqaas::env::chase::ChaseConfig;
+use dqaas::tasks::chase::{record_demos, ChaseSpec};
 use std::hint::black_box;
 
 #[global_allocator]
@@ -48,15 +46,7 @@ fn update(c: &mut Criterion) {
 fn demo_load(c: &mut Criterion) {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("demos.dqd");
-    let data = record_chase(
-        ChaseConfig::default(),
-        &mut ScriptedChase,
-        "scripted",
-        500,
-        SplitSizes::paper(500),
-        0,
-    )
-    .unwrap();
+    let data = record_demos(&ChaseSpec::default(), 500, 0).unwrap().data;
     format::save(&data, &path).unwrap();
     c.bench_function("demos/load_500_episodes", |b| {
         b.iter_batched(

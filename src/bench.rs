@@ -2,7 +2,9 @@
 //! measure exactly the same code.
 
 use crate::dtw::{align, Alignment, Series, Window};
-use crate::env::chase::{sample_initial, ChaseBatch, ChaseConfig, N_ACTIONS, N_AGENTS, OBS_DIM};
+use crate::tasks::chase::env::{
+    sample_initial, ChaseBatch, ChaseConfig, N_ACTIONS, N_AGENTS, OBS_DIM,
+};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
@@ -51,7 +53,10 @@ impl EnvWorkload {
         let cfg = self.batch.cfg;
         for s in &mut self.batch.states {
             if s.done {
-                *s = crate::env::chase::ChaseState::at_rest(&sample_initial(&cfg, &mut self.rng));
+                *s = crate::tasks::chase::env::ChaseState::at_rest(&sample_initial(
+                    &cfg,
+                    &mut self.rng,
+                ));
             }
         }
         self.batch.states.len()
@@ -136,21 +141,27 @@ pub fn dtw_us_per_call(n: usize, m: usize, d: usize, seconds: f64) -> f64 {
 /// a random batch of `n` transitions, with the anchor's losses (Double-DQN TD +
 /// cross-entropy action supervision, gradient clipping).
 pub struct UpdateWorkload {
-    learner: crate::learn::learner::Learner,
+    learner: crate::learn::dq::learner::Learner,
     batch: crate::learn::replay::Batch,
-    method: crate::learn::method::Method,
+    method: crate::learn::dq::method::Method,
 }
 
 impl UpdateWorkload {
     /// Random inputs, actions, rewards and expert actions for `n` transitions: episodes of
     /// 150 steps (`n / 150` of them), or one episode of `n` steps when `n < 150`.
     pub fn new(n: usize) -> Self {
-        use crate::learn::method::{LossWeights, Method, MethodName};
-        use crate::learn::qnet::QNetConfig;
+        use crate::learn::dq::method::{LossWeights, Method, MethodName};
+        use crate::learn::dq::qnet::QNetConfig;
         let (k, d, a) = (2, OBS_DIM + N_ACTIONS, N_ACTIONS);
         let mut rng = ChaCha8Rng::seed_from_u64(2);
-        let learner =
-            crate::learn::learner::Learner::new(&QNetConfig::default(), k, d, a, 1e-4, &mut rng);
+        let learner = crate::learn::dq::learner::Learner::new(
+            &QNetConfig::default(),
+            k,
+            d,
+            a,
+            1e-4,
+            &mut rng,
+        );
         // `n` transitions laid out as in an episode batch of length-150 episodes.
         let len = n.min(150);
         let episodes = n / len;

@@ -1,20 +1,26 @@
 //! dqaas: deep Q-learning with adaptive action supervision from real-world multi-agent
 //! demonstrations (Fujii et al.), in Rust.
 //!
-//! The pipeline, one module per stage:
+//! The layers, each importing only the ones below it:
 //!
-//! - [`env`]: the multi-agent environment interface and the tasks (chase 2vs1);
-//! - [`demo`]: demonstration datasets, experts and their recording;
-//! - [`dtw`]: dynamic time warping, the paper's Eq. 5 alignment and its distance metric;
-//! - [`trajectory`]: reading trajectories from CSV files;
+//! - [`spec`] -> [`runner`] -> [`report`]: experiment specs, jobs and their executors,
+//!   tables and figures;
+//! - [`tasks`]: the task registry and one folder per task (chase 2vs1);
+//! - [`learn`]: the generic training loop, acting, evaluation, replay and action targets,
+//!   and the learner families ([`learn::dq`]);
+//! - [`demo`]: demonstration datasets, their file format and recording;
+//! - [`env`], [`dtw`], [`fsio`], [`trajectory`]: the environment interface, dynamic time
+//!   warping (Eq. 5 and the distance metric), atomic file writes, CSV trajectories;
 //! - [`bench`]: the workloads the `bench` command and the criterion benches time.
 
 pub mod bench;
 pub mod demo;
 pub mod dtw;
 pub mod env;
+pub mod fsio;
 pub mod learn;
 pub mod report;
 pub mod runner;
 pub mod spec;
+pub mod tasks;
 pub mod trajectory;

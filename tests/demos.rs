@@ -2,8 +2,8 @@
 //! protected against corruption.
 
 use dqaas::demo::format::{self, FormatError};
-use dqaas::env::chase::{Chase, ChaseConfig};
 use dqaas::env::MultiAgentEnv;
+use dqaas::tasks::chase::env::{Chase, ChaseConfig};
 use std::process::Command;
 
 fn record(dir: &std::path::Path, episodes: &str, seed: &str) -> std::path::PathBuf {

@@ -1,10 +1,11 @@
 //! The learners on small budgets of the real code paths.
 
-use dqaas::demo::expert::ScriptedChase;
-use dqaas::demo::record::{record_chase, SplitSizes};
-use dqaas::env::chase::{Chase, ChaseConfig};
-use dqaas::learn::method::{LossWeights, Method, MethodName};
-use dqaas::learn::train::{LearnerConfig, Task, TrainConfig, Trainer};
+use dqaas::learn::dq::method::{LossWeights, Method, MethodName};
+use dqaas::learn::task::Task;
+use dqaas::learn::train::{LearnerConfig, TrainConfig, Trainer};
+use dqaas::tasks::chase::env::{Chase, ChaseConfig};
+use dqaas::tasks::chase::expert::ScriptedChase;
+use dqaas::tasks::chase::{record_demos, ChaseSpec};
 
 fn chase_task(data: &dqaas::demo::Dataset) -> Task<'_, Chase> {
     Task {
@@ -18,15 +19,9 @@ fn chase_task(data: &dqaas::demo::Dataset) -> Task<'_, Chase> {
 
 /// Scripted chase demonstrations, split as the paper does.
 fn scripted_demos(episodes: usize, seed: u64) -> dqaas::demo::Dataset {
-    record_chase(
-        ChaseConfig::default(),
-        &mut ScriptedChase,
-        "scripted",
-        episodes,
-        SplitSizes::paper(episodes),
-        seed,
-    )
-    .unwrap()
+    record_demos(&ChaseSpec::default(), episodes, seed)
+        .unwrap()
+        .data
 }
 
 /// Default learner settings with these training budgets.
@@ -100,6 +95,8 @@ impl dqaas::env::MultiAgentEnv for Chain {
             n_actions: 2,
             obs_dim: 5,
             pos_dim: 1,
+            n_objects: 0,
+            state_dim: 1,
             max_steps: 30,
         }
     }
@@ -136,13 +133,16 @@ impl dqaas::env::MultiAgentEnv for Chain {
     fn positions(&self, out: &mut [f64]) {
         out[0] = self.pos as f64;
     }
+    fn state(&self, out: &mut [f32]) {
+        out[0] = self.pos as f32;
+    }
     fn velocities(&self, out: &mut [f64]) {
         out[0] = 0.0;
     }
 }
 
 struct Nobody;
-impl dqaas::demo::expert::Policy<Chain> for Nobody {
+impl dqaas::env::Policy<Chain> for Nobody {
     fn act(&mut self, _: &[&Chain], _: &[Vec<Option<usize>>], _: &mut [usize]) {}
 }
 
@@ -225,7 +225,7 @@ fn dqas_pretraining_reproduces_the_demonstrated_actions() {
     let spec = data.meta.spec;
     let (mut agree, mut total) = (0usize, 0usize);
     for &i in &data.split.pretrain_train {
-        let stored = dqaas::learn::train::stored_demo(&data.episodes[i], &spec, &[0, 1]);
+        let stored = dqaas::learn::task::stored_demo(&data.episodes[i], &spec, &[0, 1]);
         let d = spec.obs_dim + spec.n_actions;
         // Both agents' inputs, agent-major.
         let inputs: Vec<f32> = (0..2)
@@ -281,7 +281,8 @@ fn learning_from_scratch_waits_for_the_first_finished_episode() {
     // No demonstrations: the replay is empty until an episode ends, whatever the seed.
     for seed in 0..6 {
         let (_, out) =
-            dqaas::demo::learned::train_chase_expert(ChaseConfig::default(), 64, seed).unwrap();
+            dqaas::tasks::chase::learned::train_chase_expert(ChaseConfig::default(), 64, seed)
+                .unwrap();
         assert_eq!(out.checkpoints.len(), 2, "seed {seed}");
     }
 }

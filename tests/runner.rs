@@ -48,8 +48,18 @@ fn spec_errors_name_file_line_key_and_suggest() {
             Some("did you mean `pretrain_updates`?"),
         ),
         (
-            "[task]\ntarget_ratio = -1.0\n",
-            "bad.toml:2:1: key `task.target_ratio`: expected a positive number, found -1",
+            "[task]\nsource_ratio = 1.3\n",
+            "bad.toml:2:1: key `task.source_ratio`: this key moved to `task.chase.source_ratio`",
+            Some("write it as `task.chase.source_ratio`"),
+        ),
+        (
+            "[demos]\nexpert = \"dqn\"\n",
+            "bad.toml:2:1: key `demos.expert`: this key moved to `task.chase.expert`",
+            None,
+        ),
+        (
+            "[task.chase]\ntarget_ratio = -1.0\n",
+            "bad.toml:2:1: key `task.chase.target_ratio`: expected a positive number, found -1",
             None,
         ),
         (
@@ -135,6 +145,39 @@ fn layers_apply_in_order_defaults_extends_file_env_set() {
     ] {
         assert!(text.contains(want), "{want} missing from\n{text}");
     }
+    // A list of bases layers in order (a task base, then a method base); a base shared by
+    // both is layered once, first, so it cannot undo the task base.
+    spec(
+        dir.path(),
+        "common.toml",
+        "[train]\nlr = 0.5\ngamma = 0.25\n",
+    );
+    spec(
+        dir.path(),
+        "task_base.toml",
+        "extends = \"common.toml\"\n[task.chase]\ntarget_ratio = 1.05\n[train]\ngamma = 0.3\n",
+    );
+    spec(
+        dir.path(),
+        "method_base.toml",
+        "extends = \"common.toml\"\n[loss]\nsup = 7.0\n[train]\nlr = 0.02\n",
+    );
+    spec(
+        dir.path(),
+        "both.toml",
+        "extends = [\"task_base.toml\", \"method_base.toml\"]\nname = \"both\"\n",
+    );
+    let out = dqaas(dir.path(), &["check", "both.toml"], &[]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = String::from_utf8(out.stdout).unwrap();
+    for want in [
+        "target_ratio = 1.05",
+        "sup = 7.0",
+        "lr = 0.02",
+        "gamma = 0.3",
+    ] {
+        assert!(text.contains(want), "{want} missing from\n{text}");
+    }
     // A cycle is an error.
     spec(dir.path(), "a.toml", "extends = \"b.toml\"\n");
     spec(dir.path(), "b.toml", "extends = \"a.toml\"\n");
@@ -146,7 +189,7 @@ fn layers_apply_in_order_defaults_extends_file_env_set() {
 #[test]
 fn sweeps_expand_to_stable_jobs() {
     let dir = tempfile::tempdir().unwrap();
-    let text = format!("{TINY}\n[sweep]\n\"loss.sup\" = [0.0, 1.0, 5.0]\n[[sweep.zip]]\n\"task.target_ratio\" = [1.0, 1.1]\n\"train.lr\" = [0.001, 0.0005]\n");
+    let text = format!("{TINY}\n[sweep]\n\"loss.sup\" = [0.0, 1.0, 5.0]\n[[sweep.zip]]\n\"task.chase.target_ratio\" = [1.0, 1.1]\n\"train.lr\" = [0.001, 0.0005]\n");
     spec(dir.path(), "sweep.toml", &text);
     let plan = |d: &Path| {
         let out = dqaas(d, &["plan", "sweep.toml", "--json"], &[]);
@@ -166,7 +209,11 @@ fn sweeps_expand_to_stable_jobs() {
     let point = &jobs[jobs.len() - 1]["point"];
     assert_eq!(
         point,
-        &serde_json::json!(["loss.sup=5.0", "task.target_ratio=1.1", "train.lr=0.0005"])
+        &serde_json::json!([
+            "loss.sup=5.0",
+            "task.chase.target_ratio=1.1",
+            "train.lr=0.0005"
+        ])
     );
 }
 

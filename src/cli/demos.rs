@@ -1,11 +1,10 @@
 //! `dqaas demos chase ...`: record a demonstration dataset.
 
 use super::{CliError, CliResult};
-use dqaas::demo::expert::ScriptedChase;
 use dqaas::demo::format;
-use dqaas::demo::learned::train_chase_expert;
-use dqaas::demo::record::{record_chase, SplitSizes};
-use dqaas::env::chase::ChaseConfig;
+use dqaas::demo::record::SplitSizes;
+use dqaas::tasks::chase::{record_demos, ChaseSpec, ExpertKind};
+use dqaas::tasks::TaskKind;
 use std::path::PathBuf;
 
 /// Which demonstration set to record.
@@ -79,33 +78,34 @@ pub fn run(cmd: Command) -> CliResult {
             args.ratio
         )));
     }
-    let cfg = ChaseConfig::with_ratio(args.ratio);
-    let sizes = SplitSizes::paper(args.episodes);
-    sizes
-        .check(args.episodes)
-        .map_err(|e| CliError::Input(format!("--episodes {}: {e}", args.episodes)))?;
+    let spec = ChaseSpec {
+        source_ratio: args.ratio,
+        expert: match args.expert {
+            Expert::Scripted => ExpertKind::Scripted,
+            Expert::Dqn => ExpertKind::Dqn,
+        },
+        expert_steps: args.expert_steps,
+        ..ChaseSpec::default()
+    };
     let path = args.out.join("demos.dqd");
     let t = std::time::Instant::now();
-    let data = match args.expert {
-        Expert::Scripted => record_chase(cfg, &mut ScriptedChase, "scripted", args.episodes, sizes, args.seed),
-        Expert::Dqn => {
-            let (mut expert, out) = train_chase_expert(cfg, args.expert_steps, args.seed)?;
-            let final_eval = out.checkpoints.last().expect("a final checkpoint");
-            println!(
-                "trained the DQN expert for {} steps ({} updates) in {:.1} s: greedy capture rate {:.2} on {} random initial states",
-                args.expert_steps,
-                out.updates,
-                out.timings.total,
-                final_eval.reward,
-                final_eval.episodes
-            );
-            let name = format!("dqn ({} steps)", args.expert_steps);
-            let data = record_chase(cfg, &mut expert, &name, args.episodes, sizes, args.seed);
-            expert.save(&path)?;
-            data
-        }
+    SplitSizes::paper(args.episodes)
+        .check(args.episodes)
+        .map_err(|e| CliError::Input(format!("--episodes {}: {e}", args.episodes)))?;
+    let recorded = record_demos(&spec, args.episodes, args.seed)?;
+    if let Some((expert, out)) = &recorded.expert {
+        let final_eval = out.checkpoints.last().expect("a final checkpoint");
+        println!(
+            "trained the DQN expert for {} steps ({} updates) in {:.1} s: greedy capture rate {:.2} on {} random initial states",
+            args.expert_steps,
+            out.updates,
+            out.timings.total,
+            final_eval.reward,
+            final_eval.episodes
+        );
+        expert.save(&path)?;
     }
-    .map_err(|e| CliError::Input(format!("--episodes {}: {e}", args.episodes)))?;
+    let data = recorded.data;
     format::save(&data, &path).map_err(|e| CliError::Failed(e.into()))?;
     println!(
         "wrote {} ({} episodes by the {} expert in {:.2} s; ratio {}; seed {})",
@@ -120,12 +120,22 @@ pub fn run(cmd: Command) -> CliResult {
     Ok(())
 }
 
-/// Prints the capture rate, the mean length and the split of a dataset.
+/// Prints the success rate of the learning team, the mean length and the split.
 fn summarise(data: &dqaas::demo::Dataset) {
     let s = &data.split;
+    let (rate, learners) = match TaskKind::parse(&data.meta.task).map(TaskKind::info) {
+        Some(info) => (
+            format!("{} {:.3}", info.reward, data.success_rate(&info.learners)),
+            info.learners
+                .iter()
+                .map(|&i| info.agents[i])
+                .collect::<Vec<_>>()
+                .join(" and "),
+        ),
+        None => ("success rate unknown (unknown task)".into(), "?".into()),
+    };
     println!(
-        "capture rate {:.3}, mean length {:.1} steps; split: pre-training {}/{}/{}, target train {}, target test {}",
-        data.success_rate(&[0, 1]),
+        "{rate} (of the {learners}), mean length {:.1} steps; split: pre-training {}/{}/{}, target train {}, target test {}",
         data.mean_len(),
         s.pretrain_train.len(),
         s.pretrain_valid.len(),

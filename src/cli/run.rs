@@ -2,9 +2,10 @@
 
 use super::spec_args::SpecArgs;
 use super::{CliError, CliResult};
+use dqaas::fsio::write_atomic;
 use dqaas::report::write_reports;
 use dqaas::runner::job::{run_job, JobConfig, JobPaths};
-use dqaas::runner::store::{write_atomic, Store};
+use dqaas::runner::store::Store;
 use dqaas::runner::{run as run_jobs, RunOptions};
 use std::path::PathBuf;
 

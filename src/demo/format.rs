@@ -1,9 +1,9 @@
-//! The demonstration file format (`.dqd`), version 1.
+//! The demonstration file format (`.dqd`), version 2 (version 1 had no object positions).
 //!
 //! ```text
 //! offset  size  content
 //! 0       8     magic b"DQAASDEM"
-//! 8       4     format version, u32 little-endian (currently 1)
+//! 8       4     format version, u32 little-endian (currently 2)
 //! 12      8     payload length in bytes, u64 little-endian
 //! 20      32    BLAKE3 hash of the payload
 //! 52      ...   payload: zstd-compressed postcard encoding of `Dataset`
@@ -13,13 +13,12 @@
 //! exactly). Files are written atomically (temporary file, then rename).
 
 use super::Dataset;
-use std::io::Write;
 use std::path::Path;
 
 /// File magic.
 const MAGIC: &[u8; 8] = b"DQAASDEM";
 /// The version this build reads and writes.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 const HEADER: usize = 8 + 4 + 8 + 32;
 
 /// Why a demonstration file could not be read or written.
@@ -71,14 +70,7 @@ pub fn save(dataset: &Dataset, path: &Path) -> Result<(), FormatError> {
     bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
     bytes.extend_from_slice(blake3::hash(&payload).as_bytes());
     bytes.extend_from_slice(&payload);
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty());
-    let dir = dir.unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(io)?;
-    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(io)?;
-    crate::runner::store::readable(tmp.as_file()).map_err(io)?;
-    tmp.write_all(&bytes).map_err(io)?;
-    tmp.persist(path).map_err(|e| io(e.error))?;
-    Ok(())
+    crate::fsio::write_atomic(path, &bytes).map_err(io)
 }
 
 /// Reads a dataset written by [`save`], checking magic, version and checksum.

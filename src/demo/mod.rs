@@ -1,9 +1,7 @@
-//! Demonstrations: the recorded dataset, its file format, the experts that produce it
-//! and the recorder.
+//! Demonstrations: the recorded dataset, its file format and the recorder. The experts
+//! that act while recording belong to their tasks ([`crate::tasks`]).
 
-pub mod expert;
 pub mod format;
-pub mod learned;
 pub mod record;
 
 use crate::env::EnvSpec;
@@ -22,6 +20,8 @@ pub struct Episode {
     pub positions: Vec<f32>,
     /// `(len + 1) x n_agents x pos_dim` velocities.
     pub velocities: Vec<f32>,
+    /// `(len + 1) x n_objects x pos_dim` positions of non-agent objects (the ball).
+    pub objects: Vec<f32>,
     /// `(len + 1) x n_agents x obs_dim` observations.
     pub observations: Vec<f32>,
     /// `len x n_agents` actions.
@@ -47,6 +47,22 @@ impl Episode {
                         .map(|&v| f64::from(v)),
                 );
             }
+        }
+        out
+    }
+
+    /// Per state, every agent's position then every object's (`(len + 1) x (n_agents +
+    /// n_objects) x pos_dim`): the rows the DTW metric compares.
+    pub fn trajectory(&self, spec: &EnvSpec) -> Vec<f64> {
+        let agents = spec.n_agents * spec.pos_dim;
+        let objects = spec.n_objects * spec.pos_dim;
+        let mut out = Vec::with_capacity((self.len + 1) * (agents + objects));
+        for t in 0..=self.len {
+            let states = [
+                &self.positions[t * agents..(t + 1) * agents],
+                &self.objects[t * objects..(t + 1) * objects],
+            ];
+            out.extend(states.concat().iter().map(|&v| f64::from(v)));
         }
         out
     }

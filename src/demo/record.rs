@@ -1,10 +1,8 @@
-//! Recording demonstrations: run an expert in the source environment from seeded
-//! initial states and split the episodes as the paper does.
+//! Recording demonstrations: run an expert in a source environment from seeded initial
+//! states and split the episodes as the paper does.
 
-use super::expert::Policy;
 use super::{Dataset, DatasetMeta, Episode, Split};
-use crate::env::chase::{Chase, ChaseConfig};
-use crate::env::{MultiAgentEnv, Status};
+use crate::env::{MultiAgentEnv, Policy, Status};
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -91,12 +89,14 @@ pub fn record_episode<E: MultiAgentEnv>(
         len: 0,
         positions: Vec::new(),
         velocities: Vec::new(),
+        objects: Vec::new(),
         observations: Vec::new(),
         actions: Vec::new(),
         rewards: Vec::new(),
         terminal: false,
     };
     let mut pos = vec![0.0; na * spec.pos_dim];
+    let mut objects = vec![0.0; spec.n_objects * spec.pos_dim];
     let mut obs = vec![0.0f32; od];
     let mut actions = vec![0usize; na];
     let mut rewards = vec![0.0f32; na];
@@ -105,6 +105,8 @@ pub fn record_episode<E: MultiAgentEnv>(
         ep.positions.extend(pos.iter().map(|&v| v as f32));
         env.velocities(&mut pos);
         ep.velocities.extend(pos.iter().map(|&v| v as f32));
+        env.objects(&mut objects);
+        ep.objects.extend(objects.iter().map(|&v| v as f32));
         for i in 0..na {
             env.observe(i, &mut obs);
             ep.observations.extend_from_slice(&obs);
@@ -127,31 +129,31 @@ pub fn record_episode<E: MultiAgentEnv>(
     }
 }
 
-/// Records `episodes` chase demonstrations of `policy` (named `expert`) in the
-/// environment `cfg`, from initial states drawn with `seed`.
-pub fn record_chase(
-    cfg: ChaseConfig,
-    policy: &mut dyn Policy<Chase>,
-    expert: &str,
+/// Records `episodes` demonstrations of `policy` in `env` from initial states drawn with
+/// `seed`, split by `sizes`; `task`, `env_json` and `expert` name them in the metadata.
+pub fn record<E: MultiAgentEnv>(
+    env: &mut E,
+    policy: &mut dyn Policy<E>,
+    meta: (&str, String, &str),
     episodes: usize,
     sizes: SplitSizes,
     seed: u64,
 ) -> Result<Dataset, String> {
     sizes.check(episodes)?;
+    let (task, env_json, expert) = meta;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut env = Chase::new(cfg);
     let initials: Vec<Vec<f64>> = (0..episodes)
         .map(|_| env.sample_initial(&mut rng))
         .collect();
     let recorded = initials
         .iter()
-        .map(|init| record_episode(&mut env, policy, init))
+        .map(|init| record_episode(env, policy, init))
         .collect();
     Ok(Dataset {
         meta: DatasetMeta {
-            task: "chase_2vs1".into(),
+            task: task.into(),
             spec: env.spec(),
-            env: serde_json::to_string(&cfg).expect("config serialises"),
+            env: env_json,
             expert: expert.into(),
             seed,
             dqaas_version: env!("CARGO_PKG_VERSION").into(),

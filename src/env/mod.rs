@@ -1,7 +1,5 @@
 //! Multi-agent environments: the interface the learners, the evaluator and the
-//! demonstration recorder share, and the tasks that implement it.
-
-pub mod chase;
+//! demonstration recorder share. The tasks that implement it live in [`crate::tasks`].
 
 use rand::Rng;
 
@@ -16,6 +14,10 @@ pub struct EnvSpec {
     pub obs_dim: usize,
     /// Position values per agent (2 in the plane); DTW runs over these.
     pub pos_dim: usize,
+    /// Non-agent objects whose positions are recorded (the ball), 0 for chase.
+    pub n_objects: usize,
+    /// Values of the global state ([`MultiAgentEnv::state`]) a mixing network sees.
+    pub state_dim: usize,
     /// Longest possible episode in steps (the time limit).
     pub max_steps: usize,
 }
@@ -43,6 +45,9 @@ impl Status {
 /// An episode starts from an *initial state*, a task-defined flat vector of `f64`
 /// (for the chase task: the agents' positions), so demonstrations, evaluation and
 /// target training can all restart from exactly the same situation.
+///
+/// Rewards are always per agent: a team reward (football's goal) is written to every
+/// member of the team, so independent and centralised learners read the same numbers.
 pub trait MultiAgentEnv {
     /// Sizes of agents, actions, observations and positions.
     fn spec(&self) -> EnvSpec;
@@ -69,4 +74,38 @@ pub trait MultiAgentEnv {
 
     /// Writes every agent's velocity (same layout as [`Self::positions`]).
     fn velocities(&self, out: &mut [f64]);
+
+    /// Writes the positions of the non-agent objects (`n_objects * pos_dim` values, e.g.
+    /// the ball), recorded beside the agents' for DTW and plots. Chase has none.
+    fn objects(&self, out: &mut [f64]) {
+        debug_assert!(out.is_empty() || self.spec().n_objects > 0);
+    }
+
+    /// Writes the global state (`state_dim` values, absolute coordinates) that a
+    /// centralised mixing network (QMIX) conditions on.
+    fn state(&self, out: &mut [f32]);
+
+    /// Writes which of agent `agent`'s `n_actions` actions are allowed now (football: ball
+    /// actions only for the holder). Every action is allowed unless a task says otherwise.
+    fn action_mask(&self, agent: usize, out: &mut [bool]) {
+        let _ = agent;
+        out.fill(true);
+    }
+}
+
+/// Chooses the joint action of every agent of environments `E`: experts recording
+/// demonstrations, and the fixed (non-learning) agents during target training. Policies
+/// act on many episodes at once (networks then see one batch) and keep no state: the
+/// caller passes each episode's previous joint action.
+pub trait Policy<E> {
+    /// For every episode `envs[e]`, whose previous joint action is `last[e]` (`None` at
+    /// the start), writes one action per agent to `actions[e * n_agents..]`.
+    fn act(&mut self, envs: &[&E], last: &[Vec<Option<usize>>], actions: &mut [usize]);
+}
+
+/// A policy that acts for nobody: used when every agent learns.
+pub struct Nobody;
+
+impl<E> Policy<E> for Nobody {
+    fn act(&mut self, _: &[&E], _: &[Vec<Option<usize>>], _: &mut [usize]) {}
 }

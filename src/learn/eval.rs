@@ -1,8 +1,8 @@
 //! Evaluation: greedy episodes from held-out initial states, scored by reward and by the
 //! DTW distance to the demonstration that started from the same state.
 
-use super::qnet::QNet;
-use super::train::{input_of, Task};
+use super::acting::{greedy_by_episode, inputs_by_agent, joint_actions, Greedy};
+use super::task::Task;
 use crate::dtw::{distance, Series, Window};
 use crate::env::MultiAgentEnv;
 use serde::{Deserialize, Serialize};
@@ -29,7 +29,8 @@ pub struct EvalMetrics {
 /// One evaluation episode's trajectory.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Rollout {
-    /// `(len + 1) x n_agents x pos_dim` positions.
+    /// Per state, every agent's position then every object's (`(len + 1) x (n_agents +
+    /// n_objects) x pos_dim`), the rows DTW compares.
     pub positions: Vec<f64>,
     /// Whether the learning team succeeded.
     pub success: bool,
@@ -39,17 +40,26 @@ pub struct Rollout {
     pub len: usize,
 }
 
+/// Appends the positions of every agent, then of every object, of `env`'s state to `out`.
+fn push_state<E: MultiAgentEnv>(env: &E, scratch: &mut [f64], out: &mut Vec<f64>) {
+    let spec = env.spec();
+    let (agents, objects) = scratch.split_at_mut(spec.n_agents * spec.pos_dim);
+    env.positions(agents);
+    env.objects(objects);
+    out.extend_from_slice(scratch);
+}
+
 /// Plays greedy episodes of the learners' networks `nets` (with the task's fixed policy
 /// for the other agents) from every initial state in `initials`, all at once so the
 /// networks see one batch per step.
 pub fn rollouts<E: MultiAgentEnv + Clone>(
-    nets: &QNet,
+    nets: &impl Greedy,
     task: &mut Task<E>,
     initials: &[Vec<f64>],
 ) -> Vec<Rollout> {
     let spec = task.env.spec();
-    let (na, pd, a) = (spec.n_agents, spec.pos_dim, spec.n_actions);
-    let input_dim = spec.obs_dim + a;
+    let na = spec.n_agents;
+    let mut scratch = vec![0.0; (na + spec.n_objects) * spec.pos_dim];
     let mut envs: Vec<E> = initials
         .iter()
         .map(|init| {
@@ -61,8 +71,8 @@ pub fn rollouts<E: MultiAgentEnv + Clone>(
     let mut out: Vec<Rollout> = envs
         .iter()
         .map(|e| {
-            let mut positions = vec![0.0; na * pd];
-            e.positions(&mut positions);
+            let mut positions = Vec::new();
+            push_state(e, &mut scratch, &mut positions);
             Rollout {
                 positions,
                 success: false,
@@ -73,37 +83,25 @@ pub fn rollouts<E: MultiAgentEnv + Clone>(
         .collect();
     let mut last: Vec<Vec<Option<usize>>> = vec![vec![None; na]; envs.len()];
     let mut running: Vec<usize> = (0..envs.len()).collect();
-    let (mut rewards, mut pos) = (vec![0.0f32; na], vec![0.0; na * pd]);
-    let mut obs = vec![0.0f32; spec.obs_dim];
+    let mut rewards = vec![0.0f32; na];
+    let k = task.learners.len() as f64;
     while !running.is_empty() {
-        let k = task.learners.len();
-        let mut chosen = vec![vec![0usize; k]; running.len()];
-        let mut inputs = Vec::with_capacity(k * running.len() * input_dim);
-        for &agent_idx in &task.learners {
-            for &e in &running {
-                input_of(
-                    &envs[e],
-                    agent_idx,
-                    last[e][agent_idx],
-                    a,
-                    &mut obs,
-                    &mut inputs,
-                );
-            }
-        }
-        for (i, act) in nets.greedy(&inputs).into_iter().enumerate() {
-            chosen[i % running.len()][i / running.len()] = act;
-        }
-        let mut still = Vec::with_capacity(running.len());
         let refs: Vec<&E> = running.iter().map(|&e| &envs[e]).collect();
         let lasts: Vec<Vec<Option<usize>>> = running.iter().map(|&e| last[e].clone()).collect();
+        let inputs = inputs_by_agent(&refs, &lasts, &task.learners);
+        let chosen = greedy_by_episode(nets, &inputs, running.len());
         let mut joint = vec![0usize; running.len() * na];
-        task.fixed.act(&refs, &lasts, &mut joint);
+        joint_actions(
+            task.fixed.as_mut(),
+            &refs,
+            &lasts,
+            &task.learners,
+            &chosen,
+            &mut joint,
+        );
+        let mut still = Vec::with_capacity(running.len());
         for (r, &e) in running.iter().enumerate() {
-            let actions = &mut joint[r * na..(r + 1) * na];
-            for (li, &agent_idx) in task.learners.iter().enumerate() {
-                actions[agent_idx] = chosen[r][li];
-            }
+            let actions = &joint[r * na..(r + 1) * na];
             let status = envs[e].step(actions, &mut rewards);
             for i in 0..na {
                 last[e][i] = Some(actions[i]);
@@ -114,10 +112,9 @@ pub fn rollouts<E: MultiAgentEnv + Clone>(
                 .iter()
                 .map(|&i| f64::from(rewards[i]))
                 .sum::<f64>()
-                / task.learners.len() as f64;
+                / k;
             ro.len += 1;
-            envs[e].positions(&mut pos);
-            ro.positions.extend_from_slice(&pos);
+            push_state(&envs[e], &mut scratch, &mut ro.positions);
             if status.is_done() {
                 ro.success = envs[e].success();
             } else {
@@ -133,7 +130,7 @@ pub fn rollouts<E: MultiAgentEnv + Clone>(
 /// episodes, or the task's evaluation states without demonstrations), after `step`
 /// target steps.
 pub fn evaluate<E: MultiAgentEnv + Clone>(
-    nets: &QNet,
+    nets: &impl Greedy,
     task: &mut Task<E>,
     indices: &[usize],
     step: usize,
@@ -142,17 +139,13 @@ pub fn evaluate<E: MultiAgentEnv + Clone>(
     let initials: Vec<Vec<f64>> = indices.iter().map(|&i| task.initial(i)).collect();
     let rolls = rollouts(nets, task, &initials);
     let n = rolls.len().max(1) as f64;
-    let dim = spec.n_agents * spec.pos_dim;
+    let dim = (spec.n_agents + spec.n_objects) * spec.pos_dim;
     let dtw = task.demos.map(|demos| {
         rolls
             .iter()
             .zip(indices)
             .map(|(r, &i)| {
-                let demo: Vec<f64> = demos.episodes[i]
-                    .positions
-                    .iter()
-                    .map(|&v| f64::from(v))
-                    .collect();
+                let demo = demos.episodes[i].trajectory(&spec);
                 distance(
                     Series::new(&r.positions, dim),
                     Series::new(&demo, dim),

@@ -1,16 +1,17 @@
-//! Q-learning from demonstrations: networks, replay, losses, methods, training and
-//! evaluation.
+//! Q-learning from demonstrations. The generic part, shared by every learner family:
+//! what is learned where ([`task`]), acting in many episodes at once ([`acting`]), the
+//! training loop ([`train`]), evaluation ([`eval`]), episode replay ([`replay`]) and the
+//! expert action targets ([`targets`]). Families: [`dq`] (DQN, DQfD, DQfAD, DQAS, DQAAS).
 
 /// Version of the numbers training produces: bumped whenever a change gives other results
 /// for the same spec and seed (learner, network, expert), so that job results and cached
 /// demonstrations of an earlier version are never resumed as if they were current.
 pub const NUMERICS_VERSION: u32 = 2;
 
+pub mod acting;
+pub mod dq;
 pub mod eval;
-pub mod learner;
-pub mod losses;
-pub mod method;
-pub mod qnet;
 pub mod replay;
 pub mod targets;
+pub mod task;
 pub mod train;

@@ -3,15 +3,16 @@
 //! losses. Methods differ only by data ([`Method`]): which supervised loss and which
 //! action target the stored episodes carry.
 
+use super::acting::{greedy_by_episode, joint_actions};
+use super::dq::learner::{Learner, NumericError};
+use super::dq::method::{ActionTarget, Method, Supervision};
+use super::dq::qnet::{QNet, QNetConfig};
 use super::eval::{evaluate, EvalMetrics};
-use super::learner::{Learner, NumericError};
-use super::method::{ActionTarget, Method, Supervision};
-use super::qnet::{QNet, QNetConfig};
 use super::replay::{Replay, ReplayConfig, StoredEpisode, NO_TARGET};
 use super::targets::{adapted_targets, same_time_targets};
-use crate::demo::expert::Policy;
-use crate::demo::{Dataset, Episode};
-use crate::env::{EnvSpec, MultiAgentEnv};
+use super::task::{input_of, stored_demo, Task};
+use crate::demo::Episode;
+use crate::env::{EnvSpec, MultiAgentEnv, Status};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -79,40 +80,6 @@ pub struct LearnerConfig {
     pub replay: ReplayConfig,
 }
 
-/// What is learned where: the target environment, which agents learn, who acts for the
-/// others, and the demonstrations (their split says which episodes serve pre-training,
-/// target training and evaluation).
-pub struct Task<'a, E> {
-    /// The target environment (cloned for every parallel episode).
-    pub env: E,
-    /// Indices of the learning agents.
-    pub learners: Vec<usize>,
-    /// Acts for every agent; the learners' actions are then overwritten.
-    pub fixed: Box<dyn Policy<E> + 'a>,
-    /// Demonstrations, or `None` to learn from scratch from random initial states.
-    pub demos: Option<&'a Dataset>,
-    /// Initial states for evaluation without demonstrations.
-    pub eval_initials: Vec<Vec<f64>>,
-}
-
-impl<E: MultiAgentEnv> Task<'_, E> {
-    /// Initial state `i`: of dataset episode `i`, or the `i`-th evaluation state.
-    pub fn initial(&self, i: usize) -> Vec<f64> {
-        match self.demos {
-            Some(d) => d.episodes[i].initial.clone(),
-            None => self.eval_initials[i].clone(),
-        }
-    }
-
-    /// Indices of the evaluation initial states.
-    pub fn eval_indices(&self) -> Vec<usize> {
-        match self.demos {
-            Some(d) => d.split.target_test.clone(),
-            None => (0..self.eval_initials.len()).collect(),
-        }
-    }
-}
-
 /// Why a job stopped.
 #[derive(Debug, thiserror::Error)]
 #[error("{phase}, after {step} target steps: {source}")]
@@ -156,62 +123,6 @@ pub struct TrainOutcome {
     pub target_steps_per_s: f64,
     /// Gradient updates (per agent) in both phases.
     pub updates: usize,
-}
-
-/// The network input of `agent`: its observation and the one-hot encoding of its last
-/// action (zeros at the start), appended to `out`. `obs` is scratch space.
-pub fn input_of<E: MultiAgentEnv>(
-    env: &E,
-    agent: usize,
-    last: Option<usize>,
-    n_actions: usize,
-    obs: &mut [f32],
-    out: &mut Vec<f32>,
-) {
-    env.observe(agent, obs);
-    out.extend_from_slice(obs);
-    let start = out.len();
-    out.resize(start + n_actions, 0.0);
-    if let Some(a) = last {
-        out[start + a] = 1.0;
-    }
-}
-
-/// A demonstration as stored in replay: the learners' inputs, actions and rewards, and
-/// its own actions as targets (a demonstration aligned with itself is same-time).
-pub fn stored_demo(ep: &Episode, spec: &EnvSpec, learners: &[usize]) -> StoredEpisode {
-    let (na, od, a) = (spec.n_agents, spec.obs_dim, spec.n_actions);
-    let k = learners.len();
-    let mut inputs = Vec::with_capacity((ep.len + 1) * k * (od + a));
-    for t in 0..=ep.len {
-        for &i in learners {
-            let o = (t * na + i) * od;
-            inputs.extend_from_slice(&ep.observations[o..o + od]);
-            let start = inputs.len();
-            inputs.resize(start + a, 0.0);
-            if t > 0 {
-                inputs[start + ep.actions[(t - 1) * na + i] as usize] = 1.0;
-            }
-        }
-    }
-    let pick = |v: &[u8]| -> Vec<u8> {
-        (0..ep.len)
-            .flat_map(|t| learners.iter().map(move |&i| v[t * na + i]))
-            .collect()
-    };
-    let actions = pick(&ep.actions);
-    let rewards = (0..ep.len)
-        .flat_map(|t| learners.iter().map(move |&i| ep.rewards[t * na + i]))
-        .collect();
-    StoredEpisode {
-        len: ep.len,
-        inputs,
-        targets: actions.clone(),
-        actions,
-        rewards,
-        terminal: ep.terminal,
-        demo: true,
-    }
 }
 
 /// The learners' demonstration actions (`len x k`) and positions (`(len + 1) x k*pos_dim`).
@@ -442,15 +353,8 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
         });
     }
 
-    /// Target training: `parallel_envs` episodes at a time, epsilon-greedy learners, the
-    /// fixed policy for the others; an update every `update_every` steps.
-    fn target_phase(
-        &mut self,
-        evaluation: &mut dyn FnMut(&mut Self, bool),
-    ) -> Result<(), TrainError> {
-        let (na, a) = (self.spec.n_agents, self.spec.n_actions);
-        let k = self.task.learners.len();
-        let input_dim = self.spec.obs_dim + a;
+    /// Fresh episode slots, one per parallel environment, each reset.
+    fn new_slots(&mut self) -> Vec<Slot<E>> {
         let mut slots: Vec<Slot<E>> = (0..self.cfg.parallel_envs.max(1))
             .map(|_| Slot {
                 env: self.task.env.clone(),
@@ -459,88 +363,152 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
                 actions: Vec::new(),
                 rewards: Vec::new(),
                 positions: Vec::new(),
-                last: vec![None; na],
+                last: vec![None; self.spec.n_agents],
             })
             .collect();
         for slot in &mut slots {
             self.reset_slot(slot);
         }
-        let mut joint = vec![0usize; slots.len() * na];
+        slots
+    }
+
+    /// The joint action of every slot: the learners epsilon-greedy on their current
+    /// inputs (one batch for all slots), the fixed policy for the others.
+    fn choose_actions(&mut self, slots: &[Slot<E>], joint: &mut [usize]) {
+        let t0 = Instant::now();
+        let k = self.task.learners.len();
+        let input_dim = self.spec.obs_dim + self.spec.n_actions;
+        // The current inputs are the slots' last recorded rows, gathered agent-major.
+        let mut inputs = Vec::with_capacity(k * slots.len() * input_dim);
+        for li in 0..k {
+            for s in slots {
+                let t = s.inputs.len() / (k * input_dim) - 1;
+                let at = (t * k + li) * input_dim;
+                inputs.extend_from_slice(&s.inputs[at..at + input_dim]);
+            }
+        }
+        let mut chosen = greedy_by_episode(self.learner.networks(), &inputs, slots.len());
+        let eps = self.epsilon();
+        for c in chosen.iter_mut() {
+            if self.rng.random::<f64>() < eps {
+                *c = self.rng.random_range(0..self.spec.n_actions);
+            }
+        }
+        self.timings.act += t0.elapsed().as_secs_f64();
+        let t1 = Instant::now();
+        let envs: Vec<&E> = slots.iter().map(|s| &s.env).collect();
+        let lasts: Vec<Vec<Option<usize>>> = slots.iter().map(|s| s.last.clone()).collect();
+        let learners = &self.task.learners;
+        joint_actions(
+            self.task.fixed.as_mut(),
+            &envs,
+            &lasts,
+            learners,
+            &chosen,
+            joint,
+        );
+        self.timings.env += t1.elapsed().as_secs_f64();
+    }
+
+    /// Steps the first `active` slots with their joint actions, records each step, and
+    /// stores and restarts every episode that ends.
+    fn step_slots(&mut self, slots: &mut [Slot<E>], joint: &[usize], active: usize) {
+        let t0 = Instant::now();
+        let na = self.spec.n_agents;
         let mut rewards = vec![0.0f32; na];
+        for (si, slot) in slots.iter_mut().enumerate().take(active) {
+            let actions = &joint[si * na..(si + 1) * na];
+            let status = slot.env.step(actions, &mut rewards);
+            for i in 0..na {
+                slot.last[i] = Some(actions[i]);
+            }
+            for &i in &self.task.learners {
+                slot.actions.push(actions[i] as u8);
+                slot.rewards.push(rewards[i]);
+            }
+            self.record_state(slot);
+            self.steps += 1;
+            if status.is_done() {
+                self.finish_episode(slot, status == Status::Terminal);
+                self.reset_slot(slot);
+            }
+        }
+        self.timings.env += t0.elapsed().as_secs_f64();
+    }
+
+    /// Target training: `parallel_envs` episodes at a time, epsilon-greedy learners, the
+    /// fixed policy for the others; an update every `update_every` steps; evaluations on
+    /// the schedule of `eval_every` (checkpoints) and `curve_every`.
+    fn target_phase(
+        &mut self,
+        evaluation: &mut dyn FnMut(&mut Self, bool),
+    ) -> Result<(), TrainError> {
+        let mut slots = self.new_slots();
+        let mut joint = vec![0usize; slots.len() * self.spec.n_agents];
+        let every = self.cfg.update_every.max(1);
         let mut pending = 0usize;
-        let mut next_eval = self.cfg.eval_every.max(1);
-        let mut next_curve = self.cfg.curve_every.max(1);
+        let mut schedule = Schedule::new(&self.cfg);
         while self.steps < self.cfg.target_steps {
             // Step only as many episodes as land exactly on the next evaluation.
-            let mut boundary = next_eval.min(self.cfg.target_steps);
-            if self.cfg.curve_every > 0 {
-                boundary = boundary.min(next_curve);
-            }
-            let active = slots.len().min(boundary - self.steps);
-            let t0 = Instant::now();
-            let eps = self.epsilon();
-            // Inputs agent-major (`k x slots x input_dim`); `chosen` is slot-major.
-            let mut inputs = Vec::with_capacity(k * slots.len() * input_dim);
-            for li in 0..k {
-                for s in &slots {
-                    let t = s.inputs.len() / (k * input_dim) - 1;
-                    let at = (t * k + li) * input_dim;
-                    inputs.extend_from_slice(&s.inputs[at..at + input_dim]);
-                }
-            }
-            let greedy = self.learner.greedy(&inputs);
-            let mut chosen = vec![0usize; slots.len() * k];
-            for (i, g) in greedy.into_iter().enumerate() {
-                chosen[(i % slots.len()) * k + i / slots.len()] = g;
-            }
-            for c in chosen.iter_mut() {
-                if self.rng.random::<f64>() < eps {
-                    *c = self.rng.random_range(0..a);
-                }
-            }
-            self.timings.act += t0.elapsed().as_secs_f64();
-            let t1 = Instant::now();
-            let envs: Vec<&E> = slots.iter().map(|s| &s.env).collect();
-            let lasts: Vec<Vec<Option<usize>>> = slots.iter().map(|s| s.last.clone()).collect();
-            self.task.fixed.act(&envs, &lasts, &mut joint);
-            for (si, slot) in slots.iter_mut().enumerate().take(active) {
-                let actions = &mut joint[si * na..(si + 1) * na];
-                for (li, &i) in self.task.learners.iter().enumerate() {
-                    actions[i] = chosen[si * k + li];
-                }
-                let status = slot.env.step(actions, &mut rewards);
-                for i in 0..na {
-                    slot.last[i] = Some(actions[i]);
-                }
-                for &i in &self.task.learners {
-                    slot.actions.push(actions[i] as u8);
-                    slot.rewards.push(rewards[i]);
-                }
-                self.record_state(slot);
-                self.steps += 1;
-                if status.is_done() {
-                    self.finish_episode(slot, status == crate::env::Status::Terminal);
-                    self.reset_slot(slot);
-                }
-            }
-            self.timings.env += t1.elapsed().as_secs_f64();
+            let active = slots.len().min(schedule.boundary() - self.steps);
+            self.choose_actions(&slots, &mut joint);
+            self.step_slots(&mut slots, &joint, active);
             pending += active;
             // Without demonstrations the buffer fills only as episodes end: updates wait.
-            while pending >= self.cfg.update_every.max(1) && self.replay.transitions() > 0 {
-                pending -= self.cfg.update_every.max(1);
+            while pending >= every && self.replay.transitions() > 0 {
+                pending -= every;
                 self.update("target training")?;
             }
-            let is_checkpoint = self.steps >= next_eval || self.steps >= self.cfg.target_steps;
-            if is_checkpoint || (self.cfg.curve_every > 0 && self.steps >= next_curve) {
+            if let Some(is_checkpoint) = schedule.due(self.steps) {
                 evaluation(self, is_checkpoint);
-            }
-            while next_eval <= self.steps {
-                next_eval += self.cfg.eval_every.max(1);
-            }
-            while self.cfg.curve_every > 0 && next_curve <= self.steps {
-                next_curve += self.cfg.curve_every;
             }
         }
         Ok(())
+    }
+}
+
+/// When target training evaluates: checkpoints every `eval_every` steps and at the end,
+/// learning-curve points every `curve_every` (0: none besides checkpoints).
+struct Schedule {
+    eval_every: usize,
+    curve_every: usize,
+    end: usize,
+    next_eval: usize,
+    next_curve: usize,
+}
+
+impl Schedule {
+    fn new(cfg: &TrainConfig) -> Self {
+        Self {
+            eval_every: cfg.eval_every.max(1),
+            curve_every: cfg.curve_every,
+            end: cfg.target_steps,
+            next_eval: cfg.eval_every.max(1),
+            next_curve: cfg.curve_every.max(1),
+        }
+    }
+
+    /// The next step at which an evaluation is due.
+    fn boundary(&self) -> usize {
+        let b = self.next_eval.min(self.end);
+        if self.curve_every > 0 {
+            b.min(self.next_curve)
+        } else {
+            b
+        }
+    }
+
+    /// Whether an evaluation is due after `steps` steps (`Some(true)` for a checkpoint),
+    /// moving the schedule past `steps`.
+    fn due(&mut self, steps: usize) -> Option<bool> {
+        let is_checkpoint = steps >= self.next_eval || steps >= self.end;
+        let due = is_checkpoint || (self.curve_every > 0 && steps >= self.next_curve);
+        while self.next_eval <= steps {
+            self.next_eval += self.eval_every;
+        }
+        while self.curve_every > 0 && self.next_curve <= steps {
+            self.next_curve += self.curve_every;
+        }
+        due.then_some(is_checkpoint)
     }
 }

@@ -5,10 +5,11 @@
 
 pub mod plot;
 
+use crate::fsio::write_atomic;
+use crate::learn::dq::method::MethodName;
 use crate::learn::eval::EvalMetrics;
-use crate::learn::method::MethodName;
-use crate::runner::job::JobResult;
-use crate::runner::store::{write_atomic, Store};
+use crate::runner::job::{row_label, JobResult};
+use crate::runner::store::Store;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use tabled::builder::Builder;
@@ -139,15 +140,6 @@ pub fn by_step<'a>(series: &[&'a [EvalMetrics]]) -> Vec<(usize, Vec<&'a EvalMetr
             )
         })
         .collect()
-}
-
-/// A row's label: the method, and the sweep point if any.
-pub fn row_label(method: &str, point: &[String]) -> String {
-    if point.is_empty() {
-        method.to_string()
-    } else {
-        format!("{method} [{}]", point.join(", "))
-    }
 }
 
 /// Aggregates job results into rows, ordered by sweep point then the paper's method order.

@@ -2,8 +2,8 @@
 //!
 //! - `trajectories`: like the paper's Fig. 3, for one held-out initial state, the
 //!   demonstration and the greedy episodes of DQfD and DQAAS (first seed, last
-//!   checkpoint) side by side, and under each model its predators' Q-values over the 13
-//!   actions at the first step;
+//!   checkpoint) side by side, and under each model its learners' Q-values over the
+//!   actions at the first step (agents, names and ground come from the task);
 //! - `curves`: reward and DTW distance against target steps, mean ± s.e. over seeds, one
 //!   line and band per method.
 //!
@@ -11,17 +11,15 @@
 //! regenerated) demonstrations, so `dqaas plot DIR` regenerates the figures.
 
 use crate::env::MultiAgentEnv;
-use crate::learn::eval::rollouts;
-use crate::learn::eval::EvalMetrics;
-use crate::learn::qnet::QNet;
-use crate::learn::train::input_of;
-use crate::report::{by_step, groups, row_label, Stat};
-use crate::runner::job::{demonstrations, target_task, JobResult};
+use crate::learn::acting::inputs_by_agent;
+use crate::learn::eval::{rollouts, EvalMetrics};
+use crate::report::{by_step, groups, Stat};
+use crate::runner::job::{row_label, JobResult};
 use crate::runner::store::Store;
-use anyhow::{anyhow, Context};
+use crate::tasks::{with_task, TaskDef, TaskInfo, Visit};
+use anyhow::anyhow;
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use rand::SeedableRng;
 use std::path::{Path, PathBuf};
 
 /// The font every figure uses, embedded so figures look the same on every machine.
@@ -35,12 +33,20 @@ fn register_font() {
     });
 }
 
-/// Agent colours: predator 0, predator 1, prey.
-const COLOURS: [RGBColor; 3] = [
+/// Agent colours in index order (chase: predator 1, predator 2, prey), then cycling.
+const COLOURS: [RGBColor; 6] = [
     RGBColor(214, 39, 40),
     RGBColor(255, 127, 14),
     RGBColor(31, 119, 180),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
 ];
+
+/// Colour of agent `i`.
+fn agent_colour(i: usize) -> RGBColor {
+    COLOURS[i % COLOURS.len()]
+}
 /// Method colours in table order.
 const METHOD_COLOURS: [RGBColor; 5] = [
     RGBColor(127, 127, 127),
@@ -57,10 +63,16 @@ fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
 /// One panel of the trajectory figure.
 struct Panel {
     title: String,
-    /// Per state, every agent's position (x, y).
+    /// Per state, every agent's position (x, y), then every object's.
     states: Vec<Vec<(f64, f64)>>,
-    /// Per predator, Q-values at the first step (none for the demonstration).
+    /// Per learner, Q-values at the first step (none for the demonstration).
     q: Option<Vec<Vec<f32>>>,
+}
+
+/// The trajectory figure's panels and the task they show.
+struct Figure {
+    info: TaskInfo,
+    panels: Vec<Panel>,
 }
 
 /// Writes every figure of the results in `dir` to `dir/figures/`; `episode` picks the
@@ -81,8 +93,9 @@ pub fn plot(dir: &Path, episode: usize) -> anyhow::Result<Vec<PathBuf>> {
     let out = dir.join("figures");
     std::fs::create_dir_all(&out)?;
     let mut files = Vec::new();
-    let panels = trajectory_panels(dir, &results, episode)?;
+    let figure = trajectory_panels(dir, &results, episode)?;
     let curves = curve_series(&results);
+    let reward = results[0].config.settings.task.kind.info().reward;
     for ext in ["svg", "png"] {
         let traj = out.join(format!("trajectories.{ext}"));
         let curve = out.join(format!("curves.{ext}"));
@@ -90,20 +103,22 @@ pub fn plot(dir: &Path, episode: usize) -> anyhow::Result<Vec<PathBuf>> {
         if ext == "svg" {
             draw_trajectories(
                 SVGBackend::new(&traj, (tw, th)).into_drawing_area(),
-                &panels,
+                &figure,
             )?;
             draw_curves(
                 SVGBackend::new(&curve, (cw, ch)).into_drawing_area(),
                 &curves,
+                reward,
             )?;
         } else {
             draw_trajectories(
                 BitMapBackend::new(&traj, (tw, th)).into_drawing_area(),
-                &panels,
+                &figure,
             )?;
             draw_curves(
                 BitMapBackend::new(&curve, (cw, ch)).into_drawing_area(),
                 &curves,
+                reward,
             )?;
         }
         files.push(traj);
@@ -113,11 +128,7 @@ pub fn plot(dir: &Path, episode: usize) -> anyhow::Result<Vec<PathBuf>> {
 }
 
 /// The demonstration, DQfD and DQAAS panels for held-out state number `episode`.
-fn trajectory_panels(
-    dir: &Path,
-    results: &[JobResult],
-    episode: usize,
-) -> anyhow::Result<Vec<Panel>> {
+fn trajectory_panels(dir: &Path, results: &[JobResult], episode: usize) -> anyhow::Result<Figure> {
     let first = |method: &str| {
         results
             .iter()
@@ -130,101 +141,151 @@ fn trajectory_panels(
                 )
             })
     };
-    let dqfd = first("DQfD")?;
-    let settings = &dqfd.config.settings;
+    let jobs = [first("DQfD")?, first("DQAAS")?];
     let cache = dir
         .parent()
         .unwrap_or(Path::new("."))
         .join("cache")
         .join("demos");
-    let (data, demo_file) = demonstrations(settings, &cache)?;
-    let tests = &data.split.target_test;
-    let idx = *tests.get(episode).ok_or_else(|| {
-        anyhow!(
-            "--episode {episode}: there are {} held-out initial states (0..{})",
-            tests.len(),
-            tests.len()
-        )
-    })?;
-    let demo = &data.episodes[idx];
-    let spec = data.meta.spec;
-    let row = spec.n_agents * spec.pos_dim;
-    let to_states = |pos: &[f64]| -> Vec<Vec<(f64, f64)>> {
-        pos.chunks_exact(row)
-            .map(|s| s.chunks_exact(2).map(|p| (p[0], p[1])).collect())
-            .collect()
-    };
-    let demo_pos: Vec<f64> = demo.positions.iter().map(|&v| f64::from(v)).collect();
-    let mut panels = vec![Panel {
-        title: format!("Demonstration (source, {} steps)", demo.len),
-        states: to_states(&demo_pos),
-        q: None,
-    }];
-    for job in [dqfd, first("DQAAS")?] {
-        let s = &job.config.settings;
-        let last = job.checkpoints.last().map_or(0, |c| c.step);
-        let ckpt = dir.join("checkpoints").join(&job.config.id);
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-        let device = burn::tensor::Device::flex();
-        let d = spec.obs_dim + spec.n_actions;
-        let file = ckpt.join(format!("step-{last}.bpk"));
-        let template = QNet::new(&s.network, 2, d, spec.n_actions, &mut rng, &device);
-        let nets = burn::module::Module::try_load_file(template, &file)
-            .map_err(|e| anyhow!("{e:?}"))
-            .with_context(|| format!("loading {}", file.display()))?;
-        let mut task = target_task(s, &data, &demo_file)?;
-        let roll = rollouts(&nets, &mut task, std::slice::from_ref(&demo.initial)).remove(0);
-        let mut env = task.env.clone();
-        env.reset(&demo.initial);
-        let mut obs = vec![0.0f32; spec.obs_dim];
-        let mut input = Vec::new();
-        for k in 0..2 {
-            input_of(&env, k, None, spec.n_actions, &mut obs, &mut input);
+    with_task(
+        &jobs[0].config.settings.task,
+        Panels {
+            dir,
+            jobs,
+            episode,
+            cache: &cache,
+        },
+    )
+}
+
+/// Rolls out the models of `jobs` in their task to draw the trajectory figure.
+struct Panels<'a> {
+    dir: &'a Path,
+    jobs: [&'a JobResult; 2],
+    episode: usize,
+    cache: &'a Path,
+}
+
+impl Visit for Panels<'_> {
+    type Out = anyhow::Result<Figure>;
+
+    fn visit<T: TaskDef>(self, task: &T) -> Self::Out {
+        let settings = &self.jobs[0].config.settings;
+        let (data, demo_file) = task.demonstrations(&settings.demos, self.cache)?;
+        let tests = &data.split.target_test;
+        let episode = self.episode;
+        let idx = *tests.get(episode).ok_or_else(|| {
+            anyhow!(
+                "--episode {episode}: there are {} held-out initial states (0..{})",
+                tests.len(),
+                tests.len()
+            )
+        })?;
+        let demo = &data.episodes[idx];
+        let spec = data.meta.spec;
+        let row = (spec.n_agents + spec.n_objects) * spec.pos_dim;
+        let to_states = |pos: &[f64]| -> Vec<Vec<(f64, f64)>> {
+            pos.chunks_exact(row)
+                .map(|s| s.chunks_exact(2).map(|p| (p[0], p[1])).collect())
+                .collect()
+        };
+        let demo_pos = demo.trajectory(&spec);
+        let mut panels = vec![Panel {
+            title: format!("Demonstration (source, {} steps)", demo.len),
+            states: to_states(&demo_pos),
+            q: None,
+        }];
+        for job in self.jobs {
+            let s = &job.config.settings;
+            let last = job.checkpoints.last().map_or(0, |c| c.step);
+            let file = self
+                .dir
+                .join("checkpoints")
+                .join(&job.config.id)
+                .join(format!("step-{last}.bpk"));
+            let mut target = task.target(&data, &demo_file)?;
+            let (k, d) = (target.learners.len(), spec.obs_dim + spec.n_actions);
+            let nets = s
+                .network
+                .load(&file, k, d, spec.n_actions)
+                .map_err(|e| anyhow!(e))?;
+            let roll = rollouts(&nets, &mut target, std::slice::from_ref(&demo.initial)).remove(0);
+            let mut env = target.env.clone();
+            env.reset(&demo.initial);
+            let input = inputs_by_agent(&[&env], &[vec![None; spec.n_agents]], &target.learners);
+            let q = nets
+                .q_values(&input)
+                .chunks_exact(spec.n_actions)
+                .map(<[f32]>::to_vec)
+                .collect();
+            let dist = crate::dtw::distance(
+                crate::dtw::Series::new(&roll.positions, row),
+                crate::dtw::Series::new(&demo_pos, row),
+                crate::dtw::Window::Full,
+            );
+            panels.push(Panel {
+                title: format!(
+                    "{} (target, {} steps{}), DTW {dist:.2}",
+                    job.config.method.as_str(),
+                    roll.len,
+                    if roll.success {
+                        format!(", {}", task.info().success)
+                    } else {
+                        String::new()
+                    }
+                ),
+                states: to_states(&roll.positions),
+                q: Some(q),
+            });
         }
-        let q = nets
-            .q_values(&input)
-            .chunks_exact(spec.n_actions)
-            .map(<[f32]>::to_vec)
-            .collect();
-        let dist = crate::dtw::distance(
-            crate::dtw::Series::new(&roll.positions, row),
-            crate::dtw::Series::new(&demo_pos, row),
-            crate::dtw::Window::Full,
-        );
-        panels.push(Panel {
-            title: format!(
-                "{} (target, {} steps{}), DTW {dist:.2}",
-                job.config.method.as_str(),
-                roll.len,
-                if roll.success { ", capture" } else { "" }
-            ),
-            states: to_states(&roll.positions),
-            q: Some(q),
-        });
+        Ok(Figure {
+            info: task.info(),
+            panels,
+        })
     }
-    Ok(panels)
+}
+
+/// `text` broken into lines of at most `width` characters at spaces.
+fn wrap(text: &str, width: usize) -> Vec<String> {
+    let mut lines: Vec<String> = Vec::new();
+    for word in text.split_whitespace() {
+        match lines.last_mut() {
+            Some(line) if line.len() + 1 + word.len() <= width => {
+                line.push(' ');
+                line.push_str(word);
+            }
+            _ => lines.push(word.to_string()),
+        }
+    }
+    lines
 }
 
 fn draw_trajectories<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
-    panels: &[Panel],
+    figure: &Figure,
 ) -> anyhow::Result<()> {
+    let (info, panels) = (&figure.info, &figure.panels);
     root.fill(&WHITE).map_err(err)?;
     let (top, bottom) = root.split_vertically(560);
     let columns = top.split_evenly((1, panels.len()));
     let bars = bottom.split_evenly((1, panels.len()));
+    let [xs, ys] = info.bounds;
     for ((area, bar_area), panel) in columns.iter().zip(&bars).zip(panels) {
         let mut chart = ChartBuilder::on(area)
             .caption(&panel.title, ("sans-serif", 17))
             .margin(12)
             .x_label_area_size(28)
             .y_label_area_size(36)
-            .build_cartesian_2d(-1.0..1.0, -1.0..1.0)
+            .build_cartesian_2d(xs.0..xs.1, ys.0..ys.1)
             .map_err(err)?;
         chart.configure_mesh().disable_mesh().draw().map_err(err)?;
-        for (agent, colour) in COLOURS.iter().enumerate() {
-            let path: Vec<(f64, f64)> = panel.states.iter().map(|s| s[agent]).collect();
-            let name = ["predator 1", "predator 2", "prey"][agent];
+        let n_entities = panel.states.first().map_or(0, Vec::len);
+        for entity in 0..n_entities {
+            let (name, colour) = match info.agents.get(entity) {
+                Some(name) => (*name, agent_colour(entity)),
+                None => ("ball", BLACK),
+            };
+            let path: Vec<(f64, f64)> = panel.states.iter().map(|s| s[entity]).collect();
             chart
                 .draw_series(LineSeries::new(path.clone(), colour.stroke_width(2)))
                 .map_err(err)?
@@ -249,17 +310,17 @@ fn draw_trajectories<DB: DrawingBackend>(
             .draw()
             .map_err(err)?;
         let Some(q) = &panel.q else {
-            let note = [
-                "Circles: start; crosses: end.",
-                "Bars: each predator's Q-values at the first step",
-                "(predator 1 left, predator 2 right of each action).",
-                "Action 0 accelerates towards the prey, actions 1-11",
-                "turn clockwise in 30-degree steps, 12 is no acceleration.",
+            let learners: Vec<&str> = info.learners.iter().map(|&i| info.agents[i]).collect();
+            let mut note = vec![
+                "Circles: start; crosses: end.".to_string(),
+                "Bars: each learner's Q-values at the first step".to_string(),
+                format!("({}, left to right at each action).", learners.join(", ")),
             ];
+            note.extend(wrap(info.actions, 56));
             for (i, line) in note.iter().enumerate() {
                 bar_area
                     .draw(&Text::new(
-                        *line,
+                        line.as_str(),
                         (30, 90 + 22 * i as i32),
                         ("sans-serif", 15),
                     ))
@@ -278,27 +339,32 @@ fn draw_trajectories<DB: DrawingBackend>(
             .fold(f32::NEG_INFINITY, |a, &b| a.max(b))
             .max(0.0) as f64;
         let pad = (hi - lo).max(1e-3) * 0.1;
+        let n_actions = q.first().map_or(1, Vec::len);
         let mut chart = ChartBuilder::on(bar_area)
             .caption("Q-values at the first step", ("sans-serif", 15))
             .margin(12)
             .x_label_area_size(28)
             .y_label_area_size(44)
-            .build_cartesian_2d(-0.5..12.5, (lo - pad)..(hi + pad))
+            .build_cartesian_2d(-0.5..(n_actions as f64 - 0.5), (lo - pad)..(hi + pad))
             .map_err(err)?;
         chart
             .configure_mesh()
             .disable_x_mesh()
-            .x_labels(13)
+            .x_labels(n_actions)
             .x_label_formatter(&|x| format!("{x:.0}"))
             .x_desc("action")
             .draw()
             .map_err(err)?;
+        let width = 0.8 / q.len() as f64;
         for (k, values) in q.iter().enumerate() {
-            let colour = COLOURS[k];
+            let colour = agent_colour(info.learners[k]);
             chart
                 .draw_series(values.iter().enumerate().map(|(a, &v)| {
-                    let x0 = a as f64 - 0.4 + 0.4 * k as f64;
-                    Rectangle::new([(x0, 0.0), (x0 + 0.38, f64::from(v))], colour.filled())
+                    let x0 = a as f64 - 0.4 + width * k as f64;
+                    Rectangle::new(
+                        [(x0, 0.0), (x0 + width * 0.95, f64::from(v))],
+                        colour.filled(),
+                    )
                 }))
                 .map_err(err)?;
         }
@@ -331,6 +397,7 @@ fn curve_series(results: &[JobResult]) -> Curves {
 fn draw_curves<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     curves: &Curves,
+    reward: &str,
 ) -> anyhow::Result<()> {
     root.fill(&WHITE).map_err(err)?;
     let halves = root.split_evenly((1, 2));
@@ -355,12 +422,12 @@ fn draw_curves<DB: DrawingBackend>(
         }
         let pad = (hi - lo).max(1e-3) * 0.08;
         let title = if dtw {
-            "DTW distance to the demonstrations"
+            "DTW distance to the demonstrations".to_string()
         } else {
-            "Reward (capture rate)"
+            format!("Reward ({reward})")
         };
         let mut chart = ChartBuilder::on(half)
-            .caption(title, ("sans-serif", 18))
+            .caption(&title, ("sans-serif", 18))
             .margin(14)
             .x_label_area_size(34)
             .y_label_area_size(48)

@@ -1,16 +1,12 @@
 //! A job: one method, one seed, one sweep point; its stable id; and `run_job`, the one
 //! function the runner, the `dqaas job` worker (and a cluster array task) call.
 
-use crate::demo::expert::{Policy, ScriptedChase};
-use crate::demo::learned::{train_chase_expert, LearnedChase};
-use crate::demo::record::{record_chase, SplitSizes};
-use crate::demo::{format, Dataset};
-use crate::env::chase::{Chase, ChaseConfig};
+use crate::demo::Dataset;
+use crate::learn::dq::method::{Method, MethodName};
 use crate::learn::eval::EvalMetrics;
-use crate::learn::method::{Method, MethodName};
-use crate::learn::train::{LearnerConfig, Task, Timings, Trainer};
-use crate::spec::{ExpertKind, Settings, TaskKind};
-use anyhow::Context;
+use crate::learn::train::{LearnerConfig, Timings, TrainOutcome, Trainer};
+use crate::spec::Settings;
+use crate::tasks::{with_task, TaskDef, Visit};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -71,7 +67,16 @@ impl JobConfig {
 
     /// Row label in tables: the method, and the sweep point if any.
     pub fn row_label(&self) -> String {
-        crate::report::row_label(self.method.as_str(), &self.point)
+        row_label(self.method.as_str(), &self.point)
+    }
+}
+
+/// A row's label: the method, and the sweep point if any.
+pub fn row_label(method: &str, point: &[String]) -> String {
+    if point.is_empty() {
+        method.to_string()
+    } else {
+        format!("{method} [{}]", point.join(", "))
     }
 }
 
@@ -109,61 +114,10 @@ pub struct JobPaths {
     pub checkpoints: PathBuf,
 }
 
-/// The source environment and expert of a job's demonstrations, hashed for the cache.
-fn demo_key(s: &Settings) -> String {
-    let key = serde_json::json!({
-        "task": s.task.kind, "ratio": s.task.source_ratio, "max_steps": s.task.max_steps,
-        "expert": s.demos.expert, "episodes": s.demos.episodes, "seed": s.demos.seed,
-        "expert_steps": (s.demos.expert == ExpertKind::Dqn).then_some(s.demos.expert_steps),
-        "numerics": (s.demos.expert == ExpertKind::Dqn).then_some(crate::learn::NUMERICS_VERSION),
-        "format": format::FORMAT_VERSION,
-    });
-    blake3::hash(key.to_string().as_bytes()).to_hex()[..16].to_string()
-}
-
 /// The demonstrations of a job and the file they live in: the spec's file, or a cached
-/// dataset generated once per configuration (with the DQN expert's networks beside it).
+/// dataset generated once per configuration.
 pub fn demonstrations(s: &Settings, cache: &Path) -> anyhow::Result<(Dataset, PathBuf)> {
-    if let Some(p) = &s.demos.path {
-        let path = PathBuf::from(p);
-        let data = format::load(&path).with_context(|| format!("demos.path = {p:?}"))?;
-        return Ok((data, path));
-    }
-    let path = cache.join(format!("{}.dqd", demo_key(s)));
-    let complete = s.demos.expert == ExpertKind::Scripted || LearnedChase::file(&path).exists();
-    if complete {
-        if let Ok(d) = format::load(&path) {
-            return Ok((d, path));
-        }
-    }
-    let data = generate(s, &path)?;
-    Ok((data, path))
-}
-
-/// Records the demonstrations a spec asks for and saves them to `path`.
-fn generate(s: &Settings, path: &Path) -> anyhow::Result<Dataset> {
-    let cfg = ChaseConfig {
-        ratio: s.task.source_ratio,
-        max_steps: s.task.max_steps,
-        ..ChaseConfig::default()
-    };
-    let (n, seed) = (s.demos.episodes, s.demos.seed);
-    let sizes = SplitSizes::paper(n);
-    let episodes_error = |e: String| anyhow::anyhow!("demos.episodes = {n}: {e}");
-    let data = match s.demos.expert {
-        ExpertKind::Scripted => record_chase(cfg, &mut ScriptedChase, "scripted", n, sizes, seed)
-            .map_err(episodes_error)?,
-        ExpertKind::Dqn => {
-            let (mut expert, _) = train_chase_expert(cfg, s.demos.expert_steps, seed)?;
-            let name = format!("dqn ({} steps)", s.demos.expert_steps);
-            let data =
-                record_chase(cfg, &mut expert, &name, n, sizes, seed).map_err(episodes_error)?;
-            expert.save(path)?;
-            data
-        }
-    };
-    format::save(&data, path)?;
-    Ok(data)
+    crate::tasks::demonstrations(&s.task, &s.demos, cache)
 }
 
 /// Runs one job to its result; failures become a `failed` result, never a panic.
@@ -219,58 +173,52 @@ fn train_job(
     job: &JobConfig,
     paths: &JobPaths,
     on_checkpoint: &mut dyn FnMut(&EvalMetrics),
-) -> anyhow::Result<crate::learn::train::TrainOutcome> {
-    let s = &job.settings;
-    let (data, demo_file) = demonstrations(s, &paths.demo_cache)?;
-    let task = target_task(s, &data, &demo_file)?;
-    let learner = LearnerConfig {
-        train: s.train.clone(),
-        network: s.network,
-        replay: s.replay,
-    };
-    let method = Method::new(job.method, s.loss);
-    let mut trainer = Trainer::new(learner, method, task, job.seed);
-    let dir = &paths.checkpoints;
-    let mut save_error = None;
-    let out = trainer.run(&mut |m, nets| {
-        std::fs::create_dir_all(dir).ok();
-        let file = dir.join(format!("step-{}.bpk", m.step));
-        if let Err(e) = burn::module::Module::save_file(nets.clone(), &file) {
-            save_error.get_or_insert(format!("saving {}: {e:?}", file.display()));
-        }
-        on_checkpoint(m);
-    })?;
-    if let Some(e) = save_error {
-        anyhow::bail!(e);
-    }
-    Ok(out)
+) -> anyhow::Result<TrainOutcome> {
+    with_task(
+        &job.settings.task,
+        Train {
+            job,
+            paths,
+            on_checkpoint,
+        },
+    )
 }
 
-/// The target-training task of a job: the target environment, the two predators as
-/// learners, and the expert's prey (scripted, or the DQN expert saved beside
-/// `demo_file`).
-pub fn target_task<'a>(
-    s: &Settings,
-    data: &'a Dataset,
-    demo_file: &Path,
-) -> anyhow::Result<Task<'a, Chase>> {
-    let TaskKind::Chase2vs1 = s.task.kind;
-    // The prey keeps the expert's policy while the predators learn.
-    let fixed: Box<dyn Policy<Chase>> = if data.meta.expert.starts_with("dqn") {
-        Box::new(LearnedChase::load(demo_file)?)
-    } else {
-        Box::new(ScriptedChase)
-    };
-    let env_cfg = ChaseConfig {
-        ratio: s.task.target_ratio,
-        max_steps: s.task.max_steps,
-        ..ChaseConfig::default()
-    };
-    Ok(Task {
-        env: Chase::new(env_cfg),
-        learners: vec![0, 1],
-        fixed,
-        demos: Some(data),
-        eval_initials: Vec::new(),
-    })
+/// Trains one job in its task: demonstrations, target task, both phases, checkpoints.
+struct Train<'a, 'b> {
+    job: &'a JobConfig,
+    paths: &'a JobPaths,
+    on_checkpoint: &'b mut dyn FnMut(&EvalMetrics),
+}
+
+impl Visit for Train<'_, '_> {
+    type Out = anyhow::Result<TrainOutcome>;
+
+    fn visit<T: TaskDef>(self, task: &T) -> Self::Out {
+        let (job, s) = (self.job, &self.job.settings);
+        let (data, demo_file) = task.demonstrations(&s.demos, &self.paths.demo_cache)?;
+        let target = task.target(&data, &demo_file)?;
+        let learner = LearnerConfig {
+            train: s.train.clone(),
+            network: s.network,
+            replay: s.replay,
+        };
+        let method = Method::new(job.method, s.loss);
+        let mut trainer = Trainer::new(learner, method, target, job.seed);
+        let dir = &self.paths.checkpoints;
+        let mut save_error = None;
+        let on_checkpoint = self.on_checkpoint;
+        let out = trainer.run(&mut |m, nets| {
+            std::fs::create_dir_all(dir).ok();
+            let file = dir.join(format!("step-{}.bpk", m.step));
+            if let Err(e) = burn::module::Module::save_file(nets.clone(), &file) {
+                save_error.get_or_insert(format!("saving {}: {e:?}", file.display()));
+            }
+            on_checkpoint(m);
+        })?;
+        if let Some(e) = save_error {
+            anyhow::bail!(e);
+        }
+        Ok(out)
+    }
 }

@@ -6,7 +6,7 @@ pub mod job;
 pub mod progress;
 pub mod store;
 
-use crate::learn::method::MethodName;
+use crate::learn::dq::method::MethodName;
 use crate::spec::load::{Loaded, SpecError};
 use job::{JobConfig, JobPaths, JobResult};
 use rayon::prelude::*;

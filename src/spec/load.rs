@@ -4,7 +4,7 @@
 
 use super::sweep::{points, Point};
 use super::{Settings, Spec};
-use crate::learn::method::MethodName;
+use crate::learn::dq::method::MethodName;
 use figment::providers::{Env, Format, Serialized, Toml};
 use figment::Figment;
 use std::fmt;
@@ -107,6 +107,16 @@ pub fn load(path: Option<&Path>, sets: &[String]) -> Result<Loaded, SpecError> {
     }
     let spec: Spec = extract(&figment)?;
     let in_file = |key: &str, message: String| SpecError::new(path, Some(key.to_string()), message);
+    if let Some((key, task)) = spec.task.foreign_tables().first() {
+        return Err(in_file(
+            key,
+            format!(
+                "this table is for the task {}, but task.kind = {:?}",
+                task.as_str(),
+                spec.task.kind.as_str()
+            ),
+        ));
+    }
     for (i, m) in spec.methods.iter().enumerate() {
         if MethodName::parse(m).is_none() {
             let mut e = in_file("methods", format!("method {} is {m:?}, which does not exist; expected one of DQN, DQfD, DQfAD, DQAS, DQAAS", i + 1));
@@ -190,25 +200,47 @@ impl Loaded {
     }
 }
 
-/// The files of the `extends` chain, base first, ending with `path`.
+/// The files of the `extends` layers, bases first (in the order listed, each after its
+/// own bases), ending with `path`. A file reached twice is layered once, where first met.
 fn extends_chain(path: &Path) -> Result<Vec<PathBuf>, SpecError> {
-    let mut chain = vec![path.to_path_buf()];
-    let mut current = path.to_path_buf();
-    loop {
-        let text = std::fs::read_to_string(&current).map_err(|e| {
-            SpecError::new(Some(&current), None, format!("cannot read the spec: {e}"))
-        })?;
-        let table: toml::Table =
-            toml::from_str(&text).map_err(|e| syntax_error(&current, &text, &e))?;
-        let Some(base) = table.get("extends") else {
-            break;
-        };
-        let bad = |message: String| SpecError::new(Some(&current), Some("extends".into()), message);
-        let Some(base) = base.as_str() else {
-            return Err(bad(format!("expected a file path string, found {base}")));
-        };
-        let next = current.parent().unwrap_or(Path::new(".")).join(base);
-        if chain.iter().any(|p| same_file(p, &next)) {
+    let mut layers = Vec::new();
+    collect_layers(path, &mut Vec::new(), &mut layers)?;
+    Ok(layers)
+}
+
+/// Appends `file`'s bases, then `file`, to `layers`; `ancestors` detects cycles.
+fn collect_layers(
+    file: &Path,
+    ancestors: &mut Vec<PathBuf>,
+    layers: &mut Vec<PathBuf>,
+) -> Result<(), SpecError> {
+    let text = std::fs::read_to_string(file)
+        .map_err(|e| SpecError::new(Some(file), None, format!("cannot read the spec: {e}")))?;
+    let table: toml::Table = toml::from_str(&text).map_err(|e| syntax_error(file, &text, &e))?;
+    ancestors.push(file.to_path_buf());
+    let bad = |message: String| SpecError::new(Some(file), Some("extends".into()), message);
+    let bases: Vec<&str> = match table.get("extends") {
+        None => Vec::new(),
+        Some(toml::Value::String(p)) => vec![p.as_str()],
+        Some(toml::Value::Array(list)) => list
+            .iter()
+            .map(|v| {
+                v.as_str().ok_or_else(|| {
+                    bad(format!(
+                        "expected a list of file path strings, found {v} in it"
+                    ))
+                })
+            })
+            .collect::<Result<_, _>>()?,
+        Some(other) => {
+            return Err(bad(format!(
+                "expected a file path string or a list of them, found {other}"
+            )))
+        }
+    };
+    for base in bases {
+        let next = file.parent().unwrap_or(Path::new(".")).join(base);
+        if ancestors.iter().any(|p| same_file(p, &next)) {
             return Err(bad(format!(
                 "{} is already in the extends chain (a cycle)",
                 next.display()
@@ -220,10 +252,13 @@ fn extends_chain(path: &Path) -> Result<Vec<PathBuf>, SpecError> {
                 next.display()
             )));
         }
-        chain.insert(0, next.clone());
-        current = next;
+        collect_layers(&next, ancestors, layers)?;
     }
-    Ok(chain)
+    ancestors.pop();
+    if !layers.iter().any(|p| same_file(p, file)) {
+        layers.push(file.to_path_buf());
+    }
+    Ok(())
 }
 
 fn same_file(a: &Path, b: &Path) -> bool {
@@ -289,6 +324,20 @@ fn extract(figment: &Figment) -> Result<Spec, SpecError> {
         let mut key: Vec<String> = e.path.clone();
         use figment::error::Kind;
         let (message, hint) = match &e.kind {
+            Kind::UnknownField(field, _) if moved(&key, field).is_some() => {
+                let to = moved(&key, field).expect("checked");
+                if key.last() != Some(field) {
+                    key.push(field.clone());
+                }
+                (
+                    format!(
+                        "this key moved to `{to}` (task-specific keys live in their task's table)"
+                    ),
+                    Some(format!(
+                        "write it as `{to}`, e.g. under a `[task.chase]` header"
+                    )),
+                )
+            }
             Kind::UnknownField(field, expected) => {
                 if key.last() != Some(field) {
                     key.push(field.clone());
@@ -326,6 +375,25 @@ fn extract(figment: &Figment) -> Result<Spec, SpecError> {
         out.hint = hint;
         out
     })
+}
+
+/// Keys of earlier dqaas versions that now live elsewhere: `(old, new)`.
+const MOVED: [(&str, &str); 5] = [
+    ("task.source_ratio", "task.chase.source_ratio"),
+    ("task.target_ratio", "task.chase.target_ratio"),
+    ("task.max_steps", "task.chase.max_steps"),
+    ("demos.expert", "task.chase.expert"),
+    ("demos.expert_steps", "task.chase.expert_steps"),
+];
+
+/// Where the key `path.field` moved, if it is one of [`MOVED`].
+fn moved(path: &[String], field: &str) -> Option<&'static str> {
+    let mut old = path.to_vec();
+    if old.last().map(String::as_str) != Some(field) {
+        old.push(field.to_string());
+    }
+    let old = old.join(".");
+    MOVED.iter().find(|(o, _)| *o == old).map(|(_, n)| *n)
 }
 
 fn method_names() -> Vec<String> {

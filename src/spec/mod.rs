@@ -8,81 +8,31 @@
 pub mod load;
 pub mod sweep;
 
-use crate::learn::method::{LossWeights, MethodName};
-use crate::learn::qnet::QNetConfig;
+use crate::learn::dq::method::{LossWeights, MethodName};
+use crate::learn::dq::qnet::QNetConfig;
 use crate::learn::replay::ReplayConfig;
 use crate::learn::train::TrainConfig;
+pub use crate::tasks::{DemoSpec, TaskSpec};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
-/// The tasks dqaas knows.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum TaskKind {
-    /// Chase-and-escape, two predators learn against a fixed prey.
-    #[serde(rename = "chase_2vs1")]
-    Chase2vs1,
-}
-
-/// `[task]`: the environment and its source/target mobility.
+/// `extends`: one base spec, or several layered in order (e.g. a task base and a method
+/// base, like pymarl's `config/envs` + `config/algs`), each path relative to its file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct TaskSpec {
-    /// Which task.
-    pub kind: TaskKind,
-    /// Mobility ratio (predator / prey speed) where the demonstrations are recorded.
-    pub source_ratio: f64,
-    /// Mobility ratio of the target environment the agents learn in.
-    pub target_ratio: f64,
-    /// Time limit in steps.
-    pub max_steps: usize,
+#[serde(untagged)]
+pub enum Extends {
+    /// One base spec.
+    One(String),
+    /// Base specs, the later ones overriding the earlier.
+    Many(Vec<String>),
 }
 
-impl Default for TaskSpec {
-    fn default() -> Self {
-        Self {
-            kind: TaskKind::Chase2vs1,
-            source_ratio: 1.2,
-            target_ratio: 1.1,
-            max_steps: 300,
-        }
-    }
-}
-
-/// The expert that records demonstrations.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ExpertKind {
-    /// The scripted interception / evasion expert.
-    Scripted,
-    /// A DQN trained in the source environment for predators and prey (the paper's).
-    Dqn,
-}
-
-/// `[demos]`: a dataset file, or how to generate one (cached by this config's hash).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct DemoSpec {
-    /// An existing `.dqd` file (relative to the spec file); generated when absent.
-    pub path: Option<String>,
-    /// Expert for generated demonstrations.
-    pub expert: ExpertKind,
-    /// Episodes to record (split 80/10/10; target states from the last 20%).
-    pub episodes: usize,
-    /// Seed of the recorded initial states, the split and the DQN expert's training.
-    pub seed: u64,
-    /// Training steps of the DQN expert.
-    pub expert_steps: usize,
-}
-
-impl Default for DemoSpec {
-    fn default() -> Self {
-        Self {
-            path: None,
-            expert: ExpertKind::Scripted,
-            episodes: 500,
-            seed: 0,
-            expert_steps: 1_000_000,
+impl Extends {
+    /// The base spec paths in layering order.
+    pub fn paths(&self) -> Vec<&str> {
+        match self {
+            Extends::One(p) => vec![p.as_str()],
+            Extends::Many(v) => v.iter().map(String::as_str).collect(),
         }
     }
 }
@@ -131,8 +81,8 @@ pub struct Settings {
 pub struct Spec {
     /// Experiment name: results go to `<out>/<name>/`.
     pub name: String,
-    /// A base spec this one extends (path relative to this file).
-    pub extends: Option<String>,
+    /// Base specs this one extends (paths relative to this file), layered in order.
+    pub extends: Option<Extends>,
     /// Methods to run, by the paper's names.
     pub methods: Vec<String>,
     /// Seeds per method and sweep point.
@@ -187,7 +137,7 @@ impl Spec {
     /// The job settings of this spec.
     pub fn settings(&self) -> Settings {
         Settings {
-            task: self.task.clone(),
+            task: self.task.resolved(),
             demos: self.demos.clone(),
             loss: self.loss,
             network: self.network,
@@ -207,25 +157,9 @@ impl Settings {
             }
         };
         let positive = "a positive number";
-        let t = &self.task;
-        need(
-            t.source_ratio.is_finite() && t.source_ratio > 0.0,
-            "task.source_ratio",
-            positive,
-            t.source_ratio.to_string(),
-        );
-        need(
-            t.target_ratio.is_finite() && t.target_ratio > 0.0,
-            "task.target_ratio",
-            positive,
-            t.target_ratio.to_string(),
-        );
-        need(
-            t.max_steps > 0,
-            "task.max_steps",
-            "at least 1",
-            t.max_steps.to_string(),
-        );
+        for (key, expected, found) in self.task.check() {
+            need(false, &key, &expected, found);
+        }
         need(
             self.demos.episodes >= 10,
             "demos.episodes",

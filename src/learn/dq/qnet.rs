@@ -10,7 +10,7 @@
 use burn::module::{Module, Param, ParamId};
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor, TensorData};
-use rand::Rng;
+use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
 
 /// Layer sizes of [`QNet`].
@@ -46,15 +46,6 @@ impl StackedLinear {
     fn forward(&self, x: Tensor<3>) -> Tensor<3> {
         x.matmul(self.weight.val()) + self.bias.val()
     }
-
-    /// Per agent, the sum of squared weights and biases: `[agents]`.
-    fn squared_norm(&self) -> Tensor<1> {
-        let per_agent = |t: Tensor<3>| {
-            let k = t.dims()[0];
-            t.powi_scalar(2).sum_dim(2).sum_dim(1).reshape([k])
-        };
-        per_agent(self.weight.val()) + per_agent(self.bias.val())
-    }
 }
 
 /// Dueling MLP Q-networks of `agents` agents, stacked (see the module docs).
@@ -75,7 +66,7 @@ pub struct QNet {
     out: StackedLinear,
 }
 
-impl QNet {
+impl QNetConfig {
     /// Fresh networks for `agents` agents with `input` features and `actions` actions.
     ///
     /// Every weight and bias of the six layers (trunk, value head, advantage head) is drawn
@@ -83,15 +74,15 @@ impl QNet {
     /// RNG (deterministic per job whatever else runs in the process), agent after agent
     /// and layer after layer, so agent `k`'s initial network does not depend on how many
     /// agents follow it.
-    pub fn new<R: Rng>(
-        cfg: &QNetConfig,
+    pub fn init<R: Rng>(
+        &self,
         agents: usize,
         input: usize,
         actions: usize,
         rng: &mut R,
         device: &Device,
-    ) -> Self {
-        let (h, g, a) = (cfg.hidden, cfg.head_hidden, actions);
+    ) -> QNet {
+        let (h, g, a) = (self.hidden, self.head_hidden, actions);
         let mut draw = |d_in: usize, n: usize| -> Vec<f32> {
             let bound = 1.0 / (d_in as f32).sqrt();
             (0..n).map(|_| rng.random_range(-bound..bound)).collect()
@@ -131,7 +122,7 @@ impl QNet {
                 bias: Param::from_data(TensorData::new(b, [agents, 1, d_out]), device),
             });
         let mut next = || layers.next().expect("four layers");
-        Self {
+        QNet {
             fc1: next(),
             fc2: next(),
             heads: next(),
@@ -139,6 +130,25 @@ impl QNet {
         }
     }
 
+    /// Networks of this shape loaded from a burnpack `file` written by
+    /// [`Module::save_file`] (a job checkpoint or a learned expert).
+    pub fn load(
+        &self,
+        file: &std::path::Path,
+        agents: usize,
+        input: usize,
+        actions: usize,
+    ) -> Result<QNet, String> {
+        // The initial values are overwritten by the file's: any seed does.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+        let shape = self.init(agents, input, actions, &mut rng, &Device::flex());
+        shape
+            .try_load_file(file)
+            .map_err(|e| format!("{}: cannot load the networks: {e:?}", file.display()))
+    }
+}
+
+impl QNet {
     /// Number of agents.
     pub fn agents(&self) -> usize {
         self.fc1.weight.dims()[0]
@@ -220,14 +230,19 @@ impl QNet {
             .collect()
     }
 
-    /// Per agent, the sum of squared weights and biases (the regulariser of paper Eq. 7):
-    /// `[agents]`.
-    pub fn squared_norm(&self) -> Tensor<1> {
+    /// Every layer's weight and bias (each `[agents, ..]`), input layer first: what the
+    /// regulariser of Eq. 7 ([`super::losses::l2_loss`]) sums over.
+    pub fn layer_params(&self) -> Vec<(Tensor<3>, Tensor<3>)> {
         self.layers()
             .iter()
-            .map(|l| l.squared_norm())
-            .reduce(|a, b| a + b)
-            .expect("four layers")
+            .map(|l| (l.weight.val(), l.bias.val()))
+            .collect()
+    }
+}
+
+impl crate::learn::acting::Greedy for QNet {
+    fn greedy(&self, inputs: &[f32]) -> Vec<usize> {
+        QNet::greedy(self, inputs)
     }
 }
 
@@ -242,11 +257,11 @@ mod tests {
             hidden: 4,
             head_hidden: 3,
         };
-        QNet::new(&cfg, agents, 5, 2, &mut rng, &Device::flex())
+        cfg.init(agents, 5, 2, &mut rng, &Device::flex())
     }
 
     #[test]
-    fn squared_norm_is_the_sum_of_squared_parameters_per_agent() {
+    fn l2_loss_is_the_sum_of_squared_parameters_per_agent() {
         let net = net(2, 0);
         let mut want = [0.0f64; 2];
         for l in net.layers() {
@@ -261,8 +276,7 @@ mod tests {
                 }
             }
         }
-        let got = net
-            .squared_norm()
+        let got = super::super::losses::l2_loss(net.layer_params())
             .into_data()
             .try_into_vec::<f32>()
             .unwrap();
@@ -315,7 +329,7 @@ mod tests {
     fn the_off_diagonal_output_blocks_get_no_gradient() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(6);
         let device = Device::flex().autodiff();
-        let net = QNet::new(&QNetConfig::default(), 2, 5, 4, &mut rng, &device);
+        let net = QNetConfig::default().init(2, 5, 4, &mut rng, &device);
         let x = Tensor::<3>::from_data(
             TensorData::new(
                 (0..2 * 7 * 5).map(|i| (i as f32).cos()).collect::<Vec<_>>(),

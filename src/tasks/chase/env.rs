@@ -30,7 +30,7 @@
 //!
 //! The relative frame needs no trigonometry: it is the normalised direction vector.
 
-use super::{EnvSpec, MultiAgentEnv, Status};
+use crate::env::{EnvSpec, MultiAgentEnv, Status};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
@@ -44,6 +44,8 @@ pub const N_ACTIONS: usize = 13;
 pub const IDLE: usize = 12;
 /// Observation values per agent.
 pub const OBS_DIM: usize = 18;
+/// Global state values: every agent's position and velocity.
+pub const STATE_DIM: usize = 4 * N_AGENTS;
 
 /// Unit accelerations in the relative frame: action `k` points `-30 k` degrees away from
 /// the target direction (clockwise, as in the authors' environment).
@@ -192,19 +194,13 @@ impl ChaseState {
         debug_assert!(!self.done, "stepping an ended chase episode");
         // Every agent decides in the frame of the state it observed, so frames first.
         let frames = [self.frame(0), self.frame(1), self.frame(2)];
-        let keep = 1.0 - cfg.damping;
+        let mut push = [[0.0; 2]; N_AGENTS];
         for i in 0..N_AGENTS {
             let a = actions[i];
             assert!(a < N_ACTIONS, "chase action {a} out of range 0..13");
-            let gain = cfg.speed(i) / cfg.mass * cfg.dt;
-            let [ux, uy] = world_direction(frames[i], a);
-            let v = &mut self.vel[i];
-            v[0] = v[0] * keep + ux * gain;
-            v[1] = v[1] * keep + uy * gain;
-            let p = &mut self.pos[i];
-            p[0] += v[0] * cfg.dt;
-            p[1] += v[1] * cfg.dt;
+            push[i] = world_direction(frames[i], a);
         }
+        self.advance(cfg, &push);
         rewards[..N_AGENTS].fill(0.0);
         let reach = cfg.capture_distance * cfg.capture_distance;
         for i in 0..PREY {
@@ -225,6 +221,22 @@ impl ChaseState {
         self.t += 1;
         self.done = self.captured || self.out || self.t >= cfg.max_steps;
         self.done
+    }
+
+    /// The dynamics of one step: every agent accelerates by its world-frame unit vector
+    /// `push[i]` (zero for none), `v' = v (1 - damping) + (u / mass) speed dt`,
+    /// `p' = p + v' dt`. No rewards, no termination (experts simulate ahead with it).
+    pub fn advance(&mut self, cfg: &ChaseConfig, push: &[[f64; 2]; N_AGENTS]) {
+        let keep = 1.0 - cfg.damping;
+        for (i, [ux, uy]) in push.iter().copied().enumerate() {
+            let gain = cfg.speed(i) / cfg.mass * cfg.dt;
+            let v = &mut self.vel[i];
+            v[0] = v[0] * keep + ux * gain;
+            v[1] = v[1] * keep + uy * gain;
+            let p = &mut self.pos[i];
+            p[0] += v[0] * cfg.dt;
+            p[1] += v[1] * cfg.dt;
+        }
     }
 
     /// Writes agent `i`'s 18-value observation (layout in the module docs).
@@ -308,6 +320,8 @@ impl MultiAgentEnv for Chase {
             n_actions: N_ACTIONS,
             obs_dim: OBS_DIM,
             pos_dim: 2,
+            n_objects: 0,
+            state_dim: STATE_DIM,
             max_steps: self.cfg.max_steps,
         }
     }
@@ -345,6 +359,14 @@ impl MultiAgentEnv for Chase {
 
     fn velocities(&self, out: &mut [f64]) {
         out[..6].copy_from_slice(self.state.vel.as_flattened());
+    }
+
+    fn state(&self, out: &mut [f32]) {
+        let s = &self.state;
+        let values = s.pos.as_flattened().iter().chain(s.vel.as_flattened());
+        for (o, &v) in out[..STATE_DIM].iter_mut().zip(values) {
+            *o = v as f32;
+        }
     }
 }
 

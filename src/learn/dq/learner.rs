@@ -1,10 +1,12 @@
 //! The learning agents: online and target Q-networks (stacked, see [`QNet`]), the
 //! optimiser, greedy action selection and the update that applies a method's losses.
 
-use super::losses::{action_supervision_loss, double_dqn_target, margin_loss, td_loss, total_loss};
+use super::losses::{
+    action_supervision_loss, double_dqn_target, l2_loss, margin_loss, td_loss, total_loss,
+};
 use super::method::{Method, Supervision};
 use super::qnet::{QNet, QNetConfig};
-use super::replay::{Batch, NO_TARGET};
+use crate::learn::replay::{Batch, NO_TARGET};
 use burn::module::{Module, ParamId};
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Int, Tensor, TensorData};
@@ -64,8 +66,7 @@ impl Learner {
         rng: &mut R,
     ) -> Self {
         let device = Device::flex();
-        let online = QNet::new(
-            cfg,
+        let online = cfg.init(
             agents,
             input_dim,
             n_actions,
@@ -146,44 +147,21 @@ impl Learner {
         let sup = match method.supervision {
             Supervision::None => None,
             kind => {
-                // 1 / n_E on an agent's rows with an expert action: the masked mean.
-                let weight: Vec<Vec<f32>> = batch
-                    .targets
-                    .iter()
-                    .map(|t| {
-                        let n_expert = t.iter().filter(|&&e| e != NO_TARGET).count().max(1);
-                        t.iter()
-                            .map(|&e| f32::from(u8::from(e != NO_TARGET)) / n_expert as f32)
-                            .collect()
-                    })
-                    .collect();
-                let idx: Vec<i64> = batch
-                    .targets
-                    .iter()
-                    .flatten()
-                    .map(|&e| if e == NO_TARGET { 0 } else { i64::from(e) })
-                    .collect();
+                let weight = per_agent(&expert_weights(&batch.targets));
+                let idx = expert_indices(&batch.targets);
                 Some(match kind {
                     Supervision::Margin => {
-                        let mut onehot = vec![0.0f32; k * m * a];
-                        for (i, &e) in idx.iter().enumerate() {
-                            onehot[i * a + e as usize] = 1.0;
-                        }
-                        let onehot =
-                            Tensor::<3>::from_data(TensorData::new(onehot, [k, m, a]), &ad);
-                        margin_loss(
-                            q,
-                            int_col(idx),
-                            onehot,
-                            per_agent(&weight),
-                            method.weights.margin,
-                        )
+                        let onehot = Tensor::<3>::from_data(
+                            TensorData::new(one_hot(&idx, a), [k, m, a]),
+                            &ad,
+                        );
+                        margin_loss(q, int_col(idx), onehot, weight, method.weights.margin)
                     }
-                    _ => action_supervision_loss(q, int_col(idx), per_agent(&weight)),
+                    _ => action_supervision_loss(q, int_col(idx), weight),
                 })
             }
         };
-        let l2 = method.l2.then(|| self.online.squared_norm());
+        let l2 = method.l2.then(|| l2_loss(self.online.layer_params()));
         self.updates += 1;
         let stats = self.check_finite(&td, sup.as_ref(), l2.as_ref())?;
 
@@ -239,6 +217,39 @@ impl Learner {
         }
         Ok(stats)
     }
+}
+
+/// The masked-mean weights of the supervised losses: per agent, `1 / n_E` on each of the
+/// `n_E` rows with an expert action, 0 on the others.
+fn expert_weights(targets: &[Vec<u8>]) -> Vec<Vec<f32>> {
+    targets
+        .iter()
+        .map(|t| {
+            let n_expert = t.iter().filter(|&&e| e != NO_TARGET).count().max(1);
+            t.iter()
+                .map(|&e| f32::from(u8::from(e != NO_TARGET)) / n_expert as f32)
+                .collect()
+        })
+        .collect()
+}
+
+/// The expert action of every row of every agent, flat; rows without one get action 0
+/// (their weight is 0, so any valid index does).
+fn expert_indices(targets: &[Vec<u8>]) -> Vec<i64> {
+    targets
+        .iter()
+        .flatten()
+        .map(|&e| if e == NO_TARGET { 0 } else { i64::from(e) })
+        .collect()
+}
+
+/// One-hot rows of `n_actions` values for the action indices `idx`.
+fn one_hot(idx: &[i64], n_actions: usize) -> Vec<f32> {
+    let mut out = vec![0.0f32; idx.len() * n_actions];
+    for (i, &e) in idx.iter().enumerate() {
+        out[i * n_actions + e as usize] = 1.0;
+    }
+    out
 }
 
 /// Rescales each agent's whole gradient (all its parameter tensors together) to an L2

@@ -2,14 +2,14 @@
 //! scratch in the source environment for the predators and the prey together, then
 //! played greedily.
 
-use super::expert::Policy;
-use crate::env::chase::{Chase, ChaseConfig, N_ACTIONS, N_AGENTS, OBS_DIM};
-use crate::env::MultiAgentEnv;
-use crate::learn::method::{LossWeights, Method, MethodName};
-use crate::learn::qnet::{QNet, QNetConfig};
-use crate::learn::train::{input_of, LearnerConfig, Task, TrainConfig, TrainOutcome, Trainer};
+use super::env::{Chase, ChaseConfig, N_ACTIONS, N_AGENTS, OBS_DIM};
+use crate::env::{MultiAgentEnv, Nobody, Policy};
+use crate::learn::acting::{greedy_by_episode, inputs_by_agent};
+use crate::learn::dq::method::{LossWeights, Method, MethodName};
+use crate::learn::dq::qnet::{QNet, QNetConfig};
+use crate::learn::task::Task;
+use crate::learn::train::{LearnerConfig, TrainConfig, TrainOutcome, Trainer};
 use burn::module::Module;
-use burn::tensor::Device;
 use rand::SeedableRng;
 use std::path::{Path, PathBuf};
 
@@ -51,48 +51,24 @@ impl LearnedChase {
 
     /// Loads the networks saved next to the dataset `path`.
     pub fn load(path: &Path) -> anyhow::Result<Self> {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-        let file = Self::file(path);
-        let template = QNet::new(
-            &QNetConfig::default(),
-            N_AGENTS,
-            OBS_DIM + N_ACTIONS,
-            N_ACTIONS,
-            &mut rng,
-            &Device::flex(),
-        );
-        let nets = template.try_load_file(&file).map_err(|e| {
-            anyhow::anyhow!(
-                "{}: cannot load the expert networks ({e:?}); regenerate the demonstrations \
-                 with `dqaas demos chase --expert dqn`",
-                file.display()
-            )
-        })?;
+        let nets = QNetConfig::default()
+            .load(&Self::file(path), N_AGENTS, OBS_DIM + N_ACTIONS, N_ACTIONS)
+            .map_err(|e| {
+                anyhow::anyhow!(
+                    "{e}; regenerate the demonstrations with `dqaas demos chase --expert dqn`"
+                )
+            })?;
         Ok(Self::new(nets))
     }
 }
 
 impl Policy<Chase> for LearnedChase {
     fn act(&mut self, envs: &[&Chase], last: &[Vec<Option<usize>>], actions: &mut [usize]) {
-        let mut obs = vec![0.0f32; OBS_DIM];
-        let mut inputs = Vec::with_capacity(N_AGENTS * envs.len() * (OBS_DIM + N_ACTIONS));
-        for i in 0..N_AGENTS {
-            for (env, l) in envs.iter().zip(last) {
-                input_of(*env, i, l[i], N_ACTIONS, &mut obs, &mut inputs);
-            }
-        }
-        // Greedy actions come agent-major; `actions` is episode-major.
-        for (j, a) in self.nets.greedy(&inputs).into_iter().enumerate() {
-            actions[(j % envs.len()) * N_AGENTS + j / envs.len()] = a;
-        }
+        let agents: Vec<usize> = (0..N_AGENTS).collect();
+        let inputs = inputs_by_agent(envs, last, &agents);
+        let greedy = greedy_by_episode(&self.nets, &inputs, envs.len());
+        actions[..greedy.len()].copy_from_slice(&greedy);
     }
-}
-
-/// A policy that acts for nobody: every agent learns.
-struct Nobody;
-
-impl Policy<Chase> for Nobody {
-    fn act(&mut self, _: &[&Chase], _: &[Vec<Option<usize>>], _: &mut [usize]) {}
 }
 
 /// Trains the chase expert: independent Double DQNs for both predators and the prey in

@@ -90,6 +90,20 @@ pub fn action_supervision_loss(
     per_agent(log_p * expert_weight).neg()
 }
 
+/// Eq. 7's regulariser `J_L2`: per agent, the sum of the squares of every weight and
+/// bias, given per layer (`[agents, ..]` tensors, as [`super::qnet::QNet::layer_params`]).
+pub fn l2_loss(layers: Vec<(Tensor<3>, Tensor<3>)>) -> Tensor<1> {
+    let per_agent = |t: Tensor<3>| {
+        let k = t.dims()[0];
+        t.powi_scalar(2).sum_dim(2).sum_dim(1).reshape([k])
+    };
+    layers
+        .into_iter()
+        .map(|(w, b)| per_agent(w) + per_agent(b))
+        .reduce(|a, b| a + b)
+        .expect("a network has a layer")
+}
+
 /// Eq. 7: `J = lambda_td J_DQ + lambda_sup J_sup + lambda_l2 J_L2`, where `J_sup` is the
 /// margin (Eq. 3) or the action-supervision (Eq. 4/6) loss and `J_L2` the sum of squared
 /// network parameters, per agent.
@@ -97,7 +111,7 @@ pub fn total_loss(
     td: Tensor<1>,
     sup: Option<Tensor<1>>,
     l2: Option<Tensor<1>>,
-    w: &crate::learn::method::LossWeights,
+    w: &super::method::LossWeights,
 ) -> Tensor<1> {
     let mut loss = td * w.td;
     if let Some(s) = sup {
@@ -207,7 +221,7 @@ mod tests {
 
     #[test]
     fn total_loss_weights_each_term() {
-        let w = crate::learn::method::LossWeights {
+        let w = crate::learn::dq::method::LossWeights {
             td: 1.0,
             sup: 0.5,
             l2: 0.1,

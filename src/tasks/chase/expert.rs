@@ -1,17 +1,9 @@
-//! Experts that act in the source environment while demonstrations are recorded.
+//! The scripted chase expert: interception for the predators, look-ahead evasion for the
+//! prey.
 
-use crate::env::chase::{world_direction, Chase, ChaseConfig, ChaseState, IDLE, N_AGENTS, PREY};
+use super::env::{world_direction, Chase, ChaseConfig, ChaseState, IDLE, N_AGENTS, PREY};
+use crate::env::Policy;
 use nalgebra::Vector2;
-
-/// Chooses the joint action of every agent of environments `E`: experts recording
-/// demonstrations, and the fixed (non-learning) agents during target training. Policies
-/// act on many episodes at once (networks then see one batch) and keep no state: the
-/// caller passes each episode's previous joint action.
-pub trait Policy<E> {
-    /// For every episode `envs[e]`, whose previous joint action is `last[e]` (`None` at
-    /// the start), writes one action per agent to `actions[e * n_agents..]`.
-    fn act(&mut self, envs: &[&E], last: &[Vec<Option<usize>>], actions: &mut [usize]);
-}
 
 /// A hand-written chase expert: predators steer towards the point where the prey will be
 /// when they arrive (interception), the prey flees its predators and keeps off the walls.
@@ -59,23 +51,12 @@ impl ScriptedChase {
             let push = v2(world_direction(frame, a));
             let mut closest = f64::INFINITY;
             for step in 0..LOOKAHEAD {
-                for i in 0..N_AGENTS {
-                    let gain = if i == PREY {
-                        cfg.prey_speed
-                    } else {
-                        cfg.prey_speed * cfg.ratio
-                    } / cfg.mass
-                        * cfg.dt;
-                    let dir = if i == PREY {
-                        push
-                    } else {
-                        unit(v2(sim.pos[PREY]) - v2(sim.pos[i]))
-                    };
-                    let v = v2(sim.vel[i]) * (1.0 - cfg.damping) + dir * gain;
-                    let p = v2(sim.pos[i]) + v * cfg.dt;
-                    sim.vel[i] = [v.x, v.y];
-                    sim.pos[i] = [p.x, p.y];
+                let mut dirs = [[push.x, push.y]; N_AGENTS];
+                for (i, d) in dirs.iter_mut().enumerate().take(PREY) {
+                    let u = unit(v2(sim.pos[PREY]) - v2(sim.pos[i]));
+                    *d = [u.x, u.y];
                 }
+                sim.advance(cfg, &dirs);
                 let me = v2(sim.pos[PREY]);
                 if me.x.abs() > cfg.arena || me.y.abs() > cfg.arena {
                     return step as f64 - LOOKAHEAD as f64 - 10.0;

@@ -1,0 +1,210 @@
+//! Chase-and-escape 2vs1 (paper Section 5.1): the environment ([`env`]), the scripted
+//! expert ([`expert`]), the learned DQN expert ([`learned`]), the `[task.chase]` spec
+//! table and the task's entry in the registry ([`ChaseTask`]).
+
+pub mod env;
+pub mod expert;
+pub mod learned;
+
+use super::def::{given_demonstrations, DemoSpec, TaskDef, TaskInfo};
+use crate::demo::record::{record, SplitSizes};
+use crate::demo::{format, Dataset};
+use crate::env::Policy;
+use crate::learn::task::Task;
+use crate::learn::train::TrainOutcome;
+use env::{Chase, ChaseConfig};
+use expert::ScriptedChase;
+use learned::{train_chase_expert, LearnedChase};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The expert that records chase demonstrations.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ExpertKind {
+    /// The scripted interception / evasion expert.
+    Scripted,
+    /// A DQN trained in the source environment for predators and prey (the paper's).
+    Dqn,
+}
+
+/// `[task.chase]`: the source and target mobility, the time limit and the expert.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ChaseSpec {
+    /// Mobility ratio (predator / prey speed) where the demonstrations are recorded.
+    pub source_ratio: f64,
+    /// Mobility ratio of the target environment the agents learn in.
+    pub target_ratio: f64,
+    /// Time limit in steps.
+    pub max_steps: usize,
+    /// Expert for generated demonstrations.
+    pub expert: ExpertKind,
+    /// Training steps of the DQN expert.
+    pub expert_steps: usize,
+}
+
+impl Default for ChaseSpec {
+    fn default() -> Self {
+        Self {
+            source_ratio: 1.2,
+            target_ratio: 1.1,
+            max_steps: 300,
+            expert: ExpertKind::Scripted,
+            expert_steps: 1_000_000,
+        }
+    }
+}
+
+impl ChaseSpec {
+    /// Values that parse but make no sense: `(key, expected, found)`.
+    pub fn check(&self) -> Vec<(String, String, String)> {
+        let mut bad = Vec::new();
+        for (key, v) in [
+            ("task.chase.source_ratio", self.source_ratio),
+            ("task.chase.target_ratio", self.target_ratio),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                bad.push((key.into(), "a positive number".into(), v.to_string()));
+            }
+        }
+        if self.max_steps == 0 {
+            bad.push((
+                "task.chase.max_steps".into(),
+                "at least 1".into(),
+                self.max_steps.to_string(),
+            ));
+        }
+        bad
+    }
+
+    /// The environment at mobility `ratio` with this spec's time limit.
+    fn env(&self, ratio: f64) -> ChaseConfig {
+        ChaseConfig {
+            ratio,
+            max_steps: self.max_steps,
+            ..ChaseConfig::default()
+        }
+    }
+}
+
+/// Who is who in the chase task.
+pub fn info() -> TaskInfo {
+    TaskInfo {
+        agents: vec!["predator 1", "predator 2", "prey"],
+        learners: vec![0, 1],
+        reward: "capture rate",
+        success: "capture",
+        bounds: [(-1.0, 1.0), (-1.0, 1.0)],
+        actions: "Action 0 accelerates towards the target (a predator's: the prey), \
+                  actions 1-11 turn clockwise in 30-degree steps, 12 is no acceleration.",
+    }
+}
+
+/// The chase task as configured by a spec.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChaseTask {
+    spec: ChaseSpec,
+}
+
+impl ChaseTask {
+    /// The task of `[task.chase]`.
+    pub fn new(spec: ChaseSpec) -> Self {
+        Self { spec }
+    }
+
+    /// The source environment, its expert and the demonstrations, hashed for the cache.
+    fn demo_key(&self, demos: &DemoSpec) -> String {
+        let s = &self.spec;
+        let dqn = s.expert == ExpertKind::Dqn;
+        let key = serde_json::json!({
+            "task": "chase_2vs1", "ratio": s.source_ratio, "max_steps": s.max_steps,
+            "expert": s.expert, "episodes": demos.episodes, "seed": demos.seed,
+            "expert_steps": dqn.then_some(s.expert_steps),
+            "numerics": dqn.then_some(crate::learn::NUMERICS_VERSION),
+            "format": format::FORMAT_VERSION,
+        });
+        blake3::hash(key.to_string().as_bytes()).to_hex()[..16].to_string()
+    }
+}
+
+/// Demonstrations just recorded, with the DQN expert that acted (and how its training
+/// went) when there is one.
+pub struct Recorded {
+    /// The dataset.
+    pub data: Dataset,
+    /// The learned expert, to save beside the dataset.
+    pub expert: Option<(LearnedChase, TrainOutcome)>,
+}
+
+/// Records `episodes` chase demonstrations in the environment of mobility `ratio` (time
+/// limit `max_steps`) by the `expert` (the DQN one trained for `expert_steps` first),
+/// from initial states drawn with `seed`, split as the paper does.
+pub fn record_demos(spec: &ChaseSpec, episodes: usize, seed: u64) -> anyhow::Result<Recorded> {
+    let cfg = spec.env(spec.source_ratio);
+    let sizes = SplitSizes::paper(episodes);
+    let bad_count = |e: String| anyhow::anyhow!("demos.episodes = {episodes}: {e}");
+    sizes.check(episodes).map_err(bad_count)?;
+    let env_json = serde_json::to_string(&cfg).expect("config serialises");
+    let mut env = Chase::new(cfg);
+    let (data, expert) = match spec.expert {
+        ExpertKind::Scripted => {
+            let meta = ("chase_2vs1", env_json, "scripted");
+            let data = record(&mut env, &mut ScriptedChase, meta, episodes, sizes, seed);
+            (data.map_err(bad_count)?, None)
+        }
+        ExpertKind::Dqn => {
+            let (mut expert, outcome) = train_chase_expert(cfg, spec.expert_steps, seed)?;
+            let name = format!("dqn ({} steps)", spec.expert_steps);
+            let meta = ("chase_2vs1", env_json, name.as_str());
+            let data = record(&mut env, &mut expert, meta, episodes, sizes, seed);
+            (data.map_err(bad_count)?, Some((expert, outcome)))
+        }
+    };
+    Ok(Recorded { data, expert })
+}
+
+impl TaskDef for ChaseTask {
+    type Env = Chase;
+
+    fn info(&self) -> TaskInfo {
+        info()
+    }
+
+    fn demonstrations(&self, demos: &DemoSpec, cache: &Path) -> anyhow::Result<(Dataset, PathBuf)> {
+        if let Some(given) = given_demonstrations(demos) {
+            return given;
+        }
+        let path = cache.join(format!("{}.dqd", self.demo_key(demos)));
+        let complete =
+            self.spec.expert == ExpertKind::Scripted || LearnedChase::file(&path).exists();
+        if complete {
+            if let Ok(d) = format::load(&path) {
+                return Ok((d, path));
+            }
+        }
+        let recorded = record_demos(&self.spec, demos.episodes, demos.seed)?;
+        if let Some((expert, _)) = &recorded.expert {
+            expert.save(&path)?;
+        }
+        format::save(&recorded.data, &path)?;
+        Ok((recorded.data, path))
+    }
+
+    /// The two predators learn in the target environment; the prey keeps the expert's
+    /// policy (scripted, or the DQN expert saved beside `demo_file`).
+    fn target<'a>(&self, data: &'a Dataset, demo_file: &Path) -> anyhow::Result<Task<'a, Chase>> {
+        let fixed: Box<dyn Policy<Chase>> = if data.meta.expert.starts_with("dqn") {
+            Box::new(LearnedChase::load(demo_file)?)
+        } else {
+            Box::new(ScriptedChase)
+        };
+        Ok(Task {
+            env: Chase::new(self.spec.env(self.spec.target_ratio)),
+            learners: info().learners,
+            fixed,
+            demos: Some(data),
+            eval_initials: Vec::new(),
+        })
+    }
+}
