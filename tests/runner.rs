@@ -319,3 +319,58 @@ fn a_failing_job_is_recorded_and_the_others_go_on() {
         failed[0]["error"]
     );
 }
+
+#[test]
+fn swept_experiments_plot_at_any_point() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = format!("{TINY}curve_every = 150\n[sweep]\n\"loss.sup\" = [1.0, 5.0]\n")
+        .replace("seeds = 2\n", "seeds = 1\n");
+    spec(dir.path(), "swept.toml", &text);
+    let out = dqaas(dir.path(), &["run", "swept.toml", "--out", "res"], &[]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    // No DQfD ran: the figure takes the first two methods at the first sweep point.
+    let out = dqaas(dir.path(), &["plot", "res/tiny"], &[]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    for f in [
+        "trajectories.svg",
+        "trajectories.png",
+        "curves.svg",
+        "curves.png",
+    ] {
+        assert!(dir.path().join("res/tiny/figures").join(f).exists(), "{f}");
+    }
+    let svg =
+        std::fs::read_to_string(dir.path().join("res/tiny/figures/trajectories.svg")).unwrap();
+    assert!(
+        svg.contains("DQAAS [loss.sup=1.0]"),
+        "the panel names its sweep point"
+    );
+    let out = dqaas(
+        dir.path(),
+        &[
+            "plot",
+            "res/tiny",
+            "--method",
+            "DQAAS",
+            "--point",
+            "loss.sup=5.0",
+        ],
+        &[],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let svg =
+        std::fs::read_to_string(dir.path().join("res/tiny/figures/trajectories.svg")).unwrap();
+    assert!(svg.contains("DQAAS [loss.sup=5.0]"), "{svg:.300}");
+    let out = dqaas(
+        dir.path(),
+        &["plot", "res/tiny", "--point", "loss.sup=2.0"],
+        &[],
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        stderr(&out).contains("--point loss.sup=2.0: no such sweep point")
+            && stderr(&out).contains("loss.sup=1.0; loss.sup=5.0"),
+        "{}",
+        stderr(&out)
+    );
+}

@@ -12,6 +12,7 @@
 
 use crate::env::MultiAgentEnv;
 use crate::learn::acting::inputs_by_agent;
+use crate::learn::dq::method::MethodName;
 use crate::learn::eval::{rollouts, EvalMetrics};
 use crate::report::{by_step, groups, Stat};
 use crate::runner::job::{row_label, JobResult};
@@ -47,7 +48,7 @@ const COLOURS: [RGBColor; 6] = [
 fn agent_colour(i: usize) -> RGBColor {
     COLOURS[i % COLOURS.len()]
 }
-/// Method colours in table order.
+/// Method colours in the paper's method order, the same in every figure.
 const METHOD_COLOURS: [RGBColor; 5] = [
     RGBColor(127, 127, 127),
     RGBColor(44, 160, 44),
@@ -75,9 +76,21 @@ struct Figure {
     panels: Vec<Panel>,
 }
 
-/// Writes every figure of the results in `dir` to `dir/figures/`; `episode` picks the
-/// held-out initial state of the trajectory figure. Returns the files written.
-pub fn plot(dir: &Path, episode: usize) -> anyhow::Result<Vec<PathBuf>> {
+/// What the trajectory figure shows.
+#[derive(Clone, Debug, Default)]
+pub struct PlotOptions {
+    /// Which held-out initial state.
+    pub episode: usize,
+    /// The methods whose models are rolled out (default: DQfD and DQAAS when both ran,
+    /// else the first two methods in table order).
+    pub methods: Vec<String>,
+    /// The sweep point, as its `key=value` labels (default: the first in table order).
+    pub point: Vec<String>,
+}
+
+/// Writes every figure of the results in `dir` to `dir/figures/`; `opts` picks what the
+/// trajectory figure shows. Returns the files written.
+pub fn plot(dir: &Path, opts: &PlotOptions) -> anyhow::Result<Vec<PathBuf>> {
     register_font();
     let store = Store {
         dir: dir.to_path_buf(),
@@ -93,7 +106,7 @@ pub fn plot(dir: &Path, episode: usize) -> anyhow::Result<Vec<PathBuf>> {
     let out = dir.join("figures");
     std::fs::create_dir_all(&out)?;
     let mut files = Vec::new();
-    let figure = trajectory_panels(dir, &results, episode)?;
+    let figure = trajectory_panels(dir, &results, opts)?;
     let curves = curve_series(&results);
     let reward = results[0].config.settings.task.kind.info().reward;
     for ext in ["svg", "png"] {
@@ -127,21 +140,68 @@ pub fn plot(dir: &Path, episode: usize) -> anyhow::Result<Vec<PathBuf>> {
     Ok(files)
 }
 
-/// The demonstration, DQfD and DQAAS panels for held-out state number `episode`.
-fn trajectory_panels(dir: &Path, results: &[JobResult], episode: usize) -> anyhow::Result<Figure> {
+/// The demonstration and the chosen methods' panels (see [`PlotOptions`]).
+fn trajectory_panels(
+    dir: &Path,
+    results: &[JobResult],
+    opts: &PlotOptions,
+) -> anyhow::Result<Figure> {
+    let rows = groups(results);
+    let points: Vec<&Vec<String>> = rows.iter().map(|((p, _), _)| p).collect();
+    let point = if opts.point.is_empty() {
+        points[0].clone()
+    } else {
+        let mut want = opts.point.clone();
+        want.sort();
+        points
+            .iter()
+            .find(|p| {
+                let mut have: Vec<String> = p.to_vec();
+                have.sort();
+                have == want
+            })
+            .map(|p| p.to_vec())
+            .ok_or_else(|| {
+                let mut known: Vec<String> = points.iter().map(|p| p.join(",")).collect();
+                known.dedup();
+                anyhow!(
+                    "--point {}: no such sweep point in {}; the points are: {}",
+                    opts.point.join(","),
+                    dir.display(),
+                    known.join("; ")
+                )
+            })?
+    };
+    let at_point: Vec<&str> = rows
+        .iter()
+        .filter(|((p, _), _)| *p == point)
+        .map(|((_, m), _)| m.as_str())
+        .collect();
+    let methods: Vec<&str> = if !opts.methods.is_empty() {
+        opts.methods.iter().map(String::as_str).collect()
+    } else if at_point.contains(&"DQfD") && at_point.contains(&"DQAAS") {
+        vec!["DQfD", "DQAAS"]
+    } else {
+        at_point.iter().take(2).copied().collect()
+    };
     let first = |method: &str| {
         results
             .iter()
-            .filter(|r| r.config.method.as_str() == method && r.config.point.is_empty())
+            .filter(|r| r.config.method.as_str() == method && r.config.point == point)
             .min_by_key(|r| r.config.seed_index)
             .ok_or_else(|| {
                 anyhow!(
-                    "{}: no {method} job without a sweep point to plot",
-                    dir.display()
+                    "--method {method}: no {method} job at the sweep point [{}] in {}; methods there: {}",
+                    point.join(", "),
+                    dir.display(),
+                    at_point.join(", ")
                 )
             })
     };
-    let jobs = [first("DQfD")?, first("DQAAS")?];
+    let jobs = methods
+        .iter()
+        .map(|m| first(m))
+        .collect::<anyhow::Result<Vec<_>>>()?;
     let cache = dir
         .parent()
         .unwrap_or(Path::new("."))
@@ -152,7 +212,7 @@ fn trajectory_panels(dir: &Path, results: &[JobResult], episode: usize) -> anyho
         Panels {
             dir,
             jobs,
-            episode,
+            episode: opts.episode,
             cache: &cache,
         },
     )
@@ -161,7 +221,7 @@ fn trajectory_panels(dir: &Path, results: &[JobResult], episode: usize) -> anyho
 /// Rolls out the models of `jobs` in their task to draw the trajectory figure.
 struct Panels<'a> {
     dir: &'a Path,
-    jobs: [&'a JobResult; 2],
+    jobs: Vec<&'a JobResult>,
     episode: usize,
     cache: &'a Path,
 }
@@ -174,6 +234,7 @@ impl Visit for Panels<'_> {
         let (data, demo_file) = task.demonstrations(&settings.demos, self.cache)?;
         let tests = &data.split.target_test;
         let episode = self.episode;
+        let point = &self.jobs[0].config.point;
         let idx = *tests.get(episode).ok_or_else(|| {
             anyhow!(
                 "--episode {episode}: there are {} held-out initial states (0..{})",
@@ -195,7 +256,7 @@ impl Visit for Panels<'_> {
             states: to_states(&demo_pos),
             q: None,
         }];
-        for job in self.jobs {
+        for job in &self.jobs {
             let s = &job.config.settings;
             let last = job.checkpoints.last().map_or(0, |c| c.step);
             let file = self
@@ -225,8 +286,13 @@ impl Visit for Panels<'_> {
             );
             panels.push(Panel {
                 title: format!(
-                    "{} (target, {} steps{}), DTW {dist:.2}",
+                    "{}{} (target, {} steps{}), DTW {dist:.2}",
                     job.config.method.as_str(),
+                    if point.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" [{}]", point.join(", "))
+                    },
                     roll.len,
                     if roll.success {
                         format!(", {}", task.info().success)
@@ -373,8 +439,9 @@ fn draw_trajectories<DB: DrawingBackend>(
     Ok(())
 }
 
-/// Per method (in table order), per evaluation step: reward and DTW over seeds.
-type Curves = Vec<(String, Vec<(usize, Stat, Option<Stat>)>)>;
+/// Per table row (method and sweep point, in table order): its label, its method, and per
+/// evaluation step reward and DTW over seeds.
+type Curves = Vec<(String, MethodName, Vec<(usize, Stat, Option<Stat>)>)>;
 
 fn curve_series(results: &[JobResult]) -> Curves {
     groups(results)
@@ -389,7 +456,7 @@ fn curve_series(results: &[JobResult]) -> Curves {
                     Some((step, reward, dtw))
                 })
                 .collect();
-            (row_label(method.as_str(), &point), series)
+            (row_label(method.as_str(), &point), method, series)
         })
         .collect()
 }
@@ -403,14 +470,14 @@ fn draw_curves<DB: DrawingBackend>(
     let halves = root.split_evenly((1, 2));
     let max_step = curves
         .iter()
-        .flat_map(|(_, s)| s.iter().map(|p| p.0))
+        .flat_map(|(_, _, s)| s.iter().map(|p| p.0))
         .max()
         .unwrap_or(1)
         .max(1) as f64;
     for (half, dtw) in halves.iter().zip([false, true]) {
         let value = |p: &(usize, Stat, Option<Stat>)| if dtw { p.2 } else { Some(p.1) };
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for (_, s) in curves {
+        for (_, _, s) in curves {
             for st in s.iter().filter_map(value) {
                 let e = st.se.unwrap_or(0.0);
                 lo = lo.min(st.mean - e);
@@ -439,8 +506,16 @@ fn draw_curves<DB: DrawingBackend>(
             .x_label_formatter(&|x| format!("{:.0}k", x / 1e3))
             .draw()
             .map_err(err)?;
-        for (i, (label, series)) in curves.iter().enumerate() {
-            let colour = METHOD_COLOURS[i % METHOD_COLOURS.len()];
+        // Colour by method; the sweep points of one method get lighter shades of it.
+        let mut seen = std::collections::BTreeMap::<MethodName, usize>::new();
+        for (label, method, series) in curves {
+            let shade = seen.entry(*method).or_insert(0);
+            let base = METHOD_COLOURS[MethodName::ALL
+                .iter()
+                .position(|m| m == method)
+                .unwrap_or(0)];
+            let colour = base.mix(1.0 - 0.55 * (1.0 - 0.6f64.powi(*shade as i32)));
+            *shade += 1;
             let pts: Vec<(f64, Stat)> = series
                 .iter()
                 .filter_map(|p| value(p).map(|v| (p.0 as f64, v)))
