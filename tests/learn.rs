@@ -1,5 +1,6 @@
 //! The learners on small budgets of the real code paths.
 
+use dqaas::learn::acting::greedy_by_episode;
 use dqaas::learn::dq::method::{LossWeights, Method, MethodName};
 use dqaas::learn::task::Task;
 use dqaas::learn::train::{LearnerConfig, TrainConfig, Trainer};
@@ -235,9 +236,11 @@ fn dqas_pretraining_reproduces_the_demonstrated_actions() {
                     .map(|i| stored.inputs[i])
             })
             .collect();
-        for (j, a) in t.networks().greedy(&inputs).into_iter().enumerate() {
-            let (k, s) = (j / stored.len, j % stored.len);
-            agree += usize::from(a == stored.actions[s * 2 + k] as usize);
+        let all = vec![true; 2 * stored.len * spec.n_actions];
+        // Greedy actions come back step-major, the layout of the stored actions.
+        let greedy = greedy_by_episode(t.networks(), &inputs, &all, stored.len);
+        for (a, &e) in greedy.iter().zip(&stored.actions) {
+            agree += usize::from(*a == e as usize);
             total += 1;
         }
     }

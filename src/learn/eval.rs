@@ -1,7 +1,7 @@
 //! Evaluation: greedy episodes from held-out initial states, scored by reward and by the
 //! DTW distance to the demonstration that started from the same state.
 
-use super::acting::{greedy_by_episode, inputs_by_agent, joint_actions, Greedy};
+use super::acting::{greedy_by_episode, inputs_by_agent, joint_actions, masks_by_agent, QValues};
 use super::task::Task;
 use crate::dtw::{distance, Series, Window};
 use crate::env::MultiAgentEnv;
@@ -53,7 +53,7 @@ fn push_state<E: MultiAgentEnv>(env: &E, scratch: &mut [f64], out: &mut Vec<f64>
 /// for the other agents) from every initial state in `initials`, all at once so the
 /// networks see one batch per step.
 pub fn rollouts<E: MultiAgentEnv + Clone>(
-    nets: &impl Greedy,
+    nets: &impl QValues,
     task: &mut Task<E>,
     initials: &[Vec<f64>],
 ) -> Vec<Rollout> {
@@ -89,7 +89,8 @@ pub fn rollouts<E: MultiAgentEnv + Clone>(
         let refs: Vec<&E> = running.iter().map(|&e| &envs[e]).collect();
         let lasts: Vec<Vec<Option<usize>>> = running.iter().map(|&e| last[e].clone()).collect();
         let inputs = inputs_by_agent(&refs, &lasts, &task.learners);
-        let chosen = greedy_by_episode(nets, &inputs, running.len());
+        let masks = masks_by_agent(&refs, &task.learners);
+        let chosen = greedy_by_episode(nets, &inputs, &masks, running.len());
         let mut joint = vec![0usize; running.len() * na];
         joint_actions(
             task.fixed.as_mut(),
@@ -130,7 +131,7 @@ pub fn rollouts<E: MultiAgentEnv + Clone>(
 /// episodes, or the task's evaluation states without demonstrations), after `step`
 /// target steps.
 pub fn evaluate<E: MultiAgentEnv + Clone>(
-    nets: &impl Greedy,
+    nets: &impl QValues,
     task: &mut Task<E>,
     indices: &[usize],
     step: usize,

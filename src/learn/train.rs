@@ -3,7 +3,7 @@
 //! losses. Methods differ only by data ([`Method`]): which supervised loss and which
 //! action target the stored episodes carry.
 
-use super::acting::{greedy_by_episode, joint_actions};
+use super::acting::{greedy_by_episode, joint_actions, masks_by_agent, random_allowed};
 use super::dq::learner::{Learner, NumericError};
 use super::dq::method::{ActionTarget, Method, Supervision};
 use super::dq::qnet::{QNet, QNetConfig};
@@ -387,16 +387,22 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
                 inputs.extend_from_slice(&s.inputs[at..at + input_dim]);
             }
         }
-        let mut chosen = greedy_by_episode(self.learner.networks(), &inputs, slots.len());
+        let envs: Vec<&E> = slots.iter().map(|s| &s.env).collect();
+        let masks = masks_by_agent(&envs, &self.task.learners);
+        let nets = self.learner.networks();
+        let mut chosen = greedy_by_episode(nets, &inputs, &masks, slots.len());
         let eps = self.epsilon();
-        for c in chosen.iter_mut() {
+        let a = self.spec.n_actions;
+        for (i, c) in chosen.iter_mut().enumerate() {
             if self.rng.random::<f64>() < eps {
-                *c = self.rng.random_range(0..self.spec.n_actions);
+                // `chosen` is slot-major, `masks` agent-major.
+                let (slot, li) = (i / k, i % k);
+                let at = (li * slots.len() + slot) * a;
+                *c = random_allowed(&mut self.rng, &masks[at..at + a]);
             }
         }
         self.timings.act += t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
-        let envs: Vec<&E> = slots.iter().map(|s| &s.env).collect();
         let lasts: Vec<Vec<Option<usize>>> = slots.iter().map(|s| s.last.clone()).collect();
         let learners = &self.task.learners;
         joint_actions(

@@ -1,5 +1,5 @@
 //! The learning agents: online and target Q-networks (stacked, see [`QNet`]), the
-//! optimiser, greedy action selection and the update that applies a method's losses.
+//! optimiser and the update that applies a method's losses.
 
 use super::losses::{
     action_supervision_loss, double_dqn_target, l2_loss, margin_loss, td_loss, total_loss,
@@ -91,11 +91,6 @@ impl Learner {
     /// Copies the online networks into the target networks (hard update).
     pub fn sync_target(&mut self) {
         self.target = self.acting.clone();
-    }
-
-    /// Greedy actions, `agents x n` (lowest index on ties), for `agents x n` inputs.
-    pub fn greedy(&self, inputs: &[f32]) -> Vec<usize> {
-        self.acting.greedy(inputs)
     }
 
     /// The current online networks, for acting elsewhere and saving.

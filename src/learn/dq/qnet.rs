@@ -221,15 +221,6 @@ impl QNet {
             .expect("f32 Q-values")
     }
 
-    /// Greedy actions (the lowest index on ties), `agents x n`, for inputs laid out as in
-    /// [`Self::q_values`].
-    pub fn greedy(&self, inputs: &[f32]) -> Vec<usize> {
-        let q = self.q_values(inputs);
-        q.chunks_exact(self.actions())
-            .map(|q| (1..q.len()).fold(0, |b, i| if q[i] > q[b] { i } else { b }))
-            .collect()
-    }
-
     /// Every layer's weight and bias (each `[agents, ..]`), input layer first: what the
     /// regulariser of Eq. 7 ([`super::losses::l2_loss`]) sums over.
     pub fn layer_params(&self) -> Vec<(Tensor<3>, Tensor<3>)> {
@@ -240,9 +231,13 @@ impl QNet {
     }
 }
 
-impl crate::learn::acting::Greedy for QNet {
-    fn greedy(&self, inputs: &[f32]) -> Vec<usize> {
-        QNet::greedy(self, inputs)
+impl crate::learn::acting::QValues for QNet {
+    fn q_values(&self, inputs: &[f32]) -> Vec<f32> {
+        QNet::q_values(self, inputs)
+    }
+
+    fn n_actions(&self) -> usize {
+        self.actions()
     }
 }
 

@@ -4,7 +4,7 @@
 
 use super::env::{Chase, ChaseConfig, N_ACTIONS, N_AGENTS, OBS_DIM};
 use crate::env::{MultiAgentEnv, Nobody, Policy};
-use crate::learn::acting::{greedy_by_episode, inputs_by_agent};
+use crate::learn::acting::{greedy_by_episode, inputs_by_agent, masks_by_agent};
 use crate::learn::dq::method::{LossWeights, Method, MethodName};
 use crate::learn::dq::qnet::{QNet, QNetConfig};
 use crate::learn::task::Task;
@@ -66,7 +66,8 @@ impl Policy<Chase> for LearnedChase {
     fn act(&mut self, envs: &[&Chase], last: &[Vec<Option<usize>>], actions: &mut [usize]) {
         let agents: Vec<usize> = (0..N_AGENTS).collect();
         let inputs = inputs_by_agent(envs, last, &agents);
-        let greedy = greedy_by_episode(&self.nets, &inputs, envs.len());
+        let masks = masks_by_agent(envs, &agents);
+        let greedy = greedy_by_episode(&self.nets, &inputs, &masks, envs.len());
         actions[..greedy.len()].copy_from_slice(&greedy);
     }
 }
