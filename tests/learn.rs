@@ -2,7 +2,7 @@
 
 use dqaas::learn::acting::greedy_by_episode;
 use dqaas::learn::dq::method::{LossWeights, Method, MethodName};
-use dqaas::learn::task::Task;
+use dqaas::learn::task::{Score, Task};
 use dqaas::learn::train::{LearnerConfig, TrainConfig, Trainer};
 use dqaas::tasks::chase::env::{Chase, ChaseConfig};
 use dqaas::tasks::chase::expert::ScriptedChase;
@@ -15,6 +15,7 @@ fn chase_task(data: &dqaas::demo::Dataset) -> Task<'_, Chase> {
         fixed: Box::new(ScriptedChase),
         demos: Some(data),
         eval_initials: Vec::new(),
+        score: Score::SuccessRate,
     }
 }
 
@@ -155,6 +156,7 @@ fn dqn_converges_to_the_optimal_q_values_of_a_chain() {
         fixed: Box::new(Nobody),
         demos: None,
         eval_initials: vec![vec![0.0]],
+        score: Score::SuccessRate,
     };
     let cfg = learner(TrainConfig {
         gamma: 0.9,

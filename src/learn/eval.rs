@@ -2,7 +2,7 @@
 //! DTW distance to the demonstration that started from the same state.
 
 use super::acting::{greedy_by_episode, inputs_by_agent, joint_actions, masks_by_agent, QValues};
-use super::task::Task;
+use super::task::{Score, Task};
 use crate::dtw::{distance, Series, Window};
 use crate::env::MultiAgentEnv;
 use serde::{Deserialize, Serialize};
@@ -13,7 +13,8 @@ pub struct EvalMetrics {
     /// Target-environment steps taken before this checkpoint (0 = right after
     /// pre-training).
     pub step: usize,
-    /// Share of episodes in which the learning team reached its goal (chase: capture).
+    /// The task's reward ([`Score`]): the share of episodes in which the learning team
+    /// reached its goal (chase: capture), or the learners' mean return (football).
     pub reward: f64,
     /// Mean return of the learning agents.
     pub team_return: f64,
@@ -140,6 +141,7 @@ pub fn evaluate<E: MultiAgentEnv + Clone>(
     let initials: Vec<Vec<f64>> = indices.iter().map(|&i| task.initial(i)).collect();
     let rolls = rollouts(nets, task, &initials);
     let n = rolls.len().max(1) as f64;
+    let team_return = rolls.iter().map(|r| r.team_return).sum::<f64>() / n;
     let dim = (spec.n_agents + spec.n_objects) * spec.pos_dim;
     let dtw = task.demos.map(|demos| {
         rolls
@@ -158,8 +160,11 @@ pub fn evaluate<E: MultiAgentEnv + Clone>(
     });
     EvalMetrics {
         step,
-        reward: rolls.iter().filter(|r| r.success).count() as f64 / n,
-        team_return: rolls.iter().map(|r| r.team_return).sum::<f64>() / n,
+        reward: match task.score {
+            Score::SuccessRate => rolls.iter().filter(|r| r.success).count() as f64 / n,
+            Score::TeamReturn => team_return,
+        },
+        team_return,
         dtw,
         length: rolls.iter().map(|r| r.len as f64).sum::<f64>() / n,
         episodes: rolls.len(),

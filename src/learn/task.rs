@@ -5,6 +5,15 @@ use super::replay::StoredEpisode;
 use crate::demo::{Dataset, Episode};
 use crate::env::{EnvSpec, MultiAgentEnv, Policy};
 
+/// What evaluation reports as the reward.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Score {
+    /// The share of episodes in which the learning team succeeded (chase: a capture).
+    SuccessRate,
+    /// The learners' mean return (football: goals, shots and lost balls).
+    TeamReturn,
+}
+
 /// What is learned where: the target environment, which agents learn, who acts for the
 /// others, and the demonstrations (their split says which episodes serve pre-training,
 /// target training and evaluation).
@@ -19,6 +28,8 @@ pub struct Task<'a, E> {
     pub demos: Option<&'a Dataset>,
     /// Initial states for evaluation without demonstrations.
     pub eval_initials: Vec<Vec<f64>>,
+    /// What evaluation reports as the reward.
+    pub score: Score,
 }
 
 impl<E: MultiAgentEnv> Task<'_, E> {

@@ -7,7 +7,7 @@ use crate::env::{MultiAgentEnv, Nobody, Policy};
 use crate::learn::acting::{greedy_by_episode, inputs_by_agent, masks_by_agent};
 use crate::learn::dq::method::{LossWeights, Method, MethodName};
 use crate::learn::dq::qnet::{QNet, QNetConfig};
-use crate::learn::task::Task;
+use crate::learn::task::{Score, Task};
 use crate::learn::train::{LearnerConfig, TrainConfig, TrainOutcome, Trainer};
 use burn::module::Module;
 use rand::SeedableRng;
@@ -88,6 +88,7 @@ pub fn train_chase_expert(
         fixed: Box::new(Nobody),
         demos: None,
         eval_initials,
+        score: Score::SuccessRate,
     };
     let train = TrainConfig {
         pretrain_updates: 0,

@@ -10,7 +10,7 @@ use super::def::{given_demonstrations, DemoSpec, TaskDef, TaskInfo};
 use crate::demo::record::{record, SplitSizes};
 use crate::demo::{format, Dataset};
 use crate::env::Policy;
-use crate::learn::task::Task;
+use crate::learn::task::{Score, Task};
 use crate::learn::train::TrainOutcome;
 use env::{Chase, ChaseConfig};
 use expert::ScriptedChase;
@@ -205,6 +205,7 @@ impl TaskDef for ChaseTask {
             fixed,
             demos: Some(data),
             eval_initials: Vec::new(),
+            score: Score::SuccessRate,
         })
     }
 }
