@@ -7,6 +7,7 @@
 //! - [`demo`]: demonstration datasets, experts and their recording;
 //! - [`dtw`]: dynamic time warping, the paper's Eq. 5 alignment and its distance metric;
 //! - [`trajectory`]: reading trajectories from CSV files;
+//! - [`tasks`]: task-specific code (football: real tracking data into demonstrations);
 //! - [`bench`]: the workloads the `bench` command and the criterion benches time.
 
 pub mod bench;
@@ -17,4 +18,5 @@ pub mod learn;
 pub mod report;
 pub mod runner;
 pub mod spec;
+pub mod tasks;
 pub mod trajectory;

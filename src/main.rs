@@ -37,6 +37,9 @@ enum Command {
     /// Record demonstration datasets.
     #[command(subcommand)]
     Demos(cli::demos::Command),
+    /// Real football tracking data: CSV export, pictures of demonstrations.
+    #[command(subcommand)]
+    Football(cli::football::Command),
     /// Time the hot paths (environment, DTW).
     Bench(cli::bench::Args),
 }
@@ -55,6 +58,7 @@ fn main() -> ExitCode {
         Command::Plot(args) => cli::plot::run(args),
         Command::Dtw(args) => cli::dtw::run(args),
         Command::Demos(cmd) => cli::demos::run(cmd),
+        Command::Football(cmd) => cli::football::run(cmd),
         Command::Bench(args) => cli::bench::run(args),
     };
     match result {

@@ -100,6 +100,7 @@ impl dqaas::env::MultiAgentEnv for Chain {
             n_actions: 2,
             obs_dim: 5,
             pos_dim: 1,
+            n_objects: 0,
             max_steps: 30,
         }
     }

@@ -4,6 +4,7 @@ pub mod bench;
 pub mod check;
 pub mod demos;
 pub mod dtw;
+pub mod football;
 pub mod plot;
 pub mod run;
 pub mod spec_args;

@@ -1,9 +1,9 @@
-//! The demonstration file format (`.dqd`), version 1.
+//! The demonstration file format (`.dqd`), version 2.
 //!
 //! ```text
 //! offset  size  content
 //! 0       8     magic b"DQAASDEM"
-//! 8       4     format version, u32 little-endian (currently 1)
+//! 8       4     format version, u32 little-endian (currently 2)
 //! 12      8     payload length in bytes, u64 little-endian
 //! 20      32    BLAKE3 hash of the payload
 //! 52      ...   payload: zstd-compressed postcard encoding of `Dataset`
@@ -19,7 +19,7 @@ use std::path::Path;
 /// File magic.
 const MAGIC: &[u8; 8] = b"DQAASDEM";
 /// The version this build reads and writes.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 const HEADER: usize = 8 + 4 + 8 + 32;
 
 /// Why a demonstration file could not be read or written.

@@ -22,6 +22,8 @@ pub struct Episode {
     pub positions: Vec<f32>,
     /// `(len + 1) x n_agents x pos_dim` velocities.
     pub velocities: Vec<f32>,
+    /// `(len + 1) x n_objects x pos_dim` positions of non-agent objects (the ball).
+    pub objects: Vec<f32>,
     /// `(len + 1) x n_agents x obs_dim` observations.
     pub observations: Vec<f32>,
     /// `len x n_agents` actions.

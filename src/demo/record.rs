@@ -91,6 +91,7 @@ pub fn record_episode<E: MultiAgentEnv>(
         len: 0,
         positions: Vec::new(),
         velocities: Vec::new(),
+        objects: Vec::new(),
         observations: Vec::new(),
         actions: Vec::new(),
         rewards: Vec::new(),

@@ -308,6 +308,7 @@ impl MultiAgentEnv for Chase {
             n_actions: N_ACTIONS,
             obs_dim: OBS_DIM,
             pos_dim: 2,
+            n_objects: 0,
             max_steps: self.cfg.max_steps,
         }
     }

@@ -16,6 +16,8 @@ pub struct EnvSpec {
     pub obs_dim: usize,
     /// Position values per agent (2 in the plane); DTW runs over these.
     pub pos_dim: usize,
+    /// Non-agent objects whose positions are recorded (the ball), 0 for chase.
+    pub n_objects: usize,
     /// Longest possible episode in steps (the time limit).
     pub max_steps: usize,
 }

@@ -1,0 +1,47 @@
+//! `dqaas football frames|plot`: inspect real tracking data and football demonstrations.
+
+use super::{CliError, CliResult};
+use dqaas::tasks::football::{frames, tracking};
+use std::path::PathBuf;
+
+/// What to do with football data.
+#[derive(clap::Subcommand)]
+pub enum Command {
+    /// Export a match's tracking data as one CSV row per detected object per frame.
+    Frames {
+        /// A SkillCorner open-data match directory (match_data.json and
+        /// structured_data.json, each plain or .zst).
+        match_dir: PathBuf,
+        /// Output CSV file (default: standard output).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+/// Runs a football subcommand.
+pub fn run(cmd: Command) -> CliResult {
+    match cmd {
+        Command::Frames { match_dir, out } => {
+            let m = tracking::read_match(&match_dir).map_err(|e| CliError::Input(e.to_string()))?;
+            let rows = match &out {
+                Some(path) => {
+                    let file = std::fs::File::create(path).map_err(|e| {
+                        CliError::Input(format!("{}: {e}", path.display()))
+                    })?;
+                    frames::write_csv(&m, file)
+                }
+                None => frames::write_csv(&m, std::io::stdout().lock()),
+            }
+            .map_err(|e| CliError::Failed(e.into()))?;
+            if let Some(path) = out {
+                eprintln!(
+                    "wrote {} ({rows} rows from {} frames of match {})",
+                    path.display(),
+                    m.frames.len(),
+                    m.info.id
+                );
+            }
+            Ok(())
+        }
+    }
+}
