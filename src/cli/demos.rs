@@ -1,4 +1,4 @@
-//! `dqaas demos chase ...`: record a demonstration dataset.
+//! `dqaas demos chase|football ...`: record or extract a demonstration dataset.
 
 use super::{CliError, CliResult};
 use dqaas::demo::expert::ScriptedChase;
@@ -6,6 +6,8 @@ use dqaas::demo::format;
 use dqaas::demo::learned::train_chase_expert;
 use dqaas::demo::record::{record_chase, SplitSizes};
 use dqaas::env::chase::ChaseConfig;
+use dqaas::tasks::football::dataset::{describe, Provenance};
+use dqaas::tasks::football::{self, FootballDemoConfig, FootballError, Task};
 use std::path::PathBuf;
 
 /// Which demonstration set to record.
@@ -13,6 +15,8 @@ use std::path::PathBuf;
 pub enum Command {
     /// Chase 2vs1 demonstrations recorded in the source environment.
     Chase(ChaseArgs),
+    /// Football 2vs2 or 4vs8 demonstrations from real tracking data (last-pass sequences).
+    Football(FootballArgs),
     /// Describe a demonstration file.
     Info {
         /// A `.dqd` file.
@@ -53,10 +57,55 @@ pub struct ChaseArgs {
     out: PathBuf,
 }
 
+/// Arguments of `dqaas demos football`.
+#[derive(clap::Args)]
+pub struct FootballArgs {
+    /// SkillCorner open-data match directories (match_data.json and structured_data.json,
+    /// each plain or .zst).
+    #[arg(long = "match", required = true, num_args = 1..)]
+    matches: Vec<PathBuf>,
+    /// 2vs2 or 4vs8.
+    #[arg(long)]
+    task: Task,
+    /// Seed of the split.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output file (default: football_<task>.dqd).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+/// Makes, saves and describes a football dataset.
+fn football(args: FootballArgs) -> CliResult {
+    let cfg = FootballDemoConfig {
+        matches: args.matches,
+        task: args.task,
+        seed: args.seed,
+        rules: Default::default(),
+    };
+    let t = std::time::Instant::now();
+    let data = football::demos(&cfg).map_err(|e| match e {
+        FootballError::Tracking(_) | FootballError::Config(_) => CliError::Input(e.to_string()),
+    })?;
+    let path = args
+        .out
+        .unwrap_or_else(|| PathBuf::from(format!("football_{}.dqd", args.task.name())));
+    format::save(&data, &path).map_err(|e| CliError::Failed(e.into()))?;
+    println!(
+        "wrote {} ({} episodes in {:.2} s)",
+        path.display(),
+        data.episodes.len(),
+        t.elapsed().as_secs_f64()
+    );
+    print!("{}", describe(&data).map_err(CliError::Input)?);
+    Ok(())
+}
+
 /// Records, saves and summarises the dataset.
 pub fn run(cmd: Command) -> CliResult {
     let args = match cmd {
         Command::Chase(args) => args,
+        Command::Football(args) => return football(args),
         Command::Info { file } => {
             let data = format::load(&file).map_err(|e| CliError::Input(e.to_string()))?;
             println!(
@@ -68,6 +117,10 @@ pub fn run(cmd: Command) -> CliResult {
                 data.meta.seed,
                 data.meta.dqaas_version
             );
+            if Provenance::of(&data).is_some() {
+                print!("{}", describe(&data).map_err(CliError::Input)?);
+                return Ok(());
+            }
             println!("source environment: {}", data.meta.env);
             summarise(&data);
             return Ok(());
