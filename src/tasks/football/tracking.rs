@@ -195,6 +195,8 @@ pub struct TrackingError {
     pub frame: Option<i64>,
     /// The record index in the frame array.
     pub record: Option<usize>,
+    /// The last frame number read before the failing record.
+    pub previous: Option<u32>,
     /// The key (path inside the record, e.g. `data[3].x`).
     pub key: Option<String>,
     /// What is wrong and what was expected.
@@ -206,7 +208,10 @@ impl fmt::Display for TrackingError {
         write!(f, "{}", self.file)?;
         match (self.frame, self.record) {
             (Some(fr), Some(r)) => write!(f, ": frame {fr} (record {r})")?,
-            (None, Some(r)) => write!(f, ": record {r} (frame number not read yet)")?,
+            (None, Some(r)) => match self.previous {
+                Some(p) => write!(f, ": record {r} (after frame {p})")?,
+                None => write!(f, ": record {r}")?,
+            },
             (Some(fr), None) => write!(f, ": frame {fr}")?,
             (None, None) => {}
         }
@@ -223,6 +228,7 @@ impl TrackingError {
             file: file.display().to_string(),
             frame: None,
             record: None,
+            previous: None,
             key: None,
             message,
         }
@@ -578,6 +584,7 @@ pub fn read_frames(path: &Path, info: &MatchInfo) -> Result<Vec<Frame>, Tracking
                 file: path.display().to_string(),
                 frame: ctx.frame,
                 record: ctx.record,
+                previous: ctx.frames.last().map(|f| f.frame),
                 key,
                 message,
             })
@@ -699,6 +706,30 @@ impl<'de> Visitor<'de> for FrameSeed<'_, '_> {
         let Some(detections) = data else {
             return Err(missing(ctx, Key::top("data"), "an array of detections"));
         };
+        // Checked once the whole record is read, so the error can name its frame.
+        let key = |inner| Key {
+            top: "possession",
+            elem: None,
+            inner,
+        };
+        let mut c = ctx.borrow_mut();
+        if let Some(h) = holder {
+            if c.info.player(h).is_none() {
+                let msg = format!("unknown trackable_object {h}: not a player of match_data.json");
+                return Err(c.fail(key("trackable_object").render(), msg));
+            }
+        }
+        let team = match team.as_deref() {
+            None => None,
+            Some(g) => match Side::from_group(g) {
+                Some(s) => Some(s),
+                None => {
+                    let msg = format!("expected \"home team\", \"away team\" or null, found {g:?}");
+                    return Err(c.fail(key("group").render(), msg));
+                }
+            },
+        };
+        drop(c);
         let time = match time {
             None => None,
             Some(s) => match parse_clock(&s) {
@@ -723,14 +754,14 @@ impl<'de> Visitor<'de> for FrameSeed<'_, '_> {
 struct PossessionSeed<'c, 'm>(&'c RefCell<Ctx<'m>>);
 
 impl<'de> DeserializeSeed<'de> for PossessionSeed<'_, '_> {
-    type Value = (Option<u32>, Option<Side>);
+    type Value = (Option<u32>, Option<String>);
     fn deserialize<D: de::Deserializer<'de>>(self, d: D) -> Result<Self::Value, D::Error> {
         d.deserialize_map(self)
     }
 }
 
 impl<'de> Visitor<'de> for PossessionSeed<'_, '_> {
-    type Value = (Option<u32>, Option<Side>);
+    type Value = (Option<u32>, Option<String>);
     fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
         f.write_str("an object with `trackable_object` and `group`")
     }
@@ -759,24 +790,7 @@ impl<'de> Visitor<'de> for PossessionSeed<'_, '_> {
         let Some(group) = group else {
             return Err(missing(ctx, key("group"), "\"home team\", \"away team\" or null"));
         };
-        let mut c = ctx.borrow_mut();
-        if let Some(h) = holder {
-            if c.info.player(h).is_none() {
-                let msg = format!("unknown trackable_object {h}: not a player of match_data.json");
-                return Err(c.fail(key("trackable_object").render(), msg));
-            }
-        }
-        let team = match group.as_deref() {
-            None => None,
-            Some(g) => match Side::from_group(g) {
-                Some(s) => Some(s),
-                None => {
-                    let msg = format!("expected \"home team\", \"away team\" or null, found {g:?}");
-                    return Err(c.fail(key("group").render(), msg));
-                }
-            },
-        };
-        Ok((holder, team))
+        Ok((holder, group))
     }
 }
 
