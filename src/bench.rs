@@ -238,3 +238,14 @@ pub fn parallel_jobs() -> anyhow::Result<(f64, f64)> {
     });
     Ok((serial, t.elapsed().as_secs_f64()))
 }
+
+/// Reads a SkillCorner match and exports its frames as CSV (to nowhere), on the calling
+/// thread: seconds for the read and for the export.
+pub fn football_read_export(dir: &std::path::Path) -> anyhow::Result<(f64, f64, u64)> {
+    let t = Instant::now();
+    let m = crate::tasks::football::tracking::read_match(dir)?;
+    let read = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let rows = crate::tasks::football::frames::write_csv(&m, std::io::sink())?;
+    Ok((read, t.elapsed().as_secs_f64(), rows))
+}

@@ -19,7 +19,10 @@ fn excerpt_json() -> Value {
 }
 
 fn match_json() -> Value {
-    serde_json::from_str(&std::fs::read_to_string(Path::new(EXCERPT).join("match_data.json")).unwrap()).unwrap()
+    serde_json::from_str(
+        &std::fs::read_to_string(Path::new(EXCERPT).join("match_data.json")).unwrap(),
+    )
+    .unwrap()
 }
 
 /// A match directory holding `match_data` and the tracking text `frames`, plain.
@@ -35,7 +38,10 @@ fn excerpt_reads_compressed_and_plain_alike() {
     let m = read_match(Path::new(EXCERPT)).unwrap();
     assert_eq!(m.info.id, 2417);
     assert_eq!(m.frames.len(), 1560);
-    assert_eq!((m.frames[0].frame, m.frames.last().unwrap().frame), (40450, 42009));
+    assert_eq!(
+        (m.frames[0].frame, m.frames.last().unwrap().frame),
+        (40450, 42009)
+    );
     assert_eq!(m.info.players.len(), 38);
     let plain = write_dir(&match_json(), &excerpt_json().to_string());
     assert_eq!(read_match(plain.path()).unwrap().frames, m.frames);
@@ -52,13 +58,26 @@ fn frames_csv_matches_an_independent_reading() {
     let home = md["home_team"]["id"].as_u64().unwrap();
     let ball = md["ball"]["trackable_object"].as_u64().unwrap();
     let referee = md["referees"][0]["trackable_object"].as_u64().unwrap();
-    let player = |id: u64| md["players"].as_array().unwrap().iter().find(|p| p["trackable_object"] == id).unwrap();
+    let player = |id: u64| {
+        md["players"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p["trackable_object"] == id)
+            .unwrap()
+    };
     let mut expected = vec![frames::HEADER.to_string()];
     for f in excerpt_json().as_array().unwrap() {
-        let period = f["period"].as_u64().map(|p| p.to_string()).unwrap_or_default();
+        let period = f["period"]
+            .as_u64()
+            .map(|p| p.to_string())
+            .unwrap_or_default();
         let time = f["time"].as_str().map(|t| {
             let (mm, ss) = t.split_once(':').unwrap();
-            format!("{:.2}", mm.parse::<f64>().unwrap() * 60.0 + ss.parse::<f64>().unwrap())
+            format!(
+                "{:.2}",
+                mm.parse::<f64>().unwrap() * 60.0 + ss.parse::<f64>().unwrap()
+            )
         });
         for d in f["data"].as_array().unwrap() {
             let (object, team, id, number) = match d["trackable_object"].as_u64() {
@@ -67,7 +86,12 @@ fn frames_csv_matches_an_independent_reading() {
                 Some(id) => {
                     let p = player(id);
                     let team = if p["team_id"] == home { "home" } else { "away" };
-                    ("player", team.to_string(), id.to_string(), p["number"].to_string())
+                    (
+                        "player",
+                        team.to_string(),
+                        id.to_string(),
+                        p["number"].to_string(),
+                    )
                 }
                 None => {
                     let team = d["group_name"].as_str().unwrap().trim_end_matches(" team");
@@ -114,7 +138,12 @@ fn ordered(frames: &Value) -> String {
 
 /// Index of a record with at least three detections.
 fn busy_record(frames: &Value) -> usize {
-    frames.as_array().unwrap().iter().position(|f| f["data"].as_array().unwrap().len() >= 3).unwrap()
+    frames
+        .as_array()
+        .unwrap()
+        .iter()
+        .position(|f| f["data"].as_array().unwrap().len() >= 3)
+        .unwrap()
 }
 
 fn read_err(match_data: &Value, frames: &str) -> TrackingError {
@@ -134,31 +163,71 @@ fn malformed_tracking_files_name_file_frame_and_key() {
         ordered(&v)
     };
     let cases: Vec<(String, &str, &str)> = vec![
-        (edit(&|v| { v[i]["data"][2].as_object_mut().unwrap().remove("x"); }), "data[2].x", "missing"),
-        (edit(&|v| v[i]["data"][2]["y"] = json!("north")), "data[2].y", "invalid type: string \"north\", expected f64"),
-        (edit(&|v| v[i]["data"][2]["trackable_object"] = json!(999999)), "data[2].trackable_object", "unknown trackable_object 999999"),
-        (edit(&|v| v[i]["possession"]["group"] = json!("both teams")), "possession.group", "expected \"home team\", \"away team\" or null"),
-        (edit(&|v| v[i]["time"] = json!("soon")), "time", "expected a clock"),
-        (edit(&|v| { v[i].as_object_mut().unwrap().remove("period"); }), "period", "missing"),
+        (
+            edit(&|v| {
+                v[i]["data"][2].as_object_mut().unwrap().remove("x");
+            }),
+            "data[2].x",
+            "missing",
+        ),
+        (
+            edit(&|v| v[i]["data"][2]["y"] = json!("north")),
+            "data[2].y",
+            "invalid type: string \"north\", expected f64",
+        ),
+        (
+            edit(&|v| v[i]["data"][2]["trackable_object"] = json!(999999)),
+            "data[2].trackable_object",
+            "unknown trackable_object 999999",
+        ),
+        (
+            edit(&|v| v[i]["possession"]["group"] = json!("both teams")),
+            "possession.group",
+            "expected \"home team\", \"away team\" or null",
+        ),
+        (
+            edit(&|v| v[i]["time"] = json!("soon")),
+            "time",
+            "expected a clock",
+        ),
+        (
+            edit(&|v| {
+                v[i].as_object_mut().unwrap().remove("period");
+            }),
+            "period",
+            "missing",
+        ),
     ];
     for (text, key, what) in cases {
         let e = read_err(&md, &text);
         let msg = e.to_string();
         assert!(msg.contains("structured_data.json"), "{msg}");
-        assert!(msg.contains(&format!("frame {frame} (record {i})")), "{msg}");
+        assert!(
+            msg.contains(&format!("frame {frame} (record {i})")),
+            "{msg}"
+        );
         assert!(msg.contains(&format!("key `{key}`")), "{msg}");
         assert!(msg.contains(what), "{msg}");
     }
     // Frames out of order.
     let swapped = edit(&|v| v.as_array_mut().unwrap().swap(i, i + 1));
     let msg = read_err(&md, &swapped).to_string();
-    assert!(msg.contains(&format!("frame {frame} (record {})", i + 1)), "{msg}");
-    assert!(msg.contains("key `frame`") && msg.contains("increasing order"), "{msg}");
+    assert!(
+        msg.contains(&format!("frame {frame} (record {})", i + 1)),
+        "{msg}"
+    );
+    assert!(
+        msg.contains("key `frame`") && msg.contains("increasing order"),
+        "{msg}"
+    );
     // Truncated: every cut is an error naming the file and the record, never a panic.
     let text = ordered(&good);
     for cut in (1..text.len()).step_by(text.len() / 40) {
         let e = read_err(&md, &text[..cut]);
-        assert!(e.file.ends_with("structured_data.json") && e.record.is_some(), "{e}");
+        assert!(
+            e.file.ends_with("structured_data.json") && e.record.is_some(),
+            "{e}"
+        );
         assert!(e.to_string().contains("EOF"), "{e}");
     }
     let e = read_err(&md, "{\"frames\": []}");
@@ -173,11 +242,17 @@ fn malformed_match_files_name_the_key() {
     let mut md = match_json();
     md["players"][3].as_object_mut().unwrap().remove("team_id");
     let msg = read_err(&md, &frames).to_string();
-    assert!(msg.contains("match_data.json") && msg.contains("key `players[3].team_id`: missing"), "{msg}");
+    assert!(
+        msg.contains("match_data.json") && msg.contains("key `players[3].team_id`: missing"),
+        "{msg}"
+    );
     let mut md = match_json();
     md["pitch_length"] = json!("105 m");
     let msg = read_err(&md, &frames).to_string();
-    assert!(msg.contains("key `pitch_length`: expected a positive number, found string \"105 m\""), "{msg}");
+    assert!(
+        msg.contains("key `pitch_length`: expected a positive number, found string \"105 m\""),
+        "{msg}"
+    );
     let dir = tempfile::tempdir().unwrap();
     let msg = read_match(dir.path()).unwrap_err().to_string();
     assert!(msg.contains("match_data.json: not found"), "{msg}");
@@ -190,26 +265,60 @@ fn movement_labels_turn_counter_clockwise_from_the_goal() {
     for k in 0..8u8 {
         let a = f64::from(k) * std::f64::consts::FRAC_PI_4;
         // 3 m/s in direction k (in metres, converted to normalised units).
-        let q = [p[0] + 0.3 * a.cos() / pitch.metres_x, p[1] + 0.3 * a.sin() / pitch.metres_y];
+        let q = [
+            p[0] + 0.3 * a.cos() / pitch.metres_x,
+            p[1] + 0.3 * a.sin() / pitch.metres_y,
+        ];
         // In normalised units the diagonal bends (x and y scale differently); label the
         // normalised direction the environment moves along.
         let qn = [p[0] + 0.01 * a.cos(), p[1] + 0.01 * a.sin()];
-        assert_eq!(labels::movement(p, qn, labels::goal_of(true), &pitch, 0.1, 1.0), k);
+        assert_eq!(
+            labels::movement(p, qn, labels::goal_of(true), &pitch, 0.1, 1.0),
+            k
+        );
         // Defenders: their action 0 points to the goal at -x.
         let back = (k + 4) % 8;
-        assert_eq!(labels::movement(p, qn, labels::goal_of(false), &pitch, 0.1, 1.0), back);
+        assert_eq!(
+            labels::movement(p, qn, labels::goal_of(false), &pitch, 0.1, 1.0),
+            back
+        );
         if k % 2 == 0 {
-            assert_eq!(labels::movement(p, q, labels::goal_of(true), &pitch, 0.1, 1.0), k);
+            assert_eq!(
+                labels::movement(p, q, labels::goal_of(true), &pitch, 0.1, 1.0),
+                k
+            );
         }
     }
     let slow = [p[0] + 0.05 / pitch.metres_x, p[1]];
-    assert_eq!(labels::movement(p, slow, [1.0, 0.0], &pitch, 0.1, 1.0), labels::IDLE);
-    let flight = |max_z, off_pitch, length_m| labels::Flight { max_z, off_pitch, length_m };
-    assert_eq!(labels::pass(&flight(Some(0.3), false, 40.0), 1.5, 30.0), labels::SHORT_PASS);
-    assert_eq!(labels::pass(&flight(Some(2.0), false, 10.0), 1.5, 30.0), labels::HIGH_PASS);
-    assert_eq!(labels::pass(&flight(None, false, 35.0), 1.5, 30.0), labels::HIGH_PASS);
-    assert_eq!(labels::pass(&flight(None, true, 10.0), 1.5, 30.0), labels::HIGH_PASS);
-    assert_eq!(labels::pass(&flight(None, false, 10.0), 1.5, 30.0), labels::SHORT_PASS);
+    assert_eq!(
+        labels::movement(p, slow, [1.0, 0.0], &pitch, 0.1, 1.0),
+        labels::IDLE
+    );
+    let flight = |max_z, off_pitch, length_m| labels::Flight {
+        max_z,
+        off_pitch,
+        length_m,
+    };
+    assert_eq!(
+        labels::pass(&flight(Some(0.3), false, 40.0), 1.5, 30.0),
+        labels::SHORT_PASS
+    );
+    assert_eq!(
+        labels::pass(&flight(Some(2.0), false, 10.0), 1.5, 30.0),
+        labels::HIGH_PASS
+    );
+    assert_eq!(
+        labels::pass(&flight(None, false, 35.0), 1.5, 30.0),
+        labels::HIGH_PASS
+    );
+    assert_eq!(
+        labels::pass(&flight(None, true, 10.0), 1.5, 30.0),
+        labels::HIGH_PASS
+    );
+    assert_eq!(
+        labels::pass(&flight(None, false, 10.0), 1.5, 30.0),
+        labels::SHORT_PASS
+    );
 }
 
 /// A synthetic match: home (attacking +x in period 1) passes from player 2 to player 3,
@@ -232,7 +341,11 @@ fn synthetic(pass_z: f64) -> tempfile::TempDir {
             5..=9 => {
                 let (a, b) = ([18.8, 0.0], [30.0, 2.0]);
                 let w = f64::from(k - 4) / 6.0;
-                ([a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1])], pass_z, None)
+                (
+                    [a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1])],
+                    pass_z,
+                    None,
+                )
             }
             10..=14 => (receiver, 0.1, Some(3)),
             _ => {
@@ -250,7 +363,9 @@ fn synthetic(pass_z: f64) -> tempfile::TempDir {
             json!({"trackable_object": 13, "track_id": 13, "x": 45.0, "y": -5.0}),
         ];
         if ball[0] <= 54.0 {
-            data.push(json!({"trackable_object": 100, "track_id": 0, "x": ball[0], "y": ball[1], "z": z}));
+            data.push(
+                json!({"trackable_object": 100, "track_id": 0, "x": ball[0], "y": ball[1], "z": z}),
+            );
         }
         frames.push(json!({
             "frame": k, "period": 1, "time": format!("0:{:05.2}", t),
@@ -297,13 +412,26 @@ fn synthetic_pass_and_goal_get_known_labels_and_rewards() {
         assert_eq!(last, [11.0, 11.0, -10.0, -10.0]);
         assert!(e.rewards[..(e.len - 1) * n].iter().all(|&r| r == 0.0));
         // Normalised, attacking +x: the passer starts at 18.8 m / 52.5.
-        assert!((e.positions[0] - 18.8 / 52.5).abs() < 1e-6, "{}", e.positions[0]);
+        assert!(
+            (e.positions[0] - 18.8 / 52.5).abs() < 1e-6,
+            "{}",
+            e.positions[0]
+        );
         assert_eq!(e.initial.len(), 2 + 4 * n + 4 + 1);
-        assert_eq!((e.initial[0], e.initial[1], *e.initial.last().unwrap()), (2.0, 2.0, 0.0));
+        assert_eq!(
+            (e.initial[0], e.initial[1], *e.initial.last().unwrap()),
+            (2.0, 2.0, 0.0)
+        );
         assert_eq!(e.objects.len(), (e.len + 1) * 2);
-        assert_eq!(e.observations.len(), (e.len + 1) * n * data.meta.spec.obs_dim);
+        assert_eq!(
+            e.observations.len(),
+            (e.len + 1) * n * data.meta.spec.obs_dim
+        );
         let text = describe(&data).unwrap();
-        assert!(text.contains("goals found: 1") && text.contains("ball in the goal"), "{text}");
+        assert!(
+            text.contains("goals found: 1") && text.contains("ball in the goal"),
+            "{text}"
+        );
     }
 }
 
@@ -312,14 +440,24 @@ fn excerpt_dataset_is_deterministic_and_finds_the_goal() {
     let cfg = config(Path::new(EXCERPT), Task::TwoVsTwo);
     let a = demos(&cfg).unwrap();
     let b = demos(&cfg).unwrap();
-    assert_eq!(postcard::to_stdvec(&a).unwrap(), postcard::to_stdvec(&b).unwrap());
+    assert_eq!(
+        postcard::to_stdvec(&a).unwrap(),
+        postcard::to_stdvec(&b).unwrap()
+    );
     let prov = Provenance::of(&a).unwrap().unwrap();
     assert_eq!(prov.goals.len(), 1, "{:?}", prov.goals);
     let g = &prov.goals[0];
-    assert!(g.by_restart && g.shot_seen && g.clock.starts_with("46:07"), "{g:?}");
+    assert!(
+        g.by_restart && g.shot_seen && g.clock.starts_with("46:07"),
+        "{g:?}"
+    );
     assert_eq!(a.episodes.len(), 1);
     assert!(prov.sequences[0].target);
-    let four = demos(&FootballDemoConfig { task: Task::FourVsEight, ..cfg }).unwrap();
+    let four = demos(&FootballDemoConfig {
+        task: Task::FourVsEight,
+        ..cfg
+    })
+    .unwrap();
     assert_eq!(four.meta.spec.n_agents, 12);
 }
 
@@ -338,10 +476,28 @@ fn split_is_seeded_and_keeps_targets_apart() {
     let s = split(&records, 3);
     assert_eq!(s, split(&records, 3));
     assert_ne!(s, split(&records, 4));
-    assert_eq!((s.pretrain_train.len(), s.pretrain_valid.len(), s.pretrain_test.len()), (80, 10, 10));
+    assert_eq!(
+        (
+            s.pretrain_train.len(),
+            s.pretrain_valid.len(),
+            s.pretrain_test.len()
+        ),
+        (80, 10, 10)
+    );
     assert_eq!((s.target_train.len(), s.target_test.len()), (16, 5));
-    assert!(s.target_train.iter().chain(&s.target_test).all(|&i| records[i].target));
-    let mut all: Vec<usize> = [s.pretrain_train, s.pretrain_valid, s.pretrain_test, s.target_train, s.target_test].concat();
+    assert!(s
+        .target_train
+        .iter()
+        .chain(&s.target_test)
+        .all(|&i| records[i].target));
+    let mut all: Vec<usize> = [
+        s.pretrain_train,
+        s.pretrain_valid,
+        s.pretrain_test,
+        s.target_train,
+        s.target_test,
+    ]
+    .concat();
     all.sort();
     assert_eq!(all, (0..121).collect::<Vec<_>>());
 }
@@ -351,17 +507,42 @@ fn cli_frames_and_demos_info() {
     let dir = tempfile::tempdir().unwrap();
     let csv = dir.path().join("f.csv");
     let run = |args: &[&str], extra: &[PathBuf]| {
-        Command::new(env!("CARGO_BIN_EXE_dqaas")).args(args).args(extra).output().unwrap()
+        Command::new(env!("CARGO_BIN_EXE_dqaas"))
+            .args(args)
+            .args(extra)
+            .output()
+            .unwrap()
     };
-    let out = run(&["football", "frames", EXCERPT, "--out"], &[csv.clone()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    assert!(std::fs::read_to_string(&csv).unwrap().starts_with(frames::HEADER));
+    let out = run(
+        &["football", "frames", EXCERPT, "--out"],
+        std::slice::from_ref(&csv),
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(std::fs::read_to_string(&csv)
+        .unwrap()
+        .starts_with(frames::HEADER));
     let dqd = dir.path().join("x.dqd");
-    let out = run(&["demos", "football", "--task", "2vs2", "--match", EXCERPT, "--out"], &[dqd.clone()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = run(
+        &[
+            "demos", "football", "--task", "2vs2", "--match", EXCERPT, "--out",
+        ],
+        std::slice::from_ref(&dqd),
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let out = run(&["demos", "info"], &[dqd]);
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.contains("1 target") && text.contains("goals found: 1"), "{text}");
+    assert!(
+        text.contains("1 target") && text.contains("goals found: 1"),
+        "{text}"
+    );
     let out = run(&["football", "frames", "no/such/dir"], &[]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("match_data.json: not found"));

@@ -1,7 +1,9 @@
-//! `dqaas bench env|dtw [--json]`: the hot paths, on one thread.
+//! `dqaas bench env|dtw|update|parallel|football [--json]`: the hot paths, on one thread.
 
 use super::CliResult;
-use dqaas::bench::{dtw_us_per_call, env_steps_per_s, parallel_jobs, update_ms};
+use dqaas::bench::{
+    dtw_us_per_call, env_steps_per_s, football_read_export, parallel_jobs, update_ms,
+};
 
 /// What to time.
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -14,6 +16,8 @@ enum Target {
     Update,
     /// Two quickstart jobs one after the other, then on two threads: the speed-up.
     Parallel,
+    /// Reading a whole SkillCorner match (`--match`) and exporting it as CSV, seconds.
+    Football,
 }
 
 /// Arguments of `dqaas bench`.
@@ -27,6 +31,9 @@ pub struct Args {
     /// Print one JSON object only.
     #[arg(long)]
     json: bool,
+    /// The match `bench football` reads.
+    #[arg(long = "match", default_value = "data/skillcorner/2417")]
+    match_dir: std::path::PathBuf,
 }
 
 /// Runs the chosen measurement and prints it.
@@ -75,6 +82,21 @@ pub fn run(args: Args) -> CliResult {
                 );
             } else {
                 println!("2 jobs one after the other: {serial:.2} s; on 2 threads: {parallel:.2} s; speed-up {speedup:.2}");
+            }
+        }
+        Target::Football => {
+            let (read, export, rows) = football_read_export(&args.match_dir)
+                .map_err(|e| super::CliError::Input(format!("{e:#}")))?;
+            if args.json {
+                println!(
+                    "{}",
+                    serde_json::json!({ "read_s": read, "export_s": export, "rows": rows })
+                );
+            } else {
+                println!(
+                    "{}: read {read:.2} s, CSV export {export:.2} s ({rows} rows), one thread",
+                    args.match_dir.display()
+                );
             }
         }
     }

@@ -16,6 +16,17 @@ pub enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Draw a demonstration sequence on a pitch (SVG and PNG).
+    Plot {
+        /// A football `.dqd` file (`dqaas demos football`).
+        file: PathBuf,
+        /// Which episode.
+        #[arg(long, default_value_t = 0)]
+        episode: usize,
+        /// Output directory.
+        #[arg(long, default_value = ".")]
+        out: PathBuf,
+    },
 }
 
 /// Runs a football subcommand.
@@ -25,9 +36,8 @@ pub fn run(cmd: Command) -> CliResult {
             let m = tracking::read_match(&match_dir).map_err(|e| CliError::Input(e.to_string()))?;
             let rows = match &out {
                 Some(path) => {
-                    let file = std::fs::File::create(path).map_err(|e| {
-                        CliError::Input(format!("{}: {e}", path.display()))
-                    })?;
+                    let file = std::fs::File::create(path)
+                        .map_err(|e| CliError::Input(format!("{}: {e}", path.display())))?;
                     frames::write_csv(&m, file)
                 }
                 None => frames::write_csv(&m, std::io::stdout().lock()),
@@ -40,6 +50,16 @@ pub fn run(cmd: Command) -> CliResult {
                     m.frames.len(),
                     m.info.id
                 );
+            }
+            Ok(())
+        }
+        Command::Plot { file, episode, out } => {
+            let data =
+                dqaas::demo::format::load(&file).map_err(|e| CliError::Input(e.to_string()))?;
+            let files = dqaas::tasks::football::plot::plot(&data, episode, &out)
+                .map_err(|e| CliError::Input(format!("{}: {e:#}", file.display())))?;
+            for f in files {
+                println!("wrote {}", f.display());
             }
             Ok(())
         }

@@ -27,7 +27,7 @@ use std::path::{Path, PathBuf};
 /// The font every figure uses, embedded so figures look the same on every machine.
 const FONT: &[u8] = include_bytes!("../../data/fonts/DejaVuSans.ttf");
 
-fn register_font() {
+pub(crate) fn register_font() {
     static ONCE: std::sync::OnceLock<()> = std::sync::OnceLock::new();
     ONCE.get_or_init(|| {
         plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
@@ -50,7 +50,7 @@ const METHOD_COLOURS: [RGBColor; 5] = [
     RGBColor(214, 39, 40),
 ];
 
-fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
+pub(crate) fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
     anyhow!("drawing: {e:?}")
 }
 

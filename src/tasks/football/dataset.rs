@@ -316,7 +316,8 @@ pub fn demos(cfg: &FootballDemoConfig) -> Result<Dataset, FootballError> {
 /// the seed.
 pub fn split(records: &[SequenceRecord], seed: u64) -> Split {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let (mut target, mut pre): (Vec<usize>, Vec<usize>) = (0..records.len()).partition(|&i| records[i].target);
+    let (mut target, mut pre): (Vec<usize>, Vec<usize>) =
+        (0..records.len()).partition(|&i| records[i].target);
     pre.shuffle(&mut rng);
     target.shuffle(&mut rng);
     let (nv, nt) = (pre.len() / 10, pre.len() / 10);
@@ -344,7 +345,10 @@ fn match_record(m: &Match, a: &sequences::Analysis) -> MatchRecord {
     MatchRecord {
         id: m.info.id,
         dir: m.dir.display().to_string(),
-        name: format!("{} vs {}, {}", m.info.home_team, m.info.away_team, m.info.date),
+        name: format!(
+            "{} vs {}, {}",
+            m.info.home_team, m.info.away_team, m.info.date
+        ),
         frames: m.frames.len(),
         in_play_frames: in_play.clone().count(),
         in_play_frames_empty: in_play.filter(|f| f.detections.is_empty()).count(),
@@ -455,7 +459,12 @@ fn episode(seq: &Sequence, m: &Match, r: &Rules) -> Episode {
         let (b, bv) = (seq.ball[t], bvel[t]);
         for i in 0..n {
             let rel = |q: [f64; 2], w: [f64; 2]| {
-                [q[0] - p[i][0], q[1] - p[i][1], w[0] - v[i][0], w[1] - v[i][1]]
+                [
+                    q[0] - p[i][0],
+                    q[1] - p[i][1],
+                    w[0] - v[i][0],
+                    w[1] - v[i][1],
+                ]
             };
             let mut o: Vec<f64> = vec![p[i][0], p[i][1], v[i][0], v[i][1]];
             for j in (0..n).filter(|&j| j != i) {
@@ -468,7 +477,12 @@ fn episode(seq: &Sequence, m: &Match, r: &Rules) -> Episode {
     }
     let mut initial = vec![na as f64, (n - na) as f64];
     for i in 0..n {
-        initial.extend([seq.positions[i][0], seq.positions[i][1], vel[i][0], vel[i][1]]);
+        initial.extend([
+            seq.positions[i][0],
+            seq.positions[i][1],
+            vel[i][0],
+            vel[i][1],
+        ]);
     }
     initial.extend([seq.ball[0][0], seq.ball[0][1], bvel[0][0], bvel[0][1]]);
     initial.push(seq.holder[0].map_or(-1.0, |h| h as f64));
@@ -509,13 +523,22 @@ pub fn describe(data: &Dataset) -> Result<String, String> {
         }
         let l: Vec<usize> = idx.iter().map(|&i| data.episodes[i].len).collect();
         let mean = l.iter().sum::<usize>() as f64 / l.len() as f64;
-        format!("mean {mean:.1}, min {}, max {}", l.iter().min().unwrap(), l.iter().max().unwrap())
+        format!(
+            "mean {mean:.1}, min {}, max {}",
+            l.iter().min().unwrap(),
+            l.iter().max().unwrap()
+        )
     };
     let pre: Vec<usize> = [&sp.pretrain_train, &sp.pretrain_valid, &sp.pretrain_test]
         .iter()
         .flat_map(|v| v.iter().copied())
         .collect();
-    let tgt: Vec<usize> = sp.target_train.iter().chain(&sp.target_test).copied().collect();
+    let tgt: Vec<usize> = sp
+        .target_train
+        .iter()
+        .chain(&sp.target_test)
+        .copied()
+        .collect();
     let _ = writeln!(
         s,
         "sequences: {} pre-training ({} train / {} valid / {} test; lengths {}), {} target ({} train / {} test initial states; lengths {})",
@@ -524,29 +547,36 @@ pub fn describe(data: &Dataset) -> Result<String, String> {
     );
     let mut endings: BTreeMap<String, usize> = BTreeMap::new();
     for r in &prov.sequences {
-        let name = serde_json::to_value(r.ending).ok().and_then(|v| v.as_str().map(str::to_string));
+        let name = serde_json::to_value(r.ending)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_string));
         *endings.entry(name.unwrap_or_default()).or_insert(0) += 1;
     }
     let _ = writeln!(s, "endings: {}", join(&endings));
     let _ = writeln!(
         s,
         "skipped last passes: {}",
-        if prov.skipped.is_empty() { "none".into() } else { join(&prov.skipped) }
+        if prov.skipped.is_empty() {
+            "none".into()
+        } else {
+            join(&prov.skipped)
+        }
     );
     let spec = data.meta.spec;
     let na = prov.config.task.sizes().attackers;
-    let roles: [(&str, Box<dyn Fn(usize) -> bool>); 4] = [
-        ("passer", Box::new(|i| i == 0)),
-        ("receiver", Box::new(|i| i == 1)),
-        ("other attackers", Box::new(move |i| i >= 2 && i < na)),
-        ("defenders", Box::new(move |i| i >= na)),
+    // Agent index ranges of the roles: passer, receiver, other attackers, defenders.
+    let roles = [
+        ("passer", 0..1),
+        ("receiver", 1..2),
+        ("other attackers", 2..na),
+        ("defenders", na..spec.n_agents),
     ];
     let _ = writeln!(s, "action frequencies per role (% of steps):");
     for (name, is) in &roles {
         let mut counts = [0usize; labels::N_ACTIONS];
         for e in &data.episodes {
             for (k, &a) in e.actions.iter().enumerate() {
-                if is(k % spec.n_agents) {
+                if is.contains(&(k % spec.n_agents)) {
                     counts[usize::from(a).min(labels::N_ACTIONS - 1)] += 1;
                 }
             }
@@ -562,7 +592,16 @@ pub fn describe(data: &Dataset) -> Result<String, String> {
             .collect();
         let _ = writeln!(s, "  {name:<16} {}", row.join(" "));
     }
-    let _ = writeln!(s, "  (actions: {})", labels::NAMES.iter().enumerate().map(|(i, n)| format!("{i} {n}")).collect::<Vec<_>>().join(", "));
+    let _ = writeln!(
+        s,
+        "  (actions: {})",
+        labels::NAMES
+            .iter()
+            .enumerate()
+            .map(|(i, n)| format!("{i} {n}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
     let _ = writeln!(s, "goals found: {}", prov.goals.len());
     for g in &prov.goals {
         let how = match (g.by_ball, g.by_restart) {
@@ -571,7 +610,14 @@ pub fn describe(data: &Dataset) -> Result<String, String> {
             _ => "restart after a long stoppage",
         };
         let ep = match g.episode {
-            Some(e) => format!("episode {e} ({})", if prov.sequences[e].target { "target" } else { "not target" }),
+            Some(e) => format!(
+                "episode {e} ({})",
+                if prov.sequences[e].target {
+                    "target"
+                } else {
+                    "not target"
+                }
+            ),
             None => "no episode".into(),
         };
         let _ = writeln!(
@@ -588,5 +634,8 @@ pub fn describe(data: &Dataset) -> Result<String, String> {
 }
 
 fn join(m: &BTreeMap<String, usize>) -> String {
-    m.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", ")
+    m.iter()
+        .map(|(k, v)| format!("{k} {v}"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }

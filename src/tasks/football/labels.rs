@@ -69,7 +69,14 @@ impl Pitch {
 /// The movement action from `p` to `q` (normalised positions one step of `dt` seconds
 /// apart) for a player attacking the goal centre `goal`: [`IDLE`] below `idle_speed`
 /// metres per second, else the nearest of the 8 directions.
-pub fn movement(p: [f64; 2], q: [f64; 2], goal: [f64; 2], pitch: &Pitch, dt: f64, idle_speed: f64) -> u8 {
+pub fn movement(
+    p: [f64; 2],
+    q: [f64; 2],
+    goal: [f64; 2],
+    pitch: &Pitch,
+    dt: f64,
+    idle_speed: f64,
+) -> u8 {
     let d = [q[0] - p[0], q[1] - p[1]];
     if pitch.metres(d) / dt < idle_speed {
         return IDLE;

@@ -5,6 +5,7 @@
 pub mod dataset;
 pub mod frames;
 pub mod labels;
+pub mod plot;
 pub mod sequences;
 pub mod tracking;
 

@@ -309,7 +309,9 @@ pub fn attack_directions(m: &Match) -> BTreeMap<u8, f64> {
 pub fn runs(frames: &[Frame]) -> Vec<Run> {
     let mut out = Vec::new();
     let mut i = 0;
-    let follows = |a: &Frame, b: &Frame, team| b.period == a.period && b.team == team && b.frame == a.frame + 1;
+    let follows = |a: &Frame, b: &Frame, team| {
+        b.period == a.period && b.team == team && b.frame == a.frame + 1
+    };
     while i < frames.len() {
         let (Some(period), Some(side)) = (frames[i].period, frames[i].team) else {
             i += 1;
@@ -319,7 +321,8 @@ pub fn runs(frames: &[Frame]) -> Vec<Run> {
         while j + 1 < frames.len() && follows(&frames[j], &frames[j + 1], Some(side)) {
             j += 1;
         }
-        let turnover = j + 1 < frames.len() && follows(&frames[j], &frames[j + 1], Some(side.other()));
+        let turnover =
+            j + 1 < frames.len() && follows(&frames[j], &frames[j + 1], Some(side.other()));
         let mut k = j + 1;
         while k < frames.len() && frames[k].period == Some(period) && frames[k].team.is_none() {
             k += 1;
@@ -355,7 +358,9 @@ fn ball_seen(m: &Match, a: usize, b: usize, sign: f64, r: &Rules) -> Vec<BallSee
     let mut last: Option<(usize, [f64; 2])> = None;
     let mut rejected = 0;
     for k in a..=b {
-        let Some(d) = m.frames[k].ball() else { continue };
+        let Some(d) = m.frames[k].ball() else {
+            continue;
+        };
         let p = [sign * d.x, sign * d.y];
         let seen = &mut out[k - a];
         if p[0].abs() > hx + r.ball_off_pitch_m || p[1].abs() > hy + r.ball_off_pitch_m {
@@ -394,7 +399,9 @@ pub fn analyse(m: &Match, r: &Rules) -> Analysis {
     let window = (r.shot_window_s * FPS).round() as usize;
     let mut possessions = Vec::new();
     for run in runs(&m.frames) {
-        let Some(&hs) = home_sign.get(&run.period) else { continue };
+        let Some(&hs) = home_sign.get(&run.period) else {
+            continue;
+        };
         let sign = if run.side == Side::Home { hs } else { -hs };
         let ball = ball_seen(m, run.start, run.end, sign, r);
         let mut holders = Vec::with_capacity(run.end + 1 - run.start);
@@ -461,7 +468,9 @@ pub fn analyse(m: &Match, r: &Rules) -> Analysis {
                 .enumerate()
                 .filter_map(|(k, b)| b.pos.map(|p| (k, p)))
                 .collect();
-            let crossed = pts.iter().any(|(_, p)| p[0] >= hx && p[1].abs() <= r.shot_width_m);
+            let crossed = pts
+                .iter()
+                .any(|(_, p)| p[0] >= hx && p[1].abs() <= r.shot_width_m);
             let fast = pts.windows(2).any(|w| {
                 let ((k1, p1), (k2, p2)) = (w[0], w[1]);
                 let t = (k2 - k1) as f64 * DT;
@@ -515,13 +524,26 @@ pub fn analyse(m: &Match, r: &Rules) -> Analysis {
 }
 
 /// Builds the sequence of possession `index`'s last pass for a task, or says why not.
-pub fn sequence(m: &Match, a: &Analysis, index: usize, sizes: Sizes, r: &Rules) -> Option<Result<Sequence, Skip>> {
+pub fn sequence(
+    m: &Match,
+    a: &Analysis,
+    index: usize,
+    sizes: Sizes,
+    r: &Rules,
+) -> Option<Result<Sequence, Skip>> {
     let pos = &a.possessions[index];
     let lp = pos.last_pass.as_ref()?;
     Some(build(m, pos, index, lp, sizes, r))
 }
 
-fn build(m: &Match, pos: &Possession, index: usize, lp: &LastPass, sizes: Sizes, r: &Rules) -> Result<Sequence, Skip> {
+fn build(
+    m: &Match,
+    pos: &Possession,
+    index: usize,
+    lp: &LastPass,
+    sizes: Sizes,
+    r: &Rules,
+) -> Result<Sequence, Skip> {
     let (s, sign) = (lp.start, pos.sign);
     let pitch = Pitch::new(m.info.pitch_length, m.info.pitch_width);
     let passer = player_at(m, s, lp.passer, sign).ok_or(Skip::PasserOutOfView)?;
@@ -563,7 +585,8 @@ fn build(m: &Match, pos: &Possession, index: usize, lp: &LastPass, sizes: Sizes,
         (Outcome::Lost, _) => (pos.run.end, Ending::Lost),
         _ => (pos.run.end, Ending::Stoppage),
     };
-    let target = matches!(pos.outcome, Outcome::Goal | Outcome::Shot) && pos.event() - s <= r.max_steps;
+    let target =
+        matches!(pos.outcome, Outcome::Goal | Outcome::Shot) && pos.event() - s <= r.max_steps;
     end = end.min(m.frames.len() - 1);
     if end - s > r.max_steps {
         end = s + r.max_steps;
@@ -627,7 +650,10 @@ fn build(m: &Match, pos: &Possession, index: usize, lp: &LastPass, sizes: Sizes,
         ball[0] = Some(tracks[0][0]);
     }
     fill(&mut ball);
-    let ball = smooth(ball.into_iter().map(Option::unwrap).collect(), r.smooth_frames);
+    let ball = smooth(
+        ball.into_iter().map(Option::unwrap).collect(),
+        r.smooth_frames,
+    );
     // The last pass's flight: from the start to the reception.
     let flight = ball_seen(m, s + 1, lp.reception.max(s + 1), sign, r);
     let from = seen[0].pos.unwrap_or(passer);
@@ -645,7 +671,8 @@ fn build(m: &Match, pos: &Possession, index: usize, lp: &LastPass, sizes: Sizes,
         r.high_pass_z_m,
         r.high_pass_length_m,
     );
-    let shot_step = (matches!(ending, Ending::Shot | Ending::Goal) && pos.shot.is_some()).then_some(len - 1);
+    let shot_step =
+        (matches!(ending, Ending::Shot | Ending::Goal) && pos.shot.is_some()).then_some(len - 1);
     let n = agents.len();
     let mut positions = Vec::with_capacity((len + 1) * n);
     for t in 0..=len {
@@ -691,7 +718,9 @@ fn interpolate_short(v: &mut [Option<[f64; 2]>], max: usize) {
 /// Fills every gap: linear inside, the nearest value at the ends. No-op when empty.
 fn fill(v: &mut [Option<[f64; 2]>]) {
     interpolate_short(v, usize::MAX);
-    let Some(first) = v.iter().position(Option::is_some) else { return };
+    let Some(first) = v.iter().position(Option::is_some) else {
+        return;
+    };
     let last = v.iter().rposition(Option::is_some).unwrap_or(first);
     let (a, b) = (v[first], v[last]);
     v[..first].iter_mut().for_each(|x| *x = a);
@@ -710,7 +739,9 @@ fn smooth(v: Vec<[f64; 2]>, w: usize) -> Vec<[f64; 2]> {
             let h = h.min(k).min(v.len() - 1 - k);
             let (a, b) = (k - h, k + h);
             let n = (b + 1 - a) as f64;
-            let s = v[a..=b].iter().fold([0.0, 0.0], |s, p| [s[0] + p[0], s[1] + p[1]]);
+            let s = v[a..=b]
+                .iter()
+                .fold([0.0, 0.0], |s, p| [s[0] + p[0], s[1] + p[1]]);
             [s[0] / n, s[1] / n]
         })
         .collect()

@@ -366,17 +366,22 @@ pub fn read_match_info(path: &Path) -> Result<MatchInfo, TrackingError> {
     }
     let team = |side: &str| -> Result<(u64, String), TrackingError> {
         let t = j.get(&root, side, side)?;
-        let id = j.u64(j.get(t, "id", &format!("{side}.id"))?, &format!("{side}.id"))?;
-        let name = j.str(j.get(t, "name", &format!("{side}.name"))?, &format!("{side}.name"))?;
+        let id = j.u64(
+            j.get(t, "id", &format!("{side}.id"))?,
+            &format!("{side}.id"),
+        )?;
+        let name = j.str(
+            j.get(t, "name", &format!("{side}.name"))?,
+            &format!("{side}.name"),
+        )?;
         Ok((id, name))
     };
     let (home_id, home_team) = team("home_team")?;
     let (away_id, away_team) = team("away_team")?;
     let score = match (root.get("home_team_score"), root.get("away_team_score")) {
-        (Some(h), Some(a)) if !h.is_null() && !a.is_null() => Some((
-            j.u32(h, "home_team_score")?,
-            j.u32(a, "away_team_score")?,
-        )),
+        (Some(h), Some(a)) if !h.is_null() && !a.is_null() => {
+            Some((j.u32(h, "home_team_score")?, j.u32(a, "away_team_score")?))
+        }
         _ => None,
     };
     let ball = j.get(&root, "ball", "ball")?;
@@ -393,9 +398,16 @@ pub fn read_match_info(path: &Path) -> Result<MatchInfo, TrackingError> {
     }
     let mut players = Vec::new();
     let mut index = HashMap::new();
-    for (i, p) in j.array(j.get(&root, "players", "players")?, "players")?.iter().enumerate() {
+    for (i, p) in j
+        .array(j.get(&root, "players", "players")?, "players")?
+        .iter()
+        .enumerate()
+    {
         let key = |k: &str| format!("players[{i}].{k}");
-        let id = j.u32(j.get(p, "trackable_object", &key("trackable_object"))?, &key("trackable_object"))?;
+        let id = j.u32(
+            j.get(p, "trackable_object", &key("trackable_object"))?,
+            &key("trackable_object"),
+        )?;
         let team_id = j.u64(j.get(p, "team_id", &key("team_id"))?, &key("team_id"))?;
         let side = if team_id == home_id {
             Side::Home
@@ -433,7 +445,10 @@ pub fn read_match_info(path: &Path) -> Result<MatchInfo, TrackingError> {
             name,
         });
     }
-    let pitch_length = j.f64(j.get(&root, "pitch_length", "pitch_length")?, "pitch_length")?;
+    let pitch_length = j.f64(
+        j.get(&root, "pitch_length", "pitch_length")?,
+        "pitch_length",
+    )?;
     let pitch_width = j.f64(j.get(&root, "pitch_width", "pitch_width")?, "pitch_width")?;
     let date = match root.get("date_time") {
         None | Some(Value::Null) => String::new(),
@@ -676,8 +691,12 @@ impl<'de> Visitor<'de> for FrameSeed<'_, '_> {
                     ctx.borrow_mut().frame = Some(i64::from(f));
                     frame = Some(f);
                 }
-                Field::Period => period = Some(value::<_, Option<u8>>(ctx, &mut map, Key::top("period"))?),
-                Field::Time => time = Some(value::<_, Option<String>>(ctx, &mut map, Key::top("time"))?),
+                Field::Period => {
+                    period = Some(value::<_, Option<u8>>(ctx, &mut map, Key::top("period"))?)
+                }
+                Field::Time => {
+                    time = Some(value::<_, Option<String>>(ctx, &mut map, Key::top("time"))?)
+                }
                 Field::Possession => {
                     ctx.borrow_mut().key = Key::top("possession");
                     possession = Some(map.next_value_seed(PossessionSeed(ctx))?);
@@ -698,10 +717,18 @@ impl<'de> Visitor<'de> for FrameSeed<'_, '_> {
             return Err(missing(ctx, Key::top("period"), "a period number or null"));
         };
         let Some(time) = time else {
-            return Err(missing(ctx, Key::top("time"), "a clock \"M:SS.ss\" or null"));
+            return Err(missing(
+                ctx,
+                Key::top("time"),
+                "a clock \"M:SS.ss\" or null",
+            ));
         };
         let Some((holder, team)) = possession else {
-            return Err(missing(ctx, Key::top("possession"), "an object with `trackable_object` and `group`"));
+            return Err(missing(
+                ctx,
+                Key::top("possession"),
+                "an object with `trackable_object` and `group`",
+            ));
         };
         let Some(detections) = data else {
             return Err(missing(ctx, Key::top("data"), "an array of detections"));
@@ -776,9 +803,15 @@ impl<'de> Visitor<'de> for PossessionSeed<'_, '_> {
         while let Some(k) = map.next_key::<Field>()? {
             match k {
                 Field::TrackableObject => {
-                    holder = Some(value::<_, Option<u32>>(ctx, &mut map, key("trackable_object"))?)
+                    holder = Some(value::<_, Option<u32>>(
+                        ctx,
+                        &mut map,
+                        key("trackable_object"),
+                    )?)
                 }
-                Field::Group => group = Some(value::<_, Option<String>>(ctx, &mut map, key("group"))?),
+                Field::Group => {
+                    group = Some(value::<_, Option<String>>(ctx, &mut map, key("group"))?)
+                }
                 _ => {
                     map.next_value::<IgnoredAny>()?;
                 }
@@ -788,7 +821,11 @@ impl<'de> Visitor<'de> for PossessionSeed<'_, '_> {
             return Err(missing(ctx, key("trackable_object"), "a player id or null"));
         };
         let Some(group) = group else {
-            return Err(missing(ctx, key("group"), "\"home team\", \"away team\" or null"));
+            return Err(missing(
+                ctx,
+                key("group"),
+                "\"home team\", \"away team\" or null",
+            ));
         };
         Ok((holder, group))
     }
@@ -889,12 +926,15 @@ impl<'de> Visitor<'de> for DetectionSeed<'_, '_> {
                 Some(s) => Object::Unidentified(s),
                 None if g == "referee" => Object::Referee,
                 None => {
-                    let msg = format!("expected \"home team\", \"away team\" or \"referee\", found {g:?}");
+                    let msg = format!(
+                        "expected \"home team\", \"away team\" or \"referee\", found {g:?}"
+                    );
                     return Err(c.fail(key("group_name").render(), msg));
                 }
             },
             (None, None) => {
-                let msg = "missing; expected `trackable_object` (an id) or `group_name`".to_string();
+                let msg =
+                    "missing; expected `trackable_object` (an id) or `group_name`".to_string();
                 return Err(c.fail(key("trackable_object").render(), msg));
             }
         };
