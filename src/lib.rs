@@ -5,18 +5,21 @@
 //!
 //! - [`spec`] -> [`runner`] -> [`report`]: experiment specs, jobs and their executors,
 //!   tables and figures;
-//! - [`tasks`]: the task registry and one folder per task (chase 2vs1);
+//! - [`tasks`]: the task registry and one folder per task (chase 2vs1; football: real
+//!   tracking data into demonstrations);
 //! - [`learn`]: the generic training loop, acting, evaluation, replay and action targets,
 //!   and the learner families ([`learn::dq`]);
 //! - [`demo`]: demonstration datasets, their file format and recording;
-//! - [`env`], [`dtw`], [`fsio`], [`trajectory`]: the environment interface, dynamic time
-//!   warping (Eq. 5 and the distance metric), atomic file writes, CSV trajectories;
+//! - [`env`], [`dtw`], [`fsio`], [`figure`], [`trajectory`]: the environment interface,
+//!   dynamic time warping (Eq. 5 and the distance metric), atomic file writes, what every
+//!   figure shares, CSV trajectories;
 //! - [`bench`]: the workloads the `bench` command and the criterion benches time.
 
 pub mod bench;
 pub mod demo;
 pub mod dtw;
 pub mod env;
+pub mod figure;
 pub mod fsio;
 pub mod learn;
 pub mod report;

@@ -75,7 +75,7 @@ fn spec_errors_name_file_line_key_and_suggest() {
         ("seeds = \"five\"\n", "key `seeds`", None),
         (
             "[task]\nkind = \"chase\"\n",
-            "key `task.kind`: expected one of chase_2vs1, found \"chase\"",
+            "key `task.kind`: expected one of chase_2vs1, football_2vs2, football_4vs8, found \"chase\"",
             Some("did you mean \"chase_2vs1\"?"),
         ),
         (

@@ -11,6 +11,7 @@
 //! regenerated) demonstrations, so `dqaas plot DIR` regenerates the figures.
 
 use crate::env::MultiAgentEnv;
+use crate::figure::{err, register_font};
 use crate::learn::acting::inputs_by_agent;
 use crate::learn::dq::method::MethodName;
 use crate::learn::eval::{rollouts, EvalMetrics};
@@ -22,17 +23,6 @@ use anyhow::anyhow;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
-
-/// The font every figure uses, embedded so figures look the same on every machine.
-const FONT: &[u8] = include_bytes!("../../data/fonts/DejaVuSans.ttf");
-
-fn register_font() {
-    static ONCE: std::sync::OnceLock<()> = std::sync::OnceLock::new();
-    ONCE.get_or_init(|| {
-        plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
-            .unwrap_or_else(|_| panic!("the embedded DejaVu Sans font is valid"));
-    });
-}
 
 /// Agent colours in index order (chase: predator 1, predator 2, prey), then cycling.
 const COLOURS: [RGBColor; 6] = [
@@ -48,6 +38,7 @@ const COLOURS: [RGBColor; 6] = [
 fn agent_colour(i: usize) -> RGBColor {
     COLOURS[i % COLOURS.len()]
 }
+
 /// Method colours in the paper's method order, the same in every figure.
 const METHOD_COLOURS: [RGBColor; 5] = [
     RGBColor(127, 127, 127),
@@ -56,10 +47,6 @@ const METHOD_COLOURS: [RGBColor; 5] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
 ];
-
-fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
-    anyhow!("drawing: {e:?}")
-}
 
 /// One panel of the trajectory figure.
 struct Panel {

@@ -4,6 +4,7 @@
 
 pub mod chase;
 pub mod def;
+pub mod football;
 
 use crate::demo::Dataset;
 pub use def::{DemoSpec, TaskDef, TaskInfo, Visit};
@@ -16,16 +17,28 @@ pub enum TaskKind {
     /// Chase-and-escape, two predators learn against a fixed prey.
     #[serde(rename = "chase_2vs1")]
     Chase2vs1,
+    /// Football, passer and receiver against two fixed defenders.
+    #[serde(rename = "football_2vs2")]
+    Football2vs2,
+    /// Football, four attackers against eight fixed defenders.
+    #[serde(rename = "football_4vs8")]
+    Football4vs8,
 }
 
 impl TaskKind {
     /// Every task.
-    pub const ALL: [TaskKind; 1] = [TaskKind::Chase2vs1];
+    pub const ALL: [TaskKind; 3] = [
+        TaskKind::Chase2vs1,
+        TaskKind::Football2vs2,
+        TaskKind::Football4vs8,
+    ];
 
     /// The name as written in specs and datasets.
     pub fn as_str(self) -> &'static str {
         match self {
             TaskKind::Chase2vs1 => "chase_2vs1",
+            TaskKind::Football2vs2 => "football_2vs2",
+            TaskKind::Football4vs8 => "football_4vs8",
         }
     }
 
@@ -38,6 +51,8 @@ impl TaskKind {
     pub fn info(self) -> TaskInfo {
         match self {
             TaskKind::Chase2vs1 => chase::info(),
+            TaskKind::Football2vs2 => football::task::info(2, 2),
+            TaskKind::Football4vs8 => football::task::info(4, 8),
         }
     }
 }
@@ -52,6 +67,9 @@ pub struct TaskSpec {
     /// `[task.chase]`: the chase task's parameters.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub chase: Option<chase::ChaseSpec>,
+    /// `[task.football]`: the football tasks' data, mechanics and defenders.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub football: Option<football::FootballSpec>,
 }
 
 impl Default for TaskSpec {
@@ -59,26 +77,40 @@ impl Default for TaskSpec {
         Self {
             kind: TaskKind::Chase2vs1,
             chase: None,
+            football: None,
         }
     }
 }
 
 impl TaskSpec {
-    /// This spec with the chosen task's table filled with its defaults where absent.
+    /// Whether the chosen task is a football one.
+    fn is_football(&self) -> bool {
+        matches!(self.kind, TaskKind::Football2vs2 | TaskKind::Football4vs8)
+    }
+
+    /// This spec with the chosen task's table filled with its defaults where absent, and
+    /// no other task's table.
     pub fn resolved(&self) -> Self {
-        match self.kind {
-            TaskKind::Chase2vs1 => Self {
-                kind: self.kind,
-                chase: Some(self.chase.clone().unwrap_or_default()),
-            },
+        let chase =
+            (self.kind == TaskKind::Chase2vs1).then(|| self.chase.clone().unwrap_or_default());
+        let football = self
+            .is_football()
+            .then(|| self.football.clone().unwrap_or_default());
+        Self {
+            kind: self.kind,
+            chase,
+            football,
         }
     }
 
-    /// Tables given for a task other than the chosen one: `(key, task)`.
+    /// Tables given for a task other than the chosen one: `(key, a task it is for)`.
     pub fn foreign_tables(&self) -> Vec<(&'static str, TaskKind)> {
         let mut out = Vec::new();
         if self.chase.is_some() && self.kind != TaskKind::Chase2vs1 {
             out.push(("task.chase", TaskKind::Chase2vs1));
+        }
+        if self.football.is_some() && !self.is_football() {
+            out.push(("task.football", TaskKind::Football2vs2));
         }
         out
     }
@@ -87,6 +119,9 @@ impl TaskSpec {
     pub fn check(&self) -> Vec<(String, String, String)> {
         match self.kind {
             TaskKind::Chase2vs1 => self.chase.clone().unwrap_or_default().check(),
+            TaskKind::Football2vs2 | TaskKind::Football4vs8 => {
+                self.football.clone().unwrap_or_default().check()
+            }
         }
     }
 }
@@ -97,6 +132,15 @@ pub fn with_task<V: Visit>(spec: &TaskSpec, visit: V) -> V::Out {
         TaskKind::Chase2vs1 => visit.visit(&chase::ChaseTask::new(
             spec.chase.clone().unwrap_or_default(),
         )),
+        TaskKind::Football2vs2 | TaskKind::Football4vs8 => {
+            let players = if spec.kind == TaskKind::Football2vs2 {
+                football::Task::TwoVsTwo
+            } else {
+                football::Task::FourVsEight
+            };
+            let table = spec.football.clone().unwrap_or_default();
+            visit.visit(&football::FootballTask::new(players, table))
+        }
     }
 }
 

@@ -1,0 +1,303 @@
+//! The football tasks in the registry: `[task.football]`, the demonstrations of real
+//! matches cached by configuration, the fixed defenders (trained once with DQAAS for all
+//! players, as the paper does, and cached beside the demonstrations) and the target task
+//! in which the attackers learn.
+
+use super::dataset::{demos, FootballDemoConfig, Task as Players};
+use super::env::{Football, FootballConfig};
+use super::sequences::Rules;
+use crate::demo::{format, Dataset};
+use crate::env::{Nobody, Policy};
+use crate::learn::acting::{greedy_by_episode, inputs_by_agent, masks_by_agent};
+use crate::learn::dq::method::{LossWeights, Method, MethodName};
+use crate::learn::dq::qnet::{QNet, QNetConfig};
+use crate::learn::task::{Score, Task};
+use crate::learn::train::{LearnerConfig, TrainConfig, Trainer};
+use crate::tasks::def::{given_demonstrations, DemoSpec, TaskDef, TaskInfo};
+use burn::module::Module;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// `[task.football.defenders]`: how the fixed defenders are trained (all players learn
+/// with DQAAS from the demonstrations, then the defenders' networks are kept).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DefendersSpec {
+    /// Updates on the demonstrations before target training.
+    pub pretrain_updates: usize,
+    /// Environment steps of their target training.
+    pub target_steps: usize,
+}
+
+impl Default for DefendersSpec {
+    fn default() -> Self {
+        Self {
+            pretrain_updates: 2000,
+            target_steps: 100_000,
+        }
+    }
+}
+
+/// `[task.football]`: the matches, the sequence rules, the mechanics and the defenders.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FootballSpec {
+    /// SkillCorner open-data match directories (relative to the working directory).
+    pub matches: Vec<String>,
+    /// `[task.football.rules]`: how sequences and labels are read from the tracking data.
+    pub rules: Rules,
+    /// `[task.football.env]`: NFootball's mechanics.
+    pub env: FootballConfig,
+    /// `[task.football.defenders]`.
+    pub defenders: DefendersSpec,
+}
+
+impl Default for FootballSpec {
+    fn default() -> Self {
+        Self {
+            matches: vec!["data/skillcorner/2417".into()],
+            rules: Rules::default(),
+            env: FootballConfig::default(),
+            defenders: DefendersSpec::default(),
+        }
+    }
+}
+
+impl FootballSpec {
+    /// Values that parse but make no sense: `(key, expected, found)`.
+    pub fn check(&self) -> Vec<(String, String, String)> {
+        let mut bad = Vec::new();
+        if self.matches.is_empty() {
+            bad.push((
+                "task.football.matches".into(),
+                "at least one match directory".into(),
+                "[]".into(),
+            ));
+        }
+        bad.extend(self.env.check());
+        bad
+    }
+}
+
+/// Who is who in a football task of `n_attackers` against `n_defenders`.
+pub fn info(n_attackers: usize, n_defenders: usize) -> TaskInfo {
+    const NAMES: [&str; 12] = [
+        "attacker 1 (passer)",
+        "attacker 2 (receiver)",
+        "attacker 3",
+        "attacker 4",
+        "defender 1",
+        "defender 2",
+        "defender 3",
+        "defender 4",
+        "defender 5",
+        "defender 6",
+        "defender 7",
+        "defender 8",
+    ];
+    let agents = NAMES[..n_attackers]
+        .iter()
+        .chain(&NAMES[4..4 + n_defenders])
+        .copied()
+        .collect();
+    TaskInfo {
+        agents,
+        learners: (0..n_attackers).collect(),
+        reward: "mean attacker return",
+        success: "goal",
+        bounds: [(-1.0, 1.0), (-0.42, 0.42)],
+        actions: "Actions 0-7 move towards the goal centre (0) and then every 45 degrees \
+                  counter-clockwise; 8 stands still; 9 high pass, 10 short pass, 11 shot.",
+    }
+}
+
+/// A football task as configured by a spec.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FootballTask {
+    players: Players,
+    spec: FootballSpec,
+}
+
+impl FootballTask {
+    /// The 2vs2 or 4vs8 task of `[task.football]`.
+    pub fn new(players: Players, spec: FootballSpec) -> Self {
+        Self { players, spec }
+    }
+
+    fn counts(&self) -> (usize, usize) {
+        match self.players {
+            Players::TwoVsTwo => (2, 2),
+            Players::FourVsEight => (4, 8),
+        }
+    }
+
+    /// The target environment.
+    pub fn env(&self) -> Football {
+        let (a, d) = self.counts();
+        Football::new(self.spec.env, a, d)
+    }
+
+    fn demo_config(&self, demos: &DemoSpec) -> FootballDemoConfig {
+        FootballDemoConfig {
+            matches: self.spec.matches.iter().map(PathBuf::from).collect(),
+            task: self.players,
+            seed: demos.seed,
+            rules: self.spec.rules.clone(),
+        }
+    }
+
+    /// The demonstrations' configuration, hashed for the cache.
+    fn demo_key(&self, demos: &DemoSpec) -> String {
+        let key = serde_json::json!({
+            "demos": self.demo_config(demos), "format": format::FORMAT_VERSION,
+        });
+        blake3::hash(key.to_string().as_bytes()).to_hex()[..16].to_string()
+    }
+
+    /// The defenders' file beside the dataset `path`: its name hashes everything their
+    /// training depends on, so other mechanics or budgets train other defenders.
+    fn defenders_file(&self, path: &Path) -> PathBuf {
+        let key = serde_json::json!({
+            "env": self.spec.env, "defenders": self.spec.defenders,
+            "numerics": crate::learn::NUMERICS_VERSION,
+        });
+        let hash = blake3::hash(key.to_string().as_bytes()).to_hex();
+        path.with_extension(format!("defenders-{}.bpk", &hash[..12]))
+    }
+
+    /// Trains all players with DQAAS on `data` (the paper's first step) and saves the
+    /// networks of all agents to `file`; the defenders' slices are then played fixed.
+    fn train_defenders(&self, data: &Dataset, file: &Path, seed: u64) -> anyhow::Result<()> {
+        let env = self.env();
+        let n = env.n();
+        let d = &self.spec.defenders;
+        let train = TrainConfig {
+            pretrain_updates: d.pretrain_updates,
+            target_steps: d.target_steps,
+            eval_every: d.target_steps.max(1),
+            curve_every: 0,
+            ..TrainConfig::default()
+        };
+        let config = LearnerConfig {
+            train,
+            ..LearnerConfig::default()
+        };
+        let task = Task {
+            env,
+            learners: (0..n).collect(),
+            fixed: Box::new(Nobody),
+            demos: Some(data),
+            eval_initials: Vec::new(),
+            score: Score::TeamReturn,
+        };
+        let method = Method::new(MethodName::Dqaas, LossWeights::default());
+        eprintln!(
+            "training the football defenders: all {n} players with DQAAS, {} pre-training updates and {} steps",
+            d.pretrain_updates, d.target_steps
+        );
+        let mut trainer = Trainer::new(config, method, task, seed);
+        let out = trainer.run(&mut |_, _| {})?;
+        if let Some(m) = out.checkpoints.last() {
+            eprintln!(
+                "trained the defenders in {:.1} s: attackers' goal rate {:.2} on the test states",
+                out.timings.total, m.reward
+            );
+        }
+        trainer
+            .networks()
+            .clone()
+            .save_file(file)
+            .map_err(|e| anyhow::anyhow!("saving {}: {e:?}", file.display()))
+    }
+}
+
+/// Greedy play of every player's network (the defenders' are what counts: the attackers'
+/// actions are replaced by the learners').
+#[derive(Clone, Debug)]
+pub struct LearnedPlayers {
+    nets: QNet,
+}
+
+impl LearnedPlayers {
+    /// Loads all players' networks from `file`.
+    pub fn load(
+        file: &Path,
+        n_agents: usize,
+        obs_dim: usize,
+        n_actions: usize,
+    ) -> anyhow::Result<Self> {
+        let nets = QNetConfig::default()
+            .load(file, n_agents, obs_dim + n_actions, n_actions)
+            .map_err(|e| anyhow::anyhow!("{e}; delete it to train the defenders again"))?;
+        Ok(Self { nets })
+    }
+}
+
+impl Policy<Football> for LearnedPlayers {
+    fn act(&mut self, envs: &[&Football], last: &[Vec<Option<usize>>], actions: &mut [usize]) {
+        let agents: Vec<usize> = (0..self.nets.agents()).collect();
+        let inputs = inputs_by_agent(envs, last, &agents);
+        let masks = masks_by_agent(envs, &agents);
+        let greedy = greedy_by_episode(&self.nets, &inputs, &masks, envs.len());
+        actions[..greedy.len()].copy_from_slice(&greedy);
+    }
+}
+
+impl TaskDef for FootballTask {
+    type Env = Football;
+
+    fn info(&self) -> TaskInfo {
+        let (a, d) = self.counts();
+        info(a, d)
+    }
+
+    fn demonstrations(&self, demos: &DemoSpec, cache: &Path) -> anyhow::Result<(Dataset, PathBuf)> {
+        let (data, path) = match given_demonstrations(demos) {
+            Some(given) => given?,
+            None => {
+                let path = cache.join(format!("{}.dqd", self.demo_key(demos)));
+                match format::load(&path) {
+                    Ok(d) => (d, path),
+                    Err(_) => {
+                        let data = demos_of(&self.demo_config(demos))?;
+                        format::save(&data, &path)?;
+                        (data, path)
+                    }
+                }
+            }
+        };
+        let file = self.defenders_file(&path);
+        if !file.exists() {
+            self.train_defenders(&data, &file, demos.seed)?;
+        }
+        Ok((data, path))
+    }
+
+    fn target<'a>(
+        &self,
+        data: &'a Dataset,
+        demo_file: &Path,
+    ) -> anyhow::Result<Task<'a, Football>> {
+        let env = self.env();
+        let spec = crate::env::MultiAgentEnv::spec(&env);
+        let fixed = LearnedPlayers::load(
+            &self.defenders_file(demo_file),
+            spec.n_agents,
+            spec.obs_dim,
+            spec.n_actions,
+        )?;
+        Ok(Task {
+            env,
+            learners: self.info().learners,
+            fixed: Box::new(fixed),
+            demos: Some(data),
+            eval_initials: Vec::new(),
+            score: Score::TeamReturn,
+        })
+    }
+}
+
+/// The football demonstrations of `cfg`, errors phrased for a spec.
+fn demos_of(cfg: &FootballDemoConfig) -> anyhow::Result<Dataset> {
+    demos(cfg).map_err(|e| anyhow::anyhow!("task.football: {e}"))
+}
