@@ -30,6 +30,8 @@ enum Command {
     Job(cli::run::JobArgs),
     /// Rebuild an experiment's summary and table from its job files.
     Table(cli::table::Args),
+    /// Compare every method with a baseline, paired by seed (t-test, sign-flip test, Holm).
+    Compare(cli::compare::Args),
     /// Draw an experiment's figures (trajectories and Q-values, learning curves).
     Plot(cli::plot::Args),
     /// DTW distance and Eq. 5 alignment of two CSV trajectories.
@@ -52,6 +54,7 @@ fn main() -> ExitCode {
         Command::Plan(args) => cli::check::plan(args),
         Command::Job(args) => cli::run::job(args),
         Command::Table(args) => cli::table::run(args),
+        Command::Compare(args) => cli::compare::run(args),
         Command::Plot(args) => cli::plot::run(args),
         Command::Dtw(args) => cli::dtw::run(args),
         Command::Demos(cmd) => cli::demos::run(cmd),

@@ -4,6 +4,7 @@
 //! bytes.
 
 pub mod plot;
+pub mod stats;
 
 use crate::learn::eval::EvalMetrics;
 use crate::learn::method::MethodName;
@@ -23,6 +24,9 @@ pub struct Stat {
     pub se: Option<f64>,
     /// Number of values.
     pub n: usize,
+    /// 95% confidence interval of the mean (t distribution, `n - 1` degrees of freedom);
+    /// `None` for fewer than two values.
+    pub ci95: Option<(f64, f64)>,
 }
 
 impl Stat {
@@ -37,13 +41,21 @@ impl Stat {
             let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
             (var / n as f64).sqrt()
         });
-        Some(Self { mean, se, n })
+        let ci95 = se.and_then(|se| stats::ci95(mean, se, n));
+        Some(Self { mean, se, n, ci95 })
     }
 
     fn cell(&self) -> String {
         match self.se {
             Some(se) => format!("{:.2} ± {:.2}", self.mean, se),
             None => format!("{:.2}", self.mean),
+        }
+    }
+
+    fn ci_cell(&self) -> String {
+        match self.ci95 {
+            Some((lo, hi)) => format!("[{lo:.2}, {hi:.2}]"),
+            None => "-".into(),
         }
     }
 }
@@ -201,7 +213,8 @@ fn trim(x: f64) -> String {
 }
 
 /// The Markdown table: Reward and DTW-distance columns per checkpoint, `mean ± s.e.`,
-/// the best of each column in bold (highest reward, lowest DTW distance), n per row.
+/// the best of each column in bold (highest reward, lowest DTW distance), n per row; a
+/// caption saying what ± means; then the same columns as 95% confidence intervals.
 pub fn markdown_table(rows: &[Row]) -> String {
     let mut steps: Vec<usize> = rows
         .iter()
@@ -226,49 +239,60 @@ pub fn markdown_table(rows: &[Row]) -> String {
             vals.reduce(f64::max)
         }
     };
-    let mut b = Builder::default();
-    let mut header = vec!["Method".to_string(), "n".to_string()];
-    for (name, _) in [("Reward", false), ("DTW distance", true)] {
-        for &s in &steps {
-            header.push(format!("{name} ({})", step_label(s)));
-        }
-    }
-    b.push_record(header);
-    for r in rows {
-        let mut rec = vec![
-            r.label(),
-            if r.failed > 0 {
-                format!("{} ({} failed)", r.n, r.failed)
-            } else {
-                r.n.to_string()
-            },
-        ];
-        for dtw in [false, true] {
+    let table = |cell: &dyn Fn(Stat, usize, bool) -> String| {
+        let mut b = Builder::default();
+        let mut header = vec!["Method".to_string(), "n".to_string()];
+        for (name, _) in [("Reward", false), ("DTW distance", true)] {
             for &s in &steps {
-                rec.push(match get(r, s, dtw) {
-                    Some(st) if Some(st.mean) == best(s, dtw) => format!("**{}**", st.cell()),
-                    Some(st) => st.cell(),
-                    None => "-".into(),
-                });
+                header.push(format!("{name} ({})", step_label(s)));
             }
         }
-        b.push_record(rec);
-    }
-    let mut t = b.build();
-    t.with(Style::markdown());
-    format!("{t}\n")
+        b.push_record(header);
+        for r in rows {
+            let mut rec = vec![
+                r.label(),
+                if r.failed > 0 {
+                    format!("{} ({} failed)", r.n, r.failed)
+                } else {
+                    r.n.to_string()
+                },
+            ];
+            for dtw in [false, true] {
+                for &s in &steps {
+                    rec.push(get(r, s, dtw).map_or("-".into(), |st| cell(st, s, dtw)));
+                }
+            }
+            b.push_record(rec);
+        }
+        let mut t = b.build();
+        t.with(Style::markdown());
+        t.to_string()
+    };
+    let paper = table(&|st, s, dtw| {
+        if Some(st.mean) == best(s, dtw) {
+            format!("**{}**", st.cell())
+        } else {
+            st.cell()
+        }
+    });
+    let intervals = table(&|st, _, _| st.ci_cell());
+    format!(
+        "{paper}\n\nMean ± standard error over the n seeds of each row (sample standard deviation / \
+         sqrt(n)); the best mean of each column in bold. 95% confidence intervals of the \
+         means (t distribution, n - 1 degrees of freedom):\n\n{intervals}\n"
+    )
 }
 
 /// `summary.csv`: one line per row and checkpoint.
 pub fn csv(rows: &[Row]) -> String {
     let mut out = String::from(
-        "method,point,n,failed,step,reward_mean,reward_se,dtw_mean,dtw_se,length_mean\n",
+        "method,point,n,failed,step,reward_mean,reward_se,dtw_mean,dtw_se,length_mean,reward_ci_low,reward_ci_high,dtw_ci_low,dtw_ci_high\n",
     );
     let f = |x: Option<f64>| x.map_or(String::new(), |v| v.to_string());
     for r in rows {
         for c in &r.checkpoints {
             out.push_str(&format!(
-                "{},\"{}\",{},{},{},{},{},{},{},{}\n",
+                "{},\"{}\",{},{},{},{},{},{},{},{},{},{},{},{}\n",
                 r.method,
                 r.point.join("; "),
                 r.n,
@@ -279,6 +303,10 @@ pub fn csv(rows: &[Row]) -> String {
                 f(c.dtw.map(|s| s.mean)),
                 f(c.dtw.and_then(|s| s.se)),
                 f(c.length.map(|s| s.mean)),
+                f(c.reward.and_then(|s| s.ci95).map(|c| c.0)),
+                f(c.reward.and_then(|s| s.ci95).map(|c| c.1)),
+                f(c.dtw.and_then(|s| s.ci95).map(|c| c.0)),
+                f(c.dtw.and_then(|s| s.ci95).map(|c| c.1)),
             ));
         }
     }
