@@ -28,6 +28,8 @@ enum Command {
     Plan(cli::check::PlanArgs),
     /// Run one job from its JSON config (the worker of `run`, for schedulers).
     Job(cli::run::JobArgs),
+    /// Show an experiment's done, pending and failed jobs (either executor).
+    Status(cli::status::Args),
     /// Rebuild an experiment's summary and table from its job files.
     Table(cli::table::Args),
     /// Compare every method with a baseline, paired by seed (t-test, sign-flip test, Holm).
@@ -53,6 +55,7 @@ fn main() -> ExitCode {
         Command::Check(args) => cli::check::check(args),
         Command::Plan(args) => cli::check::plan(args),
         Command::Job(args) => cli::run::job(args),
+        Command::Status(args) => cli::status::run(args),
         Command::Table(args) => cli::table::run(args),
         Command::Compare(args) => cli::compare::run(args),
         Command::Plot(args) => cli::plot::run(args),

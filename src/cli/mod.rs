@@ -7,7 +7,9 @@ pub mod demos;
 pub mod dtw;
 pub mod plot;
 pub mod run;
+pub mod slurm;
 pub mod spec_args;
+pub mod status;
 pub mod table;
 
 use std::fmt;

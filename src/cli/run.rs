@@ -1,12 +1,14 @@
 //! `dqaas run [SPEC...]` and its worker `dqaas job`.
 
+use super::slurm::{Executor, SlurmArgs};
 use super::spec_args::SpecArgs;
 use super::{CliError, CliResult};
 use dqaas::report::write_reports;
 use dqaas::runner::job::{run_job, JobConfig, JobPaths};
 use dqaas::runner::store::{write_atomic, Store};
 use dqaas::runner::{run as run_jobs, RunOptions};
-use std::path::PathBuf;
+use dqaas::spec::load::Loaded;
+use std::path::{Path, PathBuf};
 
 /// Arguments of `dqaas run`.
 #[derive(clap::Args)]
@@ -22,6 +24,11 @@ pub struct Args {
     /// Rerun jobs that already have a result.
     #[arg(long)]
     fresh: bool,
+    /// Where the jobs run: here, or as Slurm job arrays (same results and tables).
+    #[arg(long, value_enum, default_value_t = Executor::Local)]
+    executor: Executor,
+    #[command(flatten)]
+    slurm: SlurmArgs,
 }
 
 impl Args {
@@ -35,6 +42,8 @@ impl Args {
             jobs: None,
             out: PathBuf::from("results"),
             fresh: false,
+            executor: Executor::Local,
+            slurm: SlurmArgs::default(),
         }
     }
 }
@@ -42,6 +51,19 @@ impl Args {
 /// Runs every job, writes the reports and prints each experiment's table.
 pub fn run(args: Args) -> CliResult {
     let (loaded, jobs) = args.spec.jobs()?;
+    if args.executor == Executor::Slurm {
+        if args.jobs.is_some() {
+            return Err(CliError::Input(
+                "--jobs applies to --executor local; on Slurm use --array-parallelism".into(),
+            ));
+        }
+        return super::slurm::run(&loaded, &jobs, &args.out, args.fresh, &args.slurm);
+    }
+    if let Some(flag) = args.slurm.first_given() {
+        return Err(CliError::Input(format!(
+            "{flag} applies to --executor slurm only"
+        )));
+    }
     let opts = RunOptions {
         jobs: args
             .jobs
@@ -51,11 +73,7 @@ pub fn run(args: Args) -> CliResult {
     };
     let t = std::time::Instant::now();
     let summary = run_jobs(&jobs, &opts)?;
-    for l in &loaded {
-        let store = Store::new(&args.out, &l.spec.name);
-        let table = write_reports(&store)?;
-        println!("\n{} ({}):\n\n{table}", l.spec.name, store.dir.display());
-    }
+    print_tables(&loaded, &args.out)?;
     eprintln!(
         "{} jobs run, {} skipped, {} failed in {:.1} s",
         summary.ran,
@@ -68,6 +86,16 @@ pub fn run(args: Args) -> CliResult {
             "{} jobs failed; their errors are in the job files",
             summary.failed
         )));
+    }
+    Ok(())
+}
+
+/// Rebuilds the reports of every spec's experiment under `out` and prints its table.
+pub fn print_tables(loaded: &[Loaded], out: &Path) -> CliResult {
+    for l in loaded {
+        let store = Store::new(out, &l.spec.name);
+        let table = write_reports(&store)?;
+        println!("\n{} ({}):\n\n{table}", l.spec.name, store.dir.display());
     }
     Ok(())
 }

@@ -4,6 +4,8 @@
 
 pub mod job;
 pub mod progress;
+pub mod slurm;
+pub mod status;
 pub mod store;
 
 use crate::learn::method::MethodName;
@@ -69,7 +71,7 @@ pub struct RunSummary {
 
 /// Warns about job files of the same experiments that these jobs do not include (an
 /// earlier version of the spec): the reports aggregate every job file in the directory.
-fn warn_stale(jobs: &[JobConfig], out: &Path) {
+pub fn warn_stale(jobs: &[JobConfig], out: &Path) {
     let mut by_experiment: std::collections::BTreeMap<&str, std::collections::BTreeSet<&str>> =
         Default::default();
     for j in jobs {
@@ -102,6 +104,23 @@ fn warn_stale(jobs: &[JobConfig], out: &Path) {
     }
 }
 
+/// Produces the inputs that jobs share, once each, before the jobs run: every distinct
+/// demonstration set (and the expert that records it) goes to `cache`.
+pub fn shared_inputs<'a>(
+    jobs: impl IntoIterator<Item = &'a JobConfig>,
+    cache: &Path,
+) -> anyhow::Result<()> {
+    let mut seen = std::collections::BTreeSet::new();
+    for j in jobs {
+        let key =
+            serde_json::to_string(&(&j.settings.task, &j.settings.demos)).expect("serialises");
+        if seen.insert(key) {
+            job::demonstrations(&j.settings, cache)?;
+        }
+    }
+    Ok(())
+}
+
 /// Runs `jobs` (which may span experiments) and writes every result.
 pub fn run(jobs: &[JobConfig], opts: &RunOptions) -> anyhow::Result<RunSummary> {
     let cache = opts.out.join("cache").join("demos");
@@ -116,14 +135,9 @@ pub fn run(jobs: &[JobConfig], opts: &RunOptions) -> anyhow::Result<RunSummary> 
             todo.push((j, store));
         }
     }
-    // Generate each distinct demonstration set once, before jobs share it.
-    let mut seen = std::collections::BTreeSet::new();
-    for (j, _) in &todo {
-        let key =
-            serde_json::to_string(&(&j.settings.task, &j.settings.demos)).expect("serialises");
-        if seen.insert(key) {
-            job::demonstrations(&j.settings, &cache)?;
-        }
+    shared_inputs(todo.iter().map(|(j, _)| *j), &cache)?;
+    for (j, store) in &todo {
+        store.save_config(j)?;
     }
     let progress = progress::Progress::new(todo.len(), summary.skipped);
     let pool = rayon::ThreadPoolBuilder::new()
@@ -138,7 +152,10 @@ pub fn run(jobs: &[JobConfig], opts: &RunOptions) -> anyhow::Result<RunSummary> 
                 };
                 let bar = progress.start(j);
                 let r = job::run_job(j, &paths, &mut |m| bar.checkpoint(m));
-                let saved = store.save(&r);
+                let saved = store.save(&r).and_then(|()| match r.status.as_str() {
+                    "ok" => store.finish_config(&j.id),
+                    _ => Ok(()),
+                });
                 progress.finish(&bar, &r);
                 (r, saved)
             })

@@ -2,13 +2,14 @@
 //!
 //! ```text
 //! <out>/<experiment>/jobs/<id>.json         one per job, written atomically
+//! <out>/<experiment>/configs/<id>.json      jobs asked for and not finished yet
 //! <out>/<experiment>/checkpoints/<id>/      networks per checkpoint (burnpack)
 //! <out>/<experiment>/summary.json|.csv      aggregated over seeds
 //! <out>/<experiment>/table.md               the paper-style table
 //! <out>/cache/demos/<hash>.dqd              generated demonstrations
 //! ```
 
-use super::job::JobResult;
+use super::job::{JobConfig, JobResult};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -59,6 +60,27 @@ impl Store {
         self.dir.join("jobs").join(format!("{id}.json"))
     }
 
+    /// Path of the config of a job that is asked for and has not finished yet.
+    pub fn config_file(&self, id: &str) -> PathBuf {
+        self.dir.join("configs").join(format!("{id}.json"))
+    }
+
+    /// Writes a job's config (as `dqaas plan --json` prints it) before it runs, so
+    /// `dqaas status` and a cluster's tasks find it; [`Store::finish_config`] removes it
+    /// once the job has succeeded.
+    pub fn save_config(&self, job: &JobConfig) -> std::io::Result<()> {
+        let text = serde_json::to_string_pretty(job).expect("a config serialises");
+        write_atomic(&self.config_file(&job.id), format!("{text}\n").as_bytes())
+    }
+
+    /// Removes the config of a job that has succeeded (nothing to do when it is gone).
+    pub fn finish_config(&self, id: &str) -> std::io::Result<()> {
+        match std::fs::remove_file(self.config_file(id)) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e),
+            _ => Ok(()),
+        }
+    }
+
     /// Directory of a job's network checkpoints.
     pub fn checkpoint_dir(&self, id: &str) -> PathBuf {
         self.dir.join("checkpoints").join(id)
@@ -66,9 +88,13 @@ impl Store {
 
     /// A finished (successful) result of job `id`, if there is one.
     pub fn finished(&self, id: &str) -> Option<JobResult> {
+        self.result(id).filter(|r| r.status == "ok")
+    }
+
+    /// The result of job `id`, successful or failed, if there is a readable one.
+    pub fn result(&self, id: &str) -> Option<JobResult> {
         let text = std::fs::read_to_string(self.job_file(id)).ok()?;
-        let r: JobResult = serde_json::from_str(&text).ok()?;
-        (r.status == "ok").then_some(r)
+        serde_json::from_str(&text).ok()
     }
 
     /// Saves a job's result atomically.
