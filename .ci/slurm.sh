@@ -164,8 +164,8 @@ EOF
 up() {
     [ "$(id -u)" = 0 ] || fail "needs root"
     mkdir -p "$STATE"
-    if ! running slurmctld && command -v sinfo >/dev/null && node_ready; then
-        say "a Slurm cluster that is not ours answers: using it"
+    if [ -e "$CONF" ] && ! grep -qxF "$MARK" "$CONF" && command -v sinfo >/dev/null && node_ready; then
+        say "a Slurm cluster that is not ours answers ($CONF): using it"
         sinfo >&2
         return 0
     fi
