@@ -1,10 +1,12 @@
 //! The learners on small budgets of the real code paths.
 
-use dqaas::demo::expert::ScriptedChase;
-use dqaas::demo::record::{record_chase, SplitSizes};
-use dqaas::env::chase::{Chase, ChaseConfig};
-use dqaas::learn::method::{LossWeights, Method, MethodName};
-use dqaas::learn::train::{LearnerConfig, Task, TrainConfig, Trainer};
+use dqaas::learn::acting::greedy_by_episode;
+use dqaas::learn::dq::method::{LossWeights, Method, MethodName};
+use dqaas::learn::task::{Score, Task};
+use dqaas::learn::train::{LearnerConfig, TrainConfig, Trainer};
+use dqaas::tasks::chase::env::{Chase, ChaseConfig};
+use dqaas::tasks::chase::expert::ScriptedChase;
+use dqaas::tasks::chase::{record_demos, ChaseSpec};
 
 fn chase_task(data: &dqaas::demo::Dataset) -> Task<'_, Chase> {
     Task {
@@ -13,20 +15,15 @@ fn chase_task(data: &dqaas::demo::Dataset) -> Task<'_, Chase> {
         fixed: Box::new(ScriptedChase),
         demos: Some(data),
         eval_initials: Vec::new(),
+        score: Score::SuccessRate,
     }
 }
 
 /// Scripted chase demonstrations, split as the paper does.
 fn scripted_demos(episodes: usize, seed: u64) -> dqaas::demo::Dataset {
-    record_chase(
-        ChaseConfig::default(),
-        &mut ScriptedChase,
-        "scripted",
-        episodes,
-        SplitSizes::paper(episodes),
-        seed,
-    )
-    .unwrap()
+    record_demos(&ChaseSpec::default(), episodes, seed)
+        .unwrap()
+        .data
 }
 
 /// Default learner settings with these training budgets.
@@ -100,6 +97,8 @@ impl dqaas::env::MultiAgentEnv for Chain {
             n_actions: 2,
             obs_dim: 5,
             pos_dim: 1,
+            n_objects: 0,
+            state_dim: 1,
             max_steps: 30,
         }
     }
@@ -136,13 +135,16 @@ impl dqaas::env::MultiAgentEnv for Chain {
     fn positions(&self, out: &mut [f64]) {
         out[0] = self.pos as f64;
     }
+    fn state(&self, out: &mut [f32]) {
+        out[0] = self.pos as f32;
+    }
     fn velocities(&self, out: &mut [f64]) {
         out[0] = 0.0;
     }
 }
 
 struct Nobody;
-impl dqaas::demo::expert::Policy<Chain> for Nobody {
+impl dqaas::env::Policy<Chain> for Nobody {
     fn act(&mut self, _: &[&Chain], _: &[Vec<Option<usize>>], _: &mut [usize]) {}
 }
 
@@ -154,6 +156,7 @@ fn dqn_converges_to_the_optimal_q_values_of_a_chain() {
         fixed: Box::new(Nobody),
         demos: None,
         eval_initials: vec![vec![0.0]],
+        score: Score::SuccessRate,
     };
     let cfg = learner(TrainConfig {
         gamma: 0.9,
@@ -225,7 +228,7 @@ fn dqas_pretraining_reproduces_the_demonstrated_actions() {
     let spec = data.meta.spec;
     let (mut agree, mut total) = (0usize, 0usize);
     for &i in &data.split.pretrain_train {
-        let stored = dqaas::learn::train::stored_demo(&data.episodes[i], &spec, &[0, 1]);
+        let stored = dqaas::learn::task::stored_demo(&data.episodes[i], &spec, &[0, 1]);
         let d = spec.obs_dim + spec.n_actions;
         // Both agents' inputs, agent-major.
         let inputs: Vec<f32> = (0..2)
@@ -235,9 +238,11 @@ fn dqas_pretraining_reproduces_the_demonstrated_actions() {
                     .map(|i| stored.inputs[i])
             })
             .collect();
-        for (j, a) in t.networks().greedy(&inputs).into_iter().enumerate() {
-            let (k, s) = (j / stored.len, j % stored.len);
-            agree += usize::from(a == stored.actions[s * 2 + k] as usize);
+        let all = vec![true; 2 * stored.len * spec.n_actions];
+        // Greedy actions come back step-major, the layout of the stored actions.
+        let greedy = greedy_by_episode(t.networks(), &inputs, &all, stored.len);
+        for (a, &e) in greedy.iter().zip(&stored.actions) {
+            agree += usize::from(*a == e as usize);
             total += 1;
         }
     }
@@ -281,7 +286,8 @@ fn learning_from_scratch_waits_for_the_first_finished_episode() {
     // No demonstrations: the replay is empty until an episode ends, whatever the seed.
     for seed in 0..6 {
         let (_, out) =
-            dqaas::demo::learned::train_chase_expert(ChaseConfig::default(), 64, seed).unwrap();
+            dqaas::tasks::chase::learned::train_chase_expert(ChaseConfig::default(), 64, seed)
+                .unwrap();
         assert_eq!(out.checkpoints.len(), 2, "seed {seed}");
     }
 }

@@ -4,8 +4,8 @@
 //! Reference values: scipy 1.17.1 and statsmodels 0.15.0, printed by
 //! `tests/data/stats_reference.py` (its docstring says how to run it).
 
+use dqaas::learn::dq::method::MethodName;
 use dqaas::learn::eval::EvalMetrics;
-use dqaas::learn::method::MethodName;
 use dqaas::report::stats::{ci95, holm, paired_t, sign_flip_p, Metric};
 use dqaas::runner::job::{JobConfig, JobResult};
 use std::path::Path;

@@ -2,9 +2,10 @@
 //! paired by seed, with paired t-tests and exact sign-flip tests, Holm-corrected.
 
 use super::{CliError, CliResult};
-use dqaas::learn::method::MethodName;
+use dqaas::fsio::write_atomic;
+use dqaas::learn::dq::method::MethodName;
 use dqaas::report::stats::{compare, compare_csv, compare_markdown, Metric};
-use dqaas::runner::store::{write_atomic, Store};
+use dqaas::runner::store::Store;
 use std::path::PathBuf;
 
 /// Arguments of `dqaas compare`.

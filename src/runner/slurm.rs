@@ -15,8 +15,9 @@
 //! `submissions.json`.
 
 use super::job::JobConfig;
-use super::store::{write_atomic, Store};
+use super::store::Store;
 use super::{shared_inputs, warn_stale};
+use crate::fsio::write_atomic;
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
