@@ -2,12 +2,15 @@
 
 pub mod bench;
 pub mod check;
+pub mod compare;
 pub mod demos;
 pub mod dtw;
 pub mod football;
 pub mod plot;
 pub mod run;
+pub mod slurm;
 pub mod spec_args;
+pub mod status;
 pub mod table;
 
 use std::fmt;
