@@ -18,16 +18,24 @@ pub struct SpecArgs {
 }
 
 impl SpecArgs {
-    /// Loads every spec (or the quickstart).
+    /// Loads every spec (or the quickstart) and prints their warnings, each once.
     pub fn load(&self) -> Result<Vec<Loaded>, CliError> {
         let input = |e: dqaas::spec::load::SpecError| CliError::Input(e.to_string());
-        if self.specs.is_empty() {
-            return Ok(vec![load(None, &self.sets).map_err(input)?]);
+        let loaded: Vec<Loaded> = if self.specs.is_empty() {
+            vec![load(None, &self.sets).map_err(input)?]
+        } else {
+            self.specs
+                .iter()
+                .map(|p| load(Some(p), &self.sets).map_err(input))
+                .collect::<Result<_, _>>()?
+        };
+        let mut warned = std::collections::BTreeSet::new();
+        for w in loaded.iter().flat_map(|l| &l.warnings) {
+            if warned.insert(w) {
+                eprintln!("warning: {w}");
+            }
         }
-        self.specs
-            .iter()
-            .map(|p| load(Some(p), &self.sets).map_err(input))
-            .collect()
+        Ok(loaded)
     }
 
     /// Loads and expands every spec into jobs.

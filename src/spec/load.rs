@@ -17,12 +17,18 @@ pub struct SpecError {
     pub file: Option<PathBuf>,
     /// 1-based line and column of the key, when found.
     pub at: Option<(usize, usize)>,
+    /// Where the value came from when that is not plainly `file`: `--set K=V`, an
+    /// environment variable, a `[sweep]` entry or an `[overrides.M]` table.
+    pub origin: Option<String>,
     /// The key path, e.g. `loss.sup`.
     pub key: Option<String>,
     /// What is wrong: what was expected and what was found.
     pub message: String,
     /// A suggestion, e.g. the nearest valid key.
     pub hint: Option<String>,
+    /// The spec being loaded; named unless the problem is in that very file, so that a
+    /// command given several specs says which one failed.
+    pub spec: Option<PathBuf>,
 }
 
 impl fmt::Display for SpecError {
@@ -32,10 +38,17 @@ impl fmt::Display for SpecError {
             (Some(p), None) => write!(f, "{}: ", p.display())?,
             _ => {}
         }
+        if let Some(o) = &self.origin {
+            write!(f, "{o}: ")?;
+        }
         if let Some(k) = &self.key {
             write!(f, "key `{k}`: ")?;
         }
         f.write_str(&self.message)?;
+        match &self.spec {
+            Some(s) if self.file.as_ref() != Some(s) => write!(f, "\n  in spec {}", s.display())?,
+            _ => {}
+        }
         if let Some(h) = &self.hint {
             write!(f, "\n  hint: {h}")?;
         }
@@ -46,26 +59,249 @@ impl fmt::Display for SpecError {
 impl std::error::Error for SpecError {}
 
 impl SpecError {
+    /// An error about the whole of `file` (or of no file).
     fn new(file: Option<&Path>, key: Option<String>, message: String) -> Self {
-        let mut e = Self {
+        Self {
             file: file.map(Path::to_path_buf),
             at: None,
+            origin: None,
             key,
             message,
             hint: None,
-        };
-        e.locate();
+            spec: None,
+        }
+    }
+
+    fn with_hint(mut self, hint: Option<String>) -> Self {
+        self.hint = hint;
+        self
+    }
+}
+
+/// What the embedded quickstart is called in messages.
+const QUICKSTART_NAME: &str = "<quickstart>";
+
+/// Which layer of a spec a value came from, for the layers figment cannot name itself
+/// (it names a serialised layer after its Rust type, which must not reach the user).
+#[derive(Clone, Debug)]
+enum Origin {
+    /// The built-in defaults.
+    Defaults,
+    /// `--set`, with the argument as given.
+    Set(String),
+    /// A job's `[sweep]` value: the entry's key and the value.
+    Sweep(String, toml::Value),
+    /// A job's `[overrides.<method>]` table.
+    Override(String),
+}
+
+/// Names the layers of [`Origin`] in figment's metadata: this prefix and an index.
+const LAYER: &str = "dqaas layer #";
+
+/// A layer of values with its [`Origin`]'s index as its name.
+struct Layer {
+    index: usize,
+    value: toml::Value,
+}
+
+impl figment::Provider for Layer {
+    fn metadata(&self) -> figment::Metadata {
+        figment::Metadata::named(format!("{LAYER}{}", self.index))
+    }
+
+    fn data(
+        &self,
+    ) -> Result<figment::value::Map<figment::Profile, figment::value::Dict>, figment::Error> {
+        Serialized::defaults(&self.value).data()
+    }
+}
+
+/// The layered values of one spec with where each came from: what turns a figment error
+/// into a [`SpecError`] that names the file and line, `--set`, the variable or the entry.
+#[derive(Clone, Debug)]
+struct Layers {
+    figment: Figment,
+    origins: Vec<Origin>,
+    /// The spec's files (bases first) and their text, to locate keys in.
+    files: Vec<(PathBuf, String)>,
+    /// The spec being loaded.
+    spec: PathBuf,
+}
+
+impl Layers {
+    /// Adds a layer that sets `key` (a dotted path; `None`: the root) to `value`.
+    fn merge(&mut self, origin: Origin, key: Option<&str>, value: toml::Value) {
+        let mut value = value;
+        if let Some(key) = key {
+            for part in key.rsplit('.') {
+                value = toml::Value::Table(toml::Table::from_iter([(part.to_string(), value)]));
+            }
+        }
+        let index = self.origins.len();
+        self.origins.push(origin);
+        self.figment = std::mem::take(&mut self.figment).merge(Layer { index, value });
+    }
+
+    /// Where `key` is written in the spec's files, the last layer first.
+    fn find_in_files(&self, key: &str) -> Option<(PathBuf, (usize, usize))> {
+        let path: Vec<&str> = key.split('.').collect();
+        self.files
+            .iter()
+            .rev()
+            .find_map(|(file, text)| locate(text, &path).map(|at| (file.clone(), at)))
+    }
+
+    /// An error about `key`, blamed on the layer that set it.
+    fn blame(&self, key: &str, message: String) -> SpecError {
+        let meta = self.figment.find_metadata(key);
+        self.error_at(meta, key, message)
+    }
+
+    /// An error about `key`, whose value came from the layer `meta` describes.
+    fn error_at(&self, meta: Option<&figment::Metadata>, key: &str, message: String) -> SpecError {
+        let mut e = SpecError::new(None, (!key.is_empty()).then(|| key.to_string()), message);
+        e.spec = Some(self.spec.clone());
+        let mut place = None;
+        match meta {
+            Some(m) if m.source.as_ref().and_then(|s| s.file_path()).is_some() => {
+                let file = m
+                    .source
+                    .as_ref()
+                    .and_then(|s| s.file_path())
+                    .expect("checked");
+                let at = self
+                    .files
+                    .iter()
+                    .find(|(f, _)| f == file)
+                    .and_then(|(_, text)| locate(text, &key.split('.').collect::<Vec<_>>()));
+                e.file = Some(file.to_path_buf());
+                e.at = at;
+            }
+            Some(m) if m.name.starts_with(LAYER) => {
+                let index: usize = m.name[LAYER.len()..].parse().expect("our own layer name");
+                match &self.origins[index] {
+                    Origin::Defaults => e.origin = Some("the built-in default".into()),
+                    Origin::Set(raw) => e.origin = Some(format!("--set {raw}")),
+                    Origin::Sweep(entry, value) => {
+                        e.origin = Some(format!("[sweep] entry `{entry}`, value {value}"));
+                        place = self.find_in_files(&format!("sweep.{entry}"));
+                    }
+                    Origin::Override(method) => {
+                        e.origin = Some(format!("[overrides.{method}]"));
+                        place = self
+                            .find_in_files(&format!("overrides.{method}.{key}"))
+                            .or_else(|| self.find_in_files(&format!("overrides.{method}")));
+                    }
+                }
+            }
+            Some(m) if m.name.contains("environment") => {
+                let var = format!("DQAAS_{}", key.replace('.', "__").to_uppercase());
+                e.origin = Some(format!("environment variable {var}"));
+            }
+            // The quickstart is a string layer, and some keys are not values (a list's
+            // entry, a key given twice): look for them in the files.
+            _ => place = self.find_in_files(key),
+        }
+        if let Some((file, at)) = place {
+            e.file = Some(file);
+            e.at = Some(at);
+        }
         e
     }
 
-    /// Finds the key's line and column in its file.
-    fn locate(&mut self) {
-        if let (Some(file), Some(key)) = (&self.file, &self.key) {
-            if let Ok(text) = std::fs::read_to_string(file) {
-                let path: Vec<&str> = key.split('.').collect();
-                self.at = locate(&text, &path);
-            }
-        }
+    /// Extracts a spec from the layers, turning figment's error into a located one.
+    fn extract(&self) -> Result<Spec, SpecError> {
+        self.figment.extract::<Spec>().map_err(|err| {
+            let e = err
+                .into_iter()
+                .next()
+                .expect("an error has at least one entry");
+            let mut key: Vec<String> = e.path.clone();
+            let found = |key: &[String]| {
+                self.figment
+                    .find_value(&key.join("."))
+                    .ok()
+                    .and_then(|v| v.deserialize::<toml::Value>().ok())
+                    .map_or_else(|| "something else".into(), |v| v.to_string())
+            };
+            use figment::error::Kind;
+            let (message, hint) = match &e.kind {
+                Kind::UnknownField(field, _) if moved(&key, field).is_some() => {
+                    let to = moved(&key, field).expect("checked");
+                    if key.last() != Some(field) {
+                        key.push(field.clone());
+                    }
+                    (
+                        format!(
+                            "this key moved to `{to}` (task-specific keys live in their task's table)"
+                        ),
+                        Some(format!(
+                            "write it as `{to}`, e.g. under a `[task.chase]` header"
+                        )),
+                    )
+                }
+                Kind::UnknownField(field, expected) => {
+                    if key.last() != Some(field) {
+                        key.push(field.clone());
+                    }
+                    let names: Vec<String> = expected.iter().map(|s| s.to_string()).collect();
+                    (
+                        format!("unknown key; expected one of: {}", names.join(", ")),
+                        nearest(field, &names).map(|n| format!("did you mean `{n}`?")),
+                    )
+                }
+                Kind::UnknownVariant(found, expected) => {
+                    let names: Vec<String> = expected.iter().map(|s| s.to_string()).collect();
+                    (
+                        format!("expected one of {}, found {found:?}", names.join(", ")),
+                        nearest(found, &names).map(|n| format!("did you mean {n:?}?")),
+                    )
+                }
+                Kind::InvalidType(actual, expected) | Kind::InvalidValue(actual, expected) => (
+                    format!("expected {}, found {}", plain_type(expected), plain_actual(actual)),
+                    None,
+                ),
+                // A message of our own (`#[serde(expecting)]`) says what is expected.
+                Kind::Message(expected) => (
+                    format!("expected {expected}, found {}", found(&key)),
+                    None,
+                ),
+                other => (other.to_string(), None),
+            };
+            let joined = key.join(".");
+            let meta = self.figment.find_metadata(&joined).or(e.metadata.as_ref());
+            self.error_at(meta, &joined, message).with_hint(hint)
+        })
+    }
+}
+
+/// serde's name of an expected type in the words of a spec: no Rust type names.
+fn plain_type(expected: &str) -> String {
+    match expected {
+        "f32" | "f64" => "a number".into(),
+        "u8" | "u16" | "u32" | "u64" | "u128" | "usize" => "a whole number >= 0".into(),
+        "i8" | "i16" | "i32" | "i64" | "i128" | "isize" => "a whole number".into(),
+        "a boolean" => "true or false".into(),
+        "a sequence" => "a list".into(),
+        "a map" => "a table".into(),
+        s if s.starts_with("struct ") => "a table".into(),
+        s if s.contains("variant") || s.starts_with("enum ") => "a name (a string)".into(),
+        s => s.into(),
+    }
+}
+
+/// A found value as a spec would write it.
+fn plain_actual(actual: &figment::error::Actual) -> String {
+    use figment::error::Actual;
+    match actual {
+        Actual::Bool(v) => v.to_string(),
+        Actual::Unsigned(v) => v.to_string(),
+        Actual::Signed(v) => v.to_string(),
+        Actual::Float(v) => v.to_string(),
+        Actual::Str(s) => format!("the string {s:?}"),
+        Actual::Seq => "a list".into(),
+        Actual::Map => "a table".into(),
+        other => other.to_string(),
     }
 }
 
@@ -78,37 +314,65 @@ pub struct Loaded {
     pub spec: Spec,
     /// The sweep points (one empty point without a sweep).
     pub points: Vec<Point>,
-    figment: Figment,
+    /// Things accepted but probably not meant: ignored variables and overrides, `--set`
+    /// values that a sweep or an override replaces.
+    pub warnings: Vec<String>,
+    layers: Layers,
 }
 
 /// The spec run by `dqaas run` without arguments.
 pub const QUICKSTART: &str = include_str!("../../experiments/quickstart.toml");
 
 /// Loads `path` (or, for `None`, the embedded quickstart) with its layers and `--set`
-/// overrides, and validates everything the jobs will need.
+/// overrides, and validates everything the jobs will need. Every error names this spec
+/// unless it is in this spec's own file.
 pub fn load(path: Option<&Path>, sets: &[String]) -> Result<Loaded, SpecError> {
-    let mut figment = Figment::from(Serialized::defaults(Spec::default()));
-    let file = match path {
+    let spec = path.map_or_else(|| PathBuf::from(QUICKSTART_NAME), Path::to_path_buf);
+    load_layers(path, sets).map_err(|mut e| {
+        e.spec.get_or_insert(spec);
+        e
+    })
+}
+
+fn load_layers(path: Option<&Path>, sets: &[String]) -> Result<Loaded, SpecError> {
+    let mut layers = Layers {
+        figment: Figment::new(),
+        origins: Vec::new(),
+        files: Vec::new(),
+        spec: path.map_or_else(|| PathBuf::from(QUICKSTART_NAME), Path::to_path_buf),
+    };
+    let defaults = toml::Value::try_from(Spec::default()).expect("the defaults serialise");
+    layers.merge(Origin::Defaults, None, defaults);
+    match path {
         Some(p) => {
-            for layer in extends_chain(p)? {
-                figment = figment.merge(Toml::file_exact(layer));
+            for (file, text) in extends_chain(p)? {
+                layers.figment = layers.figment.merge(Toml::file_exact(&file));
+                layers.files.push((file, text));
             }
-            p.to_path_buf()
         }
         None => {
-            figment = figment.merge(Toml::string(QUICKSTART));
-            PathBuf::from("<quickstart>")
+            layers.figment = layers.figment.merge(Toml::string(QUICKSTART));
+            layers
+                .files
+                .push((PathBuf::from(QUICKSTART_NAME), QUICKSTART.to_string()));
         }
-    };
-    figment = figment.merge(Env::prefixed("DQAAS_").split("__"));
+    }
+    let sections = spec_sections();
+    let mut warnings = ignored_env_vars(&sections);
+    layers.figment = layers.figment.merge(
+        Env::prefixed(ENV_PREFIX)
+            .split("__")
+            .filter(move |k| is_spec_key(k.as_str(), &sections)),
+    );
+    let mut set_keys = Vec::new();
     for set in sets {
         let (key, value) = parse_set(set)?;
-        figment = figment.merge(Serialized::default(&key, value));
+        layers.merge(Origin::Set(set.clone()), Some(&key), value);
+        set_keys.push((key, set));
     }
-    let spec: Spec = extract(&figment)?;
-    let in_file = |key: &str, message: String| SpecError::new(path, Some(key.to_string()), message);
+    let spec: Spec = layers.extract()?;
     if let Some((key, task)) = spec.task.foreign_tables().first() {
-        return Err(in_file(
+        return Err(layers.blame(
             key,
             format!(
                 "this table is for the task {}, but task.kind = {:?}",
@@ -119,42 +383,64 @@ pub fn load(path: Option<&Path>, sets: &[String]) -> Result<Loaded, SpecError> {
     }
     for (i, m) in spec.methods.iter().enumerate() {
         if MethodName::parse(m).is_none() {
-            let mut e = in_file("methods", format!("method {} is {m:?}, which does not exist; expected one of DQN, DQfD, DQfAD, DQAS, DQAAS", i + 1));
-            e.hint = nearest(m, &method_names()).map(|n| format!("did you mean {n:?}?"));
-            return Err(e);
+            let e = layers.blame("methods", format!("method {} is {m:?}, which does not exist; expected one of DQN, DQfD, DQfAD, DQAS, DQAAS", i + 1));
+            return Err(
+                e.with_hint(nearest(m, &method_names()).map(|n| format!("did you mean {n:?}?")))
+            );
         }
     }
     if spec.methods.is_empty() {
-        return Err(in_file(
+        return Err(layers.blame(
             "methods",
             "expected at least one method, found an empty list".into(),
         ));
     }
     for m in spec.overrides.keys() {
         if MethodName::parse(m).is_none() {
-            let mut e = in_file(
+            let e = layers.blame(
                 &format!("overrides.{m}"),
                 format!("overrides for {m:?}, which is not a method"),
             );
-            e.hint = nearest(m, &method_names()).map(|n| format!("did you mean [overrides.{n}]?"));
-            return Err(e);
+            return Err(e.with_hint(
+                nearest(m, &method_names()).map(|n| format!("did you mean [overrides.{n}]?")),
+            ));
+        }
+        if !spec.methods.contains(m) {
+            warnings.push(format!(
+                "[overrides.{m}] is ignored: {m} is not in `methods` ({}) of {}",
+                spec.methods.join(", "),
+                layers.spec.display()
+            ));
         }
     }
-    if spec.seeds.indices().is_empty() {
-        return Err(in_file("seeds", "expected at least one seed".into()));
+    let seeds = spec.seeds.indices();
+    if seeds.is_empty() {
+        return Err(layers.blame("seeds", "expected at least one seed".into()));
     }
-    if spec.name.is_empty() || spec.name.contains(['/', '\\']) {
-        return Err(in_file(
-            "name",
-            format!("expected a plain experiment name, found {:?}", spec.name),
+    if let Some(s) = seeds
+        .iter()
+        .enumerate()
+        .find_map(|(i, s)| seeds[..i].contains(s).then_some(s))
+    {
+        return Err(layers.blame(
+            "seeds",
+            format!("seed index {s} is listed twice; expected distinct seed indices (each is one job per method and sweep point)"),
         ));
     }
-    let points = points(&spec.sweep).map_err(|(key, msg)| in_file(&key, msg))?;
+    if !is_plain_name(&spec.name) {
+        return Err(layers.blame(
+            "name",
+            format!("expected a plain experiment name, one folder under --out, found {:?}", spec.name),
+        ).with_hint(Some("no `/`, `\\`, `.` or `..`, not absolute, and not `cache` (it holds the generated demonstrations)".into())));
+    }
+    let points = points(&spec.sweep).map_err(|(key, msg)| layers.blame(&key, msg))?;
+    warnings.extend(shadowed_sets(&set_keys, &points, &spec));
     let loaded = Loaded {
-        file,
+        file: layers.spec.clone(),
         spec,
         points,
-        figment,
+        warnings,
+        layers,
     };
     // Resolve every job's settings once now, so that errors surface before anything runs.
     for point in &loaded.points {
@@ -165,31 +451,122 @@ pub fn load(path: Option<&Path>, sets: &[String]) -> Result<Loaded, SpecError> {
     Ok(loaded)
 }
 
+/// Whether `name` is one plain folder name under `--out` (and not the demonstration cache).
+fn is_plain_name(name: &str) -> bool {
+    let mut parts = Path::new(name).components();
+    matches!(
+        (parts.next(), parts.next()),
+        (Some(std::path::Component::Normal(_)), None)
+    ) && !name.contains(['/', '\\'])
+        && name != "cache"
+}
+
+/// Warnings for `--set` keys that a sweep or a running method's override replaces.
+fn shadowed_sets(sets: &[(String, &String)], points: &[Point], spec: &Spec) -> Vec<String> {
+    let overlaps = |a: &str, b: &str| {
+        a == b || a.starts_with(&format!("{b}.")) || b.starts_with(&format!("{a}."))
+    };
+    let mut out = Vec::new();
+    for (key, set) in sets {
+        let swept = points
+            .iter()
+            .flat_map(|p| &p.assignments)
+            .map(|(k, _)| k)
+            .find(|k| overlaps(key, k));
+        if let Some(k) = swept {
+            out.push(format!(
+                "--set {set} has no effect: the [sweep] entry `{k}` sets it for every job (sweep values and overrides are applied after --set)"
+            ));
+        }
+        for m in &spec.methods {
+            let Some(over) = spec.overrides.get(m) else {
+                continue;
+            };
+            if let Some(k) = table_keys(over).into_iter().find(|k| overlaps(key, k)) {
+                out.push(format!(
+                    "--set {set} has no effect on {m}: [overrides.{m}] sets `{k}` (overrides are applied after --set)"
+                ));
+            }
+        }
+    }
+    out
+}
+
+/// The dotted paths of a table's values.
+fn table_keys(table: &toml::Table) -> Vec<String> {
+    table
+        .iter()
+        .flat_map(|(k, v)| match v {
+            toml::Value::Table(t) => table_keys(t)
+                .into_iter()
+                .map(|sub| format!("{k}.{sub}"))
+                .collect(),
+            _ => vec![k.clone()],
+        })
+        .collect()
+}
+
+/// The prefix of the environment variables that set spec keys.
+const ENV_PREFIX: &str = "DQAAS_";
+
+/// The top-level keys of a spec.
+fn spec_sections() -> Vec<String> {
+    let defaults = toml::Table::try_from(Spec::default()).expect("the defaults serialise");
+    defaults
+        .keys()
+        .cloned()
+        .chain(["extends".to_string()])
+        .collect()
+}
+
+/// Whether a `DQAAS_` variable (without the prefix, `__` or `.` between levels) names a
+/// spec key: its first level is a top-level key of a spec. Other `DQAAS_*` variables
+/// belong to someone else and are ignored.
+fn is_spec_key(var: &str, sections: &[String]) -> bool {
+    let first = var.split("__").next().unwrap_or("");
+    let first = first.split('.').next().unwrap_or("");
+    sections.iter().any(|s| s.eq_ignore_ascii_case(first))
+}
+
+/// Warnings for the `DQAAS_*` environment variables that are not spec keys.
+fn ignored_env_vars(sections: &[String]) -> Vec<String> {
+    std::env::vars_os()
+        .filter_map(|(k, _)| k.into_string().ok())
+        .filter(|k| {
+            k.strip_prefix(ENV_PREFIX)
+                .is_some_and(|rest| !is_spec_key(rest, sections))
+        })
+        .map(|k| {
+            format!(
+                "ignoring the environment variable {k}: not a spec key (spec keys are set by {ENV_PREFIX}<KEY> or {ENV_PREFIX}<SECTION>__<KEY>, e.g. DQAAS_TRAIN__LR=0.001)"
+            )
+        })
+        .collect()
+}
+
 impl Loaded {
     /// The settings of one job: the spec with the sweep point's values, then the
     /// method's overrides, validated.
     pub fn settings(&self, point: &Point, method: &str) -> Result<Settings, SpecError> {
-        let mut fig = self.figment.clone();
+        let mut layers = self.layers.clone();
         for (key, value) in &point.assignments {
-            fig = fig.merge(Serialized::default(key, value.clone()));
+            layers.merge(
+                Origin::Sweep(key.clone(), value.clone()),
+                Some(key),
+                value.clone(),
+            );
         }
         if let Some(over) = self.spec.overrides.get(method) {
-            fig = fig.merge(Serialized::defaults(over.clone()));
+            layers.merge(
+                Origin::Override(method.to_string()),
+                None,
+                toml::Value::Table(over.clone()),
+            );
         }
-        let spec: Spec = extract(&fig)?;
+        let spec: Spec = layers.extract()?;
         let settings = spec.settings();
         if let Some((key, expected, found)) = settings.check().into_iter().next() {
-            let source = if point.assignments.iter().any(|(k, _)| *k == key) {
-                format!(" (set by the sweep point {})", point.label())
-            } else {
-                String::new()
-            };
-            let file = (self.file.to_str() != Some("<quickstart>")).then_some(self.file.as_path());
-            return Err(SpecError::new(
-                file,
-                Some(key),
-                format!("expected {expected}, found {found}{source}"),
-            ));
+            return Err(layers.blame(&key, format!("expected {expected}, found {found}")));
         }
         Ok(settings)
     }
@@ -201,8 +578,9 @@ impl Loaded {
 }
 
 /// The files of the `extends` layers, bases first (in the order listed, each after its
-/// own bases), ending with `path`. A file reached twice is layered once, where first met.
-fn extends_chain(path: &Path) -> Result<Vec<PathBuf>, SpecError> {
+/// own bases), ending with `path`, each with its text. A file reached twice is layered
+/// once, where first met.
+fn extends_chain(path: &Path) -> Result<Vec<(PathBuf, String)>, SpecError> {
     let mut layers = Vec::new();
     collect_layers(path, &mut Vec::new(), &mut layers)?;
     Ok(layers)
@@ -212,13 +590,17 @@ fn extends_chain(path: &Path) -> Result<Vec<PathBuf>, SpecError> {
 fn collect_layers(
     file: &Path,
     ancestors: &mut Vec<PathBuf>,
-    layers: &mut Vec<PathBuf>,
+    layers: &mut Vec<(PathBuf, String)>,
 ) -> Result<(), SpecError> {
     let text = std::fs::read_to_string(file)
         .map_err(|e| SpecError::new(Some(file), None, format!("cannot read the spec: {e}")))?;
     let table: toml::Table = toml::from_str(&text).map_err(|e| syntax_error(file, &text, &e))?;
     ancestors.push(file.to_path_buf());
-    let bad = |message: String| SpecError::new(Some(file), Some("extends".into()), message);
+    let bad = |message: String| {
+        let mut e = SpecError::new(Some(file), Some("extends".into()), message);
+        e.at = locate(&text, &["extends"]);
+        e
+    };
     let bases: Vec<&str> = match table.get("extends") {
         None => Vec::new(),
         Some(toml::Value::String(p)) => vec![p.as_str()],
@@ -255,8 +637,8 @@ fn collect_layers(
         collect_layers(&next, ancestors, layers)?;
     }
     ancestors.pop();
-    if !layers.iter().any(|p| same_file(p, file)) {
-        layers.push(file.to_path_buf());
+    if !layers.iter().any(|(p, _)| same_file(p, file)) {
+        layers.push((file.to_path_buf(), text));
     }
     Ok(())
 }
@@ -269,14 +651,9 @@ fn same_file(a: &Path, b: &Path) -> bool {
 }
 
 fn syntax_error(file: &Path, text: &str, e: &toml::de::Error) -> SpecError {
-    let at = e.span().map(|s| line_col(text, s.start));
-    SpecError {
-        file: Some(file.to_path_buf()),
-        at,
-        key: None,
-        message: format!("invalid TOML: {}", e.message()),
-        hint: None,
-    }
+    let mut out = SpecError::new(Some(file), None, format!("invalid TOML: {}", e.message()));
+    out.at = e.span().map(|s| line_col(text, s.start));
+    out
 }
 
 fn line_col(text: &str, offset: usize) -> (usize, usize) {
@@ -291,7 +668,11 @@ fn line_col(text: &str, offset: usize) -> (usize, usize) {
 
 /// `key.path=value`, the value in TOML syntax (a bare word is taken as a string).
 fn parse_set(set: &str) -> Result<(String, toml::Value), SpecError> {
-    let bad = |m: String| SpecError::new(None, None, format!("--set {set:?}: {m}"));
+    let bad = |m: String| {
+        let mut e = SpecError::new(None, None, m);
+        e.origin = Some(format!("--set {set}"));
+        e
+    };
     let (key, raw) = set
         .split_once('=')
         .ok_or_else(|| bad("expected key.path=value".into()))?;
@@ -305,76 +686,6 @@ fn parse_set(set: &str) -> Result<(String, toml::Value), SpecError> {
         Err(_) => toml::Value::String(raw.to_string()),
     };
     Ok((key.to_string(), value))
-}
-
-/// Extracts a spec from layered providers, turning figment's error into a located one.
-fn extract(figment: &Figment) -> Result<Spec, SpecError> {
-    figment.extract::<Spec>().map_err(|err| {
-        let e = err
-            .into_iter()
-            .next()
-            .expect("an error has at least one entry");
-        let file = e
-            .metadata
-            .as_ref()
-            .and_then(|m| m.source.as_ref())
-            .and_then(|s| s.file_path())
-            .map(Path::to_path_buf);
-        let origin = e.metadata.as_ref().map(|m| m.name.to_string());
-        let mut key: Vec<String> = e.path.clone();
-        use figment::error::Kind;
-        let (message, hint) = match &e.kind {
-            Kind::UnknownField(field, _) if moved(&key, field).is_some() => {
-                let to = moved(&key, field).expect("checked");
-                if key.last() != Some(field) {
-                    key.push(field.clone());
-                }
-                (
-                    format!(
-                        "this key moved to `{to}` (task-specific keys live in their task's table)"
-                    ),
-                    Some(format!(
-                        "write it as `{to}`, e.g. under a `[task.chase]` header"
-                    )),
-                )
-            }
-            Kind::UnknownField(field, expected) => {
-                if key.last() != Some(field) {
-                    key.push(field.clone());
-                }
-                let names: Vec<String> = expected.iter().map(|s| s.to_string()).collect();
-                (
-                    format!("unknown key; expected one of: {}", names.join(", ")),
-                    nearest(field, &names).map(|n| format!("did you mean `{n}`?")),
-                )
-            }
-            Kind::UnknownVariant(found, expected) => {
-                let names: Vec<String> = expected.iter().map(|s| s.to_string()).collect();
-                (
-                    format!("expected one of {}, found {found:?}", names.join(", ")),
-                    nearest(found, &names).map(|n| format!("did you mean {n:?}?")),
-                )
-            }
-            Kind::InvalidType(actual, expected) => {
-                (format!("expected {expected}, found {actual}"), None)
-            }
-            Kind::InvalidValue(actual, expected) => {
-                (format!("expected {expected}, found {actual}"), None)
-            }
-            other => (other.to_string(), None),
-        };
-        let message = match (&file, origin) {
-            (None, Some(o)) if !o.contains("Serialized") => format!("{message} (from {o})"),
-            _ => message,
-        };
-        let mut out = SpecError::new(
-            file.as_deref(),
-            (!key.is_empty()).then(|| key.join(".")),
-            message,
-        );
-        out.hint = hint;
-        out
-    })
 }
 
 /// Keys of earlier dqaas versions that now live elsewhere: `(old, new)`.

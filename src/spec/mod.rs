@@ -19,7 +19,7 @@ use std::collections::BTreeMap;
 /// `extends`: one base spec, or several layered in order (e.g. a task base and a method
 /// base, like pymarl's `config/envs` + `config/algs`), each path relative to its file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(untagged)]
+#[serde(untagged, expecting = "a spec file path or a list of them")]
 pub enum Extends {
     /// One base spec.
     One(String),
@@ -39,7 +39,10 @@ impl Extends {
 
 /// `seeds`: a count (`5` = seed indices 0..5) or an explicit list.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(untagged)]
+#[serde(
+    untagged,
+    expecting = "a seed count (a whole number >= 1) or a list of seed indices (whole numbers >= 0)"
+)]
 pub enum Seeds {
     /// Seed indices `0..n`.
     Count(usize),

@@ -61,12 +61,37 @@ fn axes(
     Ok(())
 }
 
+/// Checks that no key of `axes` is in `seen` (then adds them): a quoted `"loss.sup"`, a
+/// nested `[sweep.loss]` table's `sup` and `--set sweep.loss.sup=...` are the same key, and
+/// giving it twice would cross the key with itself.
+fn once_each(
+    axes: &[(String, Vec<toml::Value>)],
+    table: &str,
+    seen: &mut Vec<String>,
+) -> Result<(), (String, String)> {
+    for (key, _) in axes {
+        if seen.contains(key) {
+            return Err((
+                format!("{table}.{key}"),
+                format!(
+                    "the sweep key `{key}` is given twice (a quoted \"{key}\", a nested table, \
+                     a [[sweep.zip]] group or --set sweep.{key}=... all name it); give its values once"
+                ),
+            ));
+        }
+        seen.push(key.clone());
+    }
+    Ok(())
+}
+
 /// All points of a `[sweep]` table (one empty point when there is none).
 pub fn points(sweep: &toml::Table) -> Result<Vec<Point>, (String, String)> {
     let mut rest = sweep.clone();
     let zip = rest.remove("zip");
     let mut grid = Vec::new();
     axes("", &rest, &mut grid)?;
+    let mut seen: Vec<String> = Vec::new();
+    once_each(&grid, "sweep", &mut seen)?;
     // Every axis is a list of assignment sets; a plain list gives one assignment each.
     let mut sets: Vec<Vec<Vec<(String, toml::Value)>>> = grid
         .into_iter()
@@ -88,6 +113,7 @@ pub fn points(sweep: &toml::Table) -> Result<Vec<Point>, (String, String)> {
             })?;
             let mut lists = Vec::new();
             axes("", table, &mut lists)?;
+            once_each(&lists, "sweep.zip", &mut seen)?;
             let len = lists.first().map_or(0, |l| l.1.len());
             if let Some((k, l)) = lists.iter().find(|l| l.1.len() != len) {
                 return Err((
@@ -160,5 +186,20 @@ mod tests {
         assert_eq!(points(&toml::Table::new()).unwrap(), vec![Point::default()]);
         let t: toml::Table = toml::from_str("[[zip]]\na = [1, 2]\nb = [1]\n").unwrap();
         assert!(points(&t).unwrap_err().1.contains("equal length"));
+    }
+
+    #[test]
+    fn a_key_given_twice_in_any_spelling_is_an_error() {
+        for text in [
+            "\"loss.sup\" = [1.0]\n[loss]\nsup = [2.0]\n",
+            "\"loss.sup\" = [1.0]\n[[zip]]\n\"loss.sup\" = [2.0]\n",
+        ] {
+            let t: toml::Table = toml::from_str(text).unwrap();
+            let (key, msg) = points(&t).unwrap_err();
+            assert!(
+                key.ends_with("loss.sup") && msg.contains("given twice"),
+                "{key}: {msg}"
+            );
+        }
     }
 }
