@@ -46,7 +46,9 @@ fn update(c: &mut Criterion) {
 fn demo_load(c: &mut Criterion) {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("demos.dqd");
-    let data = record_demos(&ChaseSpec::default(), 500, 0).unwrap().data;
+    let data = record_demos(&ChaseSpec::default(), 500, 0, &mut |_| {})
+        .unwrap()
+        .data;
     format::save(&data, &path).unwrap();
     c.bench_function("demos/load_500_episodes", |b| {
         b.iter_batched(

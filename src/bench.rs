@@ -234,7 +234,7 @@ pub fn parallel_jobs() -> anyhow::Result<(f64, f64)> {
         checkpoints: dir.path().join(format!("ckpt-{k}")),
     };
     // Generate the shared demonstrations before timing.
-    crate::runner::job::demonstrations(&pick[0].settings, &paths(0).demo_cache)?;
+    crate::runner::job::demonstrations(&pick[0].settings, &paths(0).demo_cache, &mut |_| {})?;
     let t = Instant::now();
     for (k, j) in pick.iter().enumerate() {
         run_job(j, &paths(k), &mut |_| {});

@@ -58,7 +58,7 @@ fn main() -> ExitCode {
         Command::Bench(args) => cli::bench::run(args),
     };
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(()) | Err(cli::CliError::Closed) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::from(e.exit_code())

@@ -19,7 +19,7 @@ fn chase_task(data: &dqaas::demo::Dataset) -> Task<'_, Chase> {
 
 /// Scripted chase demonstrations, split as the paper does.
 fn scripted_demos(episodes: usize, seed: u64) -> dqaas::demo::Dataset {
-    record_demos(&ChaseSpec::default(), episodes, seed)
+    record_demos(&ChaseSpec::default(), episodes, seed, &mut |_| {})
         .unwrap()
         .data
 }
@@ -280,9 +280,13 @@ fn a_diverging_loss_stops_the_job_naming_phase_step_and_term() {
 fn learning_from_scratch_waits_for_the_first_finished_episode() {
     // No demonstrations: the replay is empty until an episode ends, whatever the seed.
     for seed in 0..6 {
-        let (_, out) =
-            dqaas::tasks::chase::learned::train_chase_expert(ChaseConfig::default(), 64, seed)
-                .unwrap();
+        let (_, out) = dqaas::tasks::chase::learned::train_chase_expert(
+            ChaseConfig::default(),
+            64,
+            seed,
+            &mut |_| {},
+        )
+        .unwrap();
         assert_eq!(out.checkpoints.len(), 2, "seed {seed}");
     }
 }

@@ -35,46 +35,46 @@ pub fn run(args: Args) -> CliResult {
         Target::Env => {
             let sps = env_steps_per_s(args.seconds);
             if args.json {
-                println!("{}", serde_json::json!({ "steps_per_s": sps }));
+                outln!("{}", serde_json::json!({ "steps_per_s": sps }))?;
             } else {
-                println!("chase 2vs1: {sps:.0} steps/s on one thread");
+                outln!("chase 2vs1: {sps:.0} steps/s on one thread")?;
             }
         }
         Target::Dtw => {
             let (n, m, d) = (150, 150, 6);
             let us = dtw_us_per_call(n, m, d, args.seconds);
             if args.json {
-                println!(
+                outln!(
                     "{}",
                     serde_json::json!({ "us_per_call": us, "n": n, "m": m, "d": d })
-                );
+                )?;
             } else {
-                println!("DTW {n} x {m} x {d} (matrix + alignment): {us:.2} us per call");
+                outln!("DTW {n} x {m} x {d} (matrix + alignment): {us:.2} us per call")?;
             }
         }
         Target::Update => {
             let episodes = update_ms(32 * 150, args.seconds);
             let transitions = update_ms(32, args.seconds);
             if args.json {
-                println!(
+                outln!(
                     "{}",
                     serde_json::json!({ "episode_batch_ms": episodes, "transition_batch_ms": transitions })
-                );
+                )?;
             } else {
-                println!("update of 2 agents, 32 episodes x 150 steps: {episodes:.2} ms");
-                println!("update of 2 agents, 32 transitions: {transitions:.3} ms");
+                outln!("update of 2 agents, 32 episodes x 150 steps: {episodes:.2} ms")?;
+                outln!("update of 2 agents, 32 transitions: {transitions:.3} ms")?;
             }
         }
         Target::Parallel => {
             let (serial, parallel) = parallel_jobs()?;
             let speedup = serial / parallel;
             if args.json {
-                println!(
+                outln!(
                     "{}",
                     serde_json::json!({ "serial_s": serial, "parallel_s": parallel, "speedup": speedup })
-                );
+                )?;
             } else {
-                println!("2 jobs one after the other: {serial:.2} s; on 2 threads: {parallel:.2} s; speed-up {speedup:.2}");
+                outln!("2 jobs one after the other: {serial:.2} s; on 2 threads: {parallel:.2} s; speed-up {speedup:.2}")?;
             }
         }
     }

@@ -14,7 +14,7 @@ pub struct CheckArgs {
 pub fn check(args: CheckArgs) -> CliResult {
     let (loaded, jobs) = args.spec.jobs()?;
     for l in &loaded {
-        println!("# {} (resolved)\n{}", l.file.display(), l.to_toml());
+        outln!("# {} (resolved)\n{}", l.file.display(), l.to_toml())?;
     }
     eprintln!("ok: {} jobs", jobs.len());
     Ok(())
@@ -34,20 +34,20 @@ pub struct PlanArgs {
 pub fn plan(args: PlanArgs) -> CliResult {
     let (_, jobs) = args.spec.jobs()?;
     if args.json {
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&jobs).expect("serialises")
-        );
+        )?;
         return Ok(());
     }
     for j in &jobs {
-        println!(
+        outln!(
             "{}  {:<12} seed {:<3} {}",
             j.id,
             j.experiment,
             j.seed_index,
             j.row_label()
-        );
+        )?;
     }
     eprintln!("{} jobs", jobs.len());
     Ok(())

@@ -58,7 +58,7 @@ pub fn run(cmd: Command) -> CliResult {
         Command::Chase(args) => args,
         Command::Info { file } => {
             let data = format::load(&file).map_err(|e| CliError::Input(e.to_string()))?;
-            println!(
+            outln!(
                 "{}: {} episodes, task {}, expert {}, seed {}, written by dqaas {}",
                 file.display(),
                 data.episodes.len(),
@@ -66,9 +66,9 @@ pub fn run(cmd: Command) -> CliResult {
                 data.meta.expert,
                 data.meta.seed,
                 data.meta.dqaas_version
-            );
-            println!("source environment: {}", data.meta.env);
-            summarise(&data);
+            )?;
+            outln!("source environment: {}", data.meta.env)?;
+            summarise(&data)?;
             return Ok(());
         }
     };
@@ -92,22 +92,22 @@ pub fn run(cmd: Command) -> CliResult {
     SplitSizes::paper(args.episodes)
         .check(args.episodes)
         .map_err(|e| CliError::Input(format!("--episodes {}: {e}", args.episodes)))?;
-    let recorded = record_demos(&spec, args.episodes, args.seed)?;
+    let recorded = record_demos(&spec, args.episodes, args.seed, &mut |n| eprintln!("{n}"))?;
     if let Some((expert, out)) = &recorded.expert {
         let final_eval = out.checkpoints.last().expect("a final checkpoint");
-        println!(
+        outln!(
             "trained the DQN expert for {} steps ({} updates) in {:.1} s: greedy capture rate {:.2} on {} random initial states",
             args.expert_steps,
             out.updates,
             out.timings.total,
             final_eval.reward,
             final_eval.episodes
-        );
+        )?;
         expert.save(&path)?;
     }
     let data = recorded.data;
     format::save(&data, &path).map_err(|e| CliError::Failed(e.into()))?;
-    println!(
+    outln!(
         "wrote {} ({} episodes by the {} expert in {:.2} s; ratio {}; seed {})",
         path.display(),
         data.episodes.len(),
@@ -115,13 +115,12 @@ pub fn run(cmd: Command) -> CliResult {
         t.elapsed().as_secs_f64(),
         args.ratio,
         args.seed
-    );
-    summarise(&data);
-    Ok(())
+    )?;
+    summarise(&data)
 }
 
 /// Prints the success rate of the learning team, the mean length and the split.
-fn summarise(data: &dqaas::demo::Dataset) {
+fn summarise(data: &dqaas::demo::Dataset) -> CliResult {
     let s = &data.split;
     let (rate, learners) = match TaskKind::parse(&data.meta.task).map(TaskKind::info) {
         Some(info) => (
@@ -134,7 +133,7 @@ fn summarise(data: &dqaas::demo::Dataset) {
         ),
         None => ("success rate unknown (unknown task)".into(), "?".into()),
     };
-    println!(
+    outln!(
         "{rate} (of the {learners}), mean length {:.1} steps; split: pre-training {}/{}/{}, target train {}, target test {}",
         data.mean_len(),
         s.pretrain_train.len(),
@@ -142,5 +141,6 @@ fn summarise(data: &dqaas::demo::Dataset) {
         s.pretrain_test.len(),
         s.target_train.len(),
         s.target_test.len()
-    );
+    )?;
+    Ok(())
 }

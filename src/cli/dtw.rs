@@ -36,18 +36,18 @@ pub fn run(args: Args) -> CliResult {
     let al = align(a.series(), b.series(), Window::from_option(args.window));
     if args.json {
         let out = serde_json::json!({"distance": al.distance, "alignment": al.indices});
-        println!("{out}");
+        outln!("{out}")?;
     } else {
-        println!("distance: {}", al.distance);
-        println!(
+        outln!("distance: {}", al.distance)?;
+        outln!(
             "alignment ({} rows of {} onto {} rows of {}):",
             a.len(),
             args.a.display(),
             b.len(),
             args.b.display()
-        );
+        )?;
         let cells: Vec<String> = al.indices.iter().map(|j| j.to_string()).collect();
-        println!("{}", cells.join(" "));
+        outln!("{}", cells.join(" "))?;
     }
     Ok(())
 }

@@ -33,7 +33,7 @@ pub fn run(args: Args) -> CliResult {
     let files = dqaas::report::plot::plot(&args.dir, &opts)
         .map_err(|e| CliError::Input(format!("{e:#}")))?;
     for f in files {
-        println!("wrote {}", f.display());
+        outln!("wrote {}", f.display())?;
     }
     Ok(())
 }

@@ -43,6 +43,7 @@ impl Args {
 /// Runs every job, writes the reports and prints each experiment's table.
 pub fn run(args: Args) -> CliResult {
     let (loaded, jobs) = args.spec.jobs()?;
+    super::interrupt::explain_on_interrupt(args.out.clone());
     let opts = RunOptions {
         jobs: args
             .jobs
@@ -55,7 +56,7 @@ pub fn run(args: Args) -> CliResult {
     for l in &loaded {
         let store = Store::new(&args.out, &l.spec.name);
         let table = write_reports(&store)?;
-        println!("\n{} ({}):\n\n{table}", l.spec.name, store.dir.display());
+        outln!("\n{} ({}):\n\n{table}", l.spec.name, store.dir.display())?;
     }
     eprintln!(
         "{} jobs run, {} skipped, {} failed in {:.1} s",

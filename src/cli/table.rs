@@ -18,6 +18,6 @@ pub fn run(args: Args) -> CliResult {
         dir: args.dir.clone(),
     };
     let table = write_reports(&store).map_err(|e| CliError::Input(format!("{e:#}")))?;
-    print!("{table}");
+    out!("{table}")?;
     Ok(())
 }

@@ -158,6 +158,8 @@ pub struct Trainer<'a, E> {
     updates: usize,
     steps: usize,
     timings: Timings,
+    /// Called every so many target steps, with the steps done and the total.
+    progress: Option<(usize, &'a mut dyn FnMut(usize, usize))>,
 }
 
 impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
@@ -209,7 +211,14 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
             updates: 0,
             steps: 0,
             timings: Timings::default(),
+            progress: None,
         }
+    }
+
+    /// Calls `f(steps, target_steps)` whenever target training passes a multiple of
+    /// `every` steps (and at its end), e.g. for progress lines; it changes no numbers.
+    pub fn on_progress(&mut self, every: usize, f: &'a mut dyn FnMut(usize, usize)) {
+        self.progress = Some((every.max(1), f));
     }
 
     /// The learning agents' current networks.
@@ -454,6 +463,12 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
             self.choose_actions(&slots, &mut joint);
             self.step_slots(&mut slots, &joint, active);
             pending += active;
+            if let Some((every, f)) = self.progress.as_mut() {
+                let (now, before) = (self.steps, self.steps - active);
+                if now / *every > before / *every || now == self.cfg.target_steps {
+                    f(now, self.cfg.target_steps);
+                }
+            }
             // Without demonstrations the buffer fills only as episodes end: updates wait.
             while pending >= every && self.replay.transitions() > 0 {
                 pending -= every;

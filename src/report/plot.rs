@@ -15,7 +15,7 @@ use crate::learn::acting::inputs_by_agent;
 use crate::learn::dq::method::MethodName;
 use crate::learn::eval::{rollouts, EvalMetrics};
 use crate::report::{by_step, groups, Stat};
-use crate::runner::job::{row_label, JobResult};
+use crate::runner::job::{note_on_stderr, row_label, JobResult};
 use crate::runner::store::Store;
 use crate::tasks::{with_task, TaskDef, TaskInfo, Visit};
 use anyhow::anyhow;
@@ -231,7 +231,8 @@ impl Visit for Panels<'_> {
 
     fn visit<T: TaskDef>(self, task: &T) -> Self::Out {
         let settings = &self.jobs[0].config.settings;
-        let (data, demo_file) = task.demonstrations(&settings.demos, self.cache)?;
+        let (data, demo_file) =
+            task.demonstrations(&settings.demos, self.cache, &mut note_on_stderr)?;
         let tests = &data.split.target_test;
         let episode = self.episode;
         let point = &self.jobs[0].config.point;

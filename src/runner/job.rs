@@ -115,9 +115,18 @@ pub struct JobPaths {
 }
 
 /// The demonstrations of a job and the file they live in: the spec's file, or a cached
-/// dataset generated once per configuration.
-pub fn demonstrations(s: &Settings, cache: &Path) -> anyhow::Result<(Dataset, PathBuf)> {
-    crate::tasks::demonstrations(&s.task, &s.demos, cache)
+/// dataset generated once per configuration (telling `note` how that goes).
+pub fn demonstrations(
+    s: &Settings,
+    cache: &Path,
+    note: &mut dyn FnMut(&str),
+) -> anyhow::Result<(Dataset, PathBuf)> {
+    crate::tasks::demonstrations(&s.task, &s.demos, cache, note)
+}
+
+/// Prints a progress note of a long step on stderr, beside the jobs' progress lines.
+pub fn note_on_stderr(line: &str) {
+    eprintln!("{line}");
 }
 
 /// Runs one job to its result; failures become a `failed` result, never a panic.
@@ -196,7 +205,10 @@ impl Visit for Train<'_, '_> {
 
     fn visit<T: TaskDef>(self, task: &T) -> Self::Out {
         let (job, s) = (self.job, &self.job.settings);
-        let (data, demo_file) = task.demonstrations(&s.demos, &self.paths.demo_cache)?;
+        // `dqaas run` generates the demonstrations before the jobs; a lone `dqaas job`
+        // worker may have to, and its log should say so.
+        let (data, demo_file) =
+            task.demonstrations(&s.demos, &self.paths.demo_cache, &mut note_on_stderr)?;
         let target = task.target(&data, &demo_file)?;
         let learner = LearnerConfig {
             train: s.train.clone(),

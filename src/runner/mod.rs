@@ -116,13 +116,14 @@ pub fn run(jobs: &[JobConfig], opts: &RunOptions) -> anyhow::Result<RunSummary> 
             todo.push((j, store));
         }
     }
+    progress::TALLY.start(todo.len(), summary.skipped);
     // Generate each distinct demonstration set once, before jobs share it.
     let mut seen = std::collections::BTreeSet::new();
     for (j, _) in &todo {
         let key =
             serde_json::to_string(&(&j.settings.task, &j.settings.demos)).expect("serialises");
         if seen.insert(key) {
-            job::demonstrations(&j.settings, &cache)?;
+            job::demonstrations(&j.settings, &cache, &mut job::note_on_stderr)?;
         }
     }
     let progress = progress::Progress::new(todo.len(), summary.skipped);

@@ -5,6 +5,39 @@ use super::job::{JobConfig, JobResult};
 use crate::learn::eval::EvalMetrics;
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// How far the current run is, for a signal handler (which can reach only statics).
+pub struct Tally {
+    total: AtomicUsize,
+    finished: AtomicUsize,
+    skipped: AtomicUsize,
+}
+
+/// The tally of this process's run.
+pub static TALLY: Tally = Tally {
+    total: AtomicUsize::new(0),
+    finished: AtomicUsize::new(0),
+    skipped: AtomicUsize::new(0),
+};
+
+impl Tally {
+    /// `(jobs to run, finished so far, skipped as already finished)`.
+    pub fn snapshot(&self) -> (usize, usize, usize) {
+        (
+            self.total.load(Ordering::Relaxed),
+            self.finished.load(Ordering::Relaxed),
+            self.skipped.load(Ordering::Relaxed),
+        )
+    }
+
+    /// A run of `total` jobs starts, `skipped` more already finished.
+    pub fn start(&self, total: usize, skipped: usize) {
+        self.total.store(total, Ordering::Relaxed);
+        self.finished.store(0, Ordering::Relaxed);
+        self.skipped.store(skipped, Ordering::Relaxed);
+    }
+}
 
 /// Progress of a whole run.
 pub struct Progress {
@@ -72,10 +105,11 @@ impl Progress {
             .iter()
             .map(|c| {
                 format!(
-                    "@{}: reward {:.2} dtw {}",
+                    "@{}: reward {:.2} dtw {} ({} held-out episodes)",
                     c.step,
                     c.reward,
-                    c.dtw.map_or("-".into(), |d| format!("{d:.2}"))
+                    c.dtw.map_or("-".into(), |d| format!("{d:.2}")),
+                    c.episodes
                 )
             })
             .collect();
@@ -100,6 +134,7 @@ impl Progress {
         if let Some(o) = &self.overall {
             o.inc(1);
         }
+        TALLY.finished.fetch_add(1, Ordering::Relaxed);
     }
 }
 

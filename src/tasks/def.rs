@@ -56,8 +56,14 @@ pub trait TaskDef {
     fn info(&self) -> TaskInfo;
 
     /// The demonstrations and the file they live in: `demos.path`, or a dataset generated
-    /// once per configuration under `cache`.
-    fn demonstrations(&self, demos: &DemoSpec, cache: &Path) -> anyhow::Result<(Dataset, PathBuf)>;
+    /// once per configuration under `cache`, telling `note` what takes long as it goes (one
+    /// line at a time: generating, an expert's training progress, recording).
+    fn demonstrations(
+        &self,
+        demos: &DemoSpec,
+        cache: &Path,
+        note: &mut dyn FnMut(&str),
+    ) -> anyhow::Result<(Dataset, PathBuf)>;
 
     /// The target-training task: the target environment, the learners, the fixed policy of
     /// the others (which may live beside `demo_file`) and the demonstrations `data`.

@@ -105,13 +105,14 @@ pub fn demonstrations(
     task: &TaskSpec,
     demos: &DemoSpec,
     cache: &Path,
+    note: &mut dyn FnMut(&str),
 ) -> anyhow::Result<(Dataset, PathBuf)> {
-    struct Demos<'a>(&'a DemoSpec, &'a Path);
-    impl Visit for Demos<'_> {
+    struct Demos<'a, 'b>(&'a DemoSpec, &'a Path, &'b mut dyn FnMut(&str));
+    impl Visit for Demos<'_, '_> {
         type Out = anyhow::Result<(Dataset, PathBuf)>;
         fn visit<T: TaskDef>(self, task: &T) -> Self::Out {
-            task.demonstrations(self.0, self.1)
+            task.demonstrations(self.0, self.1, self.2)
         }
     }
-    with_task(task, Demos(demos, cache))
+    with_task(task, Demos(demos, cache, note))
 }

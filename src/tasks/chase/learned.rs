@@ -72,11 +72,13 @@ impl Policy<Chase> for LearnedChase {
 }
 
 /// Trains the chase expert: independent Double DQNs for both predators and the prey in
-/// the source environment `cfg`, from random initial states, for `steps` steps.
+/// the source environment `cfg`, from random initial states, for `steps` steps; `note`
+/// hears a progress line every tenth of them.
 pub fn train_chase_expert(
     cfg: ChaseConfig,
     steps: usize,
     seed: u64,
+    note: &mut dyn FnMut(&str),
 ) -> anyhow::Result<(LearnedChase, TrainOutcome)> {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
     let env = Chase::new(cfg);
@@ -102,7 +104,16 @@ pub fn train_chase_expert(
         ..LearnerConfig::default()
     };
     let method = Method::new(MethodName::Dqn, LossWeights::default());
+    let start = std::time::Instant::now();
+    let mut report = |done: usize, total: usize| {
+        note(&format!(
+            "  DQN expert: {done}/{total} training steps ({:.0}%) in {:.0} s",
+            100.0 * done as f64 / total.max(1) as f64,
+            start.elapsed().as_secs_f64()
+        ))
+    };
     let mut trainer = Trainer::new(config, method, task, seed);
+    trainer.on_progress(steps.div_ceil(10), &mut report);
     let out = trainer.run(&mut |_, _| {})?;
     Ok((LearnedChase::new(trainer.networks().clone()), out))
 }

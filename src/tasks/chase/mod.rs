@@ -139,8 +139,14 @@ pub struct Recorded {
 
 /// Records `episodes` chase demonstrations in the environment of mobility `ratio` (time
 /// limit `max_steps`) by the `expert` (the DQN one trained for `expert_steps` first),
-/// from initial states drawn with `seed`, split as the paper does.
-pub fn record_demos(spec: &ChaseSpec, episodes: usize, seed: u64) -> anyhow::Result<Recorded> {
+/// from initial states drawn with `seed`, split as the paper does; `note` hears how the
+/// expert's training goes.
+pub fn record_demos(
+    spec: &ChaseSpec,
+    episodes: usize,
+    seed: u64,
+    note: &mut dyn FnMut(&str),
+) -> anyhow::Result<Recorded> {
     let cfg = spec.env(spec.source_ratio);
     let sizes = SplitSizes::paper(episodes);
     let bad_count = |e: String| anyhow::anyhow!("demos.episodes = {episodes}: {e}");
@@ -154,7 +160,10 @@ pub fn record_demos(spec: &ChaseSpec, episodes: usize, seed: u64) -> anyhow::Res
             (data.map_err(bad_count)?, None)
         }
         ExpertKind::Dqn => {
-            let (mut expert, outcome) = train_chase_expert(cfg, spec.expert_steps, seed)?;
+            let (mut expert, outcome) = train_chase_expert(cfg, spec.expert_steps, seed, note)?;
+            note(&format!(
+                "recording {episodes} episodes with the trained expert"
+            ));
             let name = format!("dqn ({} steps)", spec.expert_steps);
             let meta = ("chase_2vs1", env_json, name.as_str());
             let data = record(&mut env, &mut expert, meta, episodes, sizes, seed);
@@ -171,7 +180,12 @@ impl TaskDef for ChaseTask {
         info()
     }
 
-    fn demonstrations(&self, demos: &DemoSpec, cache: &Path) -> anyhow::Result<(Dataset, PathBuf)> {
+    fn demonstrations(
+        &self,
+        demos: &DemoSpec,
+        cache: &Path,
+        note: &mut dyn FnMut(&str),
+    ) -> anyhow::Result<(Dataset, PathBuf)> {
         if let Some(given) = given_demonstrations(demos) {
             return given;
         }
@@ -183,11 +197,27 @@ impl TaskDef for ChaseTask {
                 return Ok((d, path));
             }
         }
-        let recorded = record_demos(&self.spec, demos.episodes, demos.seed)?;
+        let s = &self.spec;
+        let expert = match s.expert {
+            ExpertKind::Scripted => "the scripted expert".to_string(),
+            ExpertKind::Dqn => format!("a DQN expert trained for {} steps first", s.expert_steps),
+        };
+        note(&format!(
+            "generating demonstrations: {} chase episodes at ratio {} by {expert} (once; cached as {})",
+            demos.episodes,
+            s.source_ratio,
+            path.display()
+        ));
+        let t = std::time::Instant::now();
+        let recorded = record_demos(s, demos.episodes, demos.seed, note)?;
         if let Some((expert, _)) = &recorded.expert {
             expert.save(&path)?;
         }
         format::save(&recorded.data, &path)?;
+        note(&format!(
+            "demonstrations ready in {:.1} s",
+            t.elapsed().as_secs_f64()
+        ));
         Ok((recorded.data, path))
     }
 
