@@ -349,3 +349,60 @@ fn ad_hoc_results_are_ignored_by_git_and_committed_ones_are_not() {
     assert_eq!(ignored("results/chase_2vs1/table.md"), Some(1));
     assert_eq!(ignored("results/ablation_mobility/summary.json"), Some(1));
 }
+
+/// The x coordinate of the SVG text element whose content is `label`.
+fn text_x(svg: &str, label: &str) -> f64 {
+    let at = svg
+        .find(&format!("\n{label}\n</text>"))
+        .unwrap_or_else(|| panic!("no text {label:?}"));
+    let open = svg[..at].rfind("<text x=\"").expect("a text element") + 9;
+    let end = open + svg[open..].find('"').unwrap();
+    svg[open..end].parse().unwrap()
+}
+
+#[test]
+fn figures_have_axis_labels_captions_and_legends_beside_the_data() {
+    let dir = tempfile::tempdir().unwrap();
+    spec(
+        dir.path(),
+        "fig.toml",
+        "name = \"fig\"\nmethods = [\"DQfD\", \"DQAAS\"]\nseeds = 2\n[demos]\nepisodes = 40\n\
+         [train]\npretrain_updates = 10\ntarget_steps = 400\neval_every = 400\ncurve_every = 200\nparallel_envs = 4\n",
+    );
+    let out = dqaas(dir.path(), &["run", "fig.toml", "--out", "r"], &[]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let out = dqaas(dir.path(), &["plot", "r/fig"], &[]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let read = |f: &str| std::fs::read_to_string(dir.path().join("r/fig/figures").join(f)).unwrap();
+    let (traj, curves) = (read("trajectories.svg"), read("curves.svg"));
+    for expected in [
+        "x (arena units)",
+        "y (arena units)",
+        "Q-value",
+        "Held-out initial state 0 of",
+        "(of 2 seeds)",
+        "target step 400",
+    ] {
+        assert!(traj.contains(expected), "trajectories: no {expected:?}");
+    }
+    for expected in [
+        "target steps",
+        "reward (capture rate)",
+        "DTW distance",
+        "Mean ± standard error over 2 seeds",
+        "target step 400",
+    ] {
+        assert!(curves.contains(expected), "curves: no {expected:?}");
+    }
+    // The curves' legend stands right of both panels (the figure is 1450 wide, the
+    // panels end at 1200); the agents' legend is above the panels' titles.
+    assert!(text_x(&curves, "DQAAS") > 1200.0);
+    let title_y = |svg: &str, title: &str| {
+        let at = svg.find(title).unwrap();
+        let open = svg[..at].rfind(" y=\"").unwrap() + 4;
+        svg[open..open + svg[open..].find('"').unwrap()]
+            .parse::<f64>()
+            .unwrap()
+    };
+    assert!(title_y(&traj, "\nprey\n") < title_y(&traj, "Demonstration (source"));
+}

@@ -74,6 +74,8 @@ struct Panel {
 struct Figure {
     info: TaskInfo,
     panels: Vec<Panel>,
+    /// What the models are and where they are evaluated, printed under the figure.
+    caption: String,
 }
 
 /// What the trajectory figure shows.
@@ -107,12 +109,15 @@ pub fn plot(dir: &Path, opts: &PlotOptions) -> anyhow::Result<Vec<PathBuf>> {
     std::fs::create_dir_all(&out)?;
     let mut files = Vec::new();
     let figure = trajectory_panels(dir, &results, opts)?;
-    let curves = curve_series(&results);
-    let reward = results[0].config.settings.task.kind.info().reward;
+    let curves = CurveFigure {
+        rows: curve_series(&results),
+        reward: results[0].config.settings.task.kind.info().reward,
+        caption: curve_caption(&results),
+    };
     for ext in ["svg", "png"] {
         let traj = out.join(format!("trajectories.{ext}"));
         let curve = out.join(format!("curves.{ext}"));
-        let (tw, th, cw, ch) = (1500, 900, 1200, 500);
+        let (tw, th, cw, ch) = (1500, 980, 1450, 540);
         if ext == "svg" {
             draw_trajectories(
                 SVGBackend::new(&traj, (tw, th)).into_drawing_area(),
@@ -121,7 +126,6 @@ pub fn plot(dir: &Path, opts: &PlotOptions) -> anyhow::Result<Vec<PathBuf>> {
             draw_curves(
                 SVGBackend::new(&curve, (cw, ch)).into_drawing_area(),
                 &curves,
-                reward,
             )?;
         } else {
             draw_trajectories(
@@ -131,7 +135,6 @@ pub fn plot(dir: &Path, opts: &PlotOptions) -> anyhow::Result<Vec<PathBuf>> {
             draw_curves(
                 BitMapBackend::new(&curve, (cw, ch)).into_drawing_area(),
                 &curves,
-                reward,
             )?;
         }
         files.push(traj);
@@ -207,6 +210,7 @@ fn trajectory_panels(
         .unwrap_or(Path::new("."))
         .join("cache")
         .join("demos");
+    let seeds = seed_count(results.iter().filter(|r| r.config.point == point));
     with_task(
         &jobs[0].config.settings.task,
         Panels {
@@ -214,6 +218,7 @@ fn trajectory_panels(
             jobs,
             episode: opts.episode,
             cache: &cache,
+            seeds,
         },
     )
 }
@@ -224,6 +229,8 @@ struct Panels<'a> {
     jobs: Vec<&'a JobResult>,
     episode: usize,
     cache: &'a Path,
+    /// Seeds at the figure's sweep point, for the caption.
+    seeds: usize,
 }
 
 impl Visit for Panels<'_> {
@@ -305,9 +312,37 @@ impl Visit for Panels<'_> {
                 q: Some(q),
             });
         }
+        // The models usually share their seed index and checkpoint: say each value once.
+        let distinct = |values: Vec<usize>| {
+            let set: std::collections::BTreeSet<usize> = values.into_iter().collect();
+            set.iter()
+                .map(usize::to_string)
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let seeds = distinct(
+            self.jobs
+                .iter()
+                .map(|j| j.config.seed_index as usize)
+                .collect(),
+        );
+        let steps = distinct(
+            self.jobs
+                .iter()
+                .map(|j| j.checkpoints.last().map_or(0, |c| c.step))
+                .collect(),
+        );
+        let caption = format!(
+            "Held-out initial state {episode} of {} (--episode). Models: the jobs of seed index {seeds} \
+             (of {} seeds), networks of the last checkpoint (target step {steps}), played greedily in \
+             the target environment.",
+            tests.len(),
+            self.seeds,
+        );
         Ok(Figure {
             info: task.info(),
             panels,
+            caption,
         })
     }
 }
@@ -327,39 +362,95 @@ fn wrap(text: &str, width: usize) -> Vec<String> {
     lines
 }
 
+/// A legend outside the data: one short line and its label per entry, in a row from `at`.
+fn legend_row<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    entries: &[(String, RGBColor)],
+    at: (i32, i32),
+) -> anyhow::Result<()> {
+    let (mut x, y) = at;
+    for (label, colour) in entries {
+        area.draw(&PathElement::new(
+            vec![(x, y), (x + 22, y)],
+            colour.stroke_width(3),
+        ))
+        .map_err(err)?;
+        area.draw(&Text::new(
+            label.as_str(),
+            (x + 28, y - 8),
+            ("sans-serif", 15),
+        ))
+        .map_err(err)?;
+        x += 40 + 9 * label.chars().count() as i32;
+    }
+    Ok(())
+}
+
+/// The caption under a figure, wrapped to its width.
+fn caption<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, text: &str) -> anyhow::Result<()> {
+    let width = area.dim_in_pixel().0 as usize / 8;
+    for (i, line) in wrap(text, width).iter().enumerate() {
+        area.draw(&Text::new(
+            line.as_str(),
+            (20, 8 + 20 * i as i32),
+            ("sans-serif", 15),
+        ))
+        .map_err(err)?;
+    }
+    Ok(())
+}
+
 fn draw_trajectories<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     figure: &Figure,
 ) -> anyhow::Result<()> {
     let (info, panels) = (&figure.info, &figure.panels);
     root.fill(&WHITE).map_err(err)?;
-    let (top, bottom) = root.split_vertically(560);
+    let (head, rest) = root.split_vertically(36);
+    let (body, foot) = rest.split_vertically(rest.dim_in_pixel().1 - 50);
+    let (top, bottom) = body.split_vertically(580);
     let columns = top.split_evenly((1, panels.len()));
     let bars = bottom.split_evenly((1, panels.len()));
     let [xs, ys] = info.bounds;
+    let n_entities = panels
+        .first()
+        .and_then(|p| p.states.first())
+        .map_or(0, Vec::len);
+    let entity = |i: usize| match info.agents.get(i) {
+        Some(name) => (name.to_string(), agent_colour(i)),
+        None => ("ball".to_string(), BLACK),
+    };
+    // One legend for every panel, above them: the agents are the same in each.
+    let entries: Vec<(String, RGBColor)> = (0..n_entities).map(entity).collect();
+    legend_row(&head, &entries, (20, 20))?;
+    head.draw(&Text::new(
+        "circle: start, cross: end",
+        (60 + 120 * n_entities as i32, 12),
+        ("sans-serif", 15),
+    ))
+    .map_err(err)?;
     for ((area, bar_area), panel) in columns.iter().zip(&bars).zip(panels) {
         let mut chart = ChartBuilder::on(area)
             .caption(&panel.title, ("sans-serif", 17))
             .margin(12)
-            .x_label_area_size(28)
-            .y_label_area_size(36)
+            .x_label_area_size(40)
+            .y_label_area_size(56)
             .build_cartesian_2d(xs.0..xs.1, ys.0..ys.1)
             .map_err(err)?;
-        chart.configure_mesh().disable_mesh().draw().map_err(err)?;
-        let n_entities = panel.states.first().map_or(0, Vec::len);
-        for entity in 0..n_entities {
-            let (name, colour) = match info.agents.get(entity) {
-                Some(name) => (*name, agent_colour(entity)),
-                None => ("ball", BLACK),
-            };
-            let path: Vec<(f64, f64)> = panel.states.iter().map(|s| s[entity]).collect();
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc(format!("x ({})", info.length_unit))
+            .y_desc(format!("y ({})", info.length_unit))
+            .axis_desc_style(("sans-serif", 14))
+            .draw()
+            .map_err(err)?;
+        for e in 0..n_entities {
+            let colour = entity(e).1;
+            let path: Vec<(f64, f64)> = panel.states.iter().map(|s| s[e]).collect();
             chart
                 .draw_series(LineSeries::new(path.clone(), colour.stroke_width(2)))
-                .map_err(err)?
-                .label(name)
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 16, y)], colour.stroke_width(2))
-                });
+                .map_err(err)?;
             chart
                 .draw_series(std::iter::once(Circle::new(path[0], 5, colour.filled())))
                 .map_err(err)?;
@@ -368,18 +459,9 @@ fn draw_trajectories<DB: DrawingBackend>(
                 .draw_series(std::iter::once(Cross::new(end, 6, colour.stroke_width(2))))
                 .map_err(err)?;
         }
-        chart
-            .configure_series_labels()
-            .border_style(BLACK)
-            .background_style(WHITE.mix(0.8))
-            .position(SeriesLabelPosition::LowerRight)
-            .label_font(("sans-serif", 13))
-            .draw()
-            .map_err(err)?;
         let Some(q) = &panel.q else {
             let learners: Vec<&str> = info.learners.iter().map(|&i| info.agents[i]).collect();
             let mut note = vec![
-                "Circles: start; crosses: end.".to_string(),
                 "Bars: each learner's Q-values at the first step".to_string(),
                 format!("({}, left to right at each action).", learners.join(", ")),
             ];
@@ -410,8 +492,8 @@ fn draw_trajectories<DB: DrawingBackend>(
         let mut chart = ChartBuilder::on(bar_area)
             .caption("Q-values at the first step", ("sans-serif", 15))
             .margin(12)
-            .x_label_area_size(28)
-            .y_label_area_size(44)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
             .build_cartesian_2d(-0.5..(n_actions as f64 - 0.5), (lo - pad)..(hi + pad))
             .map_err(err)?;
         chart
@@ -420,6 +502,8 @@ fn draw_trajectories<DB: DrawingBackend>(
             .x_labels(n_actions)
             .x_label_formatter(&|x| format!("{x:.0}"))
             .x_desc("action")
+            .y_desc("Q-value")
+            .axis_desc_style(("sans-serif", 14))
             .draw()
             .map_err(err)?;
         let width = 0.8 / q.len() as f64;
@@ -436,8 +520,46 @@ fn draw_trajectories<DB: DrawingBackend>(
                 .map_err(err)?;
         }
     }
+    caption(&foot, &figure.caption)?;
     root.present().map_err(err)?;
     Ok(())
+}
+
+/// A target-step tick: in thousands when the axis is long enough that they are whole.
+fn step_label(x: f64, max_step: f64) -> String {
+    if max_step >= 20_000.0 {
+        format!("{:.0}k", x / 1e3)
+    } else {
+        format!("{x:.0}")
+    }
+}
+
+/// How many distinct seed indices the results have.
+fn seed_count<'a>(results: impl Iterator<Item = &'a JobResult>) -> usize {
+    results
+        .map(|r| r.config.seed_index)
+        .collect::<std::collections::BTreeSet<_>>()
+        .len()
+}
+
+/// What the learning curves average, printed under them.
+fn curve_caption(results: &[JobResult]) -> String {
+    let episodes: std::collections::BTreeSet<usize> = results
+        .iter()
+        .flat_map(|r| r.curve.iter().map(|c| c.episodes))
+        .collect();
+    let episodes: Vec<String> = episodes.iter().map(usize::to_string).collect();
+    let last = results
+        .iter()
+        .filter_map(|r| r.checkpoints.last().map(|c| c.step))
+        .max()
+        .unwrap_or(0);
+    format!(
+        "Mean ± standard error over {} seeds of greedy evaluations on {} held-out initial states \
+         (step 0: after pre-training); the table's checkpoint is at target step {last}.",
+        seed_count(results.iter()),
+        episodes.join(" or ")
+    )
 }
 
 /// Per table row (method and sweep point, in table order): its label, its method, and per
@@ -462,19 +584,44 @@ fn curve_series(results: &[JobResult]) -> Curves {
         .collect()
 }
 
+/// The learning-curve figure: its rows, what the reward counts, and its caption.
+struct CurveFigure {
+    rows: Curves,
+    reward: &'static str,
+    caption: String,
+}
+
 fn draw_curves<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
-    curves: &Curves,
-    reward: &str,
+    figure: &CurveFigure,
 ) -> anyhow::Result<()> {
+    let curves = &figure.rows;
     root.fill(&WHITE).map_err(err)?;
-    let halves = root.split_evenly((1, 2));
+    let (body, foot) = root.split_vertically(root.dim_in_pixel().1 - 50);
+    let (plots, side) = body.split_horizontally(body.dim_in_pixel().0 - 250);
+    let halves = plots.split_evenly((1, 2));
     let max_step = curves
         .iter()
         .flat_map(|(_, _, s)| s.iter().map(|p| p.0))
         .max()
         .unwrap_or(1)
         .max(1) as f64;
+    // Colour by method; the sweep points of one method get lighter shades of it.
+    let mut seen = std::collections::BTreeMap::<MethodName, usize>::new();
+    let colours: Vec<RGBColor> = curves
+        .iter()
+        .map(|(_, method, _)| {
+            let shade = seen.entry(*method).or_insert(0);
+            let base = METHOD_COLOURS[MethodName::ALL
+                .iter()
+                .position(|m| m == method)
+                .unwrap_or(0)];
+            let f = 0.55 * (1.0 - 0.6f64.powi(*shade as i32));
+            *shade += 1;
+            let lighten = |c: u8| (f64::from(c) + (255.0 - f64::from(c)) * f).round() as u8;
+            RGBColor(lighten(base.0), lighten(base.1), lighten(base.2))
+        })
+        .collect();
     for (half, dtw) in halves.iter().zip([false, true]) {
         let value = |p: &(usize, Stat, Option<Stat>)| if dtw { p.2 } else { Some(p.1) };
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
@@ -489,34 +636,33 @@ fn draw_curves<DB: DrawingBackend>(
             (lo, hi) = (0.0, 1.0);
         }
         let pad = (hi - lo).max(1e-3) * 0.08;
-        let title = if dtw {
-            "DTW distance to the demonstrations".to_string()
+        let (title, y_desc) = if dtw {
+            (
+                "DTW distance to the demonstrations".to_string(),
+                "DTW distance".to_string(),
+            )
         } else {
-            format!("Reward ({reward})")
+            (
+                format!("Reward ({})", figure.reward),
+                format!("reward ({})", figure.reward),
+            )
         };
         let mut chart = ChartBuilder::on(half)
             .caption(&title, ("sans-serif", 18))
             .margin(14)
-            .x_label_area_size(34)
-            .y_label_area_size(48)
+            .x_label_area_size(44)
+            .y_label_area_size(64)
             .build_cartesian_2d(0.0..max_step, (lo - pad)..(hi + pad))
             .map_err(err)?;
         chart
             .configure_mesh()
             .x_desc("target steps")
-            .x_label_formatter(&|x| format!("{:.0}k", x / 1e3))
+            .y_desc(y_desc)
+            .axis_desc_style(("sans-serif", 14))
+            .x_label_formatter(&|x| step_label(*x, max_step))
             .draw()
             .map_err(err)?;
-        // Colour by method; the sweep points of one method get lighter shades of it.
-        let mut seen = std::collections::BTreeMap::<MethodName, usize>::new();
-        for (label, method, series) in curves {
-            let shade = seen.entry(*method).or_insert(0);
-            let base = METHOD_COLOURS[MethodName::ALL
-                .iter()
-                .position(|m| m == method)
-                .unwrap_or(0)];
-            let colour = base.mix(1.0 - 0.55 * (1.0 - 0.6f64.powi(*shade as i32)));
-            *shade += 1;
+        for ((_, _, series), &colour) in curves.iter().zip(&colours) {
             let pts: Vec<(f64, Stat)> = series
                 .iter()
                 .filter_map(|p| value(p).map(|v| (p.0 as f64, v)))
@@ -538,20 +684,21 @@ fn draw_curves<DB: DrawingBackend>(
                     pts.iter().map(|(x, s)| (*x, s.mean)),
                     colour.stroke_width(2),
                 ))
-                .map_err(err)?
-                .label(label.clone())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 16, y)], colour.stroke_width(2))
-                });
+                .map_err(err)?;
         }
-        chart
-            .configure_series_labels()
-            .border_style(BLACK)
-            .background_style(WHITE.mix(0.8))
-            .label_font(("sans-serif", 13))
-            .draw()
+    }
+    // One legend for both panels, beside them, so that it covers no data.
+    for (i, ((label, _, _), colour)) in curves.iter().zip(&colours).enumerate() {
+        let y = 60 + 24 * i as i32;
+        side.draw(&PathElement::new(
+            vec![(8, y), (30, y)],
+            colour.stroke_width(3),
+        ))
+        .map_err(err)?;
+        side.draw(&Text::new(label.as_str(), (36, y - 8), ("sans-serif", 14)))
             .map_err(err)?;
     }
+    caption(&foot, &figure.caption)?;
     root.present().map_err(err)?;
     Ok(())
 }

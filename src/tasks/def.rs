@@ -21,6 +21,8 @@ pub struct TaskInfo {
     pub success: &'static str,
     /// The ground, `[(x_min, x_max), (y_min, y_max)]`, for drawing trajectories.
     pub bounds: [(f64, f64); 2],
+    /// The unit of `bounds` and of positions, for axis labels (e.g. `arena units`).
+    pub length_unit: &'static str,
     /// How to read the actions (figure notes).
     pub actions: &'static str,
 }
