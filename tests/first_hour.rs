@@ -406,3 +406,62 @@ fn figures_have_axis_labels_captions_and_legends_beside_the_data() {
     };
     assert!(title_y(&traj, "\nprey\n") < title_y(&traj, "Demonstration (source"));
 }
+
+#[test]
+fn the_readme_command_table_matches_the_help() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+    let table = &readme[readme.find("## Commands").expect("a Commands section")..];
+    let table = &table[..table[3..].find("\n## ").map_or(table.len(), |i| i + 3)];
+    let help = |args: &[&str]| {
+        let out = dqaas(root, args, &[]);
+        assert!(out.status.success(), "{args:?}");
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let mut documented = Vec::new();
+    for row in table.lines().filter(|l| l.starts_with("| `dqaas ")) {
+        let usage = row.split('`').nth(1).unwrap();
+        let words: Vec<&str> = usage.split_whitespace().collect();
+        // `dqaas demos chase ...` documents a sub-subcommand.
+        let command: Vec<&str> = words[1..]
+            .iter()
+            .take_while(|w| w.chars().all(|c| c.is_ascii_lowercase()))
+            .take(if words[1] == "demos" { 2 } else { 1 })
+            .copied()
+            .collect();
+        documented.push(command[0].to_string());
+        let mut args = command.clone();
+        args.push("--help");
+        let text = help(&args);
+        for flag in usage
+            .split(|c: char| !(c.is_ascii_alphanumeric() || c == '-'))
+            .filter(|w| w.starts_with("--"))
+        {
+            assert!(
+                text.contains(flag),
+                "README: `{usage}`: {flag} is not in `dqaas {} --help`",
+                command.join(" ")
+            );
+        }
+    }
+    let main_help = help(&["--help"]);
+    let commands =
+        &main_help[main_help.find("Commands:").unwrap()..main_help.find("Options:").unwrap()];
+    for name in commands
+        .lines()
+        .skip(1)
+        .filter_map(|l| l.split_whitespace().next())
+    {
+        if name != "help" {
+            assert!(
+                documented.iter().any(|d| d == name),
+                "`dqaas {name}` is not in the README's command table"
+            );
+        }
+    }
+    // The environment layer is documented where specs are read.
+    assert!(
+        help(&["run", "--help"]).contains("DQAAS_"),
+        "run --help names no DQAAS_ variable"
+    );
+}

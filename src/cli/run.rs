@@ -17,7 +17,8 @@ pub struct Args {
     /// Jobs run in parallel (default: the number of cores).
     #[arg(long)]
     jobs: Option<usize>,
-    /// Results root; each experiment writes to OUT/<name>/.
+    /// Results root; each experiment writes to OUT/<name>/ (in a clone, results/ keeps
+    /// only the committed experiments in git: other runs there are ignored).
     #[arg(long, default_value = "results")]
     out: PathBuf,
     /// Rerun jobs that already have a result.

@@ -12,7 +12,10 @@ pub struct SpecArgs {
     /// Spec files (TOML). Without one, the embedded quickstart.
     pub specs: Vec<PathBuf>,
     /// Override a key after every other layer: `--set train.target_steps=20000` (TOML
-    /// value syntax; repeatable).
+    /// value syntax; repeatable). Below it, environment variables set keys too:
+    /// DQAAS_<KEY> or DQAAS_<SECTION>__<KEY> (DQAAS_TRAIN__LR=0.001); other DQAAS_*
+    /// variables are ignored with a warning. A sweep or a method's override of the same
+    /// key wins over both (a warning says so).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
 }
