@@ -54,6 +54,9 @@ const INTERNALS: [&str; 12] = [
     "variant identifier",
 ];
 
+/// A bad input: its arguments, its environment, and what stderr must say.
+type Case<'a> = (Vec<&'a str>, Vec<(&'a str, &'a str)>, Vec<&'a str>);
+
 #[test]
 fn every_bad_input_names_its_source_without_internals() {
     let dir = tempfile::tempdir().unwrap();
@@ -73,8 +76,7 @@ fn every_bad_input_names_its_source_without_internals() {
         "kinds.toml",
         "name = \"kinds\"\nmethods = \"DQN\"\n",
     );
-    // (arguments, environment, what stderr must say)
-    let cases: Vec<(Vec<&str>, Vec<(&str, &str)>, Vec<&str>)> = vec![
+    let cases: Vec<Case> = vec![
         (
             vec!["check", "plain.toml", "--set", "train.lr=fast"],
             vec![],

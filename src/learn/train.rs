@@ -145,6 +145,9 @@ struct Slot<E> {
     last: Vec<Option<usize>>,
 }
 
+/// What [`Trainer::on_progress`] calls: `(steps done, target steps)`.
+pub type ProgressFn<'a> = &'a mut dyn FnMut(usize, usize);
+
 /// The trainer of one job.
 pub struct Trainer<'a, E> {
     cfg: TrainConfig,
@@ -159,7 +162,7 @@ pub struct Trainer<'a, E> {
     steps: usize,
     timings: Timings,
     /// Called every so many target steps, with the steps done and the total.
-    progress: Option<(usize, &'a mut dyn FnMut(usize, usize))>,
+    progress: Option<(usize, ProgressFn<'a>)>,
 }
 
 impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
@@ -217,7 +220,7 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
 
     /// Calls `f(steps, target_steps)` whenever target training passes a multiple of
     /// `every` steps (and at its end), e.g. for progress lines; it changes no numbers.
-    pub fn on_progress(&mut self, every: usize, f: &'a mut dyn FnMut(usize, usize)) {
+    pub fn on_progress(&mut self, every: usize, f: ProgressFn<'a>) {
         self.progress = Some((every.max(1), f));
     }
 

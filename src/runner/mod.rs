@@ -14,6 +14,7 @@ use std::path::{Path, PathBuf};
 use store::Store;
 
 /// Expands a loaded spec into its jobs: sweep points x methods x seeds.
+#[allow(clippy::result_large_err)] // see `spec::load`: a cold, once-per-command error
 pub fn expand(loaded: &Loaded) -> Result<Vec<JobConfig>, SpecError> {
     let spec = &loaded.spec;
     let mut jobs = Vec::new();

@@ -2,6 +2,10 @@
 //! `DQAAS_*` environment variables < `--set key.path=value`, with errors that name the
 //! file, the line and column, the key, what was expected and what was found.
 
+// A spec error is made at most once per command, on a cold path: carrying every piece of
+// its location by value is worth more than a small `Result`.
+#![allow(clippy::result_large_err)]
+
 use super::sweep::{points, Point};
 use super::{Settings, Spec};
 use crate::learn::dq::method::MethodName;
