@@ -19,7 +19,8 @@ pub struct Args {
     /// Jobs run in parallel (default: the number of cores).
     #[arg(long)]
     jobs: Option<usize>,
-    /// Results root; each experiment writes to OUT/<name>/.
+    /// Results root; each experiment writes to OUT/<name>/ (in a clone, results/ keeps
+    /// only the committed experiments in git: other runs there are ignored).
     #[arg(long, default_value = "results")]
     out: PathBuf,
     /// Rerun jobs that already have a result.
@@ -52,6 +53,7 @@ impl Args {
 /// Runs every job, writes the reports and prints each experiment's table.
 pub fn run(args: Args) -> CliResult {
     let (loaded, jobs) = args.spec.jobs()?;
+    super::interrupt::explain_on_interrupt(args.out.clone());
     if args.executor == Executor::Slurm {
         if args.jobs.is_some() {
             return Err(CliError::Input(
@@ -96,7 +98,7 @@ pub fn print_tables(loaded: &[Loaded], out: &Path) -> CliResult {
     for l in loaded {
         let store = Store::new(out, &l.spec.name);
         let table = write_reports(&store)?;
-        println!("\n{} ({}):\n\n{table}", l.spec.name, store.dir.display());
+        outln!("\n{} ({}):\n\n{table}", l.spec.name, store.dir.display())?;
     }
     Ok(())
 }

@@ -12,22 +12,33 @@ pub struct SpecArgs {
     /// Spec files (TOML). Without one, the embedded quickstart.
     pub specs: Vec<PathBuf>,
     /// Override a key after every other layer: `--set train.target_steps=20000` (TOML
-    /// value syntax; repeatable).
+    /// value syntax; repeatable). Below it, environment variables set keys too:
+    /// DQAAS_<KEY> or DQAAS_<SECTION>__<KEY> (DQAAS_TRAIN__LR=0.001); other DQAAS_*
+    /// variables are ignored with a warning. A sweep or a method's override of the same
+    /// key wins over both (a warning says so).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
 }
 
 impl SpecArgs {
-    /// Loads every spec (or the quickstart).
+    /// Loads every spec (or the quickstart) and prints their warnings, each once.
     pub fn load(&self) -> Result<Vec<Loaded>, CliError> {
         let input = |e: dqaas::spec::load::SpecError| CliError::Input(e.to_string());
-        if self.specs.is_empty() {
-            return Ok(vec![load(None, &self.sets).map_err(input)?]);
+        let loaded: Vec<Loaded> = if self.specs.is_empty() {
+            vec![load(None, &self.sets).map_err(input)?]
+        } else {
+            self.specs
+                .iter()
+                .map(|p| load(Some(p), &self.sets).map_err(input))
+                .collect::<Result<_, _>>()?
+        };
+        let mut warned = std::collections::BTreeSet::new();
+        for w in loaded.iter().flat_map(|l| &l.warnings) {
+            if warned.insert(w) {
+                eprintln!("warning: {w}");
+            }
         }
-        self.specs
-            .iter()
-            .map(|p| load(Some(p), &self.sets).map_err(input))
-            .collect()
+        Ok(loaded)
     }
 
     /// Loads and expands every spec into jobs.

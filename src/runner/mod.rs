@@ -16,6 +16,7 @@ use std::path::{Path, PathBuf};
 use store::Store;
 
 /// Expands a loaded spec into its jobs: sweep points x methods x seeds.
+#[allow(clippy::result_large_err)] // see `spec::load`: a cold, once-per-command error
 pub fn expand(loaded: &Loaded) -> Result<Vec<JobConfig>, SpecError> {
     let spec = &loaded.spec;
     let mut jobs = Vec::new();
@@ -115,7 +116,7 @@ pub fn shared_inputs<'a>(
         let key =
             serde_json::to_string(&(&j.settings.task, &j.settings.demos)).expect("serialises");
         if seen.insert(key) {
-            job::demonstrations(&j.settings, cache)?;
+            job::demonstrations(&j.settings, cache, &mut job::note_on_stderr)?;
         }
     }
     Ok(())
@@ -135,6 +136,7 @@ pub fn run(jobs: &[JobConfig], opts: &RunOptions) -> anyhow::Result<RunSummary> 
             todo.push((j, store));
         }
     }
+    progress::TALLY.start(todo.len(), summary.skipped);
     shared_inputs(todo.iter().map(|(j, _)| *j), &cache)?;
     for (j, store) in &todo {
         store.save_config(j)?;

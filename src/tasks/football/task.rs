@@ -106,6 +106,7 @@ pub fn info(n_attackers: usize, n_defenders: usize) -> TaskInfo {
         reward: "mean attacker return",
         success: "goal",
         bounds: [(-1.0, 1.0), (-0.42, 0.42)],
+        length_unit: "pitch units (x: 52.5 m)",
         actions: "Actions 0-7 move towards the goal centre (0) and then every 45 degrees \
                   counter-clockwise; 8 stands still; 9 high pass, 10 short pass, 11 shot.",
     }
@@ -167,7 +168,13 @@ impl FootballTask {
 
     /// Trains all players with DQAAS on `data` (the paper's first step) and saves the
     /// networks of all agents to `file`; the defenders' slices are then played fixed.
-    fn train_defenders(&self, data: &Dataset, file: &Path, seed: u64) -> anyhow::Result<()> {
+    fn train_defenders(
+        &self,
+        data: &Dataset,
+        file: &Path,
+        seed: u64,
+        note: &mut dyn FnMut(&str),
+    ) -> anyhow::Result<()> {
         let env = self.env();
         let n = env.n();
         let d = &self.spec.defenders;
@@ -191,22 +198,30 @@ impl FootballTask {
             score: Score::TeamReturn,
         };
         let method = Method::new(MethodName::Dqaas, LossWeights::default());
-        eprintln!(
+        note(&format!(
             "training the football defenders: all {n} players with DQAAS, {} pre-training updates and {} steps",
             d.pretrain_updates, d.target_steps
-        );
-        let mut trainer = Trainer::new(config, method, task, seed);
-        let out = trainer.run(&mut |_, _| {})?;
+        ));
+        let start = std::time::Instant::now();
+        let mut report = |done: usize, total: usize| {
+            note(&format!(
+                "  defenders: {done}/{total} training steps in {:.0} s",
+                start.elapsed().as_secs_f64()
+            ))
+        };
+        let (out, nets) = {
+            let mut trainer = Trainer::new(config, method, task, seed);
+            trainer.on_progress(d.target_steps.div_ceil(10).max(1), &mut report);
+            let out = trainer.run(&mut |_, _| {})?;
+            (out, trainer.networks().clone())
+        };
         if let Some(m) = out.checkpoints.last() {
-            eprintln!(
-                "trained the defenders in {:.1} s: attackers' goal rate {:.2} on the test states",
+            note(&format!(
+                "trained the defenders in {:.1} s: mean attacker return {:.2} on the held-out states",
                 out.timings.total, m.reward
-            );
+            ));
         }
-        trainer
-            .networks()
-            .clone()
-            .save_file(file)
+        nets.save_file(file)
             .map_err(|e| anyhow::anyhow!("saving {}: {e:?}", file.display()))
     }
 }
@@ -251,7 +266,12 @@ impl TaskDef for FootballTask {
         info(a, d)
     }
 
-    fn demonstrations(&self, demos: &DemoSpec, cache: &Path) -> anyhow::Result<(Dataset, PathBuf)> {
+    fn demonstrations(
+        &self,
+        demos: &DemoSpec,
+        cache: &Path,
+        note: &mut dyn FnMut(&str),
+    ) -> anyhow::Result<(Dataset, PathBuf)> {
         let (data, path) = match given_demonstrations(demos) {
             Some(given) => given?,
             None => {
@@ -259,6 +279,10 @@ impl TaskDef for FootballTask {
                 match format::load(&path) {
                     Ok(d) => (d, path),
                     Err(_) => {
+                        note(&format!(
+                            "reading football sequences into {}",
+                            path.display()
+                        ));
                         let data = demos_of(&self.demo_config(demos))?;
                         format::save(&data, &path)?;
                         (data, path)
@@ -268,7 +292,7 @@ impl TaskDef for FootballTask {
         };
         let file = self.defenders_file(&path);
         if !file.exists() {
-            self.train_defenders(&data, &file, demos.seed)?;
+            self.train_defenders(&data, &file, demos.seed, note)?;
         }
         Ok((data, path))
     }
