@@ -51,9 +51,11 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-/// Mechanics of NFootball; every constant is a `[task.football]` spec key. Speeds are in
-/// normalised pitch units per second (x: 52.5 m per unit; y: 80.95 m per unit), radii in
-/// normalised units.
+/// Mechanics of NFootball; every constant is a `[task.football.env]` spec key. Speeds are
+/// in normalised pitch units per second (x: 52.5 m per unit; y: 80.95 m per unit, so one
+/// unit per second is 52.5 m/s along x and 81 m/s along y), radii in normalised units.
+/// The data figures beside the defaults are from match 2417 (`dqaas football frames`,
+/// identified players' and the ball's speeds between consecutive frames).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FootballConfig {
@@ -61,11 +63,13 @@ pub struct FootballConfig {
     pub dt: f64,
     /// Steps before the episode times out (8.5 s).
     pub max_steps: usize,
-    /// Player speed of the movement actions.
+    /// Player speed of the movement actions (default 0.11: 5.8 m/s along x; the players'
+    /// speeds in the data: median 2.6, p75 3.9, p90 5.4, p95 6.5 m/s).
     pub move_speed: f64,
-    /// Ball speed of a short (ground) pass.
+    /// Ball speed of a short (ground) pass (default 0.25: 13 m/s along x; the moving
+    /// ball in the data, 5-40 m/s: median 9.9, p75 15, p90 23.5 m/s).
     pub short_pass_speed: f64,
-    /// Ball speed of a high pass.
+    /// Ball speed of a high pass (default 0.3: 16 m/s along x).
     pub high_pass_speed: f64,
     /// A defender this close to a ground ball intercepts it.
     pub intercept_radius: f64,
