@@ -1,7 +1,8 @@
 //! Q-learning from demonstrations. The generic part, shared by every learner family:
 //! what is learned where ([`task`]), acting in many episodes at once ([`acting`]), the
 //! training loop ([`train`]), evaluation ([`eval`]), episode replay ([`replay`]) and the
-//! expert action targets ([`targets`]). Families: [`dq`] (DQN, DQfD, DQfAD, DQAS, DQAAS).
+//! expert action targets ([`targets`]). Families: [`dq`] (DQN, DQfD, DQfAD, DQAS, DQAAS)
+//! and [`cds`] (CDS and its four demonstration variants).
 
 /// Version of the numbers training produces: bumped whenever a change gives other results
 /// for the same spec and seed (learner, network, expert), so that job results and cached
@@ -9,6 +10,7 @@
 pub const NUMERICS_VERSION: u32 = 2;
 
 pub mod acting;
+pub mod cds;
 pub mod dq;
 pub mod eval;
 pub mod replay;

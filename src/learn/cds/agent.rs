@@ -1,0 +1,250 @@
+//! The CDS agent network, shared by every agent: `fc1 -> ReLU -> GRU -> fc2`, plus one
+//! linear head per agent, `Q_i = fc2(h) + head_i(h)` (the reference's `rnn_agent.py`). Its
+//! input is an agent's observation and the one-hot encoding of its previous action.
+//!
+//! Rows of a step are agent-major (`agent * envs + env`), so the per-agent heads are one
+//! batched product over a leading agent dimension, like the DQN family's stacked
+//! networks.
+//!
+//! The GRU cell is written here rather than taken from `burn::nn::gru`: acting runs one
+//! step at a time from a hidden state the caller keeps per episode, and the training
+//! unroll wants the three gates of each of the input and hidden products fused into one
+//! matrix product each (burn's `Gru` does six per step and writes its outputs with
+//! `slice_assign`, whose backward pass costs a full-size copy per step). The cell is
+//! PyTorch's (`nn.GRU`, gate order r, z, n, the reset gate applied after the hidden
+//! product) so the numbers follow the reference.
+
+use super::dense::{uniform, Dense, Init};
+use burn::module::{Module, Param, ParamId};
+use burn::tensor::activation::{relu, sigmoid};
+use burn::tensor::{Device, Tensor, TensorData};
+use rand::Rng;
+
+/// One GRU cell, PyTorch's equations: `r = s(W_ir x + b_ir + W_hr h + b_hr)`,
+/// `z = s(W_iz x + .. )`, `n = tanh(W_in x + b_in + r (W_hn h + b_hn))`,
+/// `h' = (1 - z) n + z h`.
+#[derive(Module, Debug)]
+pub struct GruCell {
+    /// `[d_in, 3 H]`, columns r, z, n.
+    w_ih: Param<Tensor<2>>,
+    /// `[1, 3 H]`.
+    b_ih: Param<Tensor<2>>,
+    /// `[H, 3 H]`.
+    w_hh: Param<Tensor<2>>,
+    /// `[1, 3 H]`.
+    b_hh: Param<Tensor<2>>,
+}
+
+impl GruCell {
+    fn init<R: Rng>(d_in: usize, h: usize, rng: &mut R, device: &Device) -> Self {
+        let bound = 1.0 / (h as f32).sqrt();
+        let mut p = |rows: usize| {
+            Param::from_data(
+                TensorData::new(uniform(rng, bound, rows * 3 * h), [rows, 3 * h]),
+                device,
+            )
+        };
+        Self {
+            w_ih: p(d_in),
+            b_ih: p(1),
+            w_hh: p(h),
+            b_hh: p(1),
+        }
+    }
+
+    fn hidden(&self) -> usize {
+        self.w_hh.dims()[0]
+    }
+
+    /// The next hidden state `[N, H]` from the input `x` `[N, d_in]` and `h` `[N, H]`.
+    pub fn forward(&self, x: Tensor<2>, h: Tensor<2>) -> Tensor<2> {
+        let hd = self.hidden();
+        let gi = x.matmul(self.w_ih.val()) + self.b_ih.val();
+        let gh = h.clone().matmul(self.w_hh.val()) + self.b_hh.val();
+        let rz = sigmoid(gi.clone().narrow(1, 0, 2 * hd) + gh.clone().narrow(1, 0, 2 * hd));
+        let (r, z) = (rz.clone().narrow(1, 0, hd), rz.narrow(1, hd, hd));
+        let n = (gi.narrow(1, 2 * hd, hd) + r * gh.narrow(1, 2 * hd, hd)).tanh();
+        n.clone() + z * (h - n)
+    }
+
+    fn param_ids(&self) -> [ParamId; 4] {
+        [self.w_ih.id, self.b_ih.id, self.w_hh.id, self.b_hh.id]
+    }
+}
+
+/// The agent network of every agent (see the module docs).
+#[derive(Module, Debug)]
+pub struct CdsAgent {
+    fc1: Dense,
+    gru: GruCell,
+    fc2: Dense,
+    /// Per-agent heads `[agents, H, A]`.
+    heads_w: Param<Tensor<3>>,
+    /// `[agents, 1, A]`.
+    heads_b: Param<Tensor<3>>,
+}
+
+impl CdsAgent {
+    /// A fresh network for `agents` agents with `input` features (observation + one-hot
+    /// previous action), GRU width `hidden` and `actions` actions, drawn like PyTorch's
+    /// defaults from `rng`: `fc1`, the GRU, `fc2`, then each agent's head.
+    pub fn init<R: Rng>(
+        agents: usize,
+        input: usize,
+        hidden: usize,
+        actions: usize,
+        rng: &mut R,
+        device: &Device,
+    ) -> Self {
+        let fc1 = Dense::init(input, hidden, Init::Uniform { fan: input }, rng, device);
+        let gru = GruCell::init(hidden, hidden, rng, device);
+        let fc2 = Dense::init(hidden, actions, Init::Uniform { fan: hidden }, rng, device);
+        let bound = 1.0 / (hidden as f32).sqrt();
+        let (mut w, mut b) = (Vec::new(), Vec::new());
+        for _ in 0..agents {
+            w.extend(uniform(rng, bound, hidden * actions));
+            b.extend(uniform(rng, bound, actions));
+        }
+        Self {
+            fc1,
+            gru,
+            fc2,
+            heads_w: Param::from_data(TensorData::new(w, [agents, hidden, actions]), device),
+            heads_b: Param::from_data(TensorData::new(b, [agents, 1, actions]), device),
+        }
+    }
+
+    /// Number of agents (heads).
+    pub fn agents(&self) -> usize {
+        self.heads_w.dims()[0]
+    }
+
+    /// GRU width.
+    pub fn hidden(&self) -> usize {
+        self.heads_w.dims()[1]
+    }
+
+    /// Number of actions.
+    pub fn actions(&self) -> usize {
+        self.heads_w.dims()[2]
+    }
+
+    /// Input width.
+    pub fn input_dim(&self) -> usize {
+        self.fc1.weight.dims()[0]
+    }
+
+    /// One recurrent step: the hidden states `[N, H]` after inputs `x` `[N, input]` from
+    /// `h` `[N, H]`.
+    pub fn step(&self, x: Tensor<2>, h: Tensor<2>) -> Tensor<2> {
+        self.gru.forward(relu(self.fc1.forward(x)), h)
+    }
+
+    /// Unrolls the network over whole episodes from a zero state, as the public code
+    /// does: `inputs` is `[L, N, input]` (steps, then rows); returns the hidden state
+    /// after every step, `[L, N, H]`. Each step's input is sliced from `inputs`, which
+    /// carries no gradient, so the backward pass has no per-step full-size copies.
+    pub fn unroll(&self, inputs: Tensor<3>) -> Tensor<3> {
+        let [l, n, d] = inputs.dims();
+        let mut h = Tensor::<2>::zeros([n, self.hidden()], &inputs.device());
+        let mut out = Vec::with_capacity(l);
+        for t in 0..l {
+            h = self.step(inputs.clone().narrow(0, t, 1).reshape([n, d]), h);
+            out.push(h.clone());
+        }
+        Tensor::stack(out, 0)
+    }
+
+    /// Q-values and the per-agent heads' outputs, both `[agents, R, A]`, from hidden
+    /// states `[agents, R, H]`: `Q_i = fc2(h) + head_i(h)`.
+    pub fn q_values(&self, h: Tensor<3>) -> (Tensor<3>, Tensor<3>) {
+        let local = h.clone().matmul(self.heads_w.val()) + self.heads_b.val();
+        let shared =
+            h.matmul(self.fc2.weight.val().unsqueeze_dim(0)) + self.fc2.bias.val().unsqueeze_dim(0);
+        (shared + local.clone(), local)
+    }
+
+    /// Every agent's head on every agent's hidden state, `[agents k, agents j, R, A]`:
+    /// `fc2(h_j) + head_k(h_j)`. This is what the public code gets from one forward pass
+    /// per cyclic permutation of the agents' inputs: the hidden state does not depend on
+    /// the slot an input is fed to (there is no agent id in the input), only the head does.
+    pub fn cross_q(&self, h: Tensor<3>) -> Tensor<4> {
+        let [k, r, hd] = h.dims();
+        let a = self.actions();
+        let shared = h.clone().matmul(self.fc2.weight.val().unsqueeze_dim(0))
+            + self.fc2.bias.val().unsqueeze_dim(0);
+        let heads = h.reshape([1, k * r, hd]).matmul(self.heads_w.val()) + self.heads_b.val();
+        heads.reshape([k, k, r, a]) + shared.unsqueeze_dim(0)
+    }
+
+    /// The ids of every parameter tensor with its rank.
+    pub fn param_ids(&self) -> Vec<(ParamId, usize)> {
+        let mut ids: Vec<(ParamId, usize)> = self
+            .fc1
+            .param_ids()
+            .into_iter()
+            .chain(self.gru.param_ids())
+            .chain(self.fc2.param_ids())
+            .map(|id| (id, 2))
+            .collect();
+        ids.extend([(self.heads_w.id, 3), (self.heads_b.id, 3)]);
+        ids
+    }
+}
+
+/// The agents' GRU states in a set of parallel episodes, kept by the caller between
+/// steps: `agents x envs x H` values, agent-major as the network's rows. Zero at an
+/// episode's start; reset an episode's rows when it restarts.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RecurrentState {
+    agents: usize,
+    envs: usize,
+    hidden: usize,
+    values: Vec<f32>,
+}
+
+impl RecurrentState {
+    /// The zero state of `agents` agents in `envs` episodes, GRU width `hidden`.
+    pub fn new(agents: usize, envs: usize, hidden: usize) -> Self {
+        Self {
+            agents,
+            envs,
+            hidden,
+            values: vec![0.0; agents * envs * hidden],
+        }
+    }
+
+    /// Number of parallel episodes.
+    pub fn envs(&self) -> usize {
+        self.envs
+    }
+
+    /// Zeroes the state of every agent in episode `env` (it starts again).
+    pub fn reset(&mut self, env: usize) {
+        for a in 0..self.agents {
+            let at = (a * self.envs + env) * self.hidden;
+            self.values[at..at + self.hidden].fill(0.0);
+        }
+    }
+
+    /// Zeroes every episode's state.
+    pub fn reset_all(&mut self) {
+        self.values.fill(0.0);
+    }
+
+    /// The state as a `[agents * envs, H]` tensor.
+    pub(crate) fn tensor(&self, device: &Device) -> Tensor<2> {
+        Tensor::from_data(
+            TensorData::new(self.values.clone(), [self.agents * self.envs, self.hidden]),
+            device,
+        )
+    }
+
+    /// Replaces the state by `h` (`[agents * envs, H]`).
+    pub(crate) fn set(&mut self, h: Tensor<2>) {
+        self.values = h
+            .into_data()
+            .try_into_vec::<f32>()
+            .expect("f32 hidden state");
+    }
+}

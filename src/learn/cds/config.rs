@@ -1,0 +1,78 @@
+//! The CDS family's settings, with the public code's defaults (`CDS_QMIX.yaml` and
+//! pymarl's `default.yaml`, as the reference's CDS section lists them).
+
+use serde::{Deserialize, Serialize};
+
+/// Every setting of a CDS learner. Missing keys take the public code's values.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CdsConfig {
+    /// GRU width of the agent network (`rnn_hidden_dim`), also the width of `fc1`.
+    pub hidden: usize,
+    /// QMIX mixing embedding (`mixing_embed_dim`).
+    pub mixer_embed: usize,
+    /// Hidden width of the two-layer hypernetworks (`hypernet_embed`).
+    pub hypernet_embed: usize,
+    /// Hidden width of the observation predictors (`predict_net_dim`).
+    pub predictor_hidden: usize,
+    /// Discount.
+    pub gamma: f32,
+    /// Weight of the intrinsic reward in the TD target (`beta`).
+    pub beta: f32,
+    /// Weight of `log q(o'|., id)` in the observation term and inverse temperature of the
+    /// agent's own policy in the policy term (`beta1`).
+    pub beta1: f32,
+    /// Weight of the policy (KL) term (`beta2`).
+    pub beta2: f32,
+    /// Weight of the mean absolute per-agent head output in the loss.
+    pub head_l1: f32,
+    /// RMSprop learning rate of the agent network and the mixer.
+    pub lr: f64,
+    /// RMSprop smoothing constant (`optim_alpha`).
+    pub rms_alpha: f32,
+    /// RMSprop epsilon (`optim_eps`).
+    pub rms_eps: f32,
+    /// Global gradient-norm clip of the agent network and the mixer together.
+    pub grad_clip: f32,
+    /// Target networks (agent, mixer, predictors) are copied every this many episodes.
+    pub target_update_episodes: usize,
+    /// Adam learning rate of each predictor.
+    pub predictor_lr: f64,
+    /// Gradient-norm clip of each predictor.
+    pub predictor_clip: f32,
+    /// Transitions per predictor minibatch.
+    pub predictor_batch: usize,
+    /// Passes over a batch's transitions per predictor training call (`predict_epoch`).
+    pub predictor_epochs: usize,
+    /// Predictors are trained every this many episodes (`on_policy_batch`).
+    pub predictor_every: usize,
+    /// Episodes per update (`batch_size`).
+    pub batch_episodes: usize,
+}
+
+impl Default for CdsConfig {
+    fn default() -> Self {
+        Self {
+            hidden: 64,
+            mixer_embed: 32,
+            hypernet_embed: 64,
+            predictor_hidden: 128,
+            gamma: 0.99,
+            beta: 0.05,
+            beta1: 0.5,
+            beta2: 1.0,
+            head_l1: 0.1,
+            lr: 5e-4,
+            rms_alpha: 0.99,
+            rms_eps: 1e-5,
+            grad_clip: 10.0,
+            target_update_episodes: 200,
+            predictor_lr: 3e-4,
+            predictor_clip: 1.0,
+            predictor_batch: 256,
+            predictor_epochs: 25,
+            predictor_every: 16,
+            batch_episodes: 8,
+        }
+    }
+}

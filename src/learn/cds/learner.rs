@@ -1,0 +1,697 @@
+//! The CDS learner (the public code's `CDS_QMIX`): online and target agent networks and
+//! mixers, the two observation predictors and their targets, the optimisers, recurrent
+//! acting and the update on a batch of whole episodes.
+//!
+//! One update ([`CdsLearner::update`]): unroll the online agent network over every episode
+//! from a zero state; unroll the target network (without gradient); pick the double-Q
+//! next-state values; compute the intrinsic reward from the target predictors and the
+//! online heads (without gradient); mix the chosen Q-values (online, `s_t`) and the
+//! next-state values (target, `s_{t+1}`); minimise the masked TD error on `Q_tot` plus the
+//! head regulariser (plus a supervised term per agent for the demonstration variants);
+//! clip the global gradient norm; take an RMSprop step.
+//!
+//! Rows are time-major (`t * B + e`) for team values and agent-major then time-major for
+//! per-agent values (`[agents, (T + 1) * B, ..]`), so the next state of row `t * B + e` is
+//! row `(t + 1) * B + e`: one contiguous slice away.
+
+use super::agent::{CdsAgent, RecurrentState};
+use super::batch::EpisodeBatch;
+use super::config::CdsConfig;
+use super::intrinsic::{intrinsic_reward, obs_divergence, policy_divergence};
+use super::losses::{double_q_next, head_l1_loss, td_loss, td_target};
+use super::method::Supervised;
+use super::mixer::QMixer;
+use super::predictor::Predictors;
+use crate::learn::dq::learner::NumericError;
+use crate::learn::dq::losses::{action_supervision_loss, margin_loss};
+use crate::learn::dq::method::Supervision;
+use crate::learn::replay::NO_TARGET;
+use burn::module::{Module, ParamId};
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer, RmsPropConfig};
+use burn::tensor::{Device, Int, Tensor, TensorData};
+use rand::seq::SliceRandom;
+use rand::{Rng, SeedableRng};
+
+/// The networks trained by the TD loss: the shared agent network and the mixer (one
+/// optimiser and one gradient clip for both, as the code's `params`).
+#[derive(Module, Debug)]
+pub struct CdsNets {
+    /// Agent network with per-agent heads.
+    pub agent: CdsAgent,
+    /// QMIX mixer.
+    pub mixer: QMixer,
+}
+
+impl CdsNets {
+    /// Every parameter id with its rank.
+    fn param_ids(&self) -> Vec<(ParamId, usize)> {
+        let mut ids = self.agent.param_ids();
+        ids.extend(self.mixer.param_ids());
+        ids
+    }
+}
+
+impl CdsConfig {
+    /// Fresh agent network and mixer for `agents` agents with `obs_dim` observations,
+    /// `state_dim` global state values and `actions` actions (agent input: observation
+    /// and one-hot previous action).
+    pub fn init<R: Rng>(
+        &self,
+        agents: usize,
+        obs_dim: usize,
+        state_dim: usize,
+        actions: usize,
+        rng: &mut R,
+        device: &Device,
+    ) -> CdsNets {
+        let agent = CdsAgent::init(agents, obs_dim + actions, self.hidden, actions, rng, device);
+        let mixer = QMixer::init(
+            agents,
+            state_dim,
+            self.mixer_embed,
+            self.hypernet_embed,
+            rng,
+            device,
+        );
+        CdsNets { agent, mixer }
+    }
+
+    /// Fresh observation predictors (see [`Predictors`]).
+    pub fn init_predictors<R: Rng>(
+        &self,
+        agents: usize,
+        obs_dim: usize,
+        actions: usize,
+        rng: &mut R,
+        device: &Device,
+    ) -> Predictors {
+        Predictors::init(
+            agents,
+            obs_dim,
+            actions,
+            self.hidden,
+            self.predictor_hidden,
+            rng,
+            device,
+        )
+    }
+}
+
+/// What one update measured.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct CdsStats {
+    /// Masked TD loss on `Q_tot`.
+    pub td: f32,
+    /// Head regulariser (before its weight).
+    pub head_l1: f32,
+    /// Supervised loss, mean over agents (before its weight), 0 without supervision.
+    pub sup: f32,
+    /// Mean `|r_int|` over real steps.
+    pub r_int_mean: f32,
+    /// Largest `|r_int|` over real steps.
+    pub r_int_max: f32,
+    /// Fraction of real steps' agent actions that are the online network's greedy one.
+    pub hit_prob: f32,
+    /// Global gradient norm before clipping.
+    pub grad_norm: f32,
+    /// Per episode, the mean squared TD error over its real steps: its new replay priority
+    /// (the code's `update_prior`).
+    pub priorities: Vec<f32>,
+}
+
+/// What one predictor training call measured: the mean minibatch losses.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PredictorStats {
+    /// Of `p(o'|.)`.
+    pub no_id: f32,
+    /// Of `q(o'|., id)`.
+    pub with_id: f32,
+}
+
+/// The CDS learning agents of one job (see the module docs).
+pub struct CdsLearner {
+    cfg: CdsConfig,
+    online: CdsNets,
+    /// `online.valid()` as of the last update: acting, double-Q action selection and the
+    /// intrinsic reward's heads.
+    acting: CdsNets,
+    target: CdsNets,
+    predictors: Predictors,
+    target_predictors: Predictors,
+    optim: ModuleOptimizer,
+    predictor_optim: ModuleOptimizer,
+    /// Drives the predictors' minibatch order.
+    rng: rand_chacha::ChaCha8Rng,
+    agents: usize,
+    obs_dim: usize,
+    n_actions: usize,
+    updates: usize,
+    last_sync_episode: usize,
+    device: Device,
+}
+
+/// Host values to tensors on `device`.
+fn t1(v: Vec<f32>, device: &Device) -> Tensor<1> {
+    let n = v.len();
+    Tensor::from_data(TensorData::new(v, [n]), device)
+}
+
+impl CdsLearner {
+    /// Fresh learners for `n_agents` agents (targets = online), drawn from `rng`.
+    pub fn new<R: Rng>(
+        cfg: &CdsConfig,
+        n_agents: usize,
+        obs_dim: usize,
+        state_dim: usize,
+        n_actions: usize,
+        rng: &mut R,
+    ) -> Self {
+        let device = Device::flex();
+        let ad = device.clone().autodiff();
+        let online = cfg.init(n_agents, obs_dim, state_dim, n_actions, rng, &ad);
+        let predictors = cfg.init_predictors(n_agents, obs_dim, n_actions, rng, &ad);
+        let acting = online.valid();
+        Self {
+            cfg: *cfg,
+            target: acting.clone(),
+            acting,
+            online,
+            target_predictors: predictors.valid(),
+            predictors,
+            // PyTorch's RMSprop has no momentum; burn's default has 0.9.
+            optim: RmsPropConfig::new()
+                .with_alpha(cfg.rms_alpha)
+                .with_epsilon(cfg.rms_eps)
+                .with_momentum(0.0)
+                .init(),
+            // PyTorch's Adam epsilon (burn's default is 1e-5).
+            predictor_optim: AdamConfig::new().with_epsilon(1e-8).init(),
+            rng: rand_chacha::ChaCha8Rng::seed_from_u64(rng.random()),
+            agents: n_agents,
+            obs_dim,
+            n_actions,
+            updates: 0,
+            last_sync_episode: 0,
+            device,
+        }
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &CdsConfig {
+        &self.cfg
+    }
+
+    /// The current online networks, for acting elsewhere and saving
+    /// ([`Module::save_file`]).
+    pub fn networks(&self) -> &CdsNets {
+        &self.acting
+    }
+
+    /// Replaces the online and target networks by those of a burnpack `file` written
+    /// from [`Self::networks`] (a checkpoint or a pre-trained model).
+    pub fn load_networks(&mut self, file: &std::path::Path) -> Result<(), String> {
+        let nets = self
+            .acting
+            .clone()
+            .try_load_file(file)
+            .map_err(|e| format!("{}: cannot load the networks: {e:?}", file.display()))?;
+        self.online = nets.clone().to_device(&self.device.clone().autodiff());
+        self.target = nets.clone();
+        self.acting = nets;
+        Ok(())
+    }
+
+    /// A zero recurrent state for `envs` parallel episodes.
+    pub fn recurrent_state(&self, envs: usize) -> RecurrentState {
+        RecurrentState::new(self.agents, envs, self.cfg.hidden)
+    }
+
+    /// One acting step: the Q-values (`agents x envs x A`) for inputs
+    /// `agents x envs x (obs + A)` (agent-major, as
+    /// [`crate::learn::acting::inputs_by_agent`] gathers them), advancing `hidden`.
+    pub fn q_values(&self, inputs: &[f32], hidden: &mut RecurrentState) -> Vec<f32> {
+        let agent = &self.acting.agent;
+        let (k, e, d) = (self.agents, hidden.envs(), agent.input_dim());
+        let x = Tensor::<2>::from_data(TensorData::new(inputs.to_vec(), [k * e, d]), &self.device);
+        let h = agent.step(x, hidden.tensor(&self.device));
+        let (q, _) = agent.q_values(h.clone().reshape([k, e, agent.hidden()]));
+        hidden.set(h);
+        q.into_data().try_into_vec::<f32>().expect("f32 Q-values")
+    }
+
+    /// Greedy actions (lowest index on ties), `agents x envs`, as [`Self::q_values`].
+    pub fn greedy(&self, inputs: &[f32], hidden: &mut RecurrentState) -> Vec<usize> {
+        self.q_values(inputs, hidden)
+            .chunks_exact(self.n_actions)
+            .map(|q| (1..q.len()).fold(0, |b, i| if q[i] > q[b] { i } else { b }))
+            .collect()
+    }
+
+    /// Copies the online networks and predictors into their targets (hard update).
+    pub fn sync_target(&mut self) {
+        self.target = self.acting.clone();
+        self.target_predictors = self.predictors.valid();
+    }
+
+    /// The code's schedule: copies the targets when `episode` (episodes played so far) is
+    /// at least `target_update_episodes` past the last copy. Returns whether it copied.
+    pub fn maybe_sync_target(&mut self, episode: usize) -> bool {
+        let due = episode >= self.last_sync_episode + self.cfg.target_update_episodes;
+        if due {
+            self.sync_target();
+            self.last_sync_episode = episode;
+        }
+        due
+    }
+
+    /// The batch's network inputs `[T + 1, agents * B, input]` (steps, then agent-major
+    /// rows) on `device`, without gradient.
+    fn step_inputs(&self, b: &EpisodeBatch, device: &Device) -> Tensor<3> {
+        let (n, l, k, d) = (b.episodes, b.steps + 1, b.agents, b.input_dim);
+        let mut x = Vec::with_capacity(l * k * n * d);
+        for t in 0..l {
+            for a in 0..k {
+                for e in 0..n {
+                    let at = ((e * l + t) * k + a) * d;
+                    x.extend_from_slice(&b.inputs[at..at + d]);
+                }
+            }
+        }
+        Tensor::from_data(TensorData::new(x, [l, k * n, d]), device)
+    }
+
+    /// Hidden states `[T + 1, agents * B, H]` to per-agent rows `[agents, (T + 1) * B, H]`.
+    fn per_agent(&self, h: Tensor<3>, episodes: usize) -> Tensor<3> {
+        let [l, _, hd] = h.dims();
+        let k = self.agents;
+        h.reshape([l, k, episodes, hd])
+            .swap_dims(0, 1)
+            .reshape([k, l * episodes, hd])
+    }
+
+    /// The predictors' features `[agents * T * B, H + obs + A]` (`[h_{t-1}, o_t, a_t]`),
+    /// next observations `[agents * T * B, obs]` and one-hot agent ids, without gradient,
+    /// from the hidden states `h` `[agents, (T + 1) * B, H]` of the online network.
+    fn predictor_data(
+        &self,
+        b: &EpisodeBatch,
+        h: Tensor<3>,
+        device: &Device,
+    ) -> (Tensor<2>, Tensor<2>, Tensor<2>) {
+        let (n, t_max, k, d, od, a) = (
+            b.episodes,
+            b.steps,
+            b.agents,
+            b.input_dim,
+            self.obs_dim,
+            self.n_actions,
+        );
+        let hd = h.dims()[2];
+        let rows = t_max * n;
+        // h_{t-1}: the hidden state after step t - 1, zero before the first step.
+        let zeros = Tensor::zeros([k, n, hd], device);
+        let h_prev = if t_max > 1 {
+            Tensor::cat(vec![zeros, h.narrow(1, 0, (t_max - 1) * n)], 1)
+        } else {
+            zeros
+        };
+        let (mut obs, mut next, mut act) = (
+            Vec::with_capacity(k * rows * od),
+            Vec::with_capacity(k * rows * od),
+            vec![0.0f32; k * rows * a],
+        );
+        for ag in 0..k {
+            for t in 0..t_max {
+                for e in 0..n {
+                    let at = |s: usize| ((e * (t_max + 1) + s) * k + ag) * d;
+                    obs.extend_from_slice(&b.inputs[at(t)..at(t) + od]);
+                    next.extend_from_slice(&b.inputs[at(t + 1)..at(t + 1) + od]);
+                    let row = ag * rows + t * n + e;
+                    act[row * a + b.actions[(e * t_max + t) * k + ag] as usize] = 1.0;
+                }
+            }
+        }
+        let m = k * rows;
+        let obs = Tensor::<2>::from_data(TensorData::new(obs, [m, od]), device);
+        let act = Tensor::<2>::from_data(TensorData::new(act, [m, a]), device);
+        let features = Tensor::cat(vec![h_prev.reshape([m, hd]), obs, act], 1);
+        let next = Tensor::from_data(TensorData::new(next, [m, od]), device);
+        let ids: Vec<f32> = (0..m * k)
+            .map(|i| f32::from(u8::from(i % k == i / k / rows)))
+            .collect();
+        let ids = Tensor::from_data(TensorData::new(ids, [m, k]), device);
+        (features, next, ids)
+    }
+
+    /// Every parameter's gradient of the loss [`Self::update`] would minimise on `batch`,
+    /// flattened in parameter order (agent network, then mixer), before clipping: for
+    /// tests and diagnostics. Nothing is changed.
+    pub fn flat_gradients(
+        &self,
+        batch: &EpisodeBatch,
+        sup: Option<&Supervised>,
+    ) -> Result<Vec<f32>, NumericError> {
+        let (loss, _) = self.loss(batch, sup)?;
+        let grads = GradientsParams::from_grads(loss.backward(), &self.online);
+        let mut out = Vec::new();
+        for (id, rank) in self.online.param_ids() {
+            let g = match rank {
+                2 => grads.get::<2>(id).map(|g| g.into_data()),
+                _ => grads.get::<3>(id).map(|g| g.into_data()),
+            };
+            if let Some(g) = g {
+                out.extend(g.try_into_vec::<f32>().expect("f32 gradient"));
+            }
+        }
+        Ok(out)
+    }
+
+    /// The update's total loss (with gradient) and what it measured, or the first
+    /// non-finite term.
+    fn loss(
+        &self,
+        b: &EpisodeBatch,
+        sup: Option<&Supervised>,
+    ) -> Result<(Tensor<1>, CdsStats), NumericError> {
+        let cfg = &self.cfg;
+        let (n, t_max, k, sd) = (b.episodes, b.steps, b.agents, b.state_dim);
+        assert!(t_max > 0, "an episode batch has a transition");
+        let rows = t_max * n;
+        let dev = &self.device;
+        let ad = self.device.clone().autodiff();
+
+        // Online unroll (with gradient) and target unroll (without).
+        let x = self.step_inputs(b, &ad);
+        let h = self.per_agent(self.online.agent.unroll(x.clone()), n);
+        let (q, local) = self.online.agent.q_values(h.clone());
+        let h_target = self.per_agent(self.target.agent.unroll(x.inner()), n);
+        let (q_target, _) = self.target.agent.q_values(h_target);
+
+        let actions: Vec<i64> = (0..k * rows)
+            .map(|i| {
+                let (ag, r) = (i / rows, i % rows);
+                i64::from(b.actions[((r % n) * t_max + r / n) * k + ag])
+            })
+            .collect();
+        let actions = Tensor::<3, Int>::from_data(TensorData::new(actions, [k, rows, 1]), &ad);
+        let q_t = q.clone().narrow(1, 0, rows);
+        let chosen = q_t
+            .clone()
+            .gather(2, actions.clone())
+            .reshape([k, rows])
+            .swap_dims(0, 1);
+        let q_inner = q.clone().inner();
+        let next = double_q_next(
+            q_inner.clone().narrow(1, n, rows),
+            q_target.narrow(1, n, rows),
+        )
+        .swap_dims(0, 1);
+
+        let states: Vec<f32> = (0..(t_max + 1) * n)
+            .flat_map(|r| {
+                let at = ((r % n) * (t_max + 1) + r / n) * sd;
+                b.states[at..at + sd].iter().copied()
+            })
+            .collect();
+        let states = Tensor::<2>::from_data(TensorData::new(states, [(t_max + 1) * n, sd]), &ad);
+        let q_tot = self
+            .online
+            .mixer
+            .forward(chosen, states.clone().narrow(0, 0, rows));
+        let q_tot_next = self
+            .target
+            .mixer
+            .forward(next, states.inner().narrow(0, n, rows));
+
+        // Intrinsic reward, without gradient.
+        let h_inner = h.inner();
+        let (features, next_obs, ids) = self.predictor_data(b, h_inner.clone(), dev);
+        let log_p = self
+            .target_predictors
+            .no_id
+            .log_lik(features.clone(), next_obs.clone(), None)
+            .reshape([k, rows]);
+        let log_q = self
+            .target_predictors
+            .with_id
+            .log_lik(features, next_obs, Some(ids))
+            .reshape([k, rows]);
+        let obs_div = obs_divergence(log_q, log_p, cfg.beta1);
+        let cross = self.acting.agent.cross_q(h_inner.narrow(1, 0, rows));
+        let pi_div = policy_divergence(q_inner.clone().narrow(1, 0, rows), cross, cfg.beta1);
+        let r_int = intrinsic_reward(obs_div, pi_div, cfg.beta2);
+
+        let mask_host = b.time_major(&b.mask);
+        let mask = t1(mask_host.clone(), dev);
+        let not_done = t1(b.time_major(&b.terminated), dev).neg().add_scalar(1.0);
+        let y = td_target(
+            t1(b.time_major(&b.rewards), dev),
+            r_int.clone(),
+            q_tot_next,
+            not_done,
+            cfg.beta,
+            cfg.gamma,
+        );
+        let mask_ad = Tensor::from_inner(mask.clone());
+        let (td, sq) = td_loss(q_tot, Tensor::from_inner(y), mask_ad.clone());
+        let l1 = head_l1_loss(local.narrow(1, 0, rows), mask_ad);
+        let sup_loss = sup
+            .filter(|s| s.kind != Supervision::None)
+            .map(|s| self.supervised_loss(b, s, q_t.clone(), &ad));
+
+        // Statistics, read back at once.
+        let abs_r = r_int.abs() * mask.clone();
+        let n_real = mask_host.iter().sum::<f32>().max(1.0);
+        let hit = q_inner
+            .narrow(1, 0, rows)
+            .argmax(2)
+            .equal(actions.inner())
+            .float()
+            .reshape([k, rows])
+            .mean_dim(0)
+            .reshape([rows])
+            * mask.clone();
+        let zero = Tensor::<1>::zeros([1], dev);
+        let host = Tensor::cat(
+            vec![
+                td.clone().inner(),
+                l1.clone().inner(),
+                sup_loss.clone().map_or(zero, |s| s.inner()),
+                abs_r.clone().sum() / n_real,
+                abs_r.max(),
+                hit.sum() / n_real,
+            ],
+            0,
+        )
+        .into_data()
+        .try_into_vec::<f32>()
+        .expect("f32 statistics");
+        for (term, value) in [
+            ("td loss", host[0]),
+            ("head l1 loss", host[1]),
+            ("supervised loss", host[2]),
+            ("intrinsic reward", host[4]),
+        ] {
+            if !value.is_finite() {
+                return Err(NumericError {
+                    term,
+                    value,
+                    agent: 0,
+                    update: self.updates,
+                });
+            }
+        }
+        let sq = sq.inner().reshape([t_max, n]).sum_dim(0).reshape([n]);
+        let per_ep = t1(
+            (0..n)
+                .map(|e| {
+                    b.mask[e * t_max..(e + 1) * t_max]
+                        .iter()
+                        .sum::<f32>()
+                        .max(1.0)
+                })
+                .collect(),
+            dev,
+        );
+        let priorities = (sq / per_ep)
+            .into_data()
+            .try_into_vec::<f32>()
+            .expect("f32 priorities");
+
+        let mut loss = td + l1 * cfg.head_l1;
+        if let (Some(s), Some(l)) = (sup, sup_loss) {
+            loss = loss + l * s.weight;
+        }
+        let stats = CdsStats {
+            td: host[0],
+            head_l1: host[1],
+            sup: host[2],
+            r_int_mean: host[3],
+            r_int_max: host[4],
+            hit_prob: host[5],
+            grad_norm: 0.0,
+            priorities,
+        };
+        Ok((loss, stats))
+    }
+
+    /// The DQN family's supervised loss on each agent's Q-values `[agents, T * B, A]` at
+    /// the steps with an expert action, averaged over agents.
+    fn supervised_loss(
+        &self,
+        b: &EpisodeBatch,
+        s: &Supervised,
+        q: Tensor<3>,
+        ad: &Device,
+    ) -> Tensor<1> {
+        let (n, t_max, k, a) = (b.episodes, b.steps, b.agents, self.n_actions);
+        let rows = t_max * n;
+        let expert: Vec<u8> = (0..k * rows)
+            .map(|i| {
+                let (ag, r) = (i / rows, i % rows);
+                b.targets[((r % n) * t_max + r / n) * k + ag]
+            })
+            .collect();
+        // Only real steps with an expert action count (padding carries none, but the
+        // mask decides).
+        let mask = b.time_major(&b.mask);
+        let mut weight = vec![0.0f32; k * rows];
+        for ag in 0..k {
+            let row = &expert[ag * rows..(ag + 1) * rows];
+            let has = |r: usize| row[r] != NO_TARGET && mask[r] > 0.0;
+            let n_expert = (0..rows).filter(|&r| has(r)).count().max(1);
+            for r in 0..rows {
+                weight[ag * rows + r] = f32::from(u8::from(has(r))) / n_expert as f32;
+            }
+        }
+        let idx: Vec<i64> = expert
+            .iter()
+            .map(|&e| if e == NO_TARGET { 0 } else { i64::from(e) })
+            .collect();
+        let weight = Tensor::<2>::from_data(TensorData::new(weight, [k, rows]), ad);
+        let per_agent = match s.kind {
+            Supervision::Margin => {
+                let mut onehot = vec![0.0f32; k * rows * a];
+                for (i, &e) in idx.iter().enumerate() {
+                    onehot[i * a + e as usize] = 1.0;
+                }
+                let onehot = Tensor::<3>::from_data(TensorData::new(onehot, [k, rows, a]), ad);
+                let idx = Tensor::<3, Int>::from_data(TensorData::new(idx, [k, rows, 1]), ad);
+                margin_loss(q, idx, onehot, weight, s.margin)
+            }
+            _ => {
+                let idx = Tensor::<3, Int>::from_data(TensorData::new(idx, [k, rows, 1]), ad);
+                action_supervision_loss(q, idx, weight)
+            }
+        };
+        per_agent.mean()
+    }
+
+    /// One update on `batch` (see the module docs), with the supervised term `sup` of a
+    /// demonstration variant on the episodes' expert actions. Returns what it measured,
+    /// including each episode's new priority, or the first non-finite term (nothing is
+    /// changed then).
+    pub fn update(
+        &mut self,
+        batch: &EpisodeBatch,
+        sup: Option<&Supervised>,
+    ) -> Result<CdsStats, NumericError> {
+        let (loss, mut stats) = self.loss(batch, sup)?;
+        self.updates += 1;
+        let mut grads = GradientsParams::from_grads(loss.backward(), &self.online);
+        stats.grad_norm = clip_grad_norm(&mut grads, &self.online.param_ids(), self.cfg.grad_clip);
+        self.online = self.optim.step(self.cfg.lr, self.online.clone(), grads);
+        self.acting = self.online.valid();
+        Ok(stats)
+    }
+
+    /// Trains both predictors on `batch` (the code's `train_predict`): `predictor_epochs`
+    /// passes over its transitions (every agent's), in shuffled minibatches of
+    /// `predictor_batch` (the last one smaller); each minibatch with real transitions
+    /// takes one Adam step per predictor after clipping its gradient norm.
+    pub fn train_predictors(&mut self, batch: &EpisodeBatch) -> PredictorStats {
+        let (n, k) = (batch.episodes, batch.agents);
+        let ad = self.device.clone().autodiff();
+        let x = self.step_inputs(batch, &self.device);
+        let h = self.per_agent(self.acting.agent.unroll(x), n);
+        let (features, next_obs, ids) = self.predictor_data(batch, h, &ad);
+        let mask_host: Vec<f32> = (0..k).flat_map(|_| batch.time_major(&batch.mask)).collect();
+        let mask = t1(mask_host.clone(), &ad);
+        let m = mask_host.len();
+        let (mut sum, mut count) = ([0.0f32; 2], 0usize);
+        let no_id = self.predictors.no_id.param_ids();
+        let with_id = self.predictors.with_id.param_ids();
+        let mut order: Vec<usize> = (0..m).collect();
+        for _ in 0..self.cfg.predictor_epochs {
+            order.shuffle(&mut self.rng);
+            for chunk in order.chunks(self.cfg.predictor_batch.max(1)) {
+                if chunk.iter().all(|&i| mask_host[i] == 0.0) {
+                    continue;
+                }
+                let idx: Vec<i64> = chunk.iter().map(|&i| i as i64).collect();
+                let idx = Tensor::<1, Int>::from_data(TensorData::new(idx, [chunk.len()]), &ad);
+                let pick = |t: &Tensor<2>| t.clone().select(0, idx.clone());
+                let mk = mask.clone().select(0, idx.clone());
+                let p = &self.predictors;
+                let l_no = p
+                    .no_id
+                    .loss(pick(&features), pick(&next_obs), None, mk.clone());
+                let l_id = p
+                    .with_id
+                    .loss(pick(&features), pick(&next_obs), Some(pick(&ids)), mk);
+                let both = Tensor::cat(vec![l_no.clone(), l_id.clone()], 0)
+                    .inner()
+                    .into_data()
+                    .try_into_vec::<f32>()
+                    .expect("f32 losses");
+                sum[0] += both[0];
+                sum[1] += both[1];
+                count += 1;
+                let mut grads = GradientsParams::from_grads((l_no + l_id).backward(), p);
+                clip_grad_norm(&mut grads, &no_id, self.cfg.predictor_clip);
+                clip_grad_norm(&mut grads, &with_id, self.cfg.predictor_clip);
+                self.predictors = self.predictor_optim.step(
+                    self.cfg.predictor_lr,
+                    self.predictors.clone(),
+                    grads,
+                );
+            }
+        }
+        let c = count.max(1) as f32;
+        PredictorStats {
+            no_id: sum[0] / c,
+            with_id: sum[1] / c,
+        }
+    }
+}
+
+/// Rescales the gradients of the parameters `ids` (with their ranks) together to an L2
+/// norm of at most `max_norm`, as `torch.nn.utils.clip_grad_norm_`; returns the norm
+/// before clipping.
+fn clip_grad_norm(grads: &mut GradientsParams, ids: &[(ParamId, usize)], max_norm: f32) -> f32 {
+    let squared = ids
+        .iter()
+        .filter_map(|&(id, rank)| match rank {
+            2 => grads.get::<2>(id).map(|g| g.powi_scalar(2).sum()),
+            _ => grads.get::<3>(id).map(|g| g.powi_scalar(2).sum()),
+        })
+        .reduce(|a, b| a + b);
+    let Some(squared) = squared else { return 0.0 };
+    let norm = squared.sqrt();
+    let scale = (norm.clone().add_scalar(1e-6).recip() * max_norm).clamp_max(1.0);
+    for &(id, rank) in ids {
+        match rank {
+            2 => {
+                if let Some(g) = grads.remove::<2>(id) {
+                    grads.register(id, g * scale.clone().reshape([1, 1]));
+                }
+            }
+            _ => {
+                if let Some(g) = grads.remove::<3>(id) {
+                    grads.register(id, g * scale.clone().reshape([1, 1, 1]));
+                }
+            }
+        }
+    }
+    norm.into_scalar()
+}

@@ -1,0 +1,108 @@
+//! The two observation predictors of CDS (the reference's `predict_net.py`): MLPs
+//! `in -> 128 -> 128 -> obs` (ReLU) predicting an agent's next observation `o_{t+1}` from
+//! `[h_{t-1}, o_t, one-hot a_t]`. `p` sees only that; `q` also sees the agent's one-hot id,
+//! in its input and again beside its first hidden layer. Their log-likelihoods are a
+//! unit-variance Gaussian's up to a constant: `-sum (pred - o')^2`.
+
+use super::dense::{Dense, Init};
+use burn::module::{Module, ParamId};
+use burn::tensor::activation::relu;
+use burn::tensor::{Device, Tensor};
+use rand::Rng;
+
+/// One predictor, with or without the agent id (see the module docs).
+#[derive(Module, Debug)]
+pub struct Predictor {
+    l1: Dense,
+    l2: Dense,
+    out: Dense,
+}
+
+impl Predictor {
+    /// A fresh predictor of `obs` values from `input` features, hidden width `hidden`,
+    /// with `ids` id columns (0: `p`, the number of agents: `q`); Xavier-uniform weights
+    /// and zero biases, as the reference.
+    pub fn init<R: Rng>(
+        input: usize,
+        hidden: usize,
+        obs: usize,
+        ids: usize,
+        rng: &mut R,
+        device: &Device,
+    ) -> Self {
+        Self {
+            l1: Dense::init(input + ids, hidden, Init::Xavier, rng, device),
+            l2: Dense::init(hidden + ids, hidden, Init::Xavier, rng, device),
+            out: Dense::init(hidden, obs, Init::Xavier, rng, device),
+        }
+    }
+
+    /// Predicted next observations `[R, obs]` from features `x` `[R, input]` and, for `q`,
+    /// the one-hot agent ids `[R, agents]`.
+    pub fn forward(&self, x: Tensor<2>, id: Option<Tensor<2>>) -> Tensor<2> {
+        let with_id = |t: Tensor<2>| match &id {
+            Some(id) => Tensor::cat(vec![t, id.clone()], 1),
+            None => t,
+        };
+        let h = relu(self.l1.forward(with_id(x)));
+        self.out.forward(relu(self.l2.forward(with_id(h))))
+    }
+
+    /// CDS: `log p(o'|.) = -sum_d (pred_d - o'_d)^2` per row, `[R]`.
+    pub fn log_lik(&self, x: Tensor<2>, next_obs: Tensor<2>, id: Option<Tensor<2>>) -> Tensor<1> {
+        let rows = x.dims()[0];
+        let err = self.forward(x, id) - next_obs;
+        err.powi_scalar(2).sum_dim(1).reshape([rows]).neg()
+    }
+
+    /// The reference's predictor loss: the summed squared error of each row, averaged over
+    /// the rows with `mask = 1`.
+    pub fn loss(
+        &self,
+        x: Tensor<2>,
+        next_obs: Tensor<2>,
+        id: Option<Tensor<2>>,
+        mask: Tensor<1>,
+    ) -> Tensor<1> {
+        let n = mask.clone().sum().clamp_min(1.0);
+        (self.log_lik(x, next_obs, id).neg() * mask).sum() / n
+    }
+
+    /// The ids of every parameter tensor (all of rank 2).
+    pub fn param_ids(&self) -> Vec<(ParamId, usize)> {
+        [&self.l1, &self.l2, &self.out]
+            .iter()
+            .flat_map(|d| d.param_ids())
+            .map(|id| (id, 2))
+            .collect()
+    }
+}
+
+/// Both predictors, trained together (their parameters are disjoint, so one backward
+/// pass of the summed losses gives each its own gradient).
+#[derive(Module, Debug)]
+pub struct Predictors {
+    /// `p(o'|h, o, a)`.
+    pub no_id: Predictor,
+    /// `q(o'|h, o, a, id)`.
+    pub with_id: Predictor,
+}
+
+impl Predictors {
+    /// Fresh predictors for `agents` agents: input `hidden + obs + actions`, width `width`.
+    pub fn init<R: Rng>(
+        agents: usize,
+        obs: usize,
+        actions: usize,
+        hidden: usize,
+        width: usize,
+        rng: &mut R,
+        device: &Device,
+    ) -> Self {
+        let input = hidden + obs + actions;
+        Self {
+            no_id: Predictor::init(input, width, obs, 0, rng, device),
+            with_id: Predictor::init(input, width, obs, agents, rng, device),
+        }
+    }
+}

@@ -1,0 +1,388 @@
+//! The CDS family: QMIX monotonicity, masking of padded steps, the recurrent state, the
+//! permutation mean of the policy term, every method's update, and learning.
+
+use burn::tensor::activation::softmax;
+use burn::tensor::{Device, Tensor, TensorData};
+use dqaas::learn::cds::agent::CdsAgent;
+use dqaas::learn::cds::batch::EpisodeBatch;
+use dqaas::learn::cds::config::CdsConfig;
+use dqaas::learn::cds::intrinsic::policy_divergence;
+use dqaas::learn::cds::learner::CdsLearner;
+use dqaas::learn::cds::method::{CdsMethod, CdsMethodName};
+use dqaas::learn::cds::mixer::QMixer;
+use dqaas::learn::replay::{StoredEpisode, NO_TARGET};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data().try_into_vec::<f32>().unwrap()
+}
+
+fn tensor<const D: usize>(v: Vec<f32>, shape: [usize; D], device: &Device) -> Tensor<D> {
+    Tensor::from_data(TensorData::new(v, shape), device)
+}
+
+fn random(rng: &mut ChaCha8Rng, n: usize, scale: f32) -> Vec<f32> {
+    (0..n).map(|_| rng.random_range(-scale..scale)).collect()
+}
+
+/// A random episode of `len` steps: inputs with a consistent one-hot previous action,
+/// random states, rewards and expert actions (`NO_TARGET` on some steps).
+fn episode(
+    rng: &mut ChaCha8Rng,
+    len: usize,
+    k: usize,
+    obs: usize,
+    a: usize,
+    sd: usize,
+) -> (StoredEpisode, Vec<f32>) {
+    let actions: Vec<u8> = (0..len * k).map(|_| rng.random_range(0..a) as u8).collect();
+    let mut inputs = Vec::new();
+    for t in 0..=len {
+        for ag in 0..k {
+            inputs.extend(random(rng, obs, 1.0));
+            let start = inputs.len();
+            inputs.resize(start + a, 0.0);
+            if t > 0 {
+                inputs[start + actions[(t - 1) * k + ag] as usize] = 1.0;
+            }
+        }
+    }
+    let targets = (0..len * k)
+        .map(|i| {
+            if i % 5 == 3 {
+                NO_TARGET
+            } else {
+                rng.random_range(0..a) as u8
+            }
+        })
+        .collect();
+    let team: Vec<f32> = (0..len)
+        .map(|_| f32::from(u8::from(rng.random::<f32>() < 0.1)))
+        .collect();
+    let ep = StoredEpisode {
+        len,
+        inputs,
+        rewards: team.iter().flat_map(|&r| vec![r; k]).collect(),
+        actions,
+        targets,
+        terminal: true,
+        demo: false,
+    };
+    let states = random(rng, (len + 1) * sd, 1.0);
+    (ep, states)
+}
+
+fn batch(
+    rng: &mut ChaCha8Rng,
+    lens: &[usize],
+    k: usize,
+    obs: usize,
+    a: usize,
+    sd: usize,
+) -> EpisodeBatch {
+    let eps: Vec<(StoredEpisode, Vec<f32>)> = lens
+        .iter()
+        .map(|&l| episode(rng, l, k, obs, a, sd))
+        .collect();
+    let refs: Vec<(&StoredEpisode, &[f32])> = eps.iter().map(|(e, s)| (e, s.as_slice())).collect();
+    EpisodeBatch::from_episodes(&refs, sd)
+}
+
+#[test]
+fn qmix_is_monotone_in_every_agent_q() {
+    let device = Device::flex().autodiff();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let (k, sd, rows) = (4, 6, 64);
+    let mixer = QMixer::init(k, sd, 8, 16, &mut rng, &device);
+    let qs = tensor(random(&mut rng, rows * k, 5.0), [rows, k], &device).require_grad();
+    let states = tensor(random(&mut rng, rows * sd, 2.0), [rows, sd], &device);
+    let grads = mixer.forward(qs.clone(), states).sum().backward();
+    let g = host(qs.grad(&grads).expect("gradient of the agents' Q"));
+    assert!(g.iter().all(|&v| v >= 0.0), "negative dQ_tot/dQ_i: {g:?}");
+    assert!(g.iter().any(|&v| v > 0.0));
+}
+
+#[test]
+fn padded_steps_change_no_gradient() {
+    let (k, obs, a, sd) = (2, 5, 4, 3);
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let clean = batch(&mut rng, &[6, 3, 4], k, obs, a, sd);
+    // Garbage (finite) everywhere a step or state is past an episode's end.
+    let mut dirty = clean.clone();
+    let (t_max, l) = (clean.steps, clean.steps + 1);
+    for e in 0..clean.episodes {
+        let len = (0..t_max)
+            .filter(|&t| clean.mask[e * t_max + t] > 0.0)
+            .count();
+        for t in len + 1..l {
+            for v in &mut dirty.inputs[(e * l + t) * k * (obs + a)..(e * l + t + 1) * k * (obs + a)]
+            {
+                *v = rng.random_range(-50.0..50.0);
+            }
+            for v in &mut dirty.states[(e * l + t) * sd..(e * l + t + 1) * sd] {
+                *v = rng.random_range(-50.0..50.0);
+            }
+        }
+        for t in len..t_max {
+            dirty.rewards[e * t_max + t] = rng.random_range(-9.0..9.0);
+            dirty.terminated[e * t_max + t] = 1.0;
+            for ag in 0..k {
+                dirty.actions[(e * t_max + t) * k + ag] = rng.random_range(0..a) as u8;
+                dirty.targets[(e * t_max + t) * k + ag] = rng.random_range(0..a) as u8;
+            }
+        }
+    }
+    assert_ne!(clean, dirty);
+    let cfg = CdsConfig {
+        hidden: 8,
+        mixer_embed: 4,
+        hypernet_embed: 8,
+        predictor_hidden: 8,
+        ..CdsConfig::default()
+    };
+    let learner = CdsLearner::new(&cfg, k, obs, sd, a, &mut ChaCha8Rng::seed_from_u64(1));
+    for name in [
+        CdsMethodName::Cds,
+        CdsMethodName::CdsFd,
+        CdsMethodName::CdsAs,
+    ] {
+        let sup = CdsMethod::new(name, 1.0, 0.8).supervised();
+        let g0 = learner.flat_gradients(&clean, sup.as_ref()).unwrap();
+        let g1 = learner.flat_gradients(&dirty, sup.as_ref()).unwrap();
+        assert_eq!(g0.len(), g1.len());
+        assert!(g0.iter().any(|&g| g != 0.0));
+        for (i, (x, y)) in g0.iter().zip(&g1).enumerate() {
+            assert!(
+                (x - y).abs() <= 1e-5 * (1.0 + x.abs()),
+                "{name:?} gradient {i}: {x} vs {y}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_recurrent_state_is_reset_between_episodes() {
+    let (k, obs, a, sd, envs) = (3, 4, 5, 2, 2);
+    let learner = CdsLearner::new(
+        &CdsConfig::default(),
+        k,
+        obs,
+        sd,
+        a,
+        &mut ChaCha8Rng::seed_from_u64(4),
+    );
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let steps = |rng: &mut ChaCha8Rng| -> Vec<Vec<f32>> {
+        (0..4)
+            .map(|_| random(rng, k * envs * (obs + a), 1.0))
+            .collect()
+    };
+    let (first, second) = (steps(&mut rng), steps(&mut rng));
+    let play = |h: &mut _, ep: &[Vec<f32>]| -> Vec<Vec<f32>> {
+        ep.iter().map(|x| learner.q_values(x, h)).collect()
+    };
+    let mut fresh = learner.recurrent_state(envs);
+    let alone = play(&mut fresh, &second);
+    let mut h = learner.recurrent_state(envs);
+    play(&mut h, &first);
+    let carried = play(&mut h.clone(), &second);
+    assert_ne!(carried, alone, "the state carries over without a reset");
+    h.reset_all();
+    assert_eq!(play(&mut h, &second), alone);
+    // Resetting one episode's rows restarts that episode only.
+    let mut h = learner.recurrent_state(envs);
+    play(&mut h, &first);
+    h.reset(1);
+    let q = learner.q_values(&second[0], &mut h);
+    let per = envs * a;
+    for ag in 0..k {
+        let row = |v: &[f32], e: usize| v[ag * per + e * a..ag * per + (e + 1) * a].to_vec();
+        assert_eq!(row(&q, 1), row(&alone[0], 1));
+        assert_ne!(row(&q, 0), row(&alone[0], 0));
+    }
+}
+
+#[test]
+fn the_policy_term_averages_over_the_cyclic_permutations() {
+    // The public code: for each cyclic permutation i, feed agent (k + i) % n's inputs to
+    // slot k, run the whole network, and average softmax of slot k's Q over i.
+    let device = Device::flex();
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let (n, d, hd, a, l, b) = (3, 6, 8, 4, 5, 2);
+    let agent = CdsAgent::init(n, d, hd, a, &mut rng, &device);
+    let x = random(&mut rng, l * n * b * d, 1.0);
+    let per_agent = |h: Tensor<3>| {
+        h.reshape([l, n, b, hd])
+            .swap_dims(0, 1)
+            .reshape([n, l * b, hd])
+    };
+    let h = per_agent(agent.unroll(tensor(x.clone(), [l, n * b, d], &device)));
+    let (q, _) = agent.q_values(h.clone());
+    let beta1 = 0.5;
+    let got = host(policy_divergence(q.clone(), agent.cross_q(h), beta1));
+
+    let mut mean = vec![0.0f64; n * l * b * a];
+    for i in 0..n {
+        let mut xp = vec![0.0f32; x.len()];
+        for t in 0..l {
+            for slot in 0..n {
+                for e in 0..b {
+                    let src = ((t * n + (slot + i) % n) * b + e) * d;
+                    let dst = ((t * n + slot) * b + e) * d;
+                    xp[dst..dst + d].copy_from_slice(&x[src..src + d]);
+                }
+            }
+        }
+        let hp = per_agent(agent.unroll(tensor(xp, [l, n * b, d], &device)));
+        let p = host(softmax(agent.q_values(hp).0, 2));
+        for (m, v) in mean.iter_mut().zip(p) {
+            *m += f64::from(v) / n as f64;
+        }
+    }
+    let q = host(q);
+    for r in 0..n * l * b {
+        let z: Vec<f64> = q[r * a..(r + 1) * a]
+            .iter()
+            .map(|&v| f64::from(v) * f64::from(beta1))
+            .collect();
+        let mx = z.iter().cloned().fold(f64::MIN, f64::max);
+        let s: f64 = z.iter().map(|v| (v - mx).exp()).sum();
+        let kl: f64 = (0..a)
+            .map(|j| {
+                let p = (z[j] - mx).exp() / s;
+                p * (p / mean[r * a + j]).ln()
+            })
+            .sum();
+        assert!(
+            (f64::from(got[r]) - kl).abs() < 1e-5,
+            "row {r}: {} vs {kl}",
+            got[r]
+        );
+    }
+}
+
+fn small_cfg() -> CdsConfig {
+    CdsConfig {
+        hidden: 16,
+        mixer_embed: 8,
+        hypernet_embed: 16,
+        predictor_hidden: 16,
+        ..CdsConfig::default()
+    }
+}
+
+#[test]
+fn every_method_updates_with_finite_losses() {
+    let (k, obs, a, sd) = (4, 10, 12, 10);
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    for name in CdsMethodName::ALL {
+        let method = CdsMethod::new(name, 1.0, 0.8);
+        let mut learner = CdsLearner::new(
+            &small_cfg(),
+            k,
+            obs,
+            sd,
+            a,
+            &mut ChaCha8Rng::seed_from_u64(2),
+        );
+        for u in 0..4 {
+            let b = batch(&mut rng, &[7, 12, 3], k, obs, a, sd);
+            let s = learner.update(&b, method.supervised().as_ref()).unwrap();
+            assert!(s.td.is_finite() && s.head_l1.is_finite() && s.r_int_max.is_finite());
+            assert!(s.grad_norm.is_finite() && s.grad_norm > 0.0);
+            assert_eq!(s.priorities.len(), 3);
+            assert!(
+                (s.sup != 0.0) == (name != CdsMethodName::Cds),
+                "{name:?}: {s:?}"
+            );
+            if u == 1 {
+                learner.sync_target();
+                learner.train_predictors(&b);
+            }
+        }
+    }
+}
+
+#[test]
+fn q_tot_moves_toward_the_target_on_a_two_agent_bandit() {
+    // One-step episodes: the team gets 1 when both agents take action 0, else 0.
+    let (k, obs, a, sd) = (2, 3, 3, 2);
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let mut eps = Vec::new();
+    for i in 0..20 {
+        let (mut ep, s) = episode(&mut rng, 1, k, obs, a, sd);
+        if i >= 16 {
+            ep.actions = vec![0; k];
+        }
+        let r = f32::from(u8::from(ep.actions.iter().all(|&x| x == 0)));
+        ep.rewards = vec![r; k];
+        eps.push((ep, s));
+    }
+    let refs: Vec<(&StoredEpisode, &[f32])> = eps.iter().map(|(e, s)| (e, s.as_slice())).collect();
+    let b = EpisodeBatch::from_episodes(&refs, sd);
+    let cfg = CdsConfig {
+        beta: 0.0,
+        lr: 3e-3,
+        ..small_cfg()
+    };
+    let mut learner = CdsLearner::new(&cfg, k, obs, sd, a, &mut ChaCha8Rng::seed_from_u64(6));
+    let first = learner.update(&b, None).unwrap().td;
+    let mut last = first;
+    for _ in 0..300 {
+        last = learner.update(&b, None).unwrap().td;
+    }
+    assert!(last < 0.1 * first, "TD loss {first} -> {last}");
+}
+
+#[test]
+fn action_supervision_makes_the_expert_action_greedy() {
+    let (k, obs, a, sd) = (2, 4, 5, 3);
+    let mut rng = ChaCha8Rng::seed_from_u64(13);
+    let b = batch(&mut rng, &[5, 5], k, obs, a, sd);
+    let sup = CdsMethod::new(CdsMethodName::CdsAs, 1.0, 0.8).supervised();
+    let mut learner = CdsLearner::new(
+        &small_cfg(),
+        k,
+        obs,
+        sd,
+        a,
+        &mut ChaCha8Rng::seed_from_u64(7),
+    );
+    let first = learner.update(&b, sup.as_ref()).unwrap().sup;
+    let mut last = first;
+    for _ in 0..200 {
+        last = learner.update(&b, sup.as_ref()).unwrap().sup;
+    }
+    assert!(last < 0.5 * first, "cross-entropy {first} -> {last}");
+}
+
+#[test]
+fn config_defaults_and_unknown_keys() {
+    let cfg: CdsConfig = toml::from_str("beta = 0.1").unwrap();
+    assert_eq!(
+        cfg,
+        CdsConfig {
+            beta: 0.1,
+            ..CdsConfig::default()
+        }
+    );
+    let d = CdsConfig::default();
+    assert_eq!(
+        (
+            d.hidden,
+            d.mixer_embed,
+            d.hypernet_embed,
+            d.predictor_hidden
+        ),
+        (64, 32, 64, 128)
+    );
+    assert_eq!(
+        (d.beta, d.beta1, d.beta2, d.lr, d.grad_clip),
+        (0.05, 0.5, 1.0, 5e-4, 10.0)
+    );
+    assert!(toml::from_str::<CdsConfig>("betta = 0.1").is_err());
+    for name in CdsMethodName::ALL {
+        assert_eq!(CdsMethodName::parse(name.as_str()), Some(name));
+    }
+}
