@@ -248,3 +248,55 @@ impl RecurrentState {
             .expect("f32 hidden state");
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn the_gru_cell_follows_pytorch_equations() {
+        let dev = Device::flex();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let (d, h) = (3, 2);
+        let cell = GruCell::init(d, h, &mut rng, &dev);
+        let vals = |p: &Param<Tensor<2>>| p.val().into_data().try_into_vec::<f32>().unwrap();
+        let (wi, bi, wh, bh) = (
+            vals(&cell.w_ih),
+            vals(&cell.b_ih),
+            vals(&cell.w_hh),
+            vals(&cell.b_hh),
+        );
+        let x = [0.3f32, -0.7, 1.1];
+        let h0 = [0.5f32, -0.2];
+        let got = cell
+            .forward(
+                Tensor::from_data(TensorData::new(x.to_vec(), [1, d]), &dev),
+                Tensor::from_data(TensorData::new(h0.to_vec(), [1, h]), &dev),
+            )
+            .into_data()
+            .try_into_vec::<f32>()
+            .unwrap();
+        let sig = |v: f64| 1.0 / (1.0 + (-v).exp());
+        // Gate g's column c: W[i][g * h + c].
+        let gi = |g: usize, c: usize| {
+            f64::from(bi[g * h + c])
+                + (0..d)
+                    .map(|i| f64::from(x[i] * wi[i * 3 * h + g * h + c]))
+                    .sum::<f64>()
+        };
+        let gh = |g: usize, c: usize| {
+            f64::from(bh[g * h + c])
+                + (0..h)
+                    .map(|i| f64::from(h0[i] * wh[i * 3 * h + g * h + c]))
+                    .sum::<f64>()
+        };
+        for c in 0..h {
+            let r = sig(gi(0, c) + gh(0, c));
+            let z = sig(gi(1, c) + gh(1, c));
+            let n = (gi(2, c) + r * gh(2, c)).tanh();
+            let want = (1.0 - z) * n + z * f64::from(h0[c]);
+            assert!((f64::from(got[c]) - want).abs() < 1e-6, "{got:?} vs {want}");
+        }
+    }
+}

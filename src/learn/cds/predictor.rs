@@ -37,6 +37,11 @@ impl Predictor {
         }
     }
 
+    /// A predictor with the given layers (`l1` and `l2` include the id columns of `q`).
+    pub fn from_layers(l1: Dense, l2: Dense, out: Dense) -> Self {
+        Self { l1, l2, out }
+    }
+
     /// Predicted next observations `[R, obs]` from features `x` `[R, input]` and, for `q`,
     /// the one-hot agent ids `[R, agents]`.
     pub fn forward(&self, x: Tensor<2>, id: Option<Tensor<2>>) -> Tensor<2> {
