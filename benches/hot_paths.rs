@@ -3,7 +3,7 @@
 #![allow(missing_docs)] // criterion_group! generates an undocumented function.
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
-use dqaas::bench::{DtwWorkload, EnvWorkload, UpdateWorkload};
+use dqaas::bench::{CdsShapes, CdsUpdateWorkload, DtwWorkload, EnvWorkload, UpdateWorkload};
 use dqaas::demo::format;
 use dqaas::tasks::chase::{record_demos, ChaseSpec};
 use std::hint::black_box;
@@ -43,6 +43,19 @@ fn update(c: &mut Criterion) {
     g.finish();
 }
 
+fn cds_update(c: &mut Criterion) {
+    let mut g = c.benchmark_group("cds_update");
+    g.sample_size(20);
+    for (name, shapes) in [
+        ("4v8_8_episodes_x_86_steps", CdsShapes::Football4v8),
+        ("2v2_8_episodes_x_86_steps", CdsShapes::Football2v2),
+    ] {
+        let mut w = CdsUpdateWorkload::new(shapes);
+        g.bench_function(name, |b| b.iter(|| w.run()));
+    }
+    g.finish();
+}
+
 fn demo_load(c: &mut Criterion) {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("demos.dqd");
@@ -60,6 +73,6 @@ fn demo_load(c: &mut Criterion) {
 criterion_group! {
     name = benches;
     config = Criterion::default();
-    targets = env_step, dtw_align, update, demo_load
+    targets = env_step, dtw_align, update, cds_update, demo_load
 }
 criterion_main!(benches);

@@ -249,3 +249,123 @@ pub fn parallel_jobs() -> anyhow::Result<(f64, f64)> {
     });
     Ok((serial, t.elapsed().as_secs_f64()))
 }
+
+/// The shapes of a CDS update: the football 4vs8 task (4 agents, obs and state 64) or
+/// 2vs2 (2 agents, obs and state 24), 12 actions, 8 episodes of 86 transitions, as the
+/// PyTorch anchor (`ref_cds_update.py`) times them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CdsShapes {
+    /// 4 agents, obs 64, state 64.
+    Football4v8,
+    /// 2 agents, obs 24, state 24.
+    Football2v2,
+}
+
+impl CdsShapes {
+    /// `(agents, obs_dim, state_dim)`.
+    pub fn dims(self) -> (usize, usize, usize) {
+        match self {
+            Self::Football4v8 => (4, 64, 64),
+            Self::Football2v2 => (2, 24, 24),
+        }
+    }
+}
+
+/// One CDS update (plain CDS: online and target unrolls, intrinsic reward, QMIX, TD + head
+/// loss, backward, clip, RMSprop) on a random batch of 8 episodes of 86 transitions, and
+/// the predictors' training on the same batch.
+pub struct CdsUpdateWorkload {
+    learner: crate::learn::cds::learner::CdsLearner,
+    batch: crate::learn::cds::batch::EpisodeBatch,
+}
+
+impl CdsUpdateWorkload {
+    /// Random episodes of `shapes` (inputs with one-hot previous actions, states, sparse
+    /// rewards, terminal at the last step).
+    pub fn new(shapes: CdsShapes) -> Self {
+        use crate::learn::cds::{batch::EpisodeBatch, config::CdsConfig, learner::CdsLearner};
+        use crate::learn::replay::StoredEpisode;
+        let ((k, od, sd), a, len) = (shapes.dims(), 12, 86);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        // One predictor pass per training call: `train_predictors` then times the 11
+        // minibatches of 256 of one epoch (25 in the code's full call).
+        let cfg = CdsConfig {
+            predictor_epochs: 1,
+            ..CdsConfig::default()
+        };
+        let learner = CdsLearner::new(&cfg, k, od, sd, a, &mut rng);
+        let eps: Vec<(StoredEpisode, Vec<f32>)> = (0..cfg.batch_episodes)
+            .map(|_| {
+                let actions: Vec<u8> = (0..len * k).map(|_| rng.random_range(0..a) as u8).collect();
+                let mut inputs = Vec::with_capacity((len + 1) * k * (od + a));
+                for t in 0..=len {
+                    for ag in 0..k {
+                        inputs.extend((0..od).map(|_| rng.random_range(-1.0f32..1.0)));
+                        let start = inputs.len();
+                        inputs.resize(start + a, 0.0);
+                        if t > 0 {
+                            inputs[start + actions[(t - 1) * k + ag] as usize] = 1.0;
+                        }
+                    }
+                }
+                let rewards = (0..len)
+                    .flat_map(|_| vec![f32::from(u8::from(rng.random::<f32>() < 0.02)); k])
+                    .collect();
+                let ep = StoredEpisode {
+                    len,
+                    inputs,
+                    rewards,
+                    targets: actions.clone(),
+                    actions,
+                    terminal: true,
+                    demo: false,
+                };
+                let states = (0..(len + 1) * sd)
+                    .map(|_| rng.random_range(-1.0..1.0))
+                    .collect();
+                (ep, states)
+            })
+            .collect();
+        let refs: Vec<_> = eps.iter().map(|(e, s)| (e, s.as_slice())).collect();
+        let batch = EpisodeBatch::from_episodes(&refs, sd);
+        Self { learner, batch }
+    }
+
+    /// One update.
+    pub fn run(&mut self) {
+        self.learner
+            .update(&self.batch, None)
+            .expect("finite losses");
+    }
+
+    /// One epoch of predictor training (minibatches of 256 over all the batch's agent
+    /// transitions); returns the number of minibatches.
+    pub fn train_predictors(&mut self) -> usize {
+        self.learner.train_predictors(&self.batch);
+        let b = &self.batch;
+        (b.episodes * b.steps * b.agents).div_ceil(self.learner.config().predictor_batch)
+    }
+}
+
+/// Milliseconds per CDS update and per predictor minibatch step of `shapes`, measured for
+/// about `seconds` each.
+pub fn cds_update_ms(shapes: CdsShapes, seconds: f64) -> (f64, f64) {
+    let mut w = CdsUpdateWorkload::new(shapes);
+    for _ in 0..3 {
+        w.run();
+    }
+    let t = Instant::now();
+    let mut calls = 0usize;
+    while t.elapsed().as_secs_f64() < seconds || calls < 3 {
+        w.run();
+        calls += 1;
+    }
+    let update = t.elapsed().as_secs_f64() * 1e3 / calls as f64;
+    w.train_predictors();
+    let t = Instant::now();
+    let mut steps = 0usize;
+    while t.elapsed().as_secs_f64() < seconds || steps < 10 {
+        steps += w.train_predictors();
+    }
+    (update, t.elapsed().as_secs_f64() * 1e3 / steps as f64)
+}

@@ -1,7 +1,10 @@
-//! `dqaas bench env|dtw [--json]`: the hot paths, on one thread.
+//! `dqaas bench env|dtw|update|parallel [--family dq|cds] [--json]`: the hot paths, on one
+//! thread.
 
 use super::CliResult;
-use dqaas::bench::{dtw_us_per_call, env_steps_per_s, parallel_jobs, update_ms};
+use dqaas::bench::{
+    cds_update_ms, dtw_us_per_call, env_steps_per_s, parallel_jobs, update_ms, CdsShapes,
+};
 
 /// What to time.
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -16,11 +19,24 @@ enum Target {
     Parallel,
 }
 
+/// Which learner family `update` times.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum Family {
+    /// The DQN family: two chase agents.
+    Dq,
+    /// CDS (QMIX): football 4vs8 and 2vs2 shapes, 8 episodes x 86 steps, and a predictor
+    /// minibatch of 256.
+    Cds,
+}
+
 /// Arguments of `dqaas bench`.
 #[derive(clap::Args)]
 pub struct Args {
     /// The hot path to time.
     target: Target,
+    /// Learner family of `update`.
+    #[arg(long, value_enum, default_value = "dq")]
+    family: Family,
     /// Seconds to measure for.
     #[arg(long, default_value_t = 2.0)]
     seconds: f64,
@@ -50,6 +66,27 @@ pub fn run(args: Args) -> CliResult {
                 );
             } else {
                 println!("DTW {n} x {m} x {d} (matrix + alignment): {us:.2} us per call");
+            }
+        }
+        Target::Update if matches!(args.family, Family::Cds) => {
+            let mut rows = Vec::new();
+            for (name, shapes) in [
+                ("4v8", CdsShapes::Football4v8),
+                ("2v2", CdsShapes::Football2v2),
+            ] {
+                let (update, predictor) = cds_update_ms(shapes, args.seconds);
+                let (k, od, sd) = shapes.dims();
+                if !args.json {
+                    println!(
+                        "CDS update {name} ({k} agents, obs {od}, state {sd}, 8 episodes x 86 steps): {update:.2} ms; predictor minibatch of 256: {predictor:.3} ms"
+                    );
+                }
+                rows.push(serde_json::json!({
+                    "preset": name, "update_ms": update, "predictor_step_256_ms": predictor
+                }));
+            }
+            if args.json {
+                println!("{}", serde_json::Value::Array(rows));
             }
         }
         Target::Update => {

@@ -6,17 +6,21 @@
 //! batched product over a leading agent dimension, like the DQN family's stacked
 //! networks.
 //!
-//! The GRU cell is written here rather than taken from `burn::nn::gru`: acting runs one
-//! step at a time from a hidden state the caller keeps per episode, and the training
-//! unroll wants the three gates of each of the input and hidden products fused into one
-//! matrix product each (burn's `Gru` does six per step and writes its outputs with
-//! `slice_assign`, whose backward pass costs a full-size copy per step). The cell is
-//! PyTorch's (`nn.GRU`, gate order r, z, n, the reset gate applied after the hidden
-//! product) so the numbers follow the reference.
+//! The GRU is written here rather than taken from `burn::nn::gru`: acting runs one step at
+//! a time from a hidden state the caller keeps per episode, and training needs speed.
+//! Autodiff through a step-by-step unroll costs a graph node per small operation per
+//! step, and slicing a tracked tensor per step costs a full-size copy in the backward
+//! pass, so the training unroll runs without autodiff, records what its backward pass
+//! needs ([`UnrollTape`]), and [`CdsAgent::backward`] back-propagates through time by
+//! hand: per step only the recurrence, and every weight gradient as one matrix product
+//! over all steps. Autodiff takes over at the hidden states (heads, mixer, losses). The
+//! cell is PyTorch's (`nn.GRU`, gate order r, z, n, the reset gate applied after the
+//! hidden product) so the numbers follow the reference; a test checks the hand-written
+//! gradients against autodiff through [`CdsAgent::unroll`].
 
 use super::dense::{uniform, Dense, Init};
 use burn::module::{Module, Param, ParamId};
-use burn::tensor::activation::{relu, sigmoid};
+use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::Rng;
 
@@ -58,18 +62,47 @@ impl GruCell {
 
     /// The next hidden state `[N, H]` from the input `x` `[N, d_in]` and `h` `[N, H]`.
     pub fn forward(&self, x: Tensor<2>, h: Tensor<2>) -> Tensor<2> {
+        self.gates(x.matmul(self.w_ih.val()) + self.b_ih.val(), h).0
+    }
+
+    /// One step from the input product `gi = x W_ih + b_ih`: the next hidden state, and
+    /// the gates `[r, z]`, the candidate `n` and the hidden product `W_hn h + b_hn` (what
+    /// the backward pass needs).
+    fn gates(&self, gi: Tensor<2>, h: Tensor<2>) -> (Tensor<2>, Tensor<2>, Tensor<2>, Tensor<2>) {
         let hd = self.hidden();
-        let gi = x.matmul(self.w_ih.val()) + self.b_ih.val();
         let gh = h.clone().matmul(self.w_hh.val()) + self.b_hh.val();
-        let rz = sigmoid(gi.clone().narrow(1, 0, 2 * hd) + gh.clone().narrow(1, 0, 2 * hd));
-        let (r, z) = (rz.clone().narrow(1, 0, hd), rz.narrow(1, hd, hd));
-        let n = (gi.narrow(1, 2 * hd, hd) + r * gh.narrow(1, 2 * hd, hd)).tanh();
-        n.clone() + z * (h - n)
+        let rz = fast_sigmoid(gi.clone().narrow(1, 0, 2 * hd) + gh.clone().narrow(1, 0, 2 * hd));
+        let (r, z) = (rz.clone().narrow(1, 0, hd), rz.clone().narrow(1, hd, hd));
+        let ghn = gh.narrow(1, 2 * hd, hd);
+        let n = fast_tanh(gi.narrow(1, 2 * hd, hd) + r * ghn.clone());
+        (n.clone() + z * (h - n.clone()), rz, n, ghn)
     }
 
     fn param_ids(&self) -> [ParamId; 4] {
         [self.w_ih.id, self.b_ih.id, self.w_hh.id, self.b_hh.id]
     }
+}
+
+/// `1 / (1 + exp(-x))` from `exp`: the flex backend's `exp` is about twice as fast as its
+/// `sigmoid` here.
+fn fast_sigmoid(x: Tensor<2>) -> Tensor<2> {
+    x.neg().exp().add_scalar(1.0).recip()
+}
+
+/// `tanh x = 2 sigmoid(2 x) - 1` (see [`fast_sigmoid`]).
+fn fast_tanh(x: Tensor<2>) -> Tensor<2> {
+    fast_sigmoid(x * 2.0) * 2.0 - 1.0
+}
+
+/// What [`CdsAgent::backward`] needs of an unroll: the inputs, `fc1`'s activations, and
+/// per step the hidden state before it, the gates, the candidate and the hidden product.
+pub struct UnrollTape {
+    x: Tensor<2>,
+    a1: Tensor<2>,
+    h_prev: Vec<Tensor<2>>,
+    rz: Vec<Tensor<2>>,
+    n: Vec<Tensor<2>>,
+    ghn: Vec<Tensor<2>>,
 }
 
 /// The agent network of every agent (see the module docs).
@@ -142,17 +175,84 @@ impl CdsAgent {
 
     /// Unrolls the network over whole episodes from a zero state, as the public code
     /// does: `inputs` is `[L, N, input]` (steps, then rows); returns the hidden state
-    /// after every step, `[L, N, H]`. Each step's input is sliced from `inputs`, which
-    /// carries no gradient, so the backward pass has no per-step full-size copies.
+    /// after every step, `[L, N, H]`.
     pub fn unroll(&self, inputs: Tensor<3>) -> Tensor<3> {
+        self.unroll_taped(inputs).0
+    }
+
+    /// [`Self::unroll`] and its tape. `fc1` and the GRU's input product run once over all
+    /// steps; only the recurrence runs step by step.
+    pub fn unroll_taped(&self, inputs: Tensor<3>) -> (Tensor<3>, UnrollTape) {
         let [l, n, d] = inputs.dims();
-        let mut h = Tensor::<2>::zeros([n, self.hidden()], &inputs.device());
+        let hd = self.hidden();
+        let x = inputs.reshape([l * n, d]);
+        let a1 = relu(self.fc1.forward(x.clone()));
+        let gi =
+            (a1.clone().matmul(self.gru.w_ih.val()) + self.gru.b_ih.val()).reshape([l, n, 3 * hd]);
+        let mut h = Tensor::<2>::zeros([n, hd], &x.device());
+        let mut tape = UnrollTape {
+            x,
+            a1,
+            h_prev: Vec::with_capacity(l),
+            rz: Vec::with_capacity(l),
+            n: Vec::with_capacity(l),
+            ghn: Vec::with_capacity(l),
+        };
         let mut out = Vec::with_capacity(l);
         for t in 0..l {
-            h = self.step(inputs.clone().narrow(0, t, 1).reshape([n, d]), h);
-            out.push(h.clone());
+            let gi_t = gi.clone().narrow(0, t, 1).reshape([n, 3 * hd]);
+            let (next, rz, cand, ghn) = self.gru.gates(gi_t, h.clone());
+            tape.h_prev.push(h);
+            tape.rz.push(rz);
+            tape.n.push(cand);
+            tape.ghn.push(ghn);
+            out.push(next.clone());
+            h = next;
         }
-        Tensor::stack(out, 0)
+        (Tensor::stack(out, 0), tape)
+    }
+
+    /// Back-propagation through time of an unroll: the gradients of `fc1` and the GRU
+    /// (ids with `[.., ..]` tensors) given the loss gradient `dh` `[L, N, H]` of every
+    /// step's hidden state. Run on tensors without autodiff.
+    pub fn backward(&self, tape: UnrollTape, dh: Tensor<3>) -> Vec<(ParamId, Tensor<2>)> {
+        let [l, n, hd] = dh.dims();
+        let w_hh_t = self.gru.w_hh.val().inner().transpose();
+        let mut carry = Tensor::<2>::zeros([n, hd], &dh.device());
+        let (mut dgi, mut dgh) = (Vec::with_capacity(l), Vec::with_capacity(l));
+        for t in (0..l).rev() {
+            let g = dh.clone().narrow(0, t, 1).reshape([n, hd]) + carry;
+            let rz = tape.rz[t].clone();
+            let (r, z) = (rz.clone().narrow(1, 0, hd), rz.clone().narrow(1, hd, hd));
+            let cand = tape.n[t].clone();
+            // h' = n + z (h - n): through n (tanh), z (sigmoid) and the carried h.
+            let dn_pre = g.clone()
+                * z.clone().neg().add_scalar(1.0)
+                * cand.clone().powi_scalar(2).neg().add_scalar(1.0);
+            let dz = g.clone() * (tape.h_prev[t].clone() - cand);
+            let dr = dn_pre.clone() * tape.ghn[t].clone();
+            let drz_pre = Tensor::cat(vec![dr, dz], 1) * (rz.clone() * rz.neg().add_scalar(1.0));
+            let dgh_t = Tensor::cat(vec![drz_pre.clone(), dn_pre.clone() * r], 1);
+            carry = g * z + dgh_t.clone().matmul(w_hh_t.clone());
+            dgi.push(Tensor::cat(vec![drz_pre, dn_pre], 1));
+            dgh.push(dgh_t);
+        }
+        dgi.reverse();
+        dgh.reverse();
+        let dgi = Tensor::cat(dgi, 0);
+        let dgh = Tensor::cat(dgh, 0);
+        let h_prev = Tensor::cat(tape.h_prev, 0);
+        let sum_rows = |t: Tensor<2>| t.sum_dim(0);
+        let da1 = dgi.clone().matmul(self.gru.w_ih.val().inner().transpose());
+        let dpre1 = da1 * tape.a1.clone().greater_elem(0.0).float();
+        vec![
+            (self.fc1.weight.id, tape.x.transpose().matmul(dpre1.clone())),
+            (self.fc1.bias.id, sum_rows(dpre1)),
+            (self.gru.w_ih.id, tape.a1.transpose().matmul(dgi.clone())),
+            (self.gru.b_ih.id, sum_rows(dgi)),
+            (self.gru.w_hh.id, h_prev.transpose().matmul(dgh.clone())),
+            (self.gru.b_hh.id, sum_rows(dgh)),
+        ]
     }
 
     /// Q-values and the per-agent heads' outputs, both `[agents, R, A]`, from hidden
@@ -297,6 +397,48 @@ mod tests {
             let n = (gi(2, c) + r * gh(2, c)).tanh();
             let want = (1.0 - z) * n + z * f64::from(h0[c]);
             assert!((f64::from(got[c]) - want).abs() < 1e-6, "{got:?} vs {want}");
+        }
+    }
+
+    #[test]
+    fn the_hand_written_backward_pass_matches_autodiff() {
+        let ad = Device::flex().autodiff();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+        let (k, d, hd, a, l, n) = (2, 5, 6, 3, 7, 4);
+        let agent = CdsAgent::init(k, d, hd, a, &mut rng, &ad);
+        let vals =
+            |len: usize, f: f32| -> Vec<f32> { (0..len).map(|i| ((i as f32) * f).sin()).collect() };
+        let x = Tensor::<3>::from_data(TensorData::new(vals(l * n * d, 0.37), [l, n, d]), &ad);
+        let w = Tensor::<3>::from_data(TensorData::new(vals(l * n * hd, 0.91), [l, n, hd]), &ad);
+        // Loss sum(w * h): dL/dh = w.
+        let grads = (agent.unroll(x.clone()) * w.clone()).sum().backward();
+        let valid = agent.valid();
+        let (_, tape) = valid.unroll_taped(x.inner());
+        for (id, got) in valid.backward(tape, w.inner()) {
+            let want = [
+                &agent.fc1.weight,
+                &agent.fc1.bias,
+                &agent.gru.w_ih,
+                &agent.gru.b_ih,
+            ]
+            .into_iter()
+            .chain([&agent.gru.w_hh, &agent.gru.b_hh])
+            .find(|p| p.id == id)
+            .expect("a parameter of fc1 or the GRU")
+            .val()
+            .grad(&grads)
+            .expect("autodiff gradient");
+            let (got, want) = (
+                got.into_data().try_into_vec::<f32>().unwrap(),
+                want.into_data().try_into_vec::<f32>().unwrap(),
+            );
+            assert_eq!(got.len(), want.len());
+            for (g, w) in got.iter().zip(&want) {
+                assert!(
+                    (g - w).abs() < 1e-4 * (1.0 + w.abs()),
+                    "{got:?} vs {want:?}"
+                );
+            }
         }
     }
 }

@@ -128,6 +128,15 @@ pub struct PredictorStats {
     pub with_id: f32,
 }
 
+/// An update's forward pass: the loss (autodiff from the hidden states on), what it
+/// measured, the hidden states (the autodiff leaf) and the unroll's tape.
+struct Forward {
+    loss: Tensor<1>,
+    stats: CdsStats,
+    hidden: Tensor<3>,
+    tape: super::agent::UnrollTape,
+}
+
 /// The CDS learning agents of one job (see the module docs).
 pub struct CdsLearner {
     cfg: CdsConfig,
@@ -351,8 +360,7 @@ impl CdsLearner {
         batch: &EpisodeBatch,
         sup: Option<&Supervised>,
     ) -> Result<Vec<f32>, NumericError> {
-        let (loss, _) = self.loss(batch, sup)?;
-        let grads = GradientsParams::from_grads(loss.backward(), &self.online);
+        let (grads, _) = self.gradients(self.loss(batch, sup)?, batch.episodes);
         let mut out = Vec::new();
         for (id, rank) in self.online.param_ids() {
             let g = match rank {
@@ -368,11 +376,7 @@ impl CdsLearner {
 
     /// The update's total loss (with gradient) and what it measured, or the first
     /// non-finite term.
-    fn loss(
-        &self,
-        b: &EpisodeBatch,
-        sup: Option<&Supervised>,
-    ) -> Result<(Tensor<1>, CdsStats), NumericError> {
+    fn loss(&self, b: &EpisodeBatch, sup: Option<&Supervised>) -> Result<Forward, NumericError> {
         let cfg = &self.cfg;
         let (n, t_max, k, sd) = (b.episodes, b.steps, b.agents, b.state_dim);
         assert!(t_max > 0, "an episode batch has a transition");
@@ -380,11 +384,14 @@ impl CdsLearner {
         let dev = &self.device;
         let ad = self.device.clone().autodiff();
 
-        // Online unroll (with gradient) and target unroll (without).
-        let x = self.step_inputs(b, &ad);
-        let h = self.per_agent(self.online.agent.unroll(x.clone()), n);
+        // Online unroll (taped for the hand-written backward pass through time, autodiff
+        // from the hidden states on) and target unroll.
+        let x = self.step_inputs(b, dev);
+        let (h_steps, tape) = self.acting.agent.unroll_taped(x.clone());
+        let h_inner = self.per_agent(h_steps, n);
+        let h = Tensor::from_inner(h_inner.clone()).require_grad();
         let (q, local) = self.online.agent.q_values(h.clone());
-        let h_target = self.per_agent(self.target.agent.unroll(x.inner()), n);
+        let h_target = self.per_agent(self.target.agent.unroll(x), n);
         let (q_target, _) = self.target.agent.q_values(h_target);
 
         let actions: Vec<i64> = (0..k * rows)
@@ -424,7 +431,6 @@ impl CdsLearner {
             .forward(next, states.inner().narrow(0, n, rows));
 
         // Intrinsic reward, without gradient.
-        let h_inner = h.inner();
         let (features, next_obs, ids) = self.predictor_data(b, h_inner.clone(), dev);
         let log_p = self
             .target_predictors
@@ -532,7 +538,33 @@ impl CdsLearner {
             grad_norm: 0.0,
             priorities,
         };
-        Ok((loss, stats))
+        Ok(Forward {
+            loss,
+            stats,
+            hidden: h,
+            tape,
+        })
+    }
+
+    /// The gradients of the forward pass's loss for every online parameter: autodiff down
+    /// to the hidden states, then back through time by hand.
+    fn gradients(&self, f: Forward, episodes: usize) -> (GradientsParams, CdsStats) {
+        let mut grads = f.loss.backward();
+        let dh = f
+            .hidden
+            .grad_remove(&mut grads)
+            .expect("gradient of the hidden states");
+        let [k, rows, hd] = dh.dims();
+        let l = rows / episodes;
+        let dh = dh
+            .reshape([k, l, episodes, hd])
+            .swap_dims(0, 1)
+            .reshape([l, k * episodes, hd]);
+        let mut params = GradientsParams::from_grads(grads, &self.online);
+        for (id, g) in self.online.agent.backward(f.tape, dh) {
+            params.register(id, g);
+        }
+        (params, f.stats)
     }
 
     /// The DQN family's supervised loss on each agent's Q-values `[agents, T * B, A]` at
@@ -596,9 +628,9 @@ impl CdsLearner {
         batch: &EpisodeBatch,
         sup: Option<&Supervised>,
     ) -> Result<CdsStats, NumericError> {
-        let (loss, mut stats) = self.loss(batch, sup)?;
+        let forward = self.loss(batch, sup)?;
         self.updates += 1;
-        let mut grads = GradientsParams::from_grads(loss.backward(), &self.online);
+        let (mut grads, mut stats) = self.gradients(forward, batch.episodes);
         stats.grad_norm = clip_grad_norm(&mut grads, &self.online.param_ids(), self.cfg.grad_clip);
         self.online = self.optim.step(self.cfg.lr, self.online.clone(), grads);
         self.acting = self.online.valid();
