@@ -79,7 +79,7 @@ mod tests {
         // Agent 0: q pred = relu(0.5 + 1) = 1.5 -> log q = -0.25.
         // Agent 1: h1 = relu(0.5 - 1) = 0, h2 = 2 -> log q = -1.
         let obs = obs_divergence(log_q, log_p, 0.5);
-        let obs_want = [0.5 * -0.25 + 4.0, 0.5 * -1.0 + 4.0];
+        let obs_want = [4.0 - 0.5 * 0.25, 4.0 - 0.5];
         // Policy term: Q_0 = [ln 2, 0] / 0.5 (so softmax(0.5 Q_0) = [2/3, 1/3]), Q_1 = [0, 0];
         // cross: agent 0's head gives probabilities [1/2, 1/2] on both hidden states,
         // agent 1's [3/4, 1/4] and [1/4, 3/4] (mean [1/2, 1/2]).
