@@ -1,8 +1,10 @@
-//! `dqaas bench env|dtw|update|parallel|football [--json]`: the hot paths, on one thread.
+//! `dqaas bench env|dtw|update|parallel|football [--family dq|cds] [--json]`: the hot paths,
+//! on one thread.
 
 use super::CliResult;
 use dqaas::bench::{
-    dtw_us_per_call, env_steps_per_s, football_read_export, parallel_jobs, update_ms,
+    cds_update_ms, dtw_us_per_call, env_steps_per_s, football_read_export, parallel_jobs,
+    update_ms, CdsShapes,
 };
 
 /// What to time.
@@ -20,11 +22,24 @@ enum Target {
     Football,
 }
 
+/// Which learner family `update` times.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum Family {
+    /// The DQN family: two chase agents.
+    Dq,
+    /// CDS (QMIX): football 4vs8 and 2vs2 shapes, 8 episodes x 86 steps, and a predictor
+    /// minibatch of 256.
+    Cds,
+}
+
 /// Arguments of `dqaas bench`.
 #[derive(clap::Args)]
 pub struct Args {
     /// The hot path to time.
     target: Target,
+    /// Learner family of `update`.
+    #[arg(long, value_enum, default_value = "dq")]
+    family: Family,
     /// Seconds to measure for.
     #[arg(long, default_value_t = 2.0)]
     seconds: f64,
@@ -59,6 +74,27 @@ pub fn run(args: Args) -> CliResult {
                 outln!("DTW {n} x {m} x {d} (matrix + alignment): {us:.2} us per call")?;
             }
         }
+        Target::Update if matches!(args.family, Family::Cds) => {
+            let mut rows = Vec::new();
+            for (name, shapes) in [
+                ("4v8", CdsShapes::Football4v8),
+                ("2v2", CdsShapes::Football2v2),
+            ] {
+                let (update, predictor) = cds_update_ms(shapes, args.seconds);
+                let (k, od, sd) = shapes.dims();
+                if !args.json {
+                    outln!(
+                        "CDS update {name} ({k} agents, obs {od}, state {sd}, 8 episodes x 86 steps): {update:.2} ms; predictor minibatch of 256: {predictor:.3} ms"
+                    )?;
+                }
+                rows.push(serde_json::json!({
+                    "preset": name, "update_ms": update, "predictor_step_256_ms": predictor
+                }));
+            }
+            if args.json {
+                outln!("{}", serde_json::Value::Array(rows))?;
+            }
+        }
         Target::Update => {
             let episodes = update_ms(32 * 150, args.seconds);
             let transitions = update_ms(32, args.seconds);
@@ -88,15 +124,15 @@ pub fn run(args: Args) -> CliResult {
             let (read, export, rows) = football_read_export(&args.match_dir)
                 .map_err(|e| super::CliError::Input(format!("{e:#}")))?;
             if args.json {
-                println!(
+                outln!(
                     "{}",
                     serde_json::json!({ "read_s": read, "export_s": export, "rows": rows })
-                );
+                )?;
             } else {
-                println!(
+                outln!(
                     "{}: read {read:.2} s, CSV export {export:.2} s ({rows} rows), one thread",
                     args.match_dir.display()
-                );
+                )?;
             }
         }
     }

@@ -59,6 +59,6 @@ pub fn run(args: Args) -> CliResult {
     };
     write("md", &markdown)?;
     write("csv", &compare_csv(&comparisons))?;
-    print!("{markdown}");
+    out!("{markdown}")?;
     Ok(())
 }

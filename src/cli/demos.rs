@@ -90,13 +90,13 @@ fn football(args: FootballArgs) -> CliResult {
         .out
         .unwrap_or_else(|| PathBuf::from(format!("football_{}.dqd", args.task.name())));
     format::save(&data, &path).map_err(|e| CliError::Failed(e.into()))?;
-    println!(
+    outln!(
         "wrote {} ({} episodes in {:.2} s)",
         path.display(),
         data.episodes.len(),
         t.elapsed().as_secs_f64()
-    );
-    print!("{}", describe(&data).map_err(CliError::Input)?);
+    )?;
+    out!("{}", describe(&data).map_err(CliError::Input)?)?;
     Ok(())
 }
 

@@ -59,7 +59,7 @@ pub fn run(cmd: Command) -> CliResult {
             let files = dqaas::tasks::football::plot::plot(&data, episode, &out)
                 .map_err(|e| CliError::Input(format!("{}: {e:#}", file.display())))?;
             for f in files {
-                println!("wrote {}", f.display());
+                outln!("wrote {}", f.display())?;
             }
             Ok(())
         }

@@ -112,7 +112,7 @@ pub fn run(
     let summary = run_slurm(jobs, &opts)?;
     if !opts.wait {
         for a in &summary.arrays {
-            println!("{a}");
+            outln!("{a}")?;
         }
         eprintln!(
             "{} jobs submitted, {} queued or running in earlier arrays, {} skipped; \

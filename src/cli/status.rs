@@ -20,11 +20,11 @@ pub fn run(args: Args) -> CliResult {
         count(|s| matches!(s, State::Pending(_))),
         count(|s| matches!(s, State::Failed(_))),
     );
-    println!(
+    outln!(
         "{}: {} jobs: {done} done, {pending} pending, {failed} failed",
         args.dir.display(),
         jobs.len()
-    );
+    )?;
     for pass in [0, 1, 2] {
         for j in &jobs {
             let (word, detail) = match (&j.state, pass) {
@@ -35,7 +35,7 @@ pub fn run(args: Args) -> CliResult {
             };
             let label = format!("{} seed {}", j.job.row_label(), j.job.seed_index);
             let line = format!("{word} {}  {label:<24} {detail}", j.job.id);
-            println!("{}", line.trim_end());
+            outln!("{}", line.trim_end())?;
         }
     }
     Ok(())
