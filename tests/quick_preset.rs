@@ -1,5 +1,6 @@
-//! The quick preset of the paper's chase 2vs1 spec: the same code path as the full run
-//! (DQN expert, demonstrations, five methods), with a tiny budget.
+//! The quick presets of the paper's specs (chase 2vs1, football 2vs2 and 4vs8): the same
+//! code paths as the full runs (experts or fixed defenders, demonstrations, five methods),
+//! with tiny budgets.
 
 use std::process::Command;
 
@@ -48,4 +49,59 @@ fn quick_chase_preset_gives_a_full_table() {
         table.contains("Reward (pre-trained)") && table.contains("DTW distance (5k steps)"),
         "{table}"
     );
+}
+
+/// The football quick presets: real tracking data into demonstrations, the defenders
+/// trained with DQAAS and fixed, then five methods for the attackers.
+#[test]
+fn quick_football_presets_give_full_tables() {
+    let out_dir = tempfile::tempdir().unwrap();
+    let root = env!("CARGO_MANIFEST_DIR");
+    for (name, episodes) in [("football_2vs2_quick", 2), ("football_4vs8_quick", 1)] {
+        let spec = format!("{root}/experiments/{name}.toml");
+        let out = Command::new(env!("CARGO_BIN_EXE_dqaas"))
+            .current_dir(root)
+            .args(["run", &spec, "--out"])
+            .arg(out_dir.path())
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{name}: {stderr}");
+        assert!(
+            stderr.contains("training the football defenders"),
+            "{stderr}"
+        );
+        let summary: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out_dir.path().join(name).join("summary.json")).unwrap(),
+        )
+        .unwrap();
+        let rows = summary.as_array().unwrap();
+        let methods: Vec<&str> = rows.iter().map(|r| r["method"].as_str().unwrap()).collect();
+        assert_eq!(methods, ["DQN", "DQfD", "DQfAD", "DQAS", "DQAAS"], "{name}");
+        for r in rows {
+            assert_eq!(r["n"], 2, "{r}");
+            for c in r["checkpoints"].as_array().unwrap() {
+                // Rewards are mean attacker returns: goals +10 (+1 for the shot), -1 for a
+                // lost ball, so they lie in [-1, 11].
+                let reward = c["reward"]["mean"].as_f64().unwrap();
+                assert!((-1.0..=11.0).contains(&reward), "{name}: reward {reward}");
+                let dtw = c["dtw"]["mean"].as_f64().unwrap();
+                assert!(dtw.is_finite() && dtw > 0.0, "{name}: dtw {dtw}");
+            }
+        }
+        let job = std::fs::read_dir(out_dir.path().join(name).join("jobs"))
+            .unwrap()
+            .next()
+            .unwrap()
+            .unwrap();
+        let job: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(job.path()).unwrap()).unwrap();
+        assert_eq!(job["checkpoints"][0]["episodes"], episodes, "{name}");
+    }
+    let cache = std::fs::read_dir(out_dir.path().join("cache/demos")).unwrap();
+    let defenders = cache
+        .filter_map(Result::ok)
+        .filter(|e| e.file_name().to_string_lossy().contains(".defenders-"))
+        .count();
+    assert_eq!(defenders, 2, "one set of fixed defenders per task");
 }

@@ -374,3 +374,67 @@ fn swept_experiments_plot_at_any_point() {
         stderr(&out)
     );
 }
+
+#[test]
+fn plan_output_goes_straight_into_job_and_jobs_never_share_files() {
+    let dir = tempfile::tempdir().unwrap();
+    spec(dir.path(), "tiny.toml", TINY);
+    let out = dqaas(dir.path(), &["plan", "tiny.toml", "--json"], &[]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    std::fs::write(dir.path().join("plan.json"), &out.stdout).unwrap();
+    let plan: Vec<serde_json::Value> = serde_json::from_slice(&out.stdout).unwrap();
+    let ids: Vec<&str> = plan.iter().map(|j| j["id"].as_str().unwrap()).collect();
+    // The whole array needs --id ...
+    let out = dqaas(dir.path(), &["job", "plan.json", "--out", "r.json"], &[]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        stderr(&out).contains("choose one with --id"),
+        "{}",
+        stderr(&out)
+    );
+    // ... and with it two jobs run from the same folder keep their networks apart.
+    for id in &ids[..2] {
+        let result = format!("res/tiny/jobs/{id}.json");
+        let out = dqaas(
+            dir.path(),
+            &["job", "plan.json", "--id", id, "--out", &result],
+            &[],
+        );
+        assert!(out.status.success(), "{}", stderr(&out));
+        let ckpt = dir.path().join("res/tiny/checkpoints").join(id);
+        assert!(ckpt.join("step-0.bpk").exists(), "{}", ckpt.display());
+    }
+    let out = dqaas(
+        dir.path(),
+        &["job", "plan.json", "--id", "nope", "--out", "r.json"],
+        &[],
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        stderr(&out).contains("--id nope: no such job"),
+        "{}",
+        stderr(&out)
+    );
+    // `plan --split` writes one config per job, each runnable as it is.
+    let out = dqaas(
+        dir.path(),
+        &["plan", "tiny.toml", "--split", "configs"],
+        &[],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let file = format!("configs/{}.json", ids[2]);
+    let out = dqaas(
+        dir.path(),
+        &["job", &file, "--out", "elsewhere/r.json"],
+        &[],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(dir
+        .path()
+        .join("elsewhere/r.checkpoints/step-0.bpk")
+        .exists());
+    // The table built from job results written by `dqaas job` is the `dqaas run` table.
+    let out = dqaas(dir.path(), &["run", "tiny.toml", "--out", "res"], &[]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(stderr(&out).contains("2 skipped"), "{}", stderr(&out));
+}

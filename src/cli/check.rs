@@ -1,6 +1,7 @@
 //! `dqaas check SPEC` and `dqaas plan SPEC [--json]`.
 
 use super::spec_args::SpecArgs;
+use super::CliError;
 use super::CliResult;
 
 /// Arguments of `dqaas check`.
@@ -25,14 +26,27 @@ pub fn check(args: CheckArgs) -> CliResult {
 pub struct PlanArgs {
     #[command(flatten)]
     spec: SpecArgs,
-    /// Print every job's full config as JSON (one array).
+    /// Print every job's full config as JSON (one array; `dqaas job` takes it with `--id`).
     #[arg(long)]
     json: bool,
+    /// Write every job's config to DIR/<id>.json, one file per job for `dqaas job`.
+    #[arg(long, value_name = "DIR")]
+    split: Option<std::path::PathBuf>,
 }
 
 /// Lists the jobs the specs expand to.
 pub fn plan(args: PlanArgs) -> CliResult {
     let (_, jobs) = args.spec.jobs()?;
+    if let Some(dir) = &args.split {
+        for j in &jobs {
+            let file = dir.join(format!("{}.json", j.id));
+            let text = serde_json::to_string_pretty(j).expect("serialises") + "\n";
+            dqaas::fsio::write_atomic(&file, text.as_bytes())
+                .map_err(|e| CliError::Failed(anyhow::anyhow!("{}: {e}", file.display())))?;
+        }
+        eprintln!("wrote {} job configs to {}", jobs.len(), dir.display());
+        return Ok(());
+    }
     if args.json {
         outln!(
             "{}",

@@ -106,33 +106,91 @@ pub fn print_tables(loaded: &[Loaded], out: &Path) -> CliResult {
 /// Arguments of `dqaas job`.
 #[derive(clap::Args)]
 pub struct JobArgs {
-    /// A job config (JSON, as `dqaas plan --json` prints one per job).
+    /// A job config (JSON): one job, as `dqaas plan --split` writes them, or the array
+    /// `dqaas plan --json` prints, with `--id`.
     config: PathBuf,
+    /// Which job of an array of configs to run.
+    #[arg(long)]
+    id: Option<String>,
     /// Where to write the job result (JSON).
     #[arg(long)]
     out: PathBuf,
-    /// Directory of generated demonstrations.
+    /// Directory of generated demonstrations (shared by jobs; written atomically).
     #[arg(long, default_value = "results/cache/demos")]
     demo_cache: PathBuf,
-    /// Directory for the network checkpoints.
-    #[arg(long, default_value = "checkpoints")]
-    checkpoints: PathBuf,
+    /// Directory for the network checkpoints [default: beside the result, as `dqaas run`
+    /// lays them out: `<experiment>/checkpoints/<id>/` for `--out <experiment>/jobs/<id>.json`,
+    /// else `<out without .json>.checkpoints/`, so concurrent jobs never share a file].
+    #[arg(long)]
+    checkpoints: Option<PathBuf>,
+}
+
+/// The job of a config file: one config, or the one with `id` in an array of them.
+fn read_job(file: &Path, id: Option<&str>) -> Result<JobConfig, CliError> {
+    let name = file.display();
+    let text = std::fs::read_to_string(file)
+        .map_err(|e| CliError::Input(format!("{name}: cannot read the job config: {e}")))?;
+    let value: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| CliError::Input(format!("{name}: not JSON: {e}")))?;
+    let one = |v: serde_json::Value| {
+        serde_json::from_value::<JobConfig>(v).map_err(|e| {
+            CliError::Input(format!(
+                "{name}: not a job config as `dqaas plan --json` writes them: {e}"
+            ))
+        })
+    };
+    match (value, id) {
+        (serde_json::Value::Array(list), Some(id)) => {
+            let ids: Vec<String> = list
+                .iter()
+                .filter_map(|j| j.get("id").and_then(|i| i.as_str()).map(String::from))
+                .collect();
+            let at = ids.iter().position(|i| i == id).ok_or_else(|| {
+                CliError::Input(format!(
+                    "--id {id}: no such job in {name}; it holds {} jobs ({}...)",
+                    ids.len(),
+                    ids.iter().take(3).cloned().collect::<Vec<_>>().join(", ")
+                ))
+            })?;
+            one(list[at].clone())
+        }
+        (serde_json::Value::Array(list), None) if list.len() == 1 => one(list[0].clone()),
+        (serde_json::Value::Array(list), None) => Err(CliError::Input(format!(
+            "{name}: holds {} job configs (the output of `dqaas plan --json`); choose one with --id, or write one file per job with `dqaas plan --split DIR`",
+            list.len()
+        ))),
+        (value, Some(id)) => {
+            let job = one(value)?;
+            if job.id == id {
+                Ok(job)
+            } else {
+                Err(CliError::Input(format!("--id {id}: {name} holds job {}", job.id)))
+            }
+        }
+        (value, None) => one(value),
+    }
+}
+
+/// Where a job writing its result to `out` keeps its networks by default.
+fn default_checkpoints(out: &Path, id: &str) -> PathBuf {
+    match out.parent() {
+        Some(jobs) if jobs.file_name().is_some_and(|n| n == "jobs") => jobs
+            .parent()
+            .unwrap_or(Path::new("."))
+            .join("checkpoints")
+            .join(id),
+        _ => out.with_extension("checkpoints"),
+    }
 }
 
 /// Runs one job from its config file: the worker interface for schedulers.
 pub fn job(args: JobArgs) -> CliResult {
-    let text = std::fs::read_to_string(&args.config).map_err(|e| {
-        CliError::Input(format!(
-            "{}: cannot read the job config: {e}",
-            args.config.display()
-        ))
-    })?;
-    let job: JobConfig = serde_json::from_str(&text).map_err(|e| {
-        CliError::Input(format!("{}: not a job config: {e}", args.config.display()))
-    })?;
+    let job = read_job(&args.config, args.id.as_deref())?;
     let paths = JobPaths {
         demo_cache: args.demo_cache,
-        checkpoints: args.checkpoints,
+        checkpoints: args
+            .checkpoints
+            .unwrap_or_else(|| default_checkpoints(&args.out, &job.id)),
     };
     let r = run_job(&job, &paths, &mut |_| {});
     let json = serde_json::to_string_pretty(&r).expect("serialises") + "\n";
