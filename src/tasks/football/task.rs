@@ -325,3 +325,60 @@ impl TaskDef for FootballTask {
 fn demos_of(cfg: &FootballDemoConfig) -> anyhow::Result<Dataset> {
     demos(cfg).map_err(|e| anyhow::anyhow!("task.football: {e}"))
 }
+
+/// How far NFootball is from the real matches: every demonstration replayed open loop in
+/// the environment (its own action labels from its own initial state) and its DTW
+/// distance to the real trajectory (players and ball), per episode in dataset order.
+pub fn replay_gap(data: &Dataset, cfg: FootballConfig) -> anyhow::Result<Vec<f64>> {
+    use crate::dtw::{distance, Series, Window};
+    use crate::env::MultiAgentEnv;
+    let spec = data.meta.spec;
+    let n = spec.n_agents;
+    let attackers = data
+        .episodes
+        .first()
+        .map_or(0, |e| e.initial.first().copied().unwrap_or(0.0) as usize);
+    let mut env = Football::new(cfg, attackers, n.saturating_sub(attackers));
+    anyhow::ensure!(
+        env.spec().obs_dim == spec.obs_dim,
+        "{}: not a football dataset of this environment (observation size {} vs {})",
+        data.meta.task,
+        spec.obs_dim,
+        env.spec().obs_dim
+    );
+    let dim = (n + spec.n_objects) * spec.pos_dim;
+    let mut rewards = vec![0.0f32; n];
+    let mut scratch = vec![0.0; dim];
+    Ok(data
+        .episodes
+        .iter()
+        .map(|ep| {
+            env.reset(&ep.initial);
+            let mut sim = Vec::with_capacity((ep.len + 1) * dim);
+            let mut push = |env: &Football, sim: &mut Vec<f64>| {
+                let (agents, ball) = scratch.split_at_mut(n * spec.pos_dim);
+                env.positions(agents);
+                env.objects(ball);
+                sim.extend_from_slice(&scratch);
+            };
+            push(&env, &mut sim);
+            for t in 0..ep.len {
+                let actions: Vec<usize> = ep.actions[t * n..(t + 1) * n]
+                    .iter()
+                    .map(|&a| usize::from(a))
+                    .collect();
+                let status = env.step(&actions, &mut rewards);
+                push(&env, &mut sim);
+                if status.is_done() {
+                    break;
+                }
+            }
+            let real = ep.trajectory(&spec);
+            distance(
+                Series::new(&sim, dim),
+                Series::new(&real, dim),
+                Window::Full,
+            )
+        })
+        .collect())
+}
