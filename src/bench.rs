@@ -147,12 +147,19 @@ pub struct UpdateWorkload {
 }
 
 impl UpdateWorkload {
-    /// Random inputs, actions, rewards and expert actions for `n` transitions: episodes of
-    /// 150 steps (`n / 150` of them), or one episode of `n` steps when `n < 150`.
+    /// Random inputs, actions, rewards and expert actions for `n` transitions of the two
+    /// chase predators: episodes of 150 steps (`n / 150` of them), or one episode of `n`
+    /// steps when `n < 150`.
     pub fn new(n: usize) -> Self {
+        Self::with_shapes(2, OBS_DIM, N_ACTIONS, n, 150)
+    }
+
+    /// The same for `k` agents with `obs_dim` observations and `a` actions, in episodes of
+    /// `episode_len` steps (football 4vs8: 4 agents, 64, 12, 8 x 85).
+    pub fn with_shapes(k: usize, obs_dim: usize, a: usize, n: usize, episode_len: usize) -> Self {
         use crate::learn::dq::method::{LossWeights, Method, MethodName};
         use crate::learn::dq::qnet::QNetConfig;
-        let (k, d, a) = (2, OBS_DIM + N_ACTIONS, N_ACTIONS);
+        let d = obs_dim + a;
         let mut rng = ChaCha8Rng::seed_from_u64(2);
         let learner = crate::learn::dq::learner::Learner::new(
             &QNetConfig::default(),
@@ -162,8 +169,8 @@ impl UpdateWorkload {
             1e-4,
             &mut rng,
         );
-        // `n` transitions laid out as in an episode batch of length-150 episodes.
-        let len = n.min(150);
+        // `n` transitions laid out as in an episode batch of `episode_len`-step episodes.
+        let len = n.min(episode_len);
         let episodes = n / len;
         let mut batch = crate::learn::replay::Batch::with_capacity(k, n + episodes, d);
         for _ in 0..episodes {
@@ -202,7 +209,59 @@ impl UpdateWorkload {
 
 /// Milliseconds per update of two agents on `n` transitions, measured for about `seconds`.
 pub fn update_ms(n: usize, seconds: f64) -> f64 {
-    let mut w = UpdateWorkload::new(n);
+    time_update(UpdateWorkload::new(n), seconds)
+}
+
+/// Milliseconds per update of the 4 football 4vs8 attackers on 8 episodes of 85 steps.
+pub fn update_4vs8_ms(seconds: f64) -> f64 {
+    time_update(UpdateWorkload::with_shapes(4, 64, 12, 8 * 85, 85), seconds)
+}
+
+/// NFootball steps per second on one thread: 64 episodes of `n_attackers` against
+/// `n_defenders` with random actions, every player's observation written each step (as
+/// training reads them), ended episodes restarted from a drawn initial state.
+pub fn football_env_steps_per_s(n_attackers: usize, n_defenders: usize, seconds: f64) -> f64 {
+    use crate::env::MultiAgentEnv;
+    use crate::tasks::football::env::{Football, FootballConfig};
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let proto = Football::new(FootballConfig::default(), n_attackers, n_defenders);
+    let spec = proto.spec();
+    let n = spec.n_agents;
+    let mut envs: Vec<Football> = (0..64)
+        .map(|_| {
+            let mut e = proto.clone();
+            let init = e.sample_initial(&mut rng);
+            e.reset(&init);
+            e
+        })
+        .collect();
+    let actions: Vec<usize> = (0..n * 4096)
+        .map(|_| rng.random_range(0..spec.n_actions))
+        .collect();
+    let (mut rewards, mut obs) = (vec![0.0f32; n], vec![0.0f32; spec.obs_dim]);
+    let (t, mut steps, mut cursor) = (Instant::now(), 0usize, 0usize);
+    while t.elapsed().as_secs_f64() < seconds {
+        for _ in 0..100 {
+            for e in &mut envs {
+                cursor = (cursor + n) % actions.len();
+                let status = e.step(&actions[cursor..cursor + n], &mut rewards);
+                for i in 0..n {
+                    e.observe(i, &mut obs);
+                }
+                std::hint::black_box(&obs);
+                if status.is_done() {
+                    let init = e.sample_initial(&mut rng);
+                    e.reset(&init);
+                }
+                steps += 1;
+            }
+        }
+    }
+    steps as f64 / t.elapsed().as_secs_f64()
+}
+
+/// Milliseconds per update of `w`, measured for about `seconds`.
+fn time_update(mut w: UpdateWorkload, seconds: f64) -> f64 {
     for _ in 0..3 {
         w.run();
     }

@@ -3,8 +3,8 @@
 
 use super::CliResult;
 use dqaas::bench::{
-    cds_update_ms, dtw_us_per_call, env_steps_per_s, football_read_export, parallel_jobs,
-    update_ms, CdsShapes,
+    cds_update_ms, dtw_us_per_call, env_steps_per_s, football_env_steps_per_s,
+    football_read_export, parallel_jobs, update_4vs8_ms, update_ms, CdsShapes,
 };
 
 /// What to time.
@@ -20,6 +20,8 @@ enum Target {
     Parallel,
     /// Reading a whole SkillCorner match (`--match`) and exporting it as CSV, seconds.
     Football,
+    /// NFootball 2vs2 and 4vs8 steps per second (random actions, observations included).
+    FootballEnv,
 }
 
 /// Which learner family `update` times.
@@ -98,14 +100,28 @@ pub fn run(args: Args) -> CliResult {
         Target::Update => {
             let episodes = update_ms(32 * 150, args.seconds);
             let transitions = update_ms(32, args.seconds);
+            let football = update_4vs8_ms(args.seconds);
             if args.json {
                 outln!(
                     "{}",
-                    serde_json::json!({ "episode_batch_ms": episodes, "transition_batch_ms": transitions })
+                    serde_json::json!({ "episode_batch_ms": episodes, "transition_batch_ms": transitions, "football_4vs8_ms": football })
                 )?;
             } else {
                 outln!("update of 2 agents, 32 episodes x 150 steps: {episodes:.2} ms")?;
                 outln!("update of 2 agents, 32 transitions: {transitions:.3} ms")?;
+                outln!("update of 4 agents (football 4vs8, obs 64), 8 episodes x 85 steps: {football:.2} ms")?;
+            }
+        }
+        Target::FootballEnv => {
+            let two = football_env_steps_per_s(2, 2, args.seconds);
+            let four = football_env_steps_per_s(4, 8, args.seconds);
+            if args.json {
+                outln!(
+                    "{}",
+                    serde_json::json!({ "football_2vs2_steps_per_s": two, "football_4vs8_steps_per_s": four })
+                )?;
+            } else {
+                outln!("NFootball 2vs2: {two:.0} steps/s; 4vs8: {four:.0} steps/s, one thread")?;
             }
         }
         Target::Parallel => {
