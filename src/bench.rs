@@ -262,13 +262,19 @@ pub fn football_env_steps_per_s(n_attackers: usize, n_defenders: usize, seconds:
 
 /// Milliseconds per update of `w`, measured for about `seconds`.
 fn time_update(mut w: UpdateWorkload, seconds: f64) -> f64 {
+    time_ms(seconds, || w.run())
+}
+
+/// Milliseconds per call of `f`, after three warm-up calls, over about `seconds` (at least
+/// three calls).
+fn time_ms(seconds: f64, mut f: impl FnMut()) -> f64 {
     for _ in 0..3 {
-        w.run();
+        f();
     }
     let t = Instant::now();
     let mut calls = 0usize;
     while t.elapsed().as_secs_f64() < seconds || calls < 3 {
-        w.run();
+        f();
         calls += 1;
     }
     t.elapsed().as_secs_f64() * 1e3 / calls as f64
@@ -421,16 +427,7 @@ impl CdsUpdateWorkload {
 /// about `seconds` each.
 pub fn cds_update_ms(shapes: CdsShapes, seconds: f64) -> (f64, f64) {
     let mut w = CdsUpdateWorkload::new(shapes);
-    for _ in 0..3 {
-        w.run();
-    }
-    let t = Instant::now();
-    let mut calls = 0usize;
-    while t.elapsed().as_secs_f64() < seconds || calls < 3 {
-        w.run();
-        calls += 1;
-    }
-    let update = t.elapsed().as_secs_f64() * 1e3 / calls as f64;
+    let update = time_ms(seconds, || w.run());
     w.train_predictors();
     let t = Instant::now();
     let mut steps = 0usize;
