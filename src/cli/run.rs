@@ -2,13 +2,11 @@
 
 use super::slurm::{Executor, SlurmArgs};
 use super::spec_args::SpecArgs;
+use super::table::print_tables;
 use super::{CliError, CliResult};
 use dqaas::fsio::write_atomic;
-use dqaas::report::write_reports;
 use dqaas::runner::job::{run_job, JobConfig, JobPaths};
-use dqaas::runner::store::Store;
 use dqaas::runner::{run as run_jobs, RunOptions};
-use dqaas::spec::load::Loaded;
 use std::path::{Path, PathBuf};
 
 /// Arguments of `dqaas run`.
@@ -89,16 +87,6 @@ pub fn run(args: Args) -> CliResult {
             "{} jobs failed; their errors are in the job files",
             summary.failed
         )));
-    }
-    Ok(())
-}
-
-/// Rebuilds the reports of every spec's experiment under `out` and prints its table.
-pub fn print_tables(loaded: &[Loaded], out: &Path) -> CliResult {
-    for l in loaded {
-        let store = Store::new(out, &l.spec.name);
-        let table = write_reports(&store)?;
-        outln!("\n{} ({}):\n\n{table}", l.spec.name, store.dir.display())?;
     }
     Ok(())
 }

@@ -1,6 +1,6 @@
 //! The Slurm options of `dqaas run` and `dqaas run --executor slurm`.
 
-use super::run::print_tables;
+use super::table::print_tables;
 use super::{CliError, CliResult};
 use dqaas::runner::job::JobConfig;
 use dqaas::runner::slurm::{run as run_slurm, SlurmOptions};
