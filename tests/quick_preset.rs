@@ -49,6 +49,14 @@ fn quick_chase_preset_gives_a_full_table() {
         table.contains("Reward (pre-trained)") && table.contains("DTW distance (5k steps)"),
         "{table}"
     );
+    // The caption says what the numbers are.
+    assert!(
+        table.contains(
+            "Reward: the capture rate of the greedy learners on 2 held-out initial states"
+        ) && table.contains("(lower is closer)")
+            && table.contains("Mean ± standard error over the n seeds"),
+        "{table}"
+    );
 }
 
 /// The football quick presets: real tracking data into demonstrations, the defenders

@@ -207,7 +207,7 @@ fn trim(x: f64) -> String {
 /// The Markdown table: Reward and DTW-distance columns per checkpoint, `mean ± s.e.`,
 /// the best of each column in bold (highest reward, lowest DTW distance), n per row; a
 /// caption saying what ± means; then the same columns as 95% confidence intervals.
-pub fn markdown_table(rows: &[Row]) -> String {
+pub fn markdown_table(rows: &[Row], what: &Measured) -> String {
     let mut steps: Vec<usize> = rows
         .iter()
         .flat_map(|r| r.checkpoints.iter().map(|c| c.step))
@@ -269,10 +269,46 @@ pub fn markdown_table(rows: &[Row]) -> String {
     });
     let intervals = table(&|st, _, _| st.ci_cell());
     format!(
-        "{paper}\n\nMean ± standard error over the n seeds of each row (sample standard deviation / \
-         sqrt(n)); the best mean of each column in bold. 95% confidence intervals of the \
-         means (t distribution, n - 1 degrees of freedom):\n\n{intervals}\n"
+        "{paper}\n\nReward: the {} of the greedy learners on {} held-out initial states per \
+         seed; DTW distance: to the demonstration from the same state (lower is closer). \
+         Mean ± standard error over the n seeds of each row (sample standard deviation / \
+         sqrt(n)); the best mean of each column in bold (the lowest for DTW). 95% confidence \
+         intervals of the means (t distribution, n - 1 degrees of freedom):\n\n{intervals}\n",
+        what.reward, what.episodes
     )
+}
+
+/// What a table's numbers measure, for its caption.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Measured {
+    /// What the reward is (the task's, e.g. `capture rate`).
+    pub reward: String,
+    /// Held-out initial states each evaluation plays (a range if jobs differ).
+    pub episodes: String,
+}
+
+impl Measured {
+    /// What the job results `results` measure.
+    pub fn of(results: &[JobResult]) -> Self {
+        let mut kinds: Vec<&str> = results
+            .iter()
+            .map(|r| r.config.settings.task.kind.info().reward)
+            .collect();
+        kinds.dedup();
+        let counts: Vec<usize> = results
+            .iter()
+            .flat_map(|r| r.checkpoints.iter().map(|c| c.episodes))
+            .collect();
+        let (lo, hi) = (counts.iter().min(), counts.iter().max());
+        Self {
+            reward: kinds.join(" / "),
+            episodes: match (lo, hi) {
+                (Some(l), Some(h)) if l == h => l.to_string(),
+                (Some(l), Some(h)) => format!("{l}-{h}"),
+                _ => "no".into(),
+            },
+        }
+    }
 }
 
 /// `summary.csv`: one line per row and checkpoint.
@@ -309,7 +345,7 @@ pub fn csv(rows: &[Row]) -> String {
 pub fn write_reports(store: &Store) -> anyhow::Result<String> {
     let results = store.all()?;
     let rows = summarise(&results);
-    let table = markdown_table(&rows);
+    let table = markdown_table(&rows, &Measured::of(&results));
     let json = serde_json::to_string_pretty(&rows)? + "\n";
     write_atomic(&store.dir.join("summary.json"), json.as_bytes())?;
     write_atomic(&store.dir.join("summary.csv"), csv(&rows).as_bytes())?;
