@@ -184,6 +184,7 @@ impl UpdateWorkload {
                 targets: (0..len * k).map(|_| rng.random_range(0..a) as u8).collect(),
                 terminal: true,
                 demo: false,
+                masks: Vec::new(),
             };
             for t in 0..len {
                 batch.push_row(&ep, t, 1.0);
@@ -395,6 +396,7 @@ impl CdsUpdateWorkload {
                     actions,
                     terminal: true,
                     demo: false,
+                    masks: Vec::new(),
                 };
                 let states = (0..(len + 1) * sd)
                     .map(|_| rng.random_range(-1.0..1.0))

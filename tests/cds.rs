@@ -68,6 +68,7 @@ fn episode(
         targets,
         terminal: true,
         demo: false,
+        masks: Vec::new(),
     };
     let states = random(rng, (len + 1) * sd, 1.0);
     (ep, states)

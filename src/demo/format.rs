@@ -1,9 +1,10 @@
-//! The demonstration file format (`.dqd`), version 2 (version 1 had no object positions).
+//! The demonstration file format (`.dqd`), version 3 (version 1 had no object positions,
+//! version 2 no action masks).
 //!
 //! ```text
 //! offset  size  content
 //! 0       8     magic b"DQAASDEM"
-//! 8       4     format version, u32 little-endian (currently 2)
+//! 8       4     format version, u32 little-endian (currently 3)
 //! 12      8     payload length in bytes, u64 little-endian
 //! 20      32    BLAKE3 hash of the payload
 //! 52      ...   payload: zstd-compressed postcard encoding of `Dataset`
@@ -18,7 +19,7 @@ use std::path::Path;
 /// File magic.
 const MAGIC: &[u8; 8] = b"DQAASDEM";
 /// The version this build reads and writes.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 const HEADER: usize = 8 + 4 + 8 + 32;
 
 /// Why a demonstration file could not be read or written.

@@ -22,6 +22,9 @@ pub struct Episode {
     pub velocities: Vec<f32>,
     /// `(len + 1) x n_objects x pos_dim` positions of non-agent objects (the ball).
     pub objects: Vec<f32>,
+    /// `(len + 1) x n_agents x n_actions`: the actions each agent could take in each state
+    /// (football: ball actions only with the ball); empty when every action always could.
+    pub masks: Vec<bool>,
     /// `(len + 1) x n_agents x obs_dim` observations.
     pub observations: Vec<f32>,
     /// `len x n_agents` actions.

@@ -90,6 +90,7 @@ pub fn record_episode<E: MultiAgentEnv>(
         positions: Vec::new(),
         velocities: Vec::new(),
         objects: Vec::new(),
+        masks: Vec::new(),
         observations: Vec::new(),
         actions: Vec::new(),
         rewards: Vec::new(),
@@ -97,6 +98,8 @@ pub fn record_episode<E: MultiAgentEnv>(
     };
     let mut pos = vec![0.0; na * spec.pos_dim];
     let mut objects = vec![0.0; spec.n_objects * spec.pos_dim];
+    let mut masks = Vec::new();
+    let mut mask = vec![true; spec.n_actions];
     let mut obs = vec![0.0f32; od];
     let mut actions = vec![0usize; na];
     let mut rewards = vec![0.0f32; na];
@@ -107,6 +110,10 @@ pub fn record_episode<E: MultiAgentEnv>(
         ep.velocities.extend(pos.iter().map(|&v| v as f32));
         env.objects(&mut objects);
         ep.objects.extend(objects.iter().map(|&v| v as f32));
+        for i in 0..na {
+            env.action_mask(i, &mut mask);
+            masks.extend_from_slice(&mask);
+        }
         for i in 0..na {
             env.observe(i, &mut obs);
             ep.observations.extend_from_slice(&obs);
@@ -124,6 +131,10 @@ pub fn record_episode<E: MultiAgentEnv>(
         snapshot(env, &mut ep);
         if status.is_done() {
             ep.terminal = status == Status::Terminal;
+            // Masks are kept only where something is masked (chase masks nothing).
+            if masks.iter().any(|&m| !m) {
+                ep.masks = masks;
+            }
             return ep;
         }
     }

@@ -124,6 +124,9 @@ pub struct StoredEpisode {
     pub terminal: bool,
     /// Whether this is a demonstration.
     pub demo: bool,
+    /// `(len + 1) x n_learners x n_actions`: which actions each learner may take in each
+    /// state (football: ball actions only with the ball); empty when every action always is.
+    pub masks: Vec<bool>,
 }
 
 /// A sampled batch on the host, laid out as *rows of states*: row `i` holds a state and,
@@ -155,6 +158,9 @@ pub struct Batch {
     pub leaves: Vec<(usize, usize)>,
     /// Number of transitions.
     pub transitions: usize,
+    /// Per agent, `rows x n_actions` allowed actions of each row's state; empty when every
+    /// action is allowed in every row (the Double-DQN argmax then needs no mask).
+    pub masks: Vec<Vec<bool>>,
 }
 
 impl Batch {
@@ -165,6 +171,7 @@ impl Batch {
             actions: vec![Vec::with_capacity(rows); k],
             rewards: vec![Vec::with_capacity(rows); k],
             targets: vec![Vec::with_capacity(rows); k],
+            masks: vec![Vec::new(); k],
             ..Self::default()
         }
     }
@@ -188,11 +195,40 @@ impl Batch {
             self.rewards[a].push(if has { ep.rewards[step] } else { 0.0 });
             self.targets[a].push(if has { ep.targets[step] } else { NO_TARGET });
         }
+        self.push_masks(ep, t);
         let last = t + 1 == ep.len;
         self.not_done
             .push(if has && last && ep.terminal { 0.0 } else { 1.0 });
         self.weights.push(weight);
         self.transitions += usize::from(has);
+    }
+}
+
+impl Batch {
+    /// Appends the allowed actions of state `t` of `ep` (all allowed when it records none),
+    /// keeping the masks empty while every row so far allows everything.
+    fn push_masks(&mut self, ep: &StoredEpisode, t: usize) {
+        let k = self.inputs.len();
+        if ep.masks.is_empty() && self.masks.iter().all(Vec::is_empty) {
+            return;
+        }
+        let a = if ep.masks.is_empty() {
+            self.masks[0].len() / (self.weights.len().max(1))
+        } else {
+            ep.masks.len() / ((ep.len + 1) * k)
+        };
+        let rows_before = self.weights.len();
+        for (i, m) in self.masks.iter_mut().enumerate() {
+            if m.is_empty() {
+                m.resize(rows_before * a, true);
+            }
+            if ep.masks.is_empty() {
+                m.extend(std::iter::repeat_n(true, a));
+            } else {
+                let at = (t * k + i) * a;
+                m.extend_from_slice(&ep.masks[at..at + a]);
+            }
+        }
     }
 }
 
@@ -368,6 +404,7 @@ mod tests {
             targets: vec![2; len],
             terminal: true,
             demo,
+            masks: Vec::new(),
         }
     }
 

@@ -95,7 +95,21 @@ pub fn stored_demo(ep: &Episode, spec: &EnvSpec, learners: &[usize]) -> StoredEp
     let rewards = (0..ep.len)
         .flat_map(|t| learners.iter().map(move |&i| ep.rewards[t * na + i]))
         .collect();
+    let a_n = spec.n_actions;
+    let masks = if ep.masks.is_empty() {
+        Vec::new()
+    } else {
+        (0..=ep.len)
+            .flat_map(|t| {
+                learners.iter().flat_map(move |&i| {
+                    let at = (t * na + i) * a_n;
+                    ep.masks[at..at + a_n].iter().copied()
+                })
+            })
+            .collect()
+    };
     StoredEpisode {
+        masks,
         len: ep.len,
         inputs,
         targets: actions.clone(),

@@ -142,6 +142,8 @@ struct Slot<E> {
     actions: Vec<u8>,
     rewards: Vec<f32>,
     positions: Vec<f64>,
+    /// The learners' allowed actions per state (`(t + 1) x k x n_actions`).
+    masks: Vec<bool>,
     last: Vec<Option<usize>>,
 }
 
@@ -313,6 +315,7 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
         slot.actions.clear();
         slot.rewards.clear();
         slot.positions.clear();
+        slot.masks.clear();
         slot.last.iter_mut().for_each(|l| *l = None);
         self.record_state(slot);
     }
@@ -328,6 +331,9 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
         slot.env.positions(&mut pos);
         for &i in &self.task.learners {
             slot.positions.extend_from_slice(&pos[i * pd..(i + 1) * pd]);
+            let start = slot.masks.len();
+            slot.masks.resize(start + a, true);
+            slot.env.action_mask(i, &mut slot.masks[start..]);
         }
     }
 
@@ -362,6 +368,12 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
             targets,
             terminal,
             demo: false,
+            // Kept only where something is masked (chase masks nothing).
+            masks: if slot.masks.iter().all(|&m| m) {
+                Vec::new()
+            } else {
+                slot.masks.clone()
+            },
         });
     }
 
@@ -375,6 +387,7 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
                 actions: Vec::new(),
                 rewards: Vec::new(),
                 positions: Vec::new(),
+                masks: Vec::new(),
                 last: vec![None; self.spec.n_agents],
             })
             .collect();

@@ -124,12 +124,22 @@ impl Learner {
         let x = Tensor::<3>::from_data(TensorData::new(batch.inputs.concat(), [k, m, d]), &ad);
         let q = self.online.forward(x.clone());
         let target = Tensor::from_inner(self.target.forward(x.inner()));
+        let disallowed = (!batch.masks.iter().all(Vec::is_empty)).then(|| {
+            let penalty: Vec<f32> = batch
+                .masks
+                .iter()
+                .flatten()
+                .map(|&ok| if ok { 0.0 } else { -1e9 })
+                .collect();
+            Tensor::<3>::from_data(TensorData::new(penalty, [k, m, a]), &ad)
+        });
         let y = double_dqn_target(
             q.clone().detach(),
             target,
             per_agent(&batch.rewards),
             shared(&batch.not_done),
             gamma,
+            disallowed,
         );
         let n = batch.transitions as f32;
         let (td, td_err) = td_loss(

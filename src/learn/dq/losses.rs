@@ -25,15 +25,21 @@ fn per_agent(t: Tensor<2>) -> Tensor<1> {
 /// `online` and `target` are the online and target networks' Q-values (both without
 /// gradient) of every row of a batch in row layout, where the next state of row `t` is
 /// row `t + 1` (see [`crate::learn::replay::Batch`]); the last row has no next state and
-/// gets `y = r`.
+/// gets `y = r`. `disallowed`, when some actions are masked, is `[K, N, A]` with a large
+/// negative value on each row's unavailable actions, so the argmax only picks actions the
+/// agent could take (their values are never trained and would otherwise leak in).
 pub fn double_dqn_target(
     online: Tensor<3>,
     target: Tensor<3>,
     rewards: Tensor<2>,
     not_done: Tensor<2>,
     gamma: f32,
+    disallowed: Option<Tensor<3>>,
 ) -> Tensor<2> {
-    let a_max = online.argmax(2);
+    let a_max = match disallowed {
+        Some(penalty) => (online + penalty).argmax(2),
+        None => online.argmax(2),
+    };
     let q_best = squeeze(target.gather(2, a_max));
     let [k, n] = q_best.dims();
     let q_next = Tensor::cat(
@@ -163,8 +169,20 @@ mod tests {
             rows(&[1., 2., 3.]),
             rows(&[1., 0., 1.]),
             0.5,
+            None,
         );
         assert_eq!(vals(y), vec![21.0, 2.0, 3.0]);
+        // Masking action 1 in row 1 moves its online argmax to action 0 (target 30).
+        let penalty = q3(&[0., 0., 0., -1e9, 0., 0.], 1, 2);
+        let y = double_dqn_target(
+            q3(&[9., 9., 1., 3., 2., 0.], 1, 2),
+            q3(&[0., 0., 30., 40., 50., 60.], 1, 2),
+            rows(&[1., 2., 3.]),
+            rows(&[1., 0., 1.]),
+            0.5,
+            Some(penalty),
+        );
+        assert_eq!(vals(y), vec![16.0, 2.0, 3.0]);
     }
 
     #[test]

@@ -488,12 +488,22 @@ fn episode(seq: &Sequence, m: &Match, r: &Rules) -> Episode {
     initial.extend([seq.ball[0][0], seq.ball[0][1], bvel[0][0], bvel[0][1]]);
     initial.push(seq.holder[0].map_or(-1.0, |h| h as f64));
     let flat = |v: &[[f64; 2]]| v.iter().flat_map(|p| [p[0] as f32, p[1] as f32]).collect();
+    // Ball actions are open to the holder only, as in the environment.
+    let masks = (0..rows)
+        .flat_map(|t| {
+            (0..n).flat_map(move |i| {
+                (0..labels::N_ACTIONS)
+                    .map(move |a| a <= usize::from(labels::IDLE) || seq.holder[t] == Some(i))
+            })
+        })
+        .collect();
     Episode {
         initial,
         len: seq.len,
         positions: flat(&seq.positions),
         velocities: flat(&vel),
         objects: flat(&seq.ball),
+        masks,
         observations,
         actions,
         rewards,
