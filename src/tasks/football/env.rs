@@ -635,27 +635,26 @@ impl MultiAgentEnv for Football {
     }
 
     fn observe(&self, agent: usize, out: &mut [f32]) {
+        // Written slot by slot (no iterator chain): observations are most of a step's work.
         let n = self.n();
         let (p, v) = (self.pos[agent], self.vel[agent]);
-        let mut k = 0;
-        let mut put = |x: f64| {
-            out[k] = x as f32;
-            k += 1;
+        out[..4].copy_from_slice(&[p[0] as f32, p[1] as f32, v[0] as f32, v[1] as f32]);
+        let mut k = 4;
+        let mut relative = |q: [f64; 2], w: [f64; 2], out: &mut [f32]| {
+            out[k] = (q[0] - p[0]) as f32;
+            out[k + 1] = (q[1] - p[1]) as f32;
+            out[k + 2] = (w[0] - v[0]) as f32;
+            out[k + 3] = (w[1] - v[1]) as f32;
+            k += 4;
         };
-        for x in [p[0], p[1], v[0], v[1]] {
-            put(x);
+        for j in (0..n).filter(|&j| j != agent) {
+            relative(self.pos[j], self.vel[j], out);
         }
-        let others = (0..n)
-            .filter(|&j| j != agent)
-            .map(|j| (self.pos[j], self.vel[j]));
-        for (q, w) in others.chain(std::iter::once((self.ball_pos, self.ball_vel))) {
-            for x in [q[0] - p[0], q[1] - p[1], w[0] - v[0], w[1] - v[1]] {
-                put(x);
-            }
-        }
-        let holder = self.holder();
-        for j in 0..n {
-            put(if holder == Some(j) { 1.0 } else { 0.0 });
+        relative(self.ball_pos, self.ball_vel, out);
+        let holder = &mut out[4 * n + 4..5 * n + 4];
+        holder.fill(0.0);
+        if let Some(h) = self.holder() {
+            holder[h] = 1.0;
         }
     }
 
