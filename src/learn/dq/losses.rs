@@ -163,26 +163,20 @@ mod tests {
     fn double_dqn_target_takes_the_online_argmax_from_the_target_net() {
         // Next states are rows 1 and 2: online argmax [1, 0], target values there [40, 50];
         // row 2 has no next state.
-        let y = double_dqn_target(
-            q3(&[9., 9., 1., 3., 2., 0.], 1, 2),
-            q3(&[0., 0., 30., 40., 50., 60.], 1, 2),
-            rows(&[1., 2., 3.]),
-            rows(&[1., 0., 1.]),
-            0.5,
-            None,
-        );
-        assert_eq!(vals(y), vec![21.0, 2.0, 3.0]);
+        let y = |disallowed| {
+            vals(double_dqn_target(
+                q3(&[9., 9., 1., 3., 2., 0.], 1, 2),
+                q3(&[0., 0., 30., 40., 50., 60.], 1, 2),
+                rows(&[1., 2., 3.]),
+                rows(&[1., 0., 1.]),
+                0.5,
+                disallowed,
+            ))
+        };
+        assert_eq!(y(None), vec![21.0, 2.0, 3.0]);
         // Masking action 1 in row 1 moves its online argmax to action 0 (target 30).
         let penalty = q3(&[0., 0., 0., -1e9, 0., 0.], 1, 2);
-        let y = double_dqn_target(
-            q3(&[9., 9., 1., 3., 2., 0.], 1, 2),
-            q3(&[0., 0., 30., 40., 50., 60.], 1, 2),
-            rows(&[1., 2., 3.]),
-            rows(&[1., 0., 1.]),
-            0.5,
-            Some(penalty),
-        );
-        assert_eq!(vals(y), vec![16.0, 2.0, 3.0]);
+        assert_eq!(y(Some(penalty)), vec![16.0, 2.0, 3.0]);
     }
 
     #[test]
