@@ -192,9 +192,20 @@ fn strip_costs(strip_a: &[f64], brev: &[f64], lane_len: usize, m: usize, cost: &
     }
 }
 
-/// [`strip_costs`] for `D` dimensions.
-#[multiversion::multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
-fn strip_costs_d<const D: usize>(
+crate::simd::leveled! {
+    /// [`strip_costs`] for `D` dimensions, at the [`crate::simd::level`].
+    fn strip_costs_d<const D: usize>(
+        strip_a: &[f64],
+        brev: &[f64],
+        lane_len: usize,
+        m: usize,
+        cost: &mut [f64],
+    ) = strip_costs_d_body;
+}
+
+/// The body of [`strip_costs_d`].
+#[inline(always)]
+fn strip_costs_d_body<const D: usize>(
     strip_a: &[f64],
     brev: &[f64],
     lane_len: usize,
@@ -235,10 +246,15 @@ fn strip_costs_any(strip_a: &[f64], brev: &[f64], lane_len: usize, m: usize, cos
     }
 }
 
+crate::simd::leveled! {
+    /// [`wavefront_body`] at the [`crate::simd::level`].
+    fn wavefront<>(above: &[f64], cost: &[f64], cells: &mut [f64]) -> [usize; STRIP] = wavefront_body;
+}
+
 /// One strip of the recurrence in skewed layout: `cells[q][r] = W[i0 + r][q - r]`, from
 /// the row above the strip (`above`, see [`sweep`]) and the skewed local costs.
-#[multiversion::multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
-fn wavefront(above: &[f64], cost: &[f64], cells: &mut [f64]) -> [usize; STRIP] {
+#[inline(always)]
+fn wavefront_body(above: &[f64], cost: &[f64], cells: &mut [f64]) -> [usize; STRIP] {
     // cur[r]: row r's cell from the last step (its left neighbour now); old[r]: the step
     // before (the diagonal neighbour of row r + 1 now).
     let mut cur = [INF; STRIP];

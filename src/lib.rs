@@ -10,9 +10,9 @@
 //! - [`learn`]: the generic training loop, acting, evaluation, replay and action targets,
 //!   and the learner families ([`learn::dq`]);
 //! - [`demo`]: demonstration datasets, their file format and recording;
-//! - [`env`], [`dtw`], [`fsio`], [`figure`], [`trajectory`]: the environment interface,
-//!   dynamic time warping (Eq. 5 and the distance metric), atomic file writes, what every
-//!   figure shares, CSV trajectories;
+//! - [`env`], [`dtw`], [`simd`], [`fsio`], [`figure`], [`trajectory`]: the environment
+//!   interface, dynamic time warping (Eq. 5 and the distance metric), the SIMD level of
+//!   our kernels, atomic file writes, per-job peak memory, what every figure shares, CSV trajectories;
 //! - [`bench`]: the workloads the `bench` command and the criterion benches time.
 
 pub mod bench;
@@ -22,8 +22,10 @@ pub mod env;
 pub mod figure;
 pub mod fsio;
 pub mod learn;
+pub mod memory;
 pub mod report;
 pub mod runner;
+pub mod simd;
 pub mod spec;
 pub mod tasks;
 pub mod trajectory;

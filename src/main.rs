@@ -6,9 +6,11 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 /// mimalloc keeps freed tensor buffers for reuse; the system allocator hands them back to
-/// the kernel and page-faults them in again on every update.
+/// the kernel and page-faults them in again on every update. Counted, for the peak memory
+/// of each job.
 #[global_allocator]
-static ALLOC: mimalloc::MiMalloc = mimalloc::MiMalloc;
+static ALLOC: dqaas::memory::Counting<mimalloc::MiMalloc> =
+    dqaas::memory::Counting(mimalloc::MiMalloc);
 
 /// Deep Q-learning with adaptive action supervision from multi-agent demonstrations.
 #[derive(Parser)]
@@ -50,6 +52,10 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if let Err(e) = dqaas::simd::from_env() {
+        eprintln!("error: {e}");
+        return ExitCode::from(2);
+    }
     let command = cli
         .command
         .unwrap_or_else(|| Command::Run(cli::run::Args::quickstart()));

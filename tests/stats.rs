@@ -94,6 +94,7 @@ fn result(method: MethodName, seed: u64, reward: f64) -> JobResult {
         curve: Vec::new(),
         timings: None,
         target_steps_per_s: None,
+        peak_heap_bytes: None,
         wall_s: 1.0,
         dqaas_version: "test".into(),
         git_rev: "test".into(),

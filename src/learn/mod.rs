@@ -7,12 +7,13 @@
 /// Version of the numbers training produces: bumped whenever a change gives other results
 /// for the same spec and seed (learner, network, expert), so that job results and cached
 /// demonstrations of an earlier version are never resumed as if they were current.
-pub const NUMERICS_VERSION: u32 = 2;
+pub const NUMERICS_VERSION: u32 = 3;
 
 pub mod acting;
 pub mod cds;
 pub mod dq;
 pub mod eval;
+pub mod linalg;
 pub mod replay;
 pub mod targets;
 pub mod task;

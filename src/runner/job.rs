@@ -97,6 +97,10 @@ pub struct JobResult {
     pub timings: Option<Timings>,
     /// Target steps per second, updates included.
     pub target_steps_per_s: Option<f64>,
+    /// Peak heap bytes the job held (its thread's live allocations; absent when the
+    /// process does not count, as in library use without [`crate::memory::Counting`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub peak_heap_bytes: Option<u64>,
     /// Wall time of the job in seconds.
     pub wall_s: f64,
     /// dqaas version.
@@ -136,10 +140,12 @@ pub fn run_job(
     on_checkpoint: &mut dyn FnMut(&EvalMetrics),
 ) -> JobResult {
     let start = std::time::Instant::now();
-    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        train_job(job, paths, on_checkpoint)
-    }))
-    .unwrap_or_else(|p| {
+    let (outcome, peak_heap_bytes) = crate::memory::peak_of(|| {
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            train_job(job, paths, on_checkpoint)
+        }))
+    });
+    let outcome = outcome.unwrap_or_else(|p| {
         let msg = p
             .downcast_ref::<String>()
             .cloned()
@@ -172,6 +178,7 @@ pub fn run_job(
         curve,
         timings,
         target_steps_per_s: sps,
+        peak_heap_bytes,
         wall_s: start.elapsed().as_secs_f64(),
         dqaas_version: env!("CARGO_PKG_VERSION").into(),
         git_rev: env!("BUILD_GIT_REVISION").into(),

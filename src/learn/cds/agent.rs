@@ -19,6 +19,7 @@
 //! gradients against autodiff through [`CdsAgent::unroll`].
 
 use super::dense::{uniform, Dense, Init};
+use crate::learn::linalg::{rows_times, transpose_times};
 use burn::module::{Module, Param, ParamId};
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor, TensorData};
@@ -246,11 +247,11 @@ impl CdsAgent {
         let da1 = dgi.clone().matmul(self.gru.w_ih.val().inner().transpose());
         let dpre1 = da1 * tape.a1.clone().greater_elem(0.0).float();
         vec![
-            (self.fc1.weight.id, tape.x.transpose().matmul(dpre1.clone())),
+            (self.fc1.weight.id, transpose_times(tape.x, dpre1.clone())),
             (self.fc1.bias.id, sum_rows(dpre1)),
-            (self.gru.w_ih.id, tape.a1.transpose().matmul(dgi.clone())),
+            (self.gru.w_ih.id, transpose_times(tape.a1, dgi.clone())),
             (self.gru.b_ih.id, sum_rows(dgi)),
-            (self.gru.w_hh.id, h_prev.transpose().matmul(dgh.clone())),
+            (self.gru.w_hh.id, transpose_times(h_prev, dgh.clone())),
             (self.gru.b_hh.id, sum_rows(dgh)),
         ]
     }
@@ -258,9 +259,9 @@ impl CdsAgent {
     /// Q-values and the per-agent heads' outputs, both `[agents, R, A]`, from hidden
     /// states `[agents, R, H]`: `Q_i = fc2(h) + head_i(h)`.
     pub fn q_values(&self, h: Tensor<3>) -> (Tensor<3>, Tensor<3>) {
-        let local = h.clone().matmul(self.heads_w.val()) + self.heads_b.val();
-        let shared =
-            h.matmul(self.fc2.weight.val().unsqueeze_dim(0)) + self.fc2.bias.val().unsqueeze_dim(0);
+        let local = rows_times(h.clone(), self.heads_w.val()) + self.heads_b.val();
+        let shared = rows_times(h, self.fc2.weight.val().unsqueeze_dim(0))
+            + self.fc2.bias.val().unsqueeze_dim(0);
         (shared + local.clone(), local)
     }
 
@@ -271,9 +272,9 @@ impl CdsAgent {
     pub fn cross_q(&self, h: Tensor<3>) -> Tensor<4> {
         let [k, r, hd] = h.dims();
         let a = self.actions();
-        let shared = h.clone().matmul(self.fc2.weight.val().unsqueeze_dim(0))
+        let shared = rows_times(h.clone(), self.fc2.weight.val().unsqueeze_dim(0))
             + self.fc2.bias.val().unsqueeze_dim(0);
-        let heads = h.reshape([1, k * r, hd]).matmul(self.heads_w.val()) + self.heads_b.val();
+        let heads = rows_times(h.reshape([1, k * r, hd]), self.heads_w.val()) + self.heads_b.val();
         heads.reshape([k, k, r, a]) + shared.unsqueeze_dim(0)
     }
 

@@ -7,6 +7,7 @@
 //! every tensor; agents share no parameters. Stacking halves the number of tensor
 //! operations (and their overhead) for two agents compared with one network each.
 
+use crate::learn::linalg::rows_times;
 use burn::module::{Module, Param, ParamId};
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor, TensorData};
@@ -44,7 +45,7 @@ pub struct StackedLinear {
 impl StackedLinear {
     /// `[agents, rows, d_in]` -> `[agents, rows, d_out]`.
     fn forward(&self, x: Tensor<3>) -> Tensor<3> {
-        x.matmul(self.weight.val()) + self.bias.val()
+        rows_times(x, self.weight.val()) + self.bias.val()
     }
 }
 
@@ -205,7 +206,7 @@ impl QNet {
         let h = relu(self.fc2.forward(relu(self.fc1.forward(x))));
         let z = relu(self.heads.forward(h));
         let (weight, bias) = self.dueling_out();
-        z.matmul(weight) + bias
+        rows_times(z, weight) + bias
     }
 
     /// Q-values for `n` inputs per agent, agent-major: `inputs` is `agents x n x input`
