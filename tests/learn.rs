@@ -1,7 +1,7 @@
 //! The learners on small budgets of the real code paths.
 
 use dqaas::learn::acting::greedy_by_episode;
-use dqaas::learn::dq::method::{LossWeights, Method, MethodName};
+use dqaas::learn::dq::method::{LossWeights, Method, DqMethodName};
 use dqaas::learn::task::{Score, Task};
 use dqaas::learn::train::{LearnerConfig, TrainConfig, Trainer};
 use dqaas::tasks::chase::env::{Chase, ChaseConfig};
@@ -43,7 +43,7 @@ fn every_method_runs_both_phases_with_finite_metrics() {
         eval_every: 200,
         ..TrainConfig::default()
     });
-    for name in MethodName::ALL {
+    for name in DqMethodName::ALL {
         let method = Method::new(name, LossWeights::default());
         let mut t = Trainer::new(cfg.clone(), method, chase_task(&data), 1);
         let out = t.run(&mut |_, _| {}).unwrap();
@@ -71,7 +71,7 @@ fn same_seed_same_numbers() {
         eval_every: 200,
         ..TrainConfig::default()
     });
-    let method = Method::new(MethodName::Dqaas, LossWeights::default());
+    let method = Method::new(DqMethodName::Dqaas, LossWeights::default());
     let run = |seed| {
         Trainer::new(cfg.clone(), method, chase_task(&data), seed)
             .run(&mut |_, _| {})
@@ -138,6 +138,9 @@ impl dqaas::env::MultiAgentEnv for Chain {
     fn state(&self, out: &mut [f32]) {
         out[0] = self.pos as f32;
     }
+    fn recorded_state(&self, rec: &dqaas::env::Recording<'_>, t: usize, out: &mut [f32]) {
+        out[0] = rec.positions[t];
+    }
     fn velocities(&self, out: &mut [f64]) {
         out[0] = 0.0;
     }
@@ -174,7 +177,7 @@ fn dqn_converges_to_the_optimal_q_values_of_a_chain() {
     let mut t = Trainer::new(
         cfg,
         Method::new(
-            MethodName::Dqn,
+            DqMethodName::Dqn,
             LossWeights {
                 l2: 0.0,
                 ..LossWeights::default()
@@ -222,7 +225,7 @@ fn dqas_pretraining_reproduces_the_demonstrated_actions() {
         },
         ..LearnerConfig::default()
     };
-    let method = Method::new(MethodName::Dqas, LossWeights::default());
+    let method = Method::new(DqMethodName::Dqas, LossWeights::default());
     let mut t = Trainer::new(cfg, method, chase_task(&data), 0);
     t.run(&mut |_, _| {}).unwrap();
     let spec = data.meta.spec;
@@ -240,7 +243,7 @@ fn dqas_pretraining_reproduces_the_demonstrated_actions() {
             .collect();
         let all = vec![true; 2 * stored.len * spec.n_actions];
         // Greedy actions come back step-major, the layout of the stored actions.
-        let greedy = greedy_by_episode(t.networks(), &inputs, &all, stored.len);
+        let greedy = greedy_by_episode(t.networks(), &inputs, &all, &mut (), stored.len);
         for (a, &e) in greedy.iter().zip(&stored.actions) {
             agree += usize::from(*a == e as usize);
             total += 1;
@@ -265,7 +268,7 @@ fn a_diverging_loss_stops_the_job_naming_phase_step_and_term() {
     });
     let mut t = Trainer::new(
         cfg,
-        Method::new(MethodName::Dqfd, LossWeights::default()),
+        Method::new(DqMethodName::Dqfd, LossWeights::default()),
         chase_task(&data),
         0,
     );

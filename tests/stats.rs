@@ -4,7 +4,8 @@
 //! Reference values: scipy 1.17.1 and statsmodels 0.15.0, printed by
 //! `tests/data/stats_reference.py` (its docstring says how to run it).
 
-use dqaas::learn::dq::method::MethodName;
+use dqaas::learn::dq::method::DqMethodName;
+use dqaas::learn::method::MethodName;
 use dqaas::learn::eval::EvalMetrics;
 use dqaas::report::stats::{ci95, holm, paired_t, sign_flip_p, Metric};
 use dqaas::runner::job::{JobConfig, JobResult};
@@ -137,12 +138,12 @@ fn compare_pairs_by_seed_and_corrects_across_methods() {
     let dir = tempfile::tempdir().unwrap();
     let mut results = Vec::new();
     for s in 0..5 {
-        results.push(result(MethodName::Dqas, s as u64, B[s]));
-        results.push(result(MethodName::Dqaas, s as u64, A[s]));
+        results.push(result(MethodName::Dq(DqMethodName::Dqas), s as u64, B[s]));
+        results.push(result(MethodName::Dq(DqMethodName::Dqaas), s as u64, A[s]));
         // DQfD: the baseline plus a constant; DQN: one seed fewer.
-        results.push(result(MethodName::Dqfd, s as u64, B[s] + 0.1));
+        results.push(result(MethodName::Dq(DqMethodName::Dqfd), s as u64, B[s] + 0.1));
         if s > 0 {
-            results.push(result(MethodName::Dqn, s as u64, B[s]));
+            results.push(result(MethodName::Dq(DqMethodName::Dqn), s as u64, B[s]));
         }
     }
     write_jobs(dir.path(), &results);
@@ -216,7 +217,7 @@ fn compare_pairs_by_seed_and_corrects_across_methods() {
 #[test]
 fn compare_rejects_bad_input_with_clear_errors() {
     let dir = tempfile::tempdir().unwrap();
-    write_jobs(dir.path(), &[result(MethodName::Dqas, 0, 0.5)]);
+    write_jobs(dir.path(), &[result(MethodName::Dq(DqMethodName::Dqas), 0, 0.5)]);
     let err = |args: &[&str], dir: &Path| {
         let out = dqaas(args, dir);
         assert_eq!(out.status.code(), Some(2));
@@ -251,7 +252,7 @@ fn compare_rejects_bad_input_with_clear_errors() {
 fn table_says_what_plus_minus_means_and_gives_intervals() {
     let dir = tempfile::tempdir().unwrap();
     let results: Vec<JobResult> = (0..5)
-        .map(|s| result(MethodName::Dqaas, s as u64, A[s]))
+        .map(|s| result(MethodName::Dq(DqMethodName::Dqaas), s as u64, A[s]))
         .collect();
     write_jobs(dir.path(), &results);
     let out = dqaas(&["table"], dir.path());

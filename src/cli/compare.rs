@@ -3,7 +3,7 @@
 
 use super::{CliError, CliResult};
 use dqaas::fsio::write_atomic;
-use dqaas::learn::dq::method::MethodName;
+use dqaas::learn::method::MethodName;
 use dqaas::report::stats::{compare, compare_csv, compare_markdown, Metric};
 use dqaas::runner::store::Store;
 use std::path::PathBuf;

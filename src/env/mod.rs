@@ -85,12 +85,35 @@ pub trait MultiAgentEnv {
     /// centralised mixing network (QMIX) conditions on.
     fn state(&self, out: &mut [f32]);
 
+    /// Writes the global state ([`Self::state`]'s layout) of state `t` of a recorded
+    /// episode (a demonstration, which keeps no global state), from what it records.
+    /// Values a recording lacks are rebuilt as the environment would have them (football:
+    /// the ball's velocity from its positions, the holder from the action masks).
+    fn recorded_state(&self, rec: &Recording<'_>, t: usize, out: &mut [f32]);
+
     /// Writes which of agent `agent`'s `n_actions` actions are allowed now (football: ball
     /// actions only for the holder). Every action is allowed unless a task says otherwise.
     fn action_mask(&self, agent: usize, out: &mut [bool]) {
         let _ = agent;
         out.fill(true);
     }
+}
+
+/// What a recorded episode keeps of its `len + 1` states, the layouts of
+/// [`MultiAgentEnv::positions`], [`MultiAgentEnv::velocities`], [`MultiAgentEnv::objects`]
+/// and [`MultiAgentEnv::action_mask`] per state, one after the other.
+#[derive(Clone, Copy, Debug)]
+pub struct Recording<'a> {
+    /// The initial state the episode was reset from.
+    pub initial: &'a [f64],
+    /// Every agent's position, per state.
+    pub positions: &'a [f32],
+    /// Every agent's velocity, per state.
+    pub velocities: &'a [f32],
+    /// The objects' positions, per state.
+    pub objects: &'a [f32],
+    /// Every agent's allowed actions, per state; empty when every action always is.
+    pub masks: &'a [bool],
 }
 
 /// Chooses the joint action of every agent of environments `E`: experts recording

@@ -8,12 +8,36 @@ use super::task::input_of;
 use crate::env::{MultiAgentEnv, Policy};
 use rand::Rng;
 
-/// What acting needs of a learner family: every agent's Q-values.
+/// What acting needs of a learner family: every agent's Q-values, from the current
+/// inputs and what the networks remember of each episode so far ([`Memory`]).
 pub trait QValues {
-    /// Q-values `agents x n x actions` for `agents x n x input` inputs, both agent-major.
-    fn q_values(&self, inputs: &[f32]) -> Vec<f32>;
+    /// What the networks carry from step to step of each episode: nothing (`()`) for
+    /// feed-forward networks, the GRU state for recurrent ones.
+    type Memory: Memory;
+    /// The memory of `episodes` episodes at their start.
+    fn memory(&self, episodes: usize) -> Self::Memory;
+    /// Q-values `agents x n x actions` for `agents x n x input` inputs, both agent-major,
+    /// of `n` episodes whose memory is `memory` (advanced by this step).
+    fn q_values(&self, inputs: &[f32], memory: &mut Self::Memory) -> Vec<f32>;
     /// Actions per agent.
     fn n_actions(&self) -> usize;
+}
+
+/// The per-episode memory of [`QValues`], one row per parallel episode.
+pub trait Memory: Clone {
+    /// Forgets episode `episode`'s past: it starts again.
+    fn reset(&mut self, episode: usize);
+    /// Keeps only the episodes `keep` (in that order), e.g. when the others ended.
+    fn retain(&mut self, keep: &[usize]);
+    /// Takes back episodes `from..` from `before`: they were acted on but not stepped.
+    fn restore_from(&mut self, before: &Self, from: usize);
+}
+
+/// Feed-forward networks remember nothing.
+impl Memory for () {
+    fn reset(&mut self, _: usize) {}
+    fn retain(&mut self, _: &[usize]) {}
+    fn restore_from(&mut self, _: &Self, _: usize) {}
 }
 
 /// Which actions each of `agents` may take in every episode, laid out like
@@ -82,15 +106,16 @@ pub fn inputs_by_agent<E: MultiAgentEnv>(
 }
 
 /// Greedy actions of `nets` among the allowed ones (`masks` as [`masks_by_agent`] lays
-/// them out) for agent-major inputs of `episodes` episodes, returned episode-major
-/// (`episodes x agents`).
-pub fn greedy_by_episode(
-    nets: &impl QValues,
+/// them out) for agent-major inputs of `episodes` episodes with memory `memory`, returned
+/// episode-major (`episodes x agents`).
+pub fn greedy_by_episode<N: QValues>(
+    nets: &N,
     inputs: &[f32],
     masks: &[bool],
+    memory: &mut N::Memory,
     episodes: usize,
 ) -> Vec<usize> {
-    let q = nets.q_values(inputs);
+    let q = nets.q_values(inputs, memory);
     let a = nets.n_actions();
     debug_assert_eq!(q.len(), masks.len(), "one mask entry per Q-value");
     let greedy: Vec<usize> = q

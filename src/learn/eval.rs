@@ -1,7 +1,9 @@
 //! Evaluation: greedy episodes from held-out initial states, scored by reward and by the
 //! DTW distance to the demonstration that started from the same state.
 
-use super::acting::{greedy_by_episode, inputs_by_agent, joint_actions, masks_by_agent, QValues};
+use super::acting::{
+    greedy_by_episode, inputs_by_agent, joint_actions, masks_by_agent, Memory, QValues,
+};
 use super::task::{Score, Task};
 use crate::dtw::{distance, Series, Window};
 use crate::env::MultiAgentEnv;
@@ -52,9 +54,9 @@ fn push_state<E: MultiAgentEnv>(env: &E, scratch: &mut [f64], out: &mut Vec<f64>
 
 /// Plays greedy episodes of the learners' networks `nets` (with the task's fixed policy
 /// for the other agents) from every initial state in `initials`, all at once so the
-/// networks see one batch per step.
-pub fn rollouts<E: MultiAgentEnv + Clone>(
-    nets: &impl QValues,
+/// networks see one batch per step; recurrent networks start every episode afresh.
+pub fn rollouts<E: MultiAgentEnv + Clone, N: QValues>(
+    nets: &N,
     task: &mut Task<E>,
     initials: &[Vec<f64>],
 ) -> Vec<Rollout> {
@@ -84,6 +86,8 @@ pub fn rollouts<E: MultiAgentEnv + Clone>(
         .collect();
     let mut last: Vec<Vec<Option<usize>>> = vec![vec![None; na]; envs.len()];
     let mut running: Vec<usize> = (0..envs.len()).collect();
+    // One row per running episode, in the order of `running`.
+    let mut memory = nets.memory(envs.len());
     let mut rewards = vec![0.0f32; na];
     let k = task.learners.len() as f64;
     while !running.is_empty() {
@@ -91,7 +95,7 @@ pub fn rollouts<E: MultiAgentEnv + Clone>(
         let lasts: Vec<Vec<Option<usize>>> = running.iter().map(|&e| last[e].clone()).collect();
         let inputs = inputs_by_agent(&refs, &lasts, &task.learners);
         let masks = masks_by_agent(&refs, &task.learners);
-        let chosen = greedy_by_episode(nets, &inputs, &masks, running.len());
+        let chosen = greedy_by_episode(nets, &inputs, &masks, &mut memory, running.len());
         let mut joint = vec![0usize; running.len() * na];
         joint_actions(
             task.fixed.as_mut(),
@@ -102,6 +106,7 @@ pub fn rollouts<E: MultiAgentEnv + Clone>(
             &mut joint,
         );
         let mut still = Vec::with_capacity(running.len());
+        let mut kept = Vec::with_capacity(running.len());
         for (r, &e) in running.iter().enumerate() {
             let actions = &joint[r * na..(r + 1) * na];
             let status = envs[e].step(actions, &mut rewards);
@@ -121,7 +126,11 @@ pub fn rollouts<E: MultiAgentEnv + Clone>(
                 ro.success = envs[e].success();
             } else {
                 still.push(e);
+                kept.push(r);
             }
+        }
+        if kept.len() < running.len() {
+            memory.retain(&kept);
         }
         running = still;
     }
@@ -131,8 +140,8 @@ pub fn rollouts<E: MultiAgentEnv + Clone>(
 /// Evaluates the learners' networks `nets` from the initial states `indices` (dataset
 /// episodes, or the task's evaluation states without demonstrations), after `step`
 /// target steps.
-pub fn evaluate<E: MultiAgentEnv + Clone>(
-    nets: &impl QValues,
+pub fn evaluate<E: MultiAgentEnv + Clone, N: QValues>(
+    nets: &N,
     task: &mut Task<E>,
     indices: &[usize],
     step: usize,

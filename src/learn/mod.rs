@@ -1,7 +1,8 @@
 //! Q-learning from demonstrations. The generic part, shared by every learner family:
 //! what is learned where ([`task`]), acting in many episodes at once ([`acting`]), the
-//! training loop ([`train`]), evaluation ([`eval`]), episode replay ([`replay`]) and the
-//! expert action targets ([`targets`]). Families: [`dq`] (DQN, DQfD, DQfAD, DQAS, DQAAS)
+//! training loop ([`train`]) and what it asks of a family ([`family`]), evaluation
+//! ([`eval`]), episode replay ([`replay`]), the expert action targets ([`targets`]) and
+//! the methods of every family by name ([`method`]). Families: [`dq`] (DQN, DQfD, DQfAD, DQAS, DQAAS)
 //! and [`cds`] (CDS and its four demonstration variants).
 
 /// Version of the numbers training produces: bumped whenever a change gives other results
@@ -13,6 +14,8 @@ pub mod acting;
 pub mod cds;
 pub mod dq;
 pub mod eval;
+pub mod family;
+pub mod method;
 pub mod replay;
 pub mod targets;
 pub mod task;

@@ -390,6 +390,100 @@ impl Replay {
     }
 }
 
+/// Prioritized replay of whole episodes (the CDS family's, as pymarl's prioritized
+/// episode buffer): demonstrations in fixed slots, agent episodes in a ring of
+/// `capacity` slots, each episode drawn with probability proportional to its priority
+/// (`p^alpha`, the largest so far for a new episode). `T` is what an episode carries.
+#[derive(Clone, Debug)]
+pub struct EpisodeReplay<T> {
+    alpha: f64,
+    capacity: usize,
+    slots: Vec<Option<T>>,
+    n_demo: usize,
+    next_agent: usize,
+    /// Agent episodes pushed so far, slot order: the most recent ones for on-policy use.
+    pushed: usize,
+    tree: SumTree,
+    max_priority: f64,
+}
+
+impl<T> EpisodeReplay<T> {
+    /// A buffer holding `demos` permanently plus `capacity` agent episodes.
+    pub fn new(capacity: usize, alpha: f64, demos: Vec<T>) -> Self {
+        let capacity = capacity.max(1);
+        let n_demo = demos.len();
+        let mut r = Self {
+            alpha,
+            capacity,
+            slots: (0..n_demo + capacity).map(|_| None).collect(),
+            n_demo,
+            next_agent: 0,
+            pushed: 0,
+            tree: SumTree::new(n_demo + capacity),
+            max_priority: 1.0,
+        };
+        for (i, ep) in demos.into_iter().enumerate() {
+            r.slots[i] = Some(ep);
+            r.tree.set(i, r.max_priority);
+        }
+        r
+    }
+
+    /// Stored episodes (demonstrations included).
+    pub fn len(&self) -> usize {
+        self.n_demo + self.pushed.min(self.capacity)
+    }
+
+    /// Whether nothing is stored.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Stores an agent episode, overwriting the oldest agent episode when full.
+    pub fn push(&mut self, ep: T) {
+        let slot = self.n_demo + self.next_agent;
+        self.next_agent = (self.next_agent + 1) % self.capacity;
+        self.pushed += 1;
+        self.slots[slot] = Some(ep);
+        self.tree.set(slot, self.max_priority);
+    }
+
+    /// The episode in `slot`.
+    pub fn get(&self, slot: usize) -> &T {
+        self.slots[slot].as_ref().expect("a stored episode")
+    }
+
+    /// The slots of the `n` most recent agent episodes (fewer when fewer were pushed).
+    pub fn latest(&self, n: usize) -> Vec<usize> {
+        let n = n.min(self.pushed).min(self.capacity);
+        (1..=n)
+            .map(|back| self.n_demo + (self.next_agent + self.capacity - back) % self.capacity)
+            .collect()
+    }
+
+    /// Draws `n` slots by priority (stratified over the total, with replacement).
+    pub fn sample<R: Rng + ?Sized>(&self, rng: &mut R, n: usize) -> Vec<usize> {
+        let total = self.tree.total();
+        assert!(total > 0.0, "sampling from an empty episode replay");
+        let seg = total / n as f64;
+        (0..n)
+            .map(|i| {
+                let u = (i as f64 + rng.random::<f64>()) * seg;
+                self.tree.find(u.min(total * (1.0 - 1e-12)))
+            })
+            .collect()
+    }
+
+    /// Sets the priorities `(p + 1e-6)^alpha` of `slots` from their new `p`.
+    pub fn update_priorities(&mut self, slots: &[usize], p: &[f32]) {
+        for (&slot, &p) in slots.iter().zip(p) {
+            let q = (f64::from(p) + 1e-6).powf(self.alpha);
+            self.max_priority = self.max_priority.max(q);
+            self.tree.set(slot, q);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -484,6 +578,29 @@ mod tests {
         }
         assert_eq!(r.transitions(), 3 + 2 * 4);
         assert!(r.slots[0].as_ref().unwrap().demo);
+    }
+
+    #[test]
+    fn episode_replay_draws_by_priority_and_keeps_demonstrations() {
+        let mut r = EpisodeReplay::new(2, 1.0, vec!['d']);
+        for c in ['a', 'b', 'c'] {
+            r.push(c);
+        }
+        // The ring holds the two latest agent episodes, the demonstration stays.
+        assert_eq!(r.len(), 3);
+        assert_eq!(*r.get(0), 'd');
+        let latest: Vec<char> = r.latest(5).into_iter().map(|s| *r.get(s)).collect();
+        assert_eq!(latest, vec!['c', 'b']);
+        r.update_priorities(&[0, 1, 2], &[0.0, 3.0, 1.0]);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+        let mut counts = [0usize; 3];
+        for _ in 0..1000 {
+            for s in r.sample(&mut rng, 4) {
+                counts[s] += 1;
+            }
+        }
+        assert!(counts[0] < 5, "{counts:?}");
+        assert!((counts[1] as f64 / counts[2] as f64 - 3.0).abs() < 0.3, "{counts:?}");
     }
 
     #[test]

@@ -3,7 +3,7 @@
 
 use super::replay::StoredEpisode;
 use crate::demo::{Dataset, Episode};
-use crate::env::{EnvSpec, MultiAgentEnv, Policy};
+use crate::env::{EnvSpec, MultiAgentEnv, Policy, Recording};
 
 /// What evaluation reports as the reward.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -118,4 +118,25 @@ pub fn stored_demo(ep: &Episode, spec: &EnvSpec, learners: &[usize]) -> StoredEp
         terminal: ep.terminal,
         demo: true,
     }
+}
+
+/// A demonstration's global states (`(len + 1) x state_dim`), rebuilt by `env` from what
+/// the recording keeps ([`MultiAgentEnv::recorded_state`]).
+pub fn demo_states<E: MultiAgentEnv>(env: &E, ep: &Episode) -> Vec<f32> {
+    let sd = env.spec().state_dim;
+    if sd == 0 {
+        return Vec::new();
+    }
+    let rec = Recording {
+        initial: &ep.initial,
+        positions: &ep.positions,
+        velocities: &ep.velocities,
+        objects: &ep.objects,
+        masks: &ep.masks,
+    };
+    let mut out = vec![0.0f32; (ep.len + 1) * sd];
+    for (t, row) in out.chunks_exact_mut(sd).enumerate() {
+        env.recorded_state(&rec, t, row);
+    }
+    out
 }

@@ -1,16 +1,25 @@
-//! The one training loop: pre-training on demonstrations, then target training with
-//! epsilon-greedy episodes, both phases updating every learning agent with its method's
-//! losses. Methods differ only by data ([`Method`]): which supervised loss and which
-//! action target the stored episodes carry.
+//! The one training loop of every learner family ([`Family`]): pre-training on
+//! demonstrations, then target training with epsilon-greedy episodes, both phases
+//! updating every learning agent with its method's losses. Methods differ only by data
+//! (within the DQN family [`Method`]): which supervised loss and which action target the
+//! stored episodes carry.
 
-use super::acting::{greedy_by_episode, joint_actions, masks_by_agent, random_allowed};
+use super::acting::{
+    greedy_by_episode, joint_actions, masks_by_agent, random_allowed, Memory, QValues,
+};
+use super::cds::config::CdsConfig;
+use super::cds::family::CdsFamily;
+use super::cds::learner::CdsLearner;
+use super::cds::method::CdsMethod;
+use super::dq::family::{DqFamily, DqSchedule};
 use super::dq::learner::{Learner, NumericError};
 use super::dq::method::{ActionTarget, Method, Supervision};
-use super::dq::qnet::{QNet, QNetConfig};
+use super::dq::qnet::QNetConfig;
 use super::eval::{evaluate, EvalMetrics};
+use super::family::Family;
 use super::replay::{Replay, ReplayConfig, StoredEpisode, NO_TARGET};
 use super::targets::{adapted_targets, same_time_targets};
-use super::task::{input_of, stored_demo, Task};
+use super::task::{demo_states, input_of, stored_demo, Task};
 use crate::demo::Episode;
 use crate::env::{EnvSpec, MultiAgentEnv, Status};
 use rand::{Rng, SeedableRng};
@@ -144,21 +153,25 @@ struct Slot<E> {
     positions: Vec<f64>,
     /// The learners' allowed actions per state (`(t + 1) x k x n_actions`).
     masks: Vec<bool>,
+    /// The global state of every state (`(t + 1) x state_dim`), for centralised families.
+    states: Vec<f32>,
     last: Vec<Option<usize>>,
 }
 
 /// What [`Trainer::on_progress`] calls: `(steps done, target steps)`.
 pub type ProgressFn<'a> = &'a mut dyn FnMut(usize, usize);
 
-/// The trainer of one job.
-pub struct Trainer<'a, E> {
+/// What the acting networks of family `F` remember of each episode.
+type MemoryOf<F> = <<F as Family>::Nets as QValues>::Memory;
+
+/// The trainer of one job, with the learners of family `F`.
+pub struct Trainer<'a, E, F: Family = DqFamily> {
     cfg: TrainConfig,
-    replay_cfg: ReplayConfig,
-    method: Method,
     task: Task<'a, E>,
     spec: EnvSpec,
-    learner: Learner,
-    replay: Replay,
+    family: F,
+    /// One row per parallel episode of target training.
+    memory: MemoryOf<F>,
     rng: ChaCha8Rng,
     updates: usize,
     steps: usize,
@@ -167,8 +180,33 @@ pub struct Trainer<'a, E> {
     progress: Option<(usize, ProgressFn<'a>)>,
 }
 
-impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
-    /// A trainer with fresh networks (seeded by `seed`) and the demonstrations in replay.
+/// The demonstrations of `task` that replay holds, as stored episodes.
+fn stored_demos<E: MultiAgentEnv>(task: &Task<E>, spec: &EnvSpec) -> Vec<StoredEpisode> {
+    task.demos.map_or_else(Vec::new, |d| {
+        demo_indices(task)
+            .map(|i| stored_demo(&d.episodes[i], spec, &task.learners))
+            .collect()
+    })
+}
+
+/// The dataset episodes replay holds: pre-training's, then target training's.
+fn demo_indices<'t, E>(task: &'t Task<E>) -> impl Iterator<Item = usize> + 't {
+    task.demos
+        .into_iter()
+        .flat_map(|d| d.split.pretrain_train.iter().chain(&d.split.target_train))
+        .copied()
+}
+
+/// The RNG of a job's initial networks (stream 1 of `seed`).
+fn init_rng(seed: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(1);
+    rng
+}
+
+impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E, DqFamily> {
+    /// A DQN-family trainer with fresh networks (seeded by `seed`) and the demonstrations
+    /// in replay.
     pub fn new(config: LearnerConfig, method: Method, task: Task<'a, E>, seed: u64) -> Self {
         let LearnerConfig {
             train: cfg,
@@ -177,41 +215,76 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
         } = config;
         let spec = task.env.spec();
         let input_dim = spec.obs_dim + spec.n_actions;
-        let mut init_rng = ChaCha8Rng::seed_from_u64(seed);
-        init_rng.set_stream(1);
         let learner = Learner::new(
             &network,
             task.learners.len(),
             input_dim,
             spec.n_actions,
             cfg.lr,
-            &mut init_rng,
+            &mut init_rng(seed),
         );
-        let demos = task.demos.map_or_else(Vec::new, |d| {
-            d.split
-                .pretrain_train
-                .iter()
-                .chain(&d.split.target_train)
-                .map(|&i| stored_demo(&d.episodes[i], &spec, &task.learners))
-                .collect()
-        });
         let replay = Replay::new(
             replay_cfg,
             task.learners.len(),
             input_dim,
             spec.max_steps,
-            demos,
+            stored_demos(&task, &spec),
         );
+        let schedule = DqSchedule {
+            gamma: cfg.gamma,
+            update_every: cfg.update_every,
+            target_update: cfg.target_update,
+        };
+        let family = DqFamily::new(learner, replay, replay_cfg, method, schedule);
+        Self::with_family(cfg, family, task, seed)
+    }
+}
+
+impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E, CdsFamily> {
+    /// A CDS-family trainer with fresh networks (seeded by `seed`) and the demonstrations,
+    /// with their global states, in replay. `train` gives the budgets, the evaluation
+    /// schedule and exploration; `cds` everything the family learns by.
+    pub fn cds(
+        train: TrainConfig,
+        cds: CdsConfig,
+        method: CdsMethod,
+        task: Task<'a, E>,
+        seed: u64,
+    ) -> Self {
+        let spec = task.env.spec();
+        let learner = CdsLearner::new(
+            &cds,
+            task.learners.len(),
+            spec.obs_dim,
+            spec.state_dim,
+            spec.n_actions,
+            &mut init_rng(seed),
+        );
+        let demos = match task.demos {
+            Some(d) => stored_demos(&task, &spec)
+                .into_iter()
+                .zip(demo_indices(&task))
+                .map(|(ep, i)| (ep, demo_states(&task.env, &d.episodes[i])))
+                .collect(),
+            None => Vec::new(),
+        };
+        let family = CdsFamily::new(learner, method, demos, spec.state_dim);
+        Self::with_family(train, family, task, seed)
+    }
+}
+
+impl<'a, E: MultiAgentEnv + Clone, F: Family> Trainer<'a, E, F> {
+    /// A trainer of `family`'s learners on `task`, exploring with the RNG of `seed`.
+    pub fn with_family(cfg: TrainConfig, family: F, task: Task<'a, E>, seed: u64) -> Self {
+        let spec = task.env.spec();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(2);
         Self {
+            memory: family.networks().memory(0),
             cfg,
-            replay_cfg,
-            method,
             task,
             spec,
-            learner,
-            replay,
+            family,
             rng,
             updates: 0,
             steps: 0,
@@ -227,29 +300,34 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
     }
 
     /// The learning agents' current networks.
-    pub fn networks(&self) -> &QNet {
-        self.learner.networks()
+    pub fn networks(&self) -> &F::Nets {
+        self.family.networks()
     }
 
     /// Runs both phases, calling `on_checkpoint` after every evaluation.
     pub fn run(
         &mut self,
-        on_checkpoint: &mut dyn FnMut(&EvalMetrics, &QNet),
+        on_checkpoint: &mut dyn FnMut(&EvalMetrics, &F::Nets),
     ) -> Result<TrainOutcome, TrainError> {
         let start = Instant::now();
         let (mut checkpoints, mut curve) = (Vec::new(), Vec::new());
         if self.task.demos.is_some() {
             for _ in 0..self.cfg.pretrain_updates {
-                self.update("pre-training")?;
+                let t0 = Instant::now();
+                self.family
+                    .pretrain(&mut self.rng)
+                    .map_err(|source| self.error("pre-training", source))?;
+                self.updates += 1;
+                self.timings.update += t0.elapsed().as_secs_f64();
             }
         }
         let mut evaluation = |t: &mut Self, is_checkpoint: bool| {
             let t0 = Instant::now();
             let idx = t.task.eval_indices();
-            let m = evaluate(t.learner.networks(), &mut t.task, &idx, t.steps);
+            let m = evaluate(t.family.networks(), &mut t.task, &idx, t.steps);
             t.timings.eval += t0.elapsed().as_secs_f64();
             if is_checkpoint {
-                on_checkpoint(&m, t.learner.networks());
+                on_checkpoint(&m, t.family.networks());
                 checkpoints.push(m.clone());
             }
             curve.push(m);
@@ -268,28 +346,12 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
         })
     }
 
-    /// One update of every agent on one sampled batch; priorities follow the agents'
-    /// mean absolute TD error; the target networks are copied every `target_update`.
-    fn update(&mut self, phase: &'static str) -> Result<(), TrainError> {
-        let t0 = Instant::now();
-        let progress = (self.steps as f64 / self.cfg.target_steps.max(1) as f64).min(1.0);
-        let beta = self.replay_cfg.beta0 + (1.0 - self.replay_cfg.beta0) * progress;
-        let batch = self.replay.sample(&mut self.rng, beta);
-        let (_, mean_td) = self
-            .learner
-            .update(&batch, &self.method, self.cfg.gamma)
-            .map_err(|source| TrainError {
-                phase,
-                step: self.steps,
-                source,
-            })?;
-        self.replay.update_priorities(&batch.leaves, &mean_td);
-        self.updates += 1;
-        if self.updates.is_multiple_of(self.cfg.target_update.max(1)) {
-            self.learner.sync_target();
+    fn error(&self, phase: &'static str, source: NumericError) -> TrainError {
+        TrainError {
+            phase,
+            step: self.steps,
+            source,
         }
-        self.timings.update += t0.elapsed().as_secs_f64();
-        Ok(())
     }
 
     fn epsilon(&self) -> f64 {
@@ -298,9 +360,9 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
         c.epsilon_start + (c.epsilon_end - c.epsilon_start) * f
     }
 
-    /// Starts a new episode in `slot`: from a target-training initial state (with its
-    /// demonstration) or a random one.
-    fn reset_slot(&mut self, slot: &mut Slot<E>) {
+    /// Starts a new episode in slot `index`: from a target-training initial state (with
+    /// its demonstration) or a random one, the networks' memory of it forgotten.
+    fn reset_slot(&mut self, slot: &mut Slot<E>, index: usize) {
         let init = match self.task.demos {
             Some(d) => {
                 let pick =
@@ -316,7 +378,9 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
         slot.rewards.clear();
         slot.positions.clear();
         slot.masks.clear();
+        slot.states.clear();
         slot.last.iter_mut().for_each(|l| *l = None);
+        self.memory.reset(index);
         self.record_state(slot);
     }
 
@@ -335,6 +399,11 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
             slot.masks.resize(start + a, true);
             slot.env.action_mask(i, &mut slot.masks[start..]);
         }
+        if self.family.centralised() {
+            let start = slot.states.len();
+            slot.states.resize(start + self.spec.state_dim, 0.0);
+            slot.env.state(&mut slot.states[start..]);
+        }
     }
 
     /// Stores the slot's finished episode with its action targets.
@@ -342,12 +411,13 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
         let t0 = Instant::now();
         let k = self.task.learners.len();
         let len = slot.actions.len() / k;
-        let targets = match (self.method.supervision, self.task.demos, slot.demo) {
+        let (supervision, target) = self.family.supervision();
+        let targets = match (supervision, self.task.demos, slot.demo) {
             (Supervision::None, _, _) | (_, None, _) | (_, _, None) => vec![NO_TARGET; len * k],
             (_, Some(d), Some(i)) => {
                 let (demo_actions, demo_positions) =
                     demo_reference(&d.episodes[i], &self.spec, &self.task.learners);
-                match self.method.target {
+                match target {
                     ActionTarget::SameTime => same_time_targets(len, &demo_actions, k),
                     ActionTarget::Adapted => adapted_targets(
                         &slot.positions,
@@ -360,7 +430,7 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
             }
         };
         self.timings.align += t0.elapsed().as_secs_f64();
-        self.replay.push(StoredEpisode {
+        let episode = StoredEpisode {
             len,
             inputs: slot.inputs.clone(),
             actions: slot.actions.clone(),
@@ -374,7 +444,8 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
             } else {
                 slot.masks.clone()
             },
-        });
+        };
+        self.family.store(episode, slot.states.clone());
     }
 
     /// Fresh episode slots, one per parallel environment, each reset.
@@ -388,18 +459,21 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
                 rewards: Vec::new(),
                 positions: Vec::new(),
                 masks: Vec::new(),
+                states: Vec::new(),
                 last: vec![None; self.spec.n_agents],
             })
             .collect();
-        for slot in &mut slots {
-            self.reset_slot(slot);
+        self.memory = self.family.networks().memory(slots.len());
+        for (i, slot) in slots.iter_mut().enumerate() {
+            self.reset_slot(slot, i);
         }
         slots
     }
 
     /// The joint action of every slot: the learners epsilon-greedy on their current
-    /// inputs (one batch for all slots), the fixed policy for the others.
-    fn choose_actions(&mut self, slots: &[Slot<E>], joint: &mut [usize]) {
+    /// inputs (one batch for all slots), the fixed policy for the others. Only the first
+    /// `active` slots will step: the others' memory stays as it was.
+    fn choose_actions(&mut self, slots: &[Slot<E>], joint: &mut [usize], active: usize) {
         let t0 = Instant::now();
         let k = self.task.learners.len();
         let input_dim = self.spec.obs_dim + self.spec.n_actions;
@@ -414,8 +488,12 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
         }
         let envs: Vec<&E> = slots.iter().map(|s| &s.env).collect();
         let masks = masks_by_agent(&envs, &self.task.learners);
-        let nets = self.learner.networks();
-        let mut chosen = greedy_by_episode(nets, &inputs, &masks, slots.len());
+        let before = (active < slots.len()).then(|| self.memory.clone());
+        let nets = self.family.networks();
+        let mut chosen = greedy_by_episode(nets, &inputs, &masks, &mut self.memory, slots.len());
+        if let Some(before) = before {
+            self.memory.restore_from(&before, active);
+        }
         let eps = self.epsilon();
         let a = self.spec.n_actions;
         for (i, c) in chosen.iter_mut().enumerate() {
@@ -461,41 +539,40 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
             self.steps += 1;
             if status.is_done() {
                 self.finish_episode(slot, status == Status::Terminal);
-                self.reset_slot(slot);
+                self.reset_slot(slot, si);
             }
         }
         self.timings.env += t0.elapsed().as_secs_f64();
     }
 
     /// Target training: `parallel_envs` episodes at a time, epsilon-greedy learners, the
-    /// fixed policy for the others; an update every `update_every` steps; evaluations on
-    /// the schedule of `eval_every` (checkpoints) and `curve_every`.
+    /// fixed policy for the others; the family's updates after every round of steps;
+    /// evaluations on the schedule of `eval_every` (checkpoints) and `curve_every`.
     fn target_phase(
         &mut self,
         evaluation: &mut dyn FnMut(&mut Self, bool),
     ) -> Result<(), TrainError> {
         let mut slots = self.new_slots();
         let mut joint = vec![0usize; slots.len() * self.spec.n_agents];
-        let every = self.cfg.update_every.max(1);
-        let mut pending = 0usize;
         let mut schedule = Schedule::new(&self.cfg);
         while self.steps < self.cfg.target_steps {
             // Step only as many episodes as land exactly on the next evaluation.
             let active = slots.len().min(schedule.boundary() - self.steps);
-            self.choose_actions(&slots, &mut joint);
+            self.choose_actions(&slots, &mut joint, active);
             self.step_slots(&mut slots, &joint, active);
-            pending += active;
             if let Some((every, f)) = self.progress.as_mut() {
                 let (now, before) = (self.steps, self.steps - active);
                 if now / *every > before / *every || now == self.cfg.target_steps {
                     f(now, self.cfg.target_steps);
                 }
             }
-            // Without demonstrations the buffer fills only as episodes end: updates wait.
-            while pending >= every && self.replay.transitions() > 0 {
-                pending -= every;
-                self.update("target training")?;
-            }
+            let t0 = Instant::now();
+            let progress = (self.steps as f64 / self.cfg.target_steps.max(1) as f64).min(1.0);
+            self.updates += self
+                .family
+                .learn(&mut self.rng, active, progress)
+                .map_err(|source| self.error("target training", source))?;
+            self.timings.update += t0.elapsed().as_secs_f64();
             if let Some(is_checkpoint) = schedule.due(self.steps) {
                 evaluation(self, is_checkpoint);
             }

@@ -7,7 +7,7 @@ pub mod plot;
 pub mod stats;
 
 use crate::fsio::write_atomic;
-use crate::learn::dq::method::MethodName;
+use crate::learn::method::MethodName;
 use crate::learn::eval::EvalMetrics;
 use crate::runner::job::{row_label, JobResult};
 use crate::runner::store::Store;

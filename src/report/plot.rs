@@ -13,7 +13,7 @@
 use crate::env::MultiAgentEnv;
 use crate::figure::{err, register_font};
 use crate::learn::acting::inputs_by_agent;
-use crate::learn::dq::method::MethodName;
+use crate::learn::method::MethodName;
 use crate::learn::eval::{rollouts, EvalMetrics};
 use crate::report::{by_step, groups, Stat};
 use crate::runner::job::{note_on_stderr, row_label, JobResult};
@@ -599,10 +599,12 @@ fn draw_curves<DB: DrawingBackend>(
         .iter()
         .map(|(_, method, _)| {
             let shade = seen.entry(*method).or_insert(0);
+            // A method's colour is its place in its family: CDS+AAS is coloured as DQAAS.
             let base = METHOD_COLOURS[MethodName::ALL
                 .iter()
                 .position(|m| m == method)
-                .unwrap_or(0)];
+                .unwrap_or(0)
+                % METHOD_COLOURS.len()];
             let f = 0.55 * (1.0 - 0.6f64.powi(*shade as i32));
             *shade += 1;
             let lighten = |c: u8| (f64::from(c) + (255.0 - f64::from(c)) * f).round() as u8;

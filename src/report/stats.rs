@@ -8,7 +8,7 @@
 //! seed's own luck.
 
 use super::{groups, row_label, step_label};
-use crate::learn::dq::method::MethodName;
+use crate::learn::method::MethodName;
 use crate::learn::eval::EvalMetrics;
 use crate::runner::job::JobResult;
 use serde::Serialize;

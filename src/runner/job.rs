@@ -2,8 +2,12 @@
 //! function the runner, the `dqaas job` worker (and a cluster array task) call.
 
 use crate::demo::Dataset;
-use crate::learn::dq::method::{Method, MethodName};
+use crate::env::MultiAgentEnv;
+use crate::learn::cds::method::CdsMethod;
+use crate::learn::dq::method::Method;
 use crate::learn::eval::EvalMetrics;
+use crate::learn::family::Family;
+use crate::learn::method::MethodName;
 use crate::learn::train::{LearnerConfig, Timings, TrainOutcome, Trainer};
 use crate::spec::Settings;
 use crate::tasks::{with_task, TaskDef, Visit};
@@ -210,27 +214,47 @@ impl Visit for Train<'_, '_> {
         let (data, demo_file) =
             task.demonstrations(&s.demos, &self.paths.demo_cache, &mut note_on_stderr)?;
         let target = task.target(&data, &demo_file)?;
-        let learner = LearnerConfig {
-            train: s.train.clone(),
-            network: s.network,
-            replay: s.replay,
-        };
-        let method = Method::new(job.method, s.loss);
-        let mut trainer = Trainer::new(learner, method, target, job.seed);
-        let dir = &self.paths.checkpoints;
-        let mut save_error = None;
-        let on_checkpoint = self.on_checkpoint;
-        let out = trainer.run(&mut |m, nets| {
-            std::fs::create_dir_all(dir).ok();
-            let file = dir.join(format!("step-{}.bpk", m.step));
-            if let Err(e) = burn::module::Module::save_file(nets.clone(), &file) {
-                save_error.get_or_insert(format!("saving {}: {e:?}", file.display()));
+        let (dir, on_checkpoint) = (&self.paths.checkpoints, self.on_checkpoint);
+        match job.method {
+            MethodName::Dq(name) => {
+                let learner = LearnerConfig {
+                    train: s.train.clone(),
+                    network: s.network,
+                    replay: s.replay,
+                };
+                let method = Method::new(name, s.loss);
+                let trainer = Trainer::new(learner, method, target, job.seed);
+                train_saving(trainer, dir, on_checkpoint)
             }
-            on_checkpoint(m);
-        })?;
-        if let Some(e) = save_error {
-            anyhow::bail!(e);
+            MethodName::Cds(name) => {
+                let cds = s.cds.ok_or_else(|| {
+                    anyhow::anyhow!("job {}: a CDS job without its [cds] settings", job.id)
+                })?;
+                let method = CdsMethod::new(name, s.loss.sup, s.loss.margin);
+                let trainer = Trainer::cds(s.train.clone(), cds, method, target, job.seed);
+                train_saving(trainer, dir, on_checkpoint)
+            }
         }
-        Ok(out)
     }
+}
+
+/// Runs both phases of `trainer`, saving the networks at every checkpoint to `dir`.
+fn train_saving<E: MultiAgentEnv + Clone, F: Family>(
+    mut trainer: Trainer<'_, E, F>,
+    dir: &Path,
+    on_checkpoint: &mut dyn FnMut(&EvalMetrics),
+) -> anyhow::Result<TrainOutcome> {
+    let mut save_error = None;
+    let out = trainer.run(&mut |m, nets| {
+        std::fs::create_dir_all(dir).ok();
+        let file = dir.join(format!("step-{}.bpk", m.step));
+        if let Err(e) = burn::module::Module::save_file(nets.clone(), &file) {
+            save_error.get_or_insert(format!("saving {}: {e:?}", file.display()));
+        }
+        on_checkpoint(m);
+    })?;
+    if let Some(e) = save_error {
+        anyhow::bail!(e);
+    }
+    Ok(out)
 }

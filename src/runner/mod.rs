@@ -8,7 +8,7 @@ pub mod slurm;
 pub mod status;
 pub mod store;
 
-use crate::learn::dq::method::MethodName;
+use crate::learn::method::MethodName;
 use crate::spec::load::{Loaded, SpecError};
 use job::{JobConfig, JobPaths, JobResult};
 use rayon::prelude::*;

@@ -8,7 +8,7 @@
 
 use super::sweep::{points, Point};
 use super::{Settings, Spec};
-use crate::learn::dq::method::MethodName;
+use crate::learn::method::MethodName;
 use figment::providers::{Env, Format, Serialized, Toml};
 use figment::Figment;
 use std::fmt;
@@ -387,7 +387,14 @@ fn load_layers(path: Option<&Path>, sets: &[String]) -> Result<Loaded, SpecError
     }
     for (i, m) in spec.methods.iter().enumerate() {
         if MethodName::parse(m).is_none() {
-            let e = layers.blame("methods", format!("method {} is {m:?}, which does not exist; expected one of DQN, DQfD, DQfAD, DQAS, DQAAS", i + 1));
+            let e = layers.blame(
+                "methods",
+                format!(
+                    "method {} is {m:?}, which does not exist; expected one of {}",
+                    i + 1,
+                    MethodName::list()
+                ),
+            );
             return Err(
                 e.with_hint(nearest(m, &method_names()).map(|n| format!("did you mean {n:?}?")))
             );
@@ -568,7 +575,8 @@ impl Loaded {
             );
         }
         let spec: Spec = layers.extract()?;
-        let settings = spec.settings();
+        let name = MethodName::parse(method).expect("methods are validated on load");
+        let settings = spec.settings(name);
         if let Some((key, expected, found)) = settings.check().into_iter().next() {
             return Err(layers.blame(&key, format!("expected {expected}, found {found}")));
         }

@@ -8,7 +8,10 @@
 pub mod load;
 pub mod sweep;
 
-use crate::learn::dq::method::{LossWeights, MethodName};
+use crate::learn::cds::config::CdsConfig;
+use crate::learn::dq::method::LossWeights;
+use crate::learn::dq::method::DqMethodName;
+use crate::learn::method::MethodName;
 use crate::learn::dq::qnet::QNetConfig;
 use crate::learn::replay::ReplayConfig;
 use crate::learn::train::TrainConfig;
@@ -76,6 +79,10 @@ pub struct Settings {
     pub replay: ReplayConfig,
     /// `[train]`.
     pub train: TrainConfig,
+    /// `[cds]`: the CDS family's settings, for CDS jobs only (absent from the DQN family's
+    /// settings, so their job ids do not depend on it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cds: Option<CdsConfig>,
 }
 
 /// A whole spec file (after layering).
@@ -106,6 +113,8 @@ pub struct Spec {
     pub replay: ReplayConfig,
     /// `[train]`.
     pub train: TrainConfig,
+    /// `[cds]`: the CDS family's settings (used by the CDS methods only).
+    pub cds: CdsConfig,
     /// Per-method overrides, e.g. `[overrides.DQAS] loss.sup = 5.0`.
     pub overrides: BTreeMap<String, toml::Table>,
     /// Sweep grid: `key.path = [values]` (cartesian product) and `[[sweep.zip]]`
@@ -118,7 +127,7 @@ impl Default for Spec {
         Self {
             name: "experiment".into(),
             extends: None,
-            methods: MethodName::ALL
+            methods: DqMethodName::ALL
                 .iter()
                 .map(|m| m.as_str().to_string())
                 .collect(),
@@ -130,6 +139,7 @@ impl Default for Spec {
             network: QNetConfig::default(),
             replay: ReplayConfig::default(),
             train: TrainConfig::default(),
+            cds: CdsConfig::default(),
             overrides: BTreeMap::new(),
             sweep: toml::Table::new(),
         }
@@ -137,8 +147,8 @@ impl Default for Spec {
 }
 
 impl Spec {
-    /// The job settings of this spec.
-    pub fn settings(&self) -> Settings {
+    /// The job settings of this spec for `method` (the `[cds]` table only for CDS).
+    pub fn settings(&self, method: MethodName) -> Settings {
         Settings {
             task: self.task.resolved(),
             demos: self.demos.clone(),
@@ -146,6 +156,7 @@ impl Spec {
             network: self.network,
             replay: self.replay,
             train: self.train.clone(),
+            cds: matches!(method, MethodName::Cds(_)).then_some(self.cds),
         }
     }
 }
@@ -245,6 +256,58 @@ impl Settings {
                 k,
                 "a probability in [0, 1]",
                 v.to_string(),
+            );
+        }
+        if let Some(c) = &self.cds {
+            for (k, v) in [
+                ("cds.hidden", c.hidden),
+                ("cds.mixer_embed", c.mixer_embed),
+                ("cds.hypernet_embed", c.hypernet_embed),
+                ("cds.predictor_hidden", c.predictor_hidden),
+                ("cds.target_update_episodes", c.target_update_episodes),
+                ("cds.predictor_batch", c.predictor_batch),
+                ("cds.predictor_every", c.predictor_every),
+                ("cds.batch_episodes", c.batch_episodes),
+                ("cds.update_every_episodes", c.update_every_episodes),
+                ("cds.buffer_episodes", c.buffer_episodes),
+            ] {
+                need(v > 0, k, "at least 1", v.to_string());
+            }
+            need(
+                c.gamma > 0.0 && c.gamma <= 1.0,
+                "cds.gamma",
+                "a number in (0, 1]",
+                c.gamma.to_string(),
+            );
+            for (k, v) in [("cds.lr", c.lr), ("cds.predictor_lr", c.predictor_lr)] {
+                need(v > 0.0 && v.is_finite(), k, positive, v.to_string());
+            }
+            for (k, v) in [
+                ("cds.beta", c.beta),
+                ("cds.beta1", c.beta1),
+                ("cds.beta2", c.beta2),
+                ("cds.head_l1", c.head_l1),
+            ] {
+                need(v.is_finite() && v >= 0.0, k, "a number >= 0", v.to_string());
+            }
+            for (k, v) in [
+                ("cds.rms_eps", c.rms_eps),
+                ("cds.grad_clip", c.grad_clip),
+                ("cds.predictor_clip", c.predictor_clip),
+            ] {
+                need(v.is_finite() && v > 0.0, k, positive, v.to_string());
+            }
+            need(
+                (0.0..1.0).contains(&c.rms_alpha),
+                "cds.rms_alpha",
+                "a number in [0, 1)",
+                c.rms_alpha.to_string(),
+            );
+            need(
+                (0.0..=1.0).contains(&c.priority_alpha),
+                "cds.priority_alpha",
+                "a number in [0, 1]",
+                c.priority_alpha.to_string(),
             );
         }
         bad

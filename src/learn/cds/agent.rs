@@ -292,6 +292,33 @@ impl CdsAgent {
     }
 }
 
+impl crate::learn::acting::Memory for RecurrentState {
+    fn reset(&mut self, episode: usize) {
+        RecurrentState::reset(self, episode);
+    }
+
+    fn retain(&mut self, keep: &[usize]) {
+        let h = self.hidden;
+        let mut values = Vec::with_capacity(self.agents * keep.len() * h);
+        for a in 0..self.agents {
+            for &e in keep {
+                let at = (a * self.envs + e) * h;
+                values.extend_from_slice(&self.values[at..at + h]);
+            }
+        }
+        self.envs = keep.len();
+        self.values = values;
+    }
+
+    fn restore_from(&mut self, before: &Self, from: usize) {
+        let h = self.hidden;
+        for a in 0..self.agents {
+            let (start, end) = ((a * self.envs + from) * h, (a + 1) * self.envs * h);
+            self.values[start..end].copy_from_slice(&before.values[start..end]);
+        }
+    }
+}
+
 /// The agents' GRU states in a set of parallel episodes, kept by the caller between
 /// steps: `agents x envs x H` values, agent-major as the network's rows. Zero at an
 /// episode's start; reset an episode's rows when it restarts.

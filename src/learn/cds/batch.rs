@@ -34,6 +34,9 @@ pub struct EpisodeBatch {
     pub mask: Vec<f32>,
     /// `[B, T, agents]` expert actions (same-time or adapted) or [`NO_TARGET`].
     pub targets: Vec<u8>,
+    /// `[B, T + 1, agents, A]` allowed actions (padding allows all), as
+    /// [`StoredEpisode::masks`]; empty when no episode records any.
+    pub masks: Vec<bool>,
 }
 
 impl EpisodeBatch {
@@ -63,7 +66,16 @@ impl EpisodeBatch {
             terminated: vec![0.0; b * t_max],
             mask: vec![0.0; b * t_max],
             targets: vec![NO_TARGET; b * t_max * agents],
+            masks: Vec::new(),
         };
+        let n_actions = episodes
+            .iter()
+            .find(|(e, _)| !e.masks.is_empty())
+            .map(|(e, _)| e.masks.len() / ((e.len + 1) * agents));
+        if let Some(a) = n_actions {
+            out.masks = vec![true; b * (t_max + 1) * agents * a];
+        }
+        let slot_m = (t_max + 1) * agents * n_actions.unwrap_or(0);
         for (i, (ep, states)) in episodes.iter().enumerate() {
             let len = ep.len;
             assert_eq!(states.len(), (len + 1) * state_dim, "states of every step");
@@ -72,6 +84,9 @@ impl EpisodeBatch {
             let (ta, tt) = (i * t_max * agents, i * t_max);
             out.actions[ta..ta + len * agents].copy_from_slice(&ep.actions);
             out.targets[ta..ta + len * agents].copy_from_slice(&ep.targets);
+            if !ep.masks.is_empty() {
+                out.masks[i * slot_m..i * slot_m + ep.masks.len()].copy_from_slice(&ep.masks);
+            }
             for t in 0..len {
                 let r = &ep.rewards[t * agents..(t + 1) * agents];
                 out.rewards[tt + t] = r.iter().sum::<f32>() / agents as f32;

@@ -48,6 +48,14 @@ pub struct CdsConfig {
     pub predictor_every: usize,
     /// Episodes per update (`batch_size`).
     pub batch_episodes: usize,
+    /// Target-training episodes played per update (pymarl trains once per run of
+    /// `batch_size_run` episodes).
+    pub update_every_episodes: usize,
+    /// Agent episodes kept in replay (`buffer_size`); demonstrations are kept in addition.
+    pub buffer_episodes: usize,
+    /// Priority exponent of the episode replay: episodes are drawn with probability
+    /// proportional to their mean squared TD error to this power.
+    pub priority_alpha: f64,
 }
 
 impl Default for CdsConfig {
@@ -73,6 +81,9 @@ impl Default for CdsConfig {
             predictor_epochs: 25,
             predictor_every: 16,
             batch_episodes: 8,
+            update_every_episodes: 1,
+            buffer_episodes: 5000,
+            priority_alpha: 0.6,
         }
     }
 }

@@ -22,6 +22,7 @@ use super::losses::{double_q_next, head_l1_loss, td_loss, td_target};
 use super::method::Supervised;
 use super::mixer::QMixer;
 use super::predictor::Predictors;
+use crate::learn::acting::QValues;
 use crate::learn::dq::learner::NumericError;
 use crate::learn::dq::losses::{action_supervision_loss, margin_loss};
 use crate::learn::dq::method::Supervision;
@@ -48,6 +49,32 @@ impl CdsNets {
         let mut ids = self.agent.param_ids();
         ids.extend(self.mixer.param_ids());
         ids
+    }
+}
+
+/// Recurrent acting: the Q-values (`agents x envs x A`) for inputs `agents x envs x
+/// (obs + A)` (agent-major, as [`crate::learn::acting::inputs_by_agent`] gathers them),
+/// advancing each episode's GRU state.
+impl QValues for CdsNets {
+    type Memory = RecurrentState;
+
+    fn memory(&self, episodes: usize) -> RecurrentState {
+        RecurrentState::new(self.agent.agents(), episodes, self.agent.hidden())
+    }
+
+    fn q_values(&self, inputs: &[f32], hidden: &mut RecurrentState) -> Vec<f32> {
+        let agent = &self.agent;
+        let device = Device::flex();
+        let (k, e, d) = (agent.agents(), hidden.envs(), agent.input_dim());
+        let x = Tensor::<2>::from_data(TensorData::new(inputs.to_vec(), [k * e, d]), &device);
+        let h = agent.step(x, hidden.tensor(&device));
+        let (q, _) = agent.q_values(h.clone().reshape([k, e, agent.hidden()]));
+        hidden.set(h);
+        q.into_data().try_into_vec::<f32>().expect("f32 Q-values")
+    }
+
+    fn n_actions(&self) -> usize {
+        self.agent.actions()
     }
 }
 
@@ -232,28 +259,12 @@ impl CdsLearner {
 
     /// A zero recurrent state for `envs` parallel episodes.
     pub fn recurrent_state(&self, envs: usize) -> RecurrentState {
-        RecurrentState::new(self.agents, envs, self.cfg.hidden)
+        self.acting.memory(envs)
     }
 
-    /// One acting step: the Q-values (`agents x envs x A`) for inputs
-    /// `agents x envs x (obs + A)` (agent-major, as
-    /// [`crate::learn::acting::inputs_by_agent`] gathers them), advancing `hidden`.
+    /// One acting step of the current networks (see [`CdsNets`]'s [`QValues`]).
     pub fn q_values(&self, inputs: &[f32], hidden: &mut RecurrentState) -> Vec<f32> {
-        let agent = &self.acting.agent;
-        let (k, e, d) = (self.agents, hidden.envs(), agent.input_dim());
-        let x = Tensor::<2>::from_data(TensorData::new(inputs.to_vec(), [k * e, d]), &self.device);
-        let h = agent.step(x, hidden.tensor(&self.device));
-        let (q, _) = agent.q_values(h.clone().reshape([k, e, agent.hidden()]));
-        hidden.set(h);
-        q.into_data().try_into_vec::<f32>().expect("f32 Q-values")
-    }
-
-    /// Greedy actions (lowest index on ties), `agents x envs`, as [`Self::q_values`].
-    pub fn greedy(&self, inputs: &[f32], hidden: &mut RecurrentState) -> Vec<usize> {
-        self.q_values(inputs, hidden)
-            .chunks_exact(self.n_actions)
-            .map(|q| (1..q.len()).fold(0, |b, i| if q[i] > q[b] { i } else { b }))
-            .collect()
+        self.acting.q_values(inputs, hidden)
     }
 
     /// Copies the online networks and predictors into their targets (hard update).
@@ -352,6 +363,29 @@ impl CdsLearner {
         (features, next, ids)
     }
 
+    /// The next states' masked actions as a penalty `[agents, T * B, A]` (rows as the
+    /// next-state Q-values: agent-major, then `t * B + e` for state `t + 1`), or `None`
+    /// when every action is allowed.
+    fn disallowed_next(&self, b: &EpisodeBatch, device: &Device) -> Option<Tensor<3>> {
+        if b.masks.is_empty() {
+            return None;
+        }
+        let (n, t_max, k, a) = (b.episodes, b.steps, b.agents, self.n_actions);
+        let mut penalty = Vec::with_capacity(k * t_max * n * a);
+        for ag in 0..k {
+            for t in 1..=t_max {
+                for e in 0..n {
+                    let at = ((e * (t_max + 1) + t) * k + ag) * a;
+                    penalty.extend(b.masks[at..at + a].iter().map(|&ok| if ok { 0.0 } else { -1e9 }));
+                }
+            }
+        }
+        Some(Tensor::from_data(
+            TensorData::new(penalty, [k, t_max * n, a]),
+            device,
+        ))
+    }
+
     /// Every parameter's gradient of the loss [`Self::update`] would minimise on `batch`,
     /// flattened in parameter order (agent network, then mixer), before clipping: for
     /// tests and diagnostics. Nothing is changed.
@@ -411,6 +445,7 @@ impl CdsLearner {
         let next = double_q_next(
             q_inner.clone().narrow(1, n, rows),
             q_target.narrow(1, n, rows),
+            self.disallowed_next(b, dev),
         )
         .swap_dims(0, 1);
 

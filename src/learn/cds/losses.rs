@@ -11,9 +11,20 @@ use burn::tensor::Tensor;
 
 /// Double Q-learning's next-state values: the target network's Q-value `[agents, R]` of
 /// the online network's greedy action, both `[agents, R, A]` in the next states.
-pub fn double_q_next(online_next: Tensor<3>, target_next: Tensor<3>) -> Tensor<2> {
+/// `disallowed` (`[agents, R, A]`, a large negative value on the actions an agent could
+/// not take, as in [`crate::learn::dq::losses::double_dqn_target`]) keeps the argmax on
+/// allowed actions.
+pub fn double_q_next(
+    online_next: Tensor<3>,
+    target_next: Tensor<3>,
+    disallowed: Option<Tensor<3>>,
+) -> Tensor<2> {
     let [k, r, _] = online_next.dims();
-    target_next.gather(2, online_next.argmax(2)).reshape([k, r])
+    let greedy = match disallowed {
+        Some(penalty) => (online_next + penalty).argmax(2),
+        None => online_next.argmax(2),
+    };
+    target_next.gather(2, greedy).reshape([k, r])
 }
 
 /// CDS TD target: `y = r + beta r_int + gamma (1 - done) Q_tot'(s', argmax Q)`.

@@ -52,7 +52,7 @@ impl Default for LossWeights {
 
 /// The methods compared in the paper.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-pub enum MethodName {
+pub enum DqMethodName {
     /// Double DQN with prioritized replay.
     #[serde(rename = "DQN")]
     Dqn,
@@ -70,9 +70,9 @@ pub enum MethodName {
     Dqaas,
 }
 
-impl MethodName {
+impl DqMethodName {
     /// All methods in the paper's table order.
-    pub const ALL: [MethodName; 5] = [Self::Dqn, Self::Dqfd, Self::Dqfad, Self::Dqas, Self::Dqaas];
+    pub const ALL: [DqMethodName; 5] = [Self::Dqn, Self::Dqfd, Self::Dqfad, Self::Dqas, Self::Dqaas];
 
     /// The name as written in specs and tables.
     pub fn as_str(self) -> &'static str {
@@ -95,7 +95,7 @@ impl MethodName {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Method {
     /// Which method of the paper this is.
-    pub name: MethodName,
+    pub name: DqMethodName,
     /// The supervised term.
     pub supervision: Supervision,
     /// The action target of the supervised term.
@@ -110,15 +110,15 @@ impl Method {
     /// The paper's definition of `name` with weights `weights`:
     /// DQN = TD + L2; DQfD = TD + margin + L2; DQfAD = DQfD with adapted targets;
     /// DQAS = TD + cross-entropy + L2; DQAAS = DQAS with adapted targets.
-    pub fn new(name: MethodName, weights: LossWeights) -> Self {
+    pub fn new(name: DqMethodName, weights: LossWeights) -> Self {
         use ActionTarget::*;
         use Supervision::*;
         let (supervision, target) = match name {
-            MethodName::Dqn => (None, SameTime),
-            MethodName::Dqfd => (Margin, SameTime),
-            MethodName::Dqfad => (Margin, Adapted),
-            MethodName::Dqas => (CrossEntropy, SameTime),
-            MethodName::Dqaas => (CrossEntropy, Adapted),
+            DqMethodName::Dqn => (None, SameTime),
+            DqMethodName::Dqfd => (Margin, SameTime),
+            DqMethodName::Dqfad => (Margin, Adapted),
+            DqMethodName::Dqas => (CrossEntropy, SameTime),
+            DqMethodName::Dqaas => (CrossEntropy, Adapted),
         };
         Self {
             name,

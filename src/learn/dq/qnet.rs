@@ -232,7 +232,11 @@ impl QNet {
 }
 
 impl crate::learn::acting::QValues for QNet {
-    fn q_values(&self, inputs: &[f32]) -> Vec<f32> {
+    type Memory = ();
+
+    fn memory(&self, _: usize) {}
+
+    fn q_values(&self, inputs: &[f32], _: &mut ()) -> Vec<f32> {
         QNet::q_values(self, inputs)
     }
 

@@ -30,7 +30,7 @@
 //!
 //! The relative frame needs no trigonometry: it is the normalised direction vector.
 
-use crate::env::{EnvSpec, MultiAgentEnv, Status};
+use crate::env::{EnvSpec, MultiAgentEnv, Recording, Status};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
@@ -367,6 +367,12 @@ impl MultiAgentEnv for Chase {
         for (o, &v) in out[..STATE_DIM].iter_mut().zip(values) {
             *o = v as f32;
         }
+    }
+
+    fn recorded_state(&self, rec: &Recording<'_>, t: usize, out: &mut [f32]) {
+        let n = 2 * N_AGENTS;
+        out[..n].copy_from_slice(&rec.positions[t * n..(t + 1) * n]);
+        out[n..2 * n].copy_from_slice(&rec.velocities[t * n..(t + 1) * n]);
     }
 }
 

@@ -5,7 +5,7 @@
 use super::env::{Chase, ChaseConfig, N_ACTIONS, N_AGENTS, OBS_DIM};
 use crate::env::{MultiAgentEnv, Nobody, Policy};
 use crate::learn::acting::{greedy_by_episode, inputs_by_agent, masks_by_agent};
-use crate::learn::dq::method::{LossWeights, Method, MethodName};
+use crate::learn::dq::method::{LossWeights, Method, DqMethodName};
 use crate::learn::dq::qnet::{QNet, QNetConfig};
 use crate::learn::task::{Score, Task};
 use crate::learn::train::{LearnerConfig, TrainConfig, TrainOutcome, Trainer};
@@ -67,7 +67,7 @@ impl Policy<Chase> for LearnedChase {
         let agents: Vec<usize> = (0..N_AGENTS).collect();
         let inputs = inputs_by_agent(envs, last, &agents);
         let masks = masks_by_agent(envs, &agents);
-        let greedy = greedy_by_episode(&self.nets, &inputs, &masks, envs.len());
+        let greedy = greedy_by_episode(&self.nets, &inputs, &masks, &mut (), envs.len());
         actions[..greedy.len()].copy_from_slice(&greedy);
     }
 }
@@ -105,7 +105,7 @@ pub fn train_chase_expert(
         train,
         ..LearnerConfig::default()
     };
-    let method = Method::new(MethodName::Dqn, LossWeights::default());
+    let method = Method::new(DqMethodName::Dqn, LossWeights::default());
     let start = std::time::Instant::now();
     let mut report = |done: usize, total: usize| {
         note(&format!(

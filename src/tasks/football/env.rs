@@ -46,7 +46,7 @@
 use super::labels::{
     goal_of, GOAL_HALF_WIDTH, HALF_WIDTH, HIGH_PASS, IDLE, N_ACTIONS, SHORT_PASS, SHOT,
 };
-use crate::env::{EnvSpec, MultiAgentEnv, Status};
+use crate::env::{EnvSpec, MultiAgentEnv, Recording, Status};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -682,6 +682,32 @@ impl MultiAgentEnv for Football {
             .chain((0..n).map(|j| if holder == Some(j) { 1.0 } else { 0.0 }));
         for (o, x) in out.iter_mut().zip(values) {
             *o = x as f32;
+        }
+    }
+
+    fn recorded_state(&self, rec: &Recording<'_>, t: usize, out: &mut [f32]) {
+        let n = self.n();
+        for i in 0..n {
+            let at = (t * n + i) * 2;
+            out[4 * i..4 * i + 2].copy_from_slice(&rec.positions[at..at + 2]);
+            out[4 * i + 2..4 * i + 4].copy_from_slice(&rec.velocities[at..at + 2]);
+        }
+        let ball = &mut out[4 * n..4 * n + 4];
+        ball[..2].copy_from_slice(&rec.objects[2 * t..2 * t + 2]);
+        // The ball's velocity is its displacement over the last step (as `advance` sets
+        // it), the initial state's at the start.
+        for d in 0..2 {
+            ball[2 + d] = if t == 0 {
+                rec.initial[2 + 4 * n + 2 + d] as f32
+            } else {
+                (rec.objects[2 * t + d] - rec.objects[2 * (t - 1) + d]) / self.cfg.dt as f32
+            };
+        }
+        // The holder is the one player allowed ball actions.
+        let a = N_ACTIONS;
+        for j in 0..n {
+            let held = !rec.masks.is_empty() && rec.masks[(t * n + j) * a + IDLE as usize + 1];
+            out[4 * n + 4 + j] = if held { 1.0 } else { 0.0 };
         }
     }
 

@@ -9,7 +9,7 @@ use super::sequences::Rules;
 use crate::demo::{format, Dataset};
 use crate::env::{Nobody, Policy};
 use crate::learn::acting::{greedy_by_episode, inputs_by_agent, masks_by_agent};
-use crate::learn::dq::method::{LossWeights, Method, MethodName};
+use crate::learn::dq::method::{LossWeights, Method, DqMethodName};
 use crate::learn::dq::qnet::{QNet, QNetConfig};
 use crate::learn::task::{Score, Task};
 use crate::learn::train::{LearnerConfig, TrainConfig, Trainer};
@@ -197,7 +197,7 @@ impl FootballTask {
             eval_initials: Vec::new(),
             score: Score::TeamReturn,
         };
-        let method = Method::new(MethodName::Dqaas, LossWeights::default());
+        let method = Method::new(DqMethodName::Dqaas, LossWeights::default());
         note(&format!(
             "training the football defenders: all {n} players with DQAAS, {} pre-training updates and {} steps",
             d.pretrain_updates, d.target_steps
@@ -253,7 +253,7 @@ impl Policy<Football> for LearnedPlayers {
         let agents: Vec<usize> = (0..self.nets.agents()).collect();
         let inputs = inputs_by_agent(envs, last, &agents);
         let masks = masks_by_agent(envs, &agents);
-        let greedy = greedy_by_episode(&self.nets, &inputs, &masks, envs.len());
+        let greedy = greedy_by_episode(&self.nets, &inputs, &masks, &mut (), envs.len());
         actions[..greedy.len()].copy_from_slice(&greedy);
     }
 }

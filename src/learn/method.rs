@@ -1,0 +1,51 @@
+//! Every method of every learner family by its name in specs and tables: the DQN
+//! family's five and CDS's five. A name serialises as the plain string (`"DQAAS"`,
+//! `"CDS+AAS"`), so job ids of the DQN family are what they were before CDS existed.
+
+use super::cds::method::CdsMethodName;
+use super::dq::method::DqMethodName;
+use serde::{Deserialize, Serialize};
+
+/// A method of any family, ordered as the paper's tables: the DQN family, then CDS.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum MethodName {
+    /// DQN, DQfD, DQfAD, DQAS, DQAAS.
+    Dq(DqMethodName),
+    /// CDS, CDS+fD, CDS+fAD, CDS+AS, CDS+AAS.
+    Cds(CdsMethodName),
+}
+
+impl MethodName {
+    /// All methods in table order.
+    pub const ALL: [MethodName; 10] = [
+        Self::Dq(DqMethodName::Dqn),
+        Self::Dq(DqMethodName::Dqfd),
+        Self::Dq(DqMethodName::Dqfad),
+        Self::Dq(DqMethodName::Dqas),
+        Self::Dq(DqMethodName::Dqaas),
+        Self::Cds(CdsMethodName::Cds),
+        Self::Cds(CdsMethodName::CdsFd),
+        Self::Cds(CdsMethodName::CdsFad),
+        Self::Cds(CdsMethodName::CdsAs),
+        Self::Cds(CdsMethodName::CdsAas),
+    ];
+
+    /// The name as written in specs and tables.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Dq(m) => m.as_str(),
+            Self::Cds(m) => m.as_str(),
+        }
+    }
+
+    /// Parses a name as written in specs (case-sensitive, as in the paper).
+    pub fn parse(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|m| m.as_str() == s)
+    }
+
+    /// Every name, comma-separated, for messages.
+    pub fn list() -> String {
+        Self::ALL.map(Self::as_str).join(", ")
+    }
+}
