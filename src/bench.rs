@@ -157,7 +157,7 @@ impl UpdateWorkload {
     /// The same for `k` agents with `obs_dim` observations and `a` actions, in episodes of
     /// `episode_len` steps (football 4vs8: 4 agents, 64, 12, 8 x 85).
     pub fn with_shapes(k: usize, obs_dim: usize, a: usize, n: usize, episode_len: usize) -> Self {
-        use crate::learn::dq::method::{LossWeights, Method, DqMethodName};
+        use crate::learn::dq::method::{DqMethodName, LossWeights, Method};
         use crate::learn::dq::qnet::QNetConfig;
         let d = obs_dim + a;
         let mut rng = ChaCha8Rng::seed_from_u64(2);

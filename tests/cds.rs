@@ -1,5 +1,8 @@
-//! The CDS family: QMIX monotonicity, masking of padded steps, the recurrent state, the
-//! permutation mean of the policy term, every method's update, and learning.
+//! The CDS family: QMIX monotonicity, masking of padded steps and of disallowed actions,
+//! the recurrent state (in acting and in evaluation rollouts), the permutation mean of
+//! the policy term, every method's update, learning, and the spec's `[cds]` table and
+//! methods. (`tests/quick_preset.rs` runs the five CDS methods through pre-training and
+//! target training on the quick 4vs8 preset.)
 
 use burn::tensor::activation::softmax;
 use burn::tensor::{Device, Tensor, TensorData};
@@ -8,9 +11,14 @@ use dqaas::learn::cds::batch::EpisodeBatch;
 use dqaas::learn::cds::config::CdsConfig;
 use dqaas::learn::cds::intrinsic::policy_divergence;
 use dqaas::learn::cds::learner::CdsLearner;
+use dqaas::learn::cds::losses::double_q_next;
 use dqaas::learn::cds::method::{CdsMethod, CdsMethodName};
 use dqaas::learn::cds::mixer::QMixer;
+use dqaas::learn::eval::rollouts;
 use dqaas::learn::replay::{StoredEpisode, NO_TARGET};
+use dqaas::learn::task::{Score, Task};
+use dqaas::tasks::chase::env::{Chase, ChaseConfig, N_ACTIONS, OBS_DIM, STATE_DIM};
+use dqaas::tasks::chase::expert::ScriptedChase;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -386,4 +394,78 @@ fn config_defaults_and_unknown_keys() {
     for name in CdsMethodName::ALL {
         assert_eq!(CdsMethodName::parse(name.as_str()), Some(name));
     }
+}
+
+#[test]
+fn the_double_q_argmax_takes_only_allowed_actions() {
+    let dev = Device::flex();
+    // One agent, one row: the online net prefers action 2, which is not allowed.
+    let online = tensor(vec![0.0, 1.0, 5.0], [1, 1, 3], &dev);
+    let target = tensor(vec![10.0, 20.0, 30.0], [1, 1, 3], &dev);
+    let free = host(double_q_next(online.clone(), target.clone(), None));
+    assert_eq!(free, vec![30.0]);
+    let penalty = tensor(vec![0.0, 0.0, -1e9], [1, 1, 3], &dev);
+    assert_eq!(
+        host(double_q_next(online, target, Some(penalty))),
+        vec![20.0]
+    );
+}
+
+/// Evaluation rollouts with recurrent networks: every episode starts from a zero state,
+/// and when an episode ends the others keep their own states (the rows are re-packed),
+/// so an episode plays the same whether or not others ran beside it.
+#[test]
+fn rollouts_keep_each_episodes_recurrent_state_as_others_end() {
+    let learner = CdsLearner::new(
+        &CdsConfig::default(),
+        2,
+        OBS_DIM,
+        STATE_DIM,
+        N_ACTIONS,
+        &mut ChaCha8Rng::seed_from_u64(9),
+    );
+    let nets = learner.networks();
+    let mut task = Task {
+        env: Chase::new(ChaseConfig::default()),
+        learners: vec![0, 1],
+        fixed: Box::new(ScriptedChase),
+        demos: None,
+        eval_initials: Vec::new(),
+        score: Score::SuccessRate,
+    };
+    // A predator on the prey: captured at the first step. The other one runs long.
+    let quick = vec![0.5, 0.5, 0.0, 0.0, 0.5, 0.5];
+    let long = vec![-0.3, 0.2, 0.3, -0.2, 0.0, 0.0];
+    let both = rollouts(nets, &mut task, &[quick.clone(), long.clone(), quick]);
+    let alone = rollouts(nets, &mut task, std::slice::from_ref(&long));
+    assert_eq!(both[0].len, 1, "the capture ends the first episode at once");
+    assert!(both[1].len > 3, "the other episode goes on");
+    assert_eq!(both[1], alone[0]);
+}
+
+#[test]
+fn spec_cds_table_and_methods_give_located_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let load = |text: &str| {
+        let file = dir.path().join("spec.toml");
+        std::fs::write(&file, text).unwrap();
+        dqaas::spec::load::load(Some(&file), &[]).map(|_| ())
+    };
+    let e = load("methods = [\"CDS\"]\n[cds]\nbetta = 0.1\n").unwrap_err();
+    let msg = e.to_string();
+    assert!(
+        msg.contains("spec.toml:3:1") && msg.contains("key `cds.betta`"),
+        "{msg}"
+    );
+    assert!(msg.contains("did you mean `beta`?"), "{msg}");
+    let e = load("methods = [\"CDS+XAS\"]\n").unwrap_err().to_string();
+    assert!(e.contains("CDS+fD") && e.contains("DQAAS"), "{e}");
+    let e = load("methods = [\"CDS\"]\n[cds]\nbatch_episodes = 0\n")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("key `cds.batch_episodes`") && e.contains("at least 1"),
+        "{e}"
+    );
+    load("methods = [\"DQN\", \"CDS+AAS\"]\n[cds]\nbeta = 0.1\n").unwrap();
 }

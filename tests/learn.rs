@@ -1,7 +1,7 @@
 //! The learners on small budgets of the real code paths.
 
 use dqaas::learn::acting::greedy_by_episode;
-use dqaas::learn::dq::method::{LossWeights, Method, DqMethodName};
+use dqaas::learn::dq::method::{DqMethodName, LossWeights, Method};
 use dqaas::learn::task::{Score, Task};
 use dqaas::learn::train::{LearnerConfig, TrainConfig, Trainer};
 use dqaas::tasks::chase::env::{Chase, ChaseConfig};

@@ -60,7 +60,8 @@ fn quick_chase_preset_gives_a_full_table() {
 }
 
 /// The football quick presets: real tracking data into demonstrations, the defenders
-/// trained with DQAAS and fixed, then five methods for the attackers.
+/// trained with DQAAS and fixed, then five methods for the attackers (ten in 4vs8: both
+/// families, every number finite).
 #[test]
 fn quick_football_presets_give_full_tables() {
     let out_dir = tempfile::tempdir().unwrap();
@@ -85,7 +86,14 @@ fn quick_football_presets_give_full_tables() {
         .unwrap();
         let rows = summary.as_array().unwrap();
         let methods: Vec<&str> = rows.iter().map(|r| r["method"].as_str().unwrap()).collect();
-        assert_eq!(methods, ["DQN", "DQfD", "DQfAD", "DQAS", "DQAAS"], "{name}");
+        let dq = ["DQN", "DQfD", "DQfAD", "DQAS", "DQAAS"];
+        let cds = ["CDS", "CDS+fD", "CDS+fAD", "CDS+AS", "CDS+AAS"];
+        // 4vs8 runs both families: the CDS path through pre-training and target training.
+        let want: Vec<&str> = match name {
+            "football_4vs8_quick" => dq.iter().chain(&cds).copied().collect(),
+            _ => dq.to_vec(),
+        };
+        assert_eq!(methods, want, "{name}");
         for r in rows {
             assert_eq!(r["n"], 2, "{r}");
             for c in r["checkpoints"].as_array().unwrap() {

@@ -5,8 +5,8 @@
 //! `tests/data/stats_reference.py` (its docstring says how to run it).
 
 use dqaas::learn::dq::method::DqMethodName;
-use dqaas::learn::method::MethodName;
 use dqaas::learn::eval::EvalMetrics;
+use dqaas::learn::method::MethodName;
 use dqaas::report::stats::{ci95, holm, paired_t, sign_flip_p, Metric};
 use dqaas::runner::job::{JobConfig, JobResult};
 use std::path::Path;
@@ -141,7 +141,11 @@ fn compare_pairs_by_seed_and_corrects_across_methods() {
         results.push(result(MethodName::Dq(DqMethodName::Dqas), s as u64, B[s]));
         results.push(result(MethodName::Dq(DqMethodName::Dqaas), s as u64, A[s]));
         // DQfD: the baseline plus a constant; DQN: one seed fewer.
-        results.push(result(MethodName::Dq(DqMethodName::Dqfd), s as u64, B[s] + 0.1));
+        results.push(result(
+            MethodName::Dq(DqMethodName::Dqfd),
+            s as u64,
+            B[s] + 0.1,
+        ));
         if s > 0 {
             results.push(result(MethodName::Dq(DqMethodName::Dqn), s as u64, B[s]));
         }
@@ -217,7 +221,10 @@ fn compare_pairs_by_seed_and_corrects_across_methods() {
 #[test]
 fn compare_rejects_bad_input_with_clear_errors() {
     let dir = tempfile::tempdir().unwrap();
-    write_jobs(dir.path(), &[result(MethodName::Dq(DqMethodName::Dqas), 0, 0.5)]);
+    write_jobs(
+        dir.path(),
+        &[result(MethodName::Dq(DqMethodName::Dqas), 0, 0.5)],
+    );
     let err = |args: &[&str], dir: &Path| {
         let out = dqaas(args, dir);
         assert_eq!(out.status.code(), Some(2));

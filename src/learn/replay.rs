@@ -600,7 +600,10 @@ mod tests {
             }
         }
         assert!(counts[0] < 5, "{counts:?}");
-        assert!((counts[1] as f64 / counts[2] as f64 - 3.0).abs() < 0.3, "{counts:?}");
+        assert!(
+            (counts[1] as f64 / counts[2] as f64 - 3.0).abs() < 0.3,
+            "{counts:?}"
+        );
     }
 
     #[test]

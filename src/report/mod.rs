@@ -7,8 +7,8 @@ pub mod plot;
 pub mod stats;
 
 use crate::fsio::write_atomic;
-use crate::learn::method::MethodName;
 use crate::learn::eval::EvalMetrics;
+use crate::learn::method::MethodName;
 use crate::runner::job::{row_label, JobResult};
 use crate::runner::store::Store;
 use serde::Serialize;

@@ -13,8 +13,8 @@
 use crate::env::MultiAgentEnv;
 use crate::figure::{err, register_font};
 use crate::learn::acting::inputs_by_agent;
-use crate::learn::method::MethodName;
 use crate::learn::eval::{rollouts, EvalMetrics};
+use crate::learn::method::MethodName;
 use crate::report::{by_step, groups, Stat};
 use crate::runner::job::{note_on_stderr, row_label, JobResult};
 use crate::runner::store::Store;
@@ -192,6 +192,15 @@ fn trajectory_panels(
         .iter()
         .map(|m| first(m))
         .collect::<anyhow::Result<Vec<_>>>()?;
+    if let Some(j) = jobs
+        .iter()
+        .find(|j| matches!(j.config.method, MethodName::Cds(_)))
+    {
+        anyhow::bail!(
+            "--method {}: trajectory figures show the DQN family's networks only; expected one of DQN, DQfD, DQfAD, DQAS, DQAAS",
+            j.config.method.as_str()
+        );
+    }
     let cache = dir
         .parent()
         .unwrap_or(Path::new("."))

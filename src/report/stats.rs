@@ -8,8 +8,8 @@
 //! seed's own luck.
 
 use super::{groups, row_label, step_label};
-use crate::learn::method::MethodName;
 use crate::learn::eval::EvalMetrics;
+use crate::learn::method::MethodName;
 use crate::runner::job::JobResult;
 use serde::Serialize;
 use statrs::distribution::{ContinuousCDF, StudentsT};

@@ -9,10 +9,10 @@ pub mod load;
 pub mod sweep;
 
 use crate::learn::cds::config::CdsConfig;
-use crate::learn::dq::method::LossWeights;
 use crate::learn::dq::method::DqMethodName;
-use crate::learn::method::MethodName;
+use crate::learn::dq::method::LossWeights;
 use crate::learn::dq::qnet::QNetConfig;
+use crate::learn::method::MethodName;
 use crate::learn::replay::ReplayConfig;
 use crate::learn::train::TrainConfig;
 pub use crate::tasks::{DemoSpec, TaskSpec};
@@ -268,7 +268,7 @@ impl Settings {
                 ("cds.predictor_batch", c.predictor_batch),
                 ("cds.predictor_every", c.predictor_every),
                 ("cds.batch_episodes", c.batch_episodes),
-                ("cds.update_every_episodes", c.update_every_episodes),
+                ("cds.update_every", c.update_every),
                 ("cds.buffer_episodes", c.buffer_episodes),
             ] {
                 need(v > 0, k, "at least 1", v.to_string());

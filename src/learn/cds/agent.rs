@@ -379,7 +379,28 @@ impl RecurrentState {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::learn::acting::Memory;
     use rand::SeedableRng;
+
+    #[test]
+    fn memory_rows_follow_their_episodes() {
+        // 2 agents, 3 episodes, width 1: value = 10 * agent + episode.
+        let state = |envs: usize, v: Vec<f32>| RecurrentState {
+            agents: 2,
+            envs,
+            hidden: 1,
+            values: v,
+        };
+        let mut m = state(3, vec![0.0, 1.0, 2.0, 10.0, 11.0, 12.0]);
+        let before = m.clone();
+        m.values.iter_mut().for_each(|v| *v += 100.0);
+        m.restore_from(&before, 1);
+        assert_eq!(m.values, vec![100.0, 1.0, 2.0, 110.0, 11.0, 12.0]);
+        m.retain(&[0, 2]);
+        assert_eq!(m, state(2, vec![100.0, 2.0, 110.0, 12.0]));
+        m.reset(1);
+        assert_eq!(m.values, vec![100.0, 0.0, 110.0, 0.0]);
+    }
 
     #[test]
     fn the_gru_cell_follows_pytorch_equations() {

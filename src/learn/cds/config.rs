@@ -34,7 +34,8 @@ pub struct CdsConfig {
     pub rms_eps: f32,
     /// Global gradient-norm clip of the agent network and the mixer together.
     pub grad_clip: f32,
-    /// Target networks (agent, mixer, predictors) are copied every this many episodes.
+    /// Target networks (agent, mixer, predictors) are copied every this many updates
+    /// (pymarl's episodes, see [`Self::update_every`]).
     pub target_update_episodes: usize,
     /// Adam learning rate of each predictor.
     pub predictor_lr: f64,
@@ -44,13 +45,15 @@ pub struct CdsConfig {
     pub predictor_batch: usize,
     /// Passes over a batch's transitions per predictor training call (`predict_epoch`).
     pub predictor_epochs: usize,
-    /// Predictors are trained every this many episodes (`on_policy_batch`).
+    /// Predictors are trained every this many updates (`on_policy_batch` episodes), on
+    /// as many of the latest episodes (on the update's batch in pre-training).
     pub predictor_every: usize,
     /// Episodes per update (`batch_size`).
     pub batch_episodes: usize,
-    /// Target-training episodes played per update (pymarl trains once per run of
-    /// `batch_size_run` episodes).
-    pub update_every_episodes: usize,
+    /// Target steps per update. pymarl trains once per episode; here an update stands
+    /// for an episode (the target copy and the predictors count updates), made every
+    /// this many steps so that the cost does not follow the episodes' lengths.
+    pub update_every: usize,
     /// Agent episodes kept in replay (`buffer_size`); demonstrations are kept in addition.
     pub buffer_episodes: usize,
     /// Priority exponent of the episode replay: episodes are drawn with probability
@@ -81,7 +84,7 @@ impl Default for CdsConfig {
             predictor_epochs: 25,
             predictor_every: 16,
             batch_episodes: 8,
-            update_every_episodes: 1,
+            update_every: 85,
             buffer_episodes: 5000,
             priority_alpha: 0.6,
         }

@@ -1,10 +1,11 @@
 //! The CDS family in the training loop: its learner, a prioritized replay of whole
-//! episodes with their global states, and the public code's schedule counted in
-//! episodes: an update on `batch_episodes` episodes every `update_every_episodes`
-//! episodes played, the predictors trained on the latest `predictor_every` episodes every
-//! `predictor_every` episodes, the targets copied every `target_update_episodes`. In
-//! pre-training an update stands for an episode (one update per episode, as pymarl's
-//! runner), so the same settings give the schedule of both phases.
+//! episodes with their global states, and the public code's schedule, in which one
+//! update stands for one episode (pymarl trains once per episode): an update on
+//! `batch_episodes` episodes every `update_every` target steps (every pre-training
+//! update), the predictors trained every `predictor_every` updates (on the latest
+//! `predictor_every` episodes, on the update's batch in pre-training), the targets
+//! copied every `target_update_episodes` updates. Counting steps rather than episodes
+//! keeps the cost independent of how long the episodes are.
 
 use super::batch::EpisodeBatch;
 use super::config::CdsConfig;
@@ -25,12 +26,10 @@ pub struct CdsFamily {
     method: CdsMethod,
     replay: EpisodeReplay<WithStates>,
     state_dim: usize,
-    /// Episodes so far: pre-training updates, then target-training episodes played.
+    /// Updates in both phases.
     clock: usize,
-    /// Episodes played since the last update.
+    /// Target steps not yet paid for by an update.
     pending: usize,
-    /// Episodes since the predictors were last trained.
-    since_predictors: usize,
 }
 
 impl CdsFamily {
@@ -50,7 +49,6 @@ impl CdsFamily {
             state_dim,
             clock: 0,
             pending: 0,
-            since_predictors: 0,
         }
     }
 
@@ -70,16 +68,26 @@ impl CdsFamily {
         EpisodeBatch::from_episodes(&eps, self.state_dim)
     }
 
-    /// One update on a prioritized batch, with the method's supervised term; returns the
-    /// batch for the predictors.
-    fn update(&mut self, rng: &mut ChaCha8Rng) -> Result<EpisodeBatch, NumericError> {
-        let slots = self.replay.sample(rng, self.cfg().batch_episodes);
+    /// One update on a prioritized batch, with the method's supervised term, then the
+    /// predictors (on `recent`'s episodes, or the update's batch without) and the target
+    /// copy when due.
+    fn update(&mut self, rng: &mut ChaCha8Rng, recent: bool) -> Result<(), NumericError> {
+        let cfg = self.cfg();
+        let slots = self.replay.sample(rng, cfg.batch_episodes);
         let batch = self.batch(&slots);
         let stats = self
             .learner
             .update(&batch, self.method.supervised().as_ref())?;
         self.replay.update_priorities(&slots, &stats.priorities);
-        Ok(batch)
+        self.clock += 1;
+        if self.clock.is_multiple_of(cfg.predictor_every) {
+            let latest = self.replay.latest(cfg.predictor_every);
+            let on_policy = (recent && !latest.is_empty()).then(|| self.batch(&latest));
+            self.learner
+                .train_predictors(on_policy.as_ref().unwrap_or(&batch));
+        }
+        self.learner.maybe_sync_target(self.clock);
+        Ok(())
     }
 }
 
@@ -99,41 +107,27 @@ impl Family for CdsFamily {
     }
 
     fn pretrain(&mut self, rng: &mut ChaCha8Rng) -> Result<(), NumericError> {
-        let batch = self.update(rng)?;
-        self.clock += 1;
-        if self.clock.is_multiple_of(self.cfg().predictor_every) {
-            self.learner.train_predictors(&batch);
-        }
-        self.learner.maybe_sync_target(self.clock);
-        Ok(())
+        self.update(rng, false)
     }
 
     fn store(&mut self, episode: StoredEpisode, states: Vec<f32>) {
         self.replay.push((episode, states));
-        self.clock += 1;
-        self.pending += 1;
-        self.since_predictors += 1;
     }
 
-    fn learn(&mut self, rng: &mut ChaCha8Rng, _: usize, _: f64) -> Result<usize, NumericError> {
-        let cfg = self.cfg();
-        let every = cfg.update_every_episodes;
-        let mut updates = 0;
-        if self.replay.len() < cfg.batch_episodes {
+    fn learn(&mut self, rng: &mut ChaCha8Rng, steps: usize, _: f64) -> Result<usize, NumericError> {
+        let every = self.cfg().update_every;
+        if self.replay.len() < self.cfg().batch_episodes {
             // As pymarl: no update before the buffer holds a batch, and no backlog after.
             self.pending = 0;
+            return Ok(0);
         }
+        self.pending += steps;
+        let mut updates = 0;
         while self.pending >= every {
             self.pending -= every;
-            self.update(rng)?;
+            self.update(rng, true)?;
             updates += 1;
         }
-        if self.since_predictors >= cfg.predictor_every {
-            self.since_predictors = 0;
-            let latest = self.replay.latest(cfg.predictor_every);
-            self.learner.train_predictors(&self.batch(&latest));
-        }
-        self.learner.maybe_sync_target(self.clock);
         Ok(updates)
     }
 }

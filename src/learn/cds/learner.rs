@@ -376,7 +376,11 @@ impl CdsLearner {
             for t in 1..=t_max {
                 for e in 0..n {
                     let at = ((e * (t_max + 1) + t) * k + ag) * a;
-                    penalty.extend(b.masks[at..at + a].iter().map(|&ok| if ok { 0.0 } else { -1e9 }));
+                    penalty.extend(
+                        b.masks[at..at + a]
+                            .iter()
+                            .map(|&ok| if ok { 0.0 } else { -1e9 }),
+                    );
                 }
             }
         }

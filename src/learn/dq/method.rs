@@ -72,7 +72,8 @@ pub enum DqMethodName {
 
 impl DqMethodName {
     /// All methods in the paper's table order.
-    pub const ALL: [DqMethodName; 5] = [Self::Dqn, Self::Dqfd, Self::Dqfad, Self::Dqas, Self::Dqaas];
+    pub const ALL: [DqMethodName; 5] =
+        [Self::Dqn, Self::Dqfd, Self::Dqfad, Self::Dqas, Self::Dqaas];
 
     /// The name as written in specs and tables.
     pub fn as_str(self) -> &'static str {

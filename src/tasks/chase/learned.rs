@@ -5,7 +5,7 @@
 use super::env::{Chase, ChaseConfig, N_ACTIONS, N_AGENTS, OBS_DIM};
 use crate::env::{MultiAgentEnv, Nobody, Policy};
 use crate::learn::acting::{greedy_by_episode, inputs_by_agent, masks_by_agent};
-use crate::learn::dq::method::{LossWeights, Method, DqMethodName};
+use crate::learn::dq::method::{DqMethodName, LossWeights, Method};
 use crate::learn::dq::qnet::{QNet, QNetConfig};
 use crate::learn::task::{Score, Task};
 use crate::learn::train::{LearnerConfig, TrainConfig, TrainOutcome, Trainer};
