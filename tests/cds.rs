@@ -449,20 +449,20 @@ fn spec_cds_table_and_methods_give_located_errors() {
     let load = |text: &str| {
         let file = dir.path().join("spec.toml");
         std::fs::write(&file, text).unwrap();
-        dqaas::spec::load::load(Some(&file), &[]).map(|_| ())
+        // The message is what a user reads.
+        dqaas::spec::load::load(Some(&file), &[])
+            .map(|_| ())
+            .map_err(|e| e.to_string())
     };
-    let e = load("methods = [\"CDS\"]\n[cds]\nbetta = 0.1\n").unwrap_err();
-    let msg = e.to_string();
+    let msg = load("methods = [\"CDS\"]\n[cds]\nbetta = 0.1\n").unwrap_err();
     assert!(
         msg.contains("spec.toml:3:1") && msg.contains("key `cds.betta`"),
         "{msg}"
     );
     assert!(msg.contains("did you mean `beta`?"), "{msg}");
-    let e = load("methods = [\"CDS+XAS\"]\n").unwrap_err().to_string();
+    let e = load("methods = [\"CDS+XAS\"]\n").unwrap_err();
     assert!(e.contains("CDS+fD") && e.contains("DQAAS"), "{e}");
-    let e = load("methods = [\"CDS\"]\n[cds]\nbatch_episodes = 0\n")
-        .unwrap_err()
-        .to_string();
+    let e = load("methods = [\"CDS\"]\n[cds]\nbatch_episodes = 0\n").unwrap_err();
     assert!(
         e.contains("key `cds.batch_episodes`") && e.contains("at least 1"),
         "{e}"
