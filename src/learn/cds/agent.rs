@@ -293,6 +293,33 @@ impl CdsAgent {
     }
 }
 
+impl crate::learn::acting::Memory for RecurrentState {
+    fn reset(&mut self, episode: usize) {
+        RecurrentState::reset(self, episode);
+    }
+
+    fn retain(&mut self, keep: &[usize]) {
+        let h = self.hidden;
+        let mut values = Vec::with_capacity(self.agents * keep.len() * h);
+        for a in 0..self.agents {
+            for &e in keep {
+                let at = (a * self.envs + e) * h;
+                values.extend_from_slice(&self.values[at..at + h]);
+            }
+        }
+        self.envs = keep.len();
+        self.values = values;
+    }
+
+    fn restore_from(&mut self, before: &Self, from: usize) {
+        let h = self.hidden;
+        for a in 0..self.agents {
+            let (start, end) = ((a * self.envs + from) * h, (a + 1) * self.envs * h);
+            self.values[start..end].copy_from_slice(&before.values[start..end]);
+        }
+    }
+}
+
 /// The agents' GRU states in a set of parallel episodes, kept by the caller between
 /// steps: `agents x envs x H` values, agent-major as the network's rows. Zero at an
 /// episode's start; reset an episode's rows when it restarts.
@@ -353,7 +380,28 @@ impl RecurrentState {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::learn::acting::Memory;
     use rand::SeedableRng;
+
+    #[test]
+    fn memory_rows_follow_their_episodes() {
+        // 2 agents, 3 episodes, width 1: value = 10 * agent + episode.
+        let state = |envs: usize, v: Vec<f32>| RecurrentState {
+            agents: 2,
+            envs,
+            hidden: 1,
+            values: v,
+        };
+        let mut m = state(3, vec![0.0, 1.0, 2.0, 10.0, 11.0, 12.0]);
+        let before = m.clone();
+        m.values.iter_mut().for_each(|v| *v += 100.0);
+        m.restore_from(&before, 1);
+        assert_eq!(m.values, vec![100.0, 1.0, 2.0, 110.0, 11.0, 12.0]);
+        m.retain(&[0, 2]);
+        assert_eq!(m, state(2, vec![100.0, 2.0, 110.0, 12.0]));
+        m.reset(1);
+        assert_eq!(m.values, vec![100.0, 0.0, 110.0, 0.0]);
+    }
 
     #[test]
     fn the_gru_cell_follows_pytorch_equations() {

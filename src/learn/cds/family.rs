@@ -1,0 +1,133 @@
+//! The CDS family in the training loop: its learner, a prioritized replay of whole
+//! episodes with their global states, and the public code's schedule, in which one
+//! update stands for one episode (pymarl trains once per episode): an update on
+//! `batch_episodes` episodes every `update_every` target steps (every pre-training
+//! update), the predictors trained every `predictor_every` updates (on the latest
+//! `predictor_every` episodes, on the update's batch in pre-training), the targets
+//! copied every `target_update_episodes` updates. Counting steps rather than episodes
+//! keeps the cost independent of how long the episodes are.
+
+use super::batch::EpisodeBatch;
+use super::config::CdsConfig;
+use super::learner::{CdsLearner, CdsNets};
+use super::method::CdsMethod;
+use crate::learn::dq::learner::NumericError;
+use crate::learn::dq::method::{ActionTarget, Supervision};
+use crate::learn::family::Family;
+use crate::learn::replay::{EpisodeReplay, StoredEpisode};
+use rand_chacha::ChaCha8Rng;
+
+/// A stored episode and its global states (`(len + 1) x state_dim`).
+type WithStates = (StoredEpisode, Vec<f32>);
+
+/// The CDS learning agents with their replay (see the module docs).
+pub struct CdsFamily {
+    learner: CdsLearner,
+    method: CdsMethod,
+    replay: EpisodeReplay<WithStates>,
+    state_dim: usize,
+    /// Updates in both phases.
+    clock: usize,
+    /// Target steps not yet paid for by an update.
+    pending: usize,
+}
+
+impl CdsFamily {
+    /// The family around a fresh `learner`, with the demonstrations (and their global
+    /// states, `state_dim` per step) in replay.
+    pub fn new(
+        learner: CdsLearner,
+        method: CdsMethod,
+        demos: Vec<WithStates>,
+        state_dim: usize,
+    ) -> Self {
+        let cfg = *learner.config();
+        Self {
+            replay: EpisodeReplay::new(cfg.buffer_episodes, cfg.priority_alpha, demos),
+            learner,
+            method,
+            state_dim,
+            clock: 0,
+            pending: 0,
+        }
+    }
+
+    fn cfg(&self) -> CdsConfig {
+        *self.learner.config()
+    }
+
+    /// The episodes in `slots` as one padded batch.
+    fn batch(&self, slots: &[usize]) -> EpisodeBatch {
+        let eps: Vec<(&StoredEpisode, &[f32])> = slots
+            .iter()
+            .map(|&s| {
+                let (ep, states) = self.replay.get(s);
+                (ep, states.as_slice())
+            })
+            .collect();
+        EpisodeBatch::from_episodes(&eps, self.state_dim)
+    }
+
+    /// One update on a prioritized batch, with the method's supervised term, then the
+    /// predictors (on `recent`'s episodes, or the update's batch without) and the target
+    /// copy when due.
+    fn update(&mut self, rng: &mut ChaCha8Rng, recent: bool) -> Result<(), NumericError> {
+        let cfg = self.cfg();
+        let slots = self.replay.sample(rng, cfg.batch_episodes);
+        let batch = self.batch(&slots);
+        let stats = self
+            .learner
+            .update(&batch, self.method.supervised().as_ref())?;
+        self.replay.update_priorities(&slots, &stats.priorities);
+        self.clock += 1;
+        if self.clock.is_multiple_of(cfg.predictor_every) {
+            let latest = self.replay.latest(cfg.predictor_every);
+            let on_policy = (recent && !latest.is_empty()).then(|| self.batch(&latest));
+            self.learner
+                .train_predictors(on_policy.as_ref().unwrap_or(&batch));
+        }
+        self.learner.maybe_sync_target(self.clock);
+        Ok(())
+    }
+}
+
+impl Family for CdsFamily {
+    type Nets = CdsNets;
+
+    fn networks(&self) -> &CdsNets {
+        self.learner.networks()
+    }
+
+    fn centralised(&self) -> bool {
+        true
+    }
+
+    fn supervision(&self) -> (Supervision, ActionTarget) {
+        (self.method.supervision, self.method.target)
+    }
+
+    fn pretrain(&mut self, rng: &mut ChaCha8Rng) -> Result<(), NumericError> {
+        self.update(rng, false)
+    }
+
+    fn store(&mut self, episode: StoredEpisode, states: Vec<f32>) {
+        self.replay.push((episode, states));
+    }
+
+    fn learn(&mut self, rng: &mut ChaCha8Rng, steps: usize, _: f64) -> Result<usize, NumericError> {
+        let every = self.cfg().update_every;
+        if self.replay.len() < self.cfg().batch_episodes {
+            // As pymarl: no update before the buffer holds a batch, and no backlog after.
+            self.pending = 0;
+            return Ok(0);
+        }
+        self.pending += steps;
+        let mut updates = 0;
+        while self.pending >= every {
+            self.pending -= every;
+            self.update(rng, true)?;
+            updates += 1;
+        }
+        Ok(updates)
+    }
+}
