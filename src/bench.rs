@@ -1,6 +1,10 @@
 //! Workloads timed by `dqaas bench` and by the criterion benches in `benches/`, so both
 //! measure exactly the same code.
 
+pub mod anchor;
+pub mod machine;
+pub mod profile;
+
 use crate::dtw::{align, Alignment, Series, Window};
 use crate::tasks::chase::env::{
     sample_initial, ChaseBatch, ChaseConfig, N_ACTIONS, N_AGENTS, OBS_DIM,
@@ -144,6 +148,8 @@ pub struct UpdateWorkload {
     learner: crate::learn::dq::learner::Learner,
     batch: crate::learn::replay::Batch,
     method: crate::learn::dq::method::Method,
+    net: crate::learn::dq::qnet::QNetConfig,
+    actions: usize,
 }
 
 impl UpdateWorkload {
@@ -161,14 +167,8 @@ impl UpdateWorkload {
         use crate::learn::dq::qnet::QNetConfig;
         let d = obs_dim + a;
         let mut rng = ChaCha8Rng::seed_from_u64(2);
-        let learner = crate::learn::dq::learner::Learner::new(
-            &QNetConfig::default(),
-            k,
-            d,
-            a,
-            1e-4,
-            &mut rng,
-        );
+        let net = QNetConfig::default();
+        let learner = crate::learn::dq::learner::Learner::new(&net, k, d, a, 1e-4, &mut rng);
         // `n` transitions laid out as in an episode batch of `episode_len`-step episodes.
         let len = n.min(episode_len);
         let episodes = n / len;
@@ -197,6 +197,8 @@ impl UpdateWorkload {
             learner,
             batch,
             method,
+            net,
+            actions: a,
         }
     }
 

@@ -1,21 +1,30 @@
-//! `dqaas bench env|dtw|update|parallel|football [--family dq|cds] [--json]`: the hot paths,
-//! on one thread.
+//! `dqaas bench env|dtw|update|profile|parallel|football|football-env [--family dq|cds]
+//! [--python PATH] [--json]`: the hot paths on one thread, the CPU they ran on and, with
+//! `--python`, the Python anchors measured in the same run beside them.
 
 use super::CliResult;
+use dqaas::bench::anchor::{self, Anchors, UpdateShape};
+use dqaas::bench::machine::{Cpu, MATMUL_KERNELS};
+use dqaas::bench::profile::{profile, Profile};
 use dqaas::bench::{
     cds_update_ms, dtw_us_per_call, env_steps_per_s, football_env_steps_per_s,
     football_read_export, parallel_jobs, update_4vs8_ms, update_ms, CdsShapes,
 };
+use serde_json::{json, Value};
 
 /// What to time.
 #[derive(Clone, Copy, clap::ValueEnum)]
 enum Target {
     /// Chase 2vs1 steps per second (random actions, observations included).
     Env,
-    /// 150 x 150 x 6 DTW alignment, microseconds per call.
+    /// 150 x 150 x 6 and 85 x 85 x 4 (football) DTW alignments, microseconds per call.
     Dtw,
-    /// One update of two agents on 32 episodes x 150 steps and on 32 transitions, ms.
+    /// One update of two agents on 32 episodes x 150 steps and on 32 transitions, and of
+    /// four on the football 4vs8 shapes (8 episodes x 85 steps), ms.
     Update,
+    /// The episode-batch update pass by pass: FLOP, time, GFLOP/s, share of the rate gemm
+    /// attains on the same matrix products.
+    Profile,
     /// Two quickstart jobs one after the other, then on two threads: the speed-up.
     Parallel,
     /// Reading a whole SkillCorner match (`--match`) and exporting it as CSV, seconds.
@@ -51,106 +60,393 @@ pub struct Args {
     /// The match `bench football` reads.
     #[arg(long = "match", default_value = "data/skillcorner/2417")]
     match_dir: std::path::PathBuf,
+    /// A Python interpreter that imports numpy, torch and dtaidistance: runs the matching
+    /// anchor script (`ref_env.py`, `ref_dtw.py`, `ref_update.py`, `ref_cds_update.py`) on
+    /// one thread after our measurement and prints ours, theirs and the ratio. Without it
+    /// no anchor runs.
+    #[arg(long, value_name = "PATH")]
+    python: Option<std::path::PathBuf>,
+    /// Folder of the anchor scripts.
+    #[arg(long, value_name = "DIR", default_value = anchor::default_dir().as_os_str())]
+    anchors: std::path::PathBuf,
+}
+
+/// The anchors to run, or why none run (a note printed instead of their figures).
+struct AnchorRun {
+    anchors: Result<Anchors, String>,
+}
+
+impl AnchorRun {
+    fn new(args: &Args, modules: &[&str]) -> Self {
+        let anchors = match &args.python {
+            None => Err(
+                "not run (pass --python PATH, an interpreter that imports numpy, torch and dtaidistance, e.g. /tmp/anchors/bin/python)"
+                    .to_string(),
+            ),
+            Some(py) => {
+                let a = Anchors::new(py, &args.anchors);
+                a.check(modules)
+                    .map(|()| a)
+                    .map_err(|e| format!("not run: {}: {e}", py.display()))
+            }
+        };
+        Self { anchors }
+    }
+
+    /// `f` on the anchors, or the note.
+    fn run<T>(&self, f: impl FnOnce(&Anchors) -> Result<T, String>) -> Result<T, String> {
+        match &self.anchors {
+            Ok(a) => f(a).map_err(|e| format!("failed: {e}")),
+            Err(note) => Err(note.clone()),
+        }
+    }
+}
+
+/// Ours beside the anchor's: `ours` and `theirs` in `unit`; `higher_is_better` for rates.
+fn beside(
+    what: &str,
+    ours: f64,
+    theirs: &Result<f64, String>,
+    unit: &str,
+    digits: usize,
+    higher_is_better: bool,
+) -> String {
+    match theirs {
+        Ok(t) => {
+            let ratio = if higher_is_better { ours / t } else { t / ours };
+            format!(
+                "{what}: dqaas {ours:.digits$} {unit} | anchor {t:.digits$} {unit} | dqaas {ratio:.2}x faster"
+            )
+        }
+        Err(note) => format!("{what}: dqaas {ours:.digits$} {unit} | anchor {note}"),
+    }
+}
+
+/// `{"dqaas": ours, "anchor": theirs, "ratio": faster-by}` (anchor and ratio null without one).
+fn pair(ours: f64, theirs: &Result<f64, String>, higher_is_better: bool) -> Value {
+    match theirs {
+        Ok(t) => {
+            let ratio = if higher_is_better { ours / t } else { t / ours };
+            json!({ "dqaas": ours, "anchor": t, "faster": ratio })
+        }
+        Err(note) => json!({ "dqaas": ours, "anchor": null, "note": note }),
+    }
 }
 
 /// Runs the chosen measurement and prints it.
 pub fn run(args: Args) -> CliResult {
+    let cpu = Cpu::detect();
+    let mut out: Vec<String> = Vec::new();
+    let mut fields = serde_json::Map::new();
     match args.target {
         Target::Env => {
             let sps = env_steps_per_s(args.seconds);
-            if args.json {
-                outln!("{}", serde_json::json!({ "steps_per_s": sps }))?;
-            } else {
-                outln!("chase 2vs1: {sps:.0} steps/s on one thread")?;
-            }
+            let theirs = AnchorRun::new(&args, &["numpy"]).run(Anchors::env);
+            out.push(beside(
+                "chase 2vs1 steps/s, one thread",
+                sps,
+                &theirs,
+                "steps/s",
+                0,
+                true,
+            ));
+            fields.insert("steps_per_s".into(), json!(sps));
+            fields.insert("env".into(), pair(sps, &theirs, true));
         }
         Target::Dtw => {
-            let (n, m, d) = (150, 150, 6);
-            let us = dtw_us_per_call(n, m, d, args.seconds);
-            if args.json {
-                outln!(
-                    "{}",
-                    serde_json::json!({ "us_per_call": us, "n": n, "m": m, "d": d })
-                )?;
-            } else {
-                outln!("DTW {n} x {m} x {d} (matrix + alignment): {us:.2} us per call")?;
-            }
-        }
-        Target::Update if matches!(args.family, Family::Cds) => {
+            let shapes = [(150, 150, 6), (85, 85, 4)];
+            let ours: Vec<f64> = shapes
+                .iter()
+                .map(|&(n, m, d)| dtw_us_per_call(n, m, d, args.seconds))
+                .collect();
+            let theirs = AnchorRun::new(&args, &["numpy", "dtaidistance"]).run(Anchors::dtw);
             let mut rows = Vec::new();
-            for (name, shapes) in [
-                ("4v8", CdsShapes::Football4v8),
-                ("2v2", CdsShapes::Football2v2),
-            ] {
-                let (update, predictor) = cds_update_ms(shapes, args.seconds);
-                let (k, od, sd) = shapes.dims();
-                if !args.json {
-                    outln!(
-                        "CDS update {name} ({k} agents, obs {od}, state {sd}, 8 episodes x 86 steps): {update:.2} ms; predictor minibatch of 256: {predictor:.3} ms"
-                    )?;
+            for (&(n, m, d), &us) in shapes.iter().zip(&ours) {
+                let row = theirs.as_ref().map_err(Clone::clone).and_then(|rows| {
+                    rows.iter()
+                        .find(|r| r.shape == (n, m, d))
+                        .copied()
+                        .ok_or_else(|| format!("has no {n} x {m} x {d} row"))
+                });
+                let c = row.as_ref().map(|r| r.paths_c_us).map_err(Clone::clone);
+                out.push(beside(
+                    &format!("DTW {n} x {m} x {d} (matrix + alignment) vs dtaidistance C warping_paths_fast"),
+                    us,
+                    &c,
+                    "us",
+                    2,
+                    false,
+                ));
+                if let Ok(r) = &row {
+                    out.push(format!(
+                        "  dtaidistance in the same run: C distance (no matrix) {:.1} us, pure-Python warping_paths {:.0} us",
+                        r.distance_c_us, r.paths_py_us
+                    ));
                 }
-                rows.push(serde_json::json!({
-                    "preset": name, "update_ms": update, "predictor_step_256_ms": predictor
+                rows.push(json!({
+                    "n": n, "m": m, "d": d, "us_per_call": us,
+                    "vs_warping_paths_fast": pair(us, &c, false),
+                    "anchor_distance_c_us": row.as_ref().ok().map(|r| r.distance_c_us),
+                    "anchor_warping_paths_py_us": row.as_ref().ok().map(|r| r.paths_py_us),
                 }));
             }
-            if args.json {
-                outln!("{}", serde_json::Value::Array(rows))?;
+            // The first row's fields at the top level, as before.
+            fields.insert("us_per_call".into(), json!(ours[0]));
+            for (k, v) in [("n", 150), ("m", 150), ("d", 6)] {
+                fields.insert(k.into(), json!(v));
             }
+            fields.insert("rows".into(), Value::Array(rows));
+        }
+        Target::Update if matches!(args.family, Family::Cds) => {
+            let presets = [
+                ("4v8", CdsShapes::Football4v8),
+                ("2v2", CdsShapes::Football2v2),
+            ];
+            let ours: Vec<(f64, f64)> = presets
+                .iter()
+                .map(|&(_, s)| cds_update_ms(s, args.seconds))
+                .collect();
+            let theirs = AnchorRun::new(&args, &["numpy", "torch"]).run(|a| a.cds(20));
+            let mut rows = Vec::new();
+            for (&(name, shapes), &(update, predictor)) in presets.iter().zip(&ours) {
+                let (k, od, sd) = shapes.dims();
+                let row = theirs.as_ref().map_err(Clone::clone).and_then(|rows| {
+                    rows.iter()
+                        .find(|r| r.preset == name)
+                        .cloned()
+                        .ok_or_else(|| format!("has no {name} row"))
+                });
+                let (tu, tp) = (
+                    row.as_ref().map(|r| r.update_ms).map_err(Clone::clone),
+                    row.as_ref().map(|r| r.predictor_ms).map_err(Clone::clone),
+                );
+                out.push(beside(
+                    &format!("CDS update {name} ({k} agents, obs {od}, state {sd}, 8 episodes x 86 steps)"),
+                    update,
+                    &tu,
+                    "ms",
+                    2,
+                    false,
+                ));
+                out.push(beside(
+                    &format!("CDS predictor minibatch of 256, {name}"),
+                    predictor,
+                    &tp,
+                    "ms",
+                    3,
+                    false,
+                ));
+                rows.push(json!({
+                    "preset": name, "update_ms": update, "predictor_step_256_ms": predictor,
+                    "update": pair(update, &tu, false),
+                    "predictor_step_256": pair(predictor, &tp, false),
+                }));
+            }
+            fields.insert("rows".into(), Value::Array(rows));
         }
         Target::Update => {
             let episodes = update_ms(32 * 150, args.seconds);
             let transitions = update_ms(32, args.seconds);
             let football = update_4vs8_ms(args.seconds);
-            if args.json {
-                outln!(
-                    "{}",
-                    serde_json::json!({ "episode_batch_ms": episodes, "transition_batch_ms": transitions, "football_4vs8_ms": football })
-                )?;
-            } else {
-                outln!("update of 2 agents, 32 episodes x 150 steps: {episodes:.2} ms")?;
-                outln!("update of 2 agents, 32 transitions: {transitions:.3} ms")?;
-                outln!("update of 4 agents (football 4vs8, obs 64), 8 episodes x 85 steps: {football:.2} ms")?;
+            // ref_update.py's bench on our shapes: observations 18 (chase) and 64
+            // (football 4vs8) plus one-hot last actions.
+            let shape = |episodes, steps, agents, obs, actions, reps| UpdateShape {
+                episodes,
+                steps,
+                agents,
+                obs,
+                actions,
+                reps,
+            };
+            let theirs = AnchorRun::new(&args, &["torch"]).run(|a| {
+                a.update(&[
+                    shape(32, 150, 2, 18, 13, 20),
+                    shape(32, 1, 2, 18, 13, 200),
+                    shape(8, 85, 4, 64, 12, 20),
+                ])
+            });
+            let nth = |i: usize| theirs.as_ref().map(|v| v[i]).map_err(Clone::clone);
+            for (i, (key, what, ours, digits)) in [
+                (
+                    "episode_batch_ms",
+                    "update of 2 agents, 32 episodes x 150 steps",
+                    episodes,
+                    2,
+                ),
+                (
+                    "transition_batch_ms",
+                    "update of 2 agents, 32 transitions",
+                    transitions,
+                    3,
+                ),
+                (
+                    "football_4vs8_ms",
+                    "update of 4 agents (football 4vs8, obs 64), 8 episodes x 85 steps",
+                    football,
+                    2,
+                ),
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                out.push(beside(
+                    &format!("{what} vs PyTorch"),
+                    ours,
+                    &nth(i),
+                    "ms",
+                    digits,
+                    false,
+                ));
+                fields.insert(key.into(), json!(ours));
+                fields.insert(
+                    key.trim_end_matches("_ms").into(),
+                    pair(ours, &nth(i), false),
+                );
             }
+        }
+        Target::Profile => {
+            let p = profile(args.seconds);
+            let theirs = AnchorRun::new(&args, &["torch"]).run(|a| {
+                a.update(&[UpdateShape {
+                    episodes: 32,
+                    steps: 150,
+                    agents: 2,
+                    obs: 18,
+                    actions: 13,
+                    reps: 20,
+                }])
+            });
+            out.extend(profile_table(&p, &cpu));
+            out.push(beside(
+                "whole update vs PyTorch",
+                p.update_ms,
+                &theirs.as_ref().map(|v| v[0]).map_err(Clone::clone),
+                "ms",
+                2,
+                false,
+            ));
+            fields.insert("profile".into(), profile_json(&p));
         }
         Target::FootballEnv => {
             let two = football_env_steps_per_s(2, 2, args.seconds);
             let four = football_env_steps_per_s(4, 8, args.seconds);
-            if args.json {
-                outln!(
-                    "{}",
-                    serde_json::json!({ "football_2vs2_steps_per_s": two, "football_4vs8_steps_per_s": four })
-                )?;
-            } else {
-                outln!("NFootball 2vs2: {two:.0} steps/s; 4vs8: {four:.0} steps/s, one thread")?;
-            }
+            fields.insert("football_2vs2_steps_per_s".into(), json!(two));
+            fields.insert("football_4vs8_steps_per_s".into(), json!(four));
+            out.push(format!(
+                "NFootball 2vs2: {two:.0} steps/s; 4vs8: {four:.0} steps/s, one thread (no anchor)"
+            ));
         }
         Target::Parallel => {
             let (serial, parallel) = parallel_jobs()?;
             let speedup = serial / parallel;
-            if args.json {
-                outln!(
-                    "{}",
-                    serde_json::json!({ "serial_s": serial, "parallel_s": parallel, "speedup": speedup })
-                )?;
-            } else {
-                outln!("2 jobs one after the other: {serial:.2} s; on 2 threads: {parallel:.2} s; speed-up {speedup:.2}")?;
-            }
+            fields.insert("serial_s".into(), json!(serial));
+            fields.insert("parallel_s".into(), json!(parallel));
+            fields.insert("speedup".into(), json!(speedup));
+            out.push(format!("2 jobs one after the other: {serial:.2} s; on 2 threads: {parallel:.2} s; speed-up {speedup:.2}"));
         }
         Target::Football => {
             let (read, export, rows) = football_read_export(&args.match_dir)
                 .map_err(|e| super::CliError::Input(format!("{e:#}")))?;
-            if args.json {
-                outln!(
-                    "{}",
-                    serde_json::json!({ "read_s": read, "export_s": export, "rows": rows })
-                )?;
-            } else {
-                outln!(
-                    "{}: read {read:.2} s, CSV export {export:.2} s ({rows} rows), one thread",
-                    args.match_dir.display()
-                )?;
-            }
+            fields.insert("read_s".into(), json!(read));
+            fields.insert("export_s".into(), json!(export));
+            fields.insert("rows".into(), json!(rows));
+            out.push(format!(
+                "{}: read {read:.2} s, CSV export {export:.2} s ({rows} rows), one thread",
+                args.match_dir.display()
+            ));
+        }
+    }
+    if args.json {
+        fields.insert("cpu".into(), json!(cpu));
+        fields.insert("matmul_kernels".into(), json!(MATMUL_KERNELS));
+        outln!("{}", Value::Object(fields))?;
+    } else {
+        outln!("{cpu}")?;
+        for line in out {
+            outln!("{line}")?;
         }
     }
     Ok(())
+}
+
+/// The profile as text: shapes, the pass table, the products' rates.
+fn profile_table(p: &Profile, cpu: &Cpu) -> Vec<String> {
+    let s = &p.shapes;
+    let dims: Vec<String> = s
+        .layers
+        .iter()
+        .map(|l| format!("{} {}x{}", l.name, l.d_in, l.d_out))
+        .collect();
+    let mut out = vec![
+        format!(
+            "update of {} agents, {} rows each (32 episodes x 150 steps + next states), layers {} (output with the dueling combination folded in), one thread",
+            s.agents,
+            s.rows,
+            dims.join(", ")
+        ),
+        String::new(),
+        "| pass | FLOP (matmul + other) | time | GFLOP/s | share of gemm's rate on its products |".into(),
+        "|---|---|---|---|---|".into(),
+    ];
+    let mflop = |f: f64| format!("{:.1} M", f / 1e6);
+    for r in &p.passes {
+        out.push(format!(
+            "| {} | {} + {} | {:.2} ms | {:.1} | {} |",
+            r.pass.name(),
+            mflop(r.matmul_flop),
+            mflop(r.other_flop),
+            r.ms,
+            r.gflops(),
+            r.share_of_gemm()
+                .map_or("-".into(), |x| format!("{:.0}%", 100.0 * x)),
+        ));
+    }
+    let (mm, other): (f64, f64) = p.passes.iter().fold((0.0, 0.0), |(a, b), r| {
+        (a + r.matmul_flop, b + r.other_flop)
+    });
+    let floor: f64 = p.passes.iter().map(|r| r.gemm_floor_ms).sum();
+    out.push(format!(
+        "| whole update | {} + {} | {:.2} ms | {:.1} | {:.0}% |",
+        mflop(mm),
+        mflop(other),
+        p.update_ms,
+        (mm + other) / p.update_ms / 1e6,
+        100.0 * floor / p.update_ms
+    ));
+    out.push(String::new());
+    out.push("| product (per agent) | m x k x n | burn matmul GFLOP/s | gemm GFLOP/s |".into());
+    out.push("|---|---|---|---|".into());
+    for r in &p.products {
+        let q = &r.product;
+        out.push(format!(
+            "| {} | {} x {} x {} | {:.1} | {:.1} |",
+            q.label, q.m, q.k, q.n, r.burn_gflops, r.gemm_gflops
+        ));
+    }
+    out.push(String::new());
+    out.push(format!(
+        "gemm on 512 x 512 x 512: {:.1} GFLOP/s (AVX2+FMA, 32 FLOP per cycle: {:.1} GFLOP/s at the nominal {:.0} MHz; above it, the core runs faster than nominal)",
+        p.square_gflops,
+        cpu.avx2_fma_peak_gflops(),
+        cpu.mhz,
+    ));
+    out
+}
+
+fn profile_json(p: &Profile) -> Value {
+    json!({
+        "agents": p.shapes.agents,
+        "rows": p.shapes.rows,
+        "update_ms": p.update_ms,
+        "square_512_gemm_gflops": p.square_gflops,
+        "passes": p.passes.iter().map(|r| json!({
+            "pass": r.pass.name(), "matmul_flop": r.matmul_flop, "other_flop": r.other_flop,
+            "ms": r.ms, "gflops": r.gflops(), "gemm_floor_ms": r.gemm_floor_ms,
+            "share_of_gemm": r.share_of_gemm(),
+        })).collect::<Vec<_>>(),
+        "products": p.products.iter().map(|r| json!({
+            "product": r.product.label, "m": r.product.m, "k": r.product.k, "n": r.product.n,
+            "batch": r.product.batch, "burn_gflops": r.burn_gflops, "gemm_gflops": r.gemm_gflops,
+        })).collect::<Vec<_>>(),
+    })
 }

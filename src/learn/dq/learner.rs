@@ -40,6 +40,54 @@ pub struct UpdateStats {
     pub l2: f32,
 }
 
+/// The passes of [`Learner::update`], in order: [`Learner::update_marked`] reports the end
+/// of each, so a profiler can time them (every tensor operation runs eagerly on the CPU
+/// backend, so a pass's work is done when its mark is called).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum UpdatePass {
+    /// The online networks' forward pass over every row (with the autodiff graph),
+    /// inputs uploaded.
+    OnlineForward,
+    /// The target networks' forward pass over every row (no graph).
+    TargetForward,
+    /// Double-DQN targets, the method's losses and their finiteness check (read back).
+    Losses,
+    /// The backward pass of the summed losses, gradients collected per parameter.
+    Backward,
+    /// Each agent's gradient clipped to [`MAX_GRAD_NORM`].
+    Clip,
+    /// The Adam step and the acting copy of the networks.
+    Optimizer,
+    /// The rows' mean absolute TD errors read back (for priorities).
+    Priorities,
+}
+
+impl UpdatePass {
+    /// Every pass, in the order they run.
+    pub const ALL: [Self; 7] = [
+        Self::OnlineForward,
+        Self::TargetForward,
+        Self::Losses,
+        Self::Backward,
+        Self::Clip,
+        Self::Optimizer,
+        Self::Priorities,
+    ];
+
+    /// Short lower-case name (`online forward`, ...).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::OnlineForward => "online forward",
+            Self::TargetForward => "target forward",
+            Self::Losses => "losses",
+            Self::Backward => "backward",
+            Self::Clip => "gradient clip",
+            Self::Optimizer => "optimizer step",
+            Self::Priorities => "priorities",
+        }
+    }
+}
+
 /// The learning agents of one job, updated together.
 pub struct Learner {
     online: QNet,
@@ -109,6 +157,19 @@ impl Learner {
         method: &Method,
         gamma: f32,
     ) -> Result<(Vec<UpdateStats>, Vec<f32>), NumericError> {
+        self.update_marked(batch, method, gamma, &mut |_| {})
+    }
+
+    /// [`Learner::update`], calling `mark` at the end of each of its passes (in the order
+    /// of [`UpdatePass::ALL`]; a failed finiteness check ends the update after
+    /// [`UpdatePass::Losses`]).
+    pub fn update_marked(
+        &mut self,
+        batch: &Batch,
+        method: &Method,
+        gamma: f32,
+        mark: &mut dyn FnMut(UpdatePass),
+    ) -> Result<(Vec<UpdateStats>, Vec<f32>), NumericError> {
         let (k, m, d, a) = (self.agents, batch.rows(), self.input_dim, self.n_actions);
         let ad = self.device.clone().autodiff();
         // Host vectors to `[K, m]` tensors: per agent, or one shared row for every agent.
@@ -123,7 +184,9 @@ impl Learner {
         // runs over all rows.
         let x = Tensor::<3>::from_data(TensorData::new(batch.inputs.concat(), [k, m, d]), &ad);
         let q = self.online.forward(x.clone());
+        mark(UpdatePass::OnlineForward);
         let target = Tensor::from_inner(self.target.forward(x.inner()));
+        mark(UpdatePass::TargetForward);
         let disallowed = (!batch.masks.iter().all(Vec::is_empty)).then(|| {
             let penalty: Vec<f32> = batch
                 .masks
@@ -169,18 +232,23 @@ impl Learner {
         let l2 = method.l2.then(|| l2_loss(self.online.layer_params()));
         self.updates += 1;
         let stats = self.check_finite(&td, sup.as_ref(), l2.as_ref())?;
+        mark(UpdatePass::Losses);
 
         let loss = total_loss(td, sup, l2, &method.weights).sum();
         let mut grads = GradientsParams::from_grads(loss.backward(), &self.online);
+        mark(UpdatePass::Backward);
         clip_grad_norm_per_agent(&mut grads, &self.online.param_ids(), k, MAX_GRAD_NORM);
+        mark(UpdatePass::Clip);
         self.online = self.optim.step(self.lr, self.online.clone(), grads);
         self.acting = self.online.valid();
+        mark(UpdatePass::Optimizer);
         let abs_td = td_err
             .abs()
             .mean_dim(0)
             .into_data()
             .try_into_vec::<f32>()
             .expect("f32");
+        mark(UpdatePass::Priorities);
         Ok((stats, abs_td))
     }
 
