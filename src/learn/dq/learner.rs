@@ -5,7 +5,7 @@ use super::losses::{
     action_supervision_loss, double_dqn_target, l2_loss, margin_loss, td_loss, total_loss,
 };
 use super::method::{Method, Supervision};
-use super::qnet::{QNet, QNetConfig};
+use super::qnet::{OutputLayer, QNet, QNetConfig};
 use crate::learn::replay::{Batch, NO_TARGET};
 use burn::module::{Module, ParamId};
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
@@ -94,6 +94,8 @@ pub struct Learner {
     /// `online.valid()` as of the last update: acting and Double-DQN action selection.
     acting: QNet,
     target: QNet,
+    /// `target.output_layer()`, folded once per target sync.
+    target_out: OutputLayer,
     optim: ModuleOptimizer,
     lr: f64,
     agents: usize,
@@ -123,6 +125,7 @@ impl Learner {
         );
         let acting = online.valid();
         Self {
+            target_out: acting.output_layer(),
             target: acting.clone(),
             acting,
             online,
@@ -139,6 +142,7 @@ impl Learner {
     /// Copies the online networks into the target networks (hard update).
     pub fn sync_target(&mut self) {
         self.target = self.acting.clone();
+        self.target_out = self.target.output_layer();
     }
 
     /// The current online networks, for acting elsewhere and saving.
@@ -185,7 +189,7 @@ impl Learner {
         let x = Tensor::<3>::from_data(TensorData::new(batch.inputs.concat(), [k, m, d]), &ad);
         let q = self.online.forward(x.clone());
         mark(UpdatePass::OnlineForward);
-        let target = Tensor::from_inner(self.target.forward(x.inner()));
+        let target = Tensor::from_inner(self.target.forward_with(x.inner(), &self.target_out));
         mark(UpdatePass::TargetForward);
         let disallowed = (!batch.masks.iter().all(Vec::is_empty)).then(|| {
             let penalty: Vec<f32> = batch

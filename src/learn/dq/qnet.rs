@@ -48,6 +48,14 @@ impl StackedLinear {
     }
 }
 
+/// [`QNet`]'s output layer with the dueling combination folded in: weight
+/// `[agents, 2 head, A]` and bias `[agents, 1, A]` (see [`QNet::output_layer`]).
+#[derive(Clone, Debug)]
+pub struct OutputLayer {
+    weight: Tensor<3>,
+    bias: Tensor<3>,
+}
+
 /// Dueling MLP Q-networks of `agents` agents, stacked (see the module docs).
 ///
 /// The two heads run as one layer each: `heads` holds the value head's hidden layer
@@ -202,10 +210,23 @@ impl QNet {
     /// Q-values `[agents, rows, actions]` for inputs `[agents, rows, input]`:
     /// `Q = V + A - mean(A)` with the combination folded into the output layer.
     pub fn forward(&self, x: Tensor<3>) -> Tensor<3> {
+        self.forward_with(x, &self.output_layer())
+    }
+
+    /// The output layer with the dueling combination folded in ([`QNet::forward`]'s last
+    /// layer), to keep while the parameters do not change: a network that only runs
+    /// forward between updates (the target) folds it once, not at every pass.
+    pub fn output_layer(&self) -> OutputLayer {
+        let (weight, bias) = self.dueling_out();
+        OutputLayer { weight, bias }
+    }
+
+    /// [`QNet::forward`] with `out`, this network's [`QNet::output_layer`] (the same
+    /// numbers, bit for bit, while the parameters have not changed since it was taken).
+    pub fn forward_with(&self, x: Tensor<3>, out: &OutputLayer) -> Tensor<3> {
         let h = relu(self.fc2.forward(relu(self.fc1.forward(x))));
         let z = relu(self.heads.forward(h));
-        let (weight, bias) = self.dueling_out();
-        z.matmul(weight) + bias
+        z.matmul(out.weight.clone()) + out.bias.clone()
     }
 
     /// Q-values for `n` inputs per agent, agent-major: `inputs` is `agents x n x input`
