@@ -424,11 +424,16 @@ fn profile_table(p: &Profile, cpu: &Cpu) -> Vec<String> {
         ));
     }
     out.push(String::new());
+    let peak = cpu.avx2_fma_peak_gflops();
     out.push(format!(
-        "gemm on 512 x 512 x 512: {:.1} GFLOP/s (AVX2+FMA, 32 FLOP per cycle: {:.1} GFLOP/s at the nominal {:.0} MHz; above it, the core runs faster than nominal)",
+        "gemm on 512 x 512 x 512: {:.1} GFLOP/s; AVX2+FMA at 32 FLOP per cycle: {peak:.1} GFLOP/s at the nominal {:.0} MHz{}",
         p.square_gflops,
-        cpu.avx2_fma_peak_gflops(),
         cpu.mhz,
+        if p.square_gflops > peak {
+            " (the core runs above its nominal clock)"
+        } else {
+            ""
+        },
     ));
     out
 }
