@@ -41,6 +41,9 @@ enum Command {
     /// Record demonstration datasets.
     #[command(subcommand)]
     Demos(cli::demos::Command),
+    /// Train an expert for long (learning curve, snapshots, resume).
+    #[command(subcommand)]
+    Expert(cli::expert::Command),
     /// Real football tracking data: CSV export, pictures of demonstrations.
     #[command(subcommand)]
     Football(cli::football::Command),
@@ -64,6 +67,7 @@ fn main() -> ExitCode {
         Command::Plot(args) => cli::plot::run(args),
         Command::Dtw(args) => cli::dtw::run(args),
         Command::Demos(cmd) => cli::demos::run(cmd),
+        Command::Expert(cmd) => cli::expert::run(cmd),
         Command::Football(cmd) => cli::football::run(cmd),
         Command::Bench(args) => cli::bench::run(args),
     };

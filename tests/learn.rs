@@ -285,13 +285,93 @@ fn a_diverging_loss_stops_the_job_naming_phase_step_and_term() {
 fn learning_from_scratch_waits_for_the_first_finished_episode() {
     // No demonstrations: the replay is empty until an episode ends, whatever the seed.
     for seed in 0..6 {
-        let (_, out) = dqaas::tasks::chase::learned::train_chase_expert(
+        let (_, out) = dqaas::tasks::chase::training::train_chase_expert(
             ChaseConfig::default(),
             64,
             seed,
+            None,
             &mut |_| {},
         )
         .unwrap();
-        assert_eq!(out.checkpoints.len(), 2, "seed {seed}");
+        assert_eq!(out.eval.episodes, 100, "seed {seed}");
     }
+}
+
+#[test]
+fn the_papers_dqn_starts_untrained_and_dqn_td_pretrains() {
+    let data = scripted_demos(60, 4);
+    let cfg = learner(TrainConfig {
+        pretrain_updates: 50,
+        target_steps: 200,
+        eval_every: 200,
+        ..TrainConfig::default()
+    });
+    let first_q = |name| {
+        let method = Method::new(name, LossWeights::default());
+        let mut t = Trainer::new(cfg.clone(), method, chase_task(&data), 2);
+        let mut q = Vec::new();
+        let out = t
+            .run(&mut |m, nets| {
+                if m.step == 0 {
+                    q = nets.q_values(&vec![0.1; 2 * 31]);
+                }
+            })
+            .unwrap();
+        (q, out)
+    };
+    let (dqn, dqn_out) = first_q(MethodName::Dqn);
+    let (dqn_td, _) = first_q(MethodName::DqnTd);
+    // The untrained network of seed 2 (no update before the first checkpoint).
+    let untrained = {
+        let method = Method::new(MethodName::Dqn, LossWeights::default());
+        let t = Trainer::new(cfg.clone(), method, chase_task(&data), 2);
+        t.networks().q_values(&vec![0.1; 2 * 31])
+    };
+    assert_eq!(
+        dqn, untrained,
+        "DQN's pre-trained checkpoint is the untrained network"
+    );
+    assert_ne!(dqn_td, untrained, "DQN+TD pre-trains on the demonstrations");
+    assert!(
+        dqn_out.checkpoints[0].diagnostics.is_none(),
+        "no update before step 0"
+    );
+    let d = dqn_out.checkpoints[1]
+        .diagnostics
+        .expect("target-training updates");
+    assert!(d.updates > 0 && (0.0..=1.0).contains(&d.td_outside) && d.q_gap >= 0.0);
+    assert_eq!(d.label_agreement, None, "DQN has no labels");
+}
+
+#[test]
+fn supervision_keys_change_which_rows_are_labelled() {
+    use dqaas::learn::dq::method::{Coverage, SupervisedRows};
+    let data = scripted_demos(60, 4);
+    let cfg = learner(TrainConfig {
+        pretrain_updates: 20,
+        target_steps: 400,
+        eval_every: 400,
+        ..TrainConfig::default()
+    });
+    let agreement = |weights: LossWeights| {
+        let method = Method::new(MethodName::Dqaas, weights);
+        let mut t = Trainer::new(cfg.clone(), method, chase_task(&data), 5);
+        let out = t.run(&mut |_, _| {}).unwrap();
+        let pre = out.checkpoints[0].diagnostics.unwrap();
+        let post = out.checkpoints[1].diagnostics.unwrap();
+        assert!(pre.label_agreement.is_some(), "demonstrations are labelled");
+        (out.checkpoints[1].clone(), post)
+    };
+    let (all, _) = agreement(LossWeights::default());
+    let (demos_only, _) = agreement(LossWeights {
+        rows: SupervisedRows::Demonstrations,
+        ..LossWeights::default()
+    });
+    let (short, _) = agreement(LossWeights {
+        coverage: Coverage::DemoLength,
+        ..LossWeights::default()
+    });
+    // Each key changes the training, so the networks (and evaluations) differ.
+    assert_ne!(all.diagnostics, demos_only.diagnostics);
+    assert_ne!(all.diagnostics, short.diagnostics);
 }

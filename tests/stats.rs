@@ -85,6 +85,7 @@ fn result(method: MethodName, seed: u64, reward: f64) -> JobResult {
         dtw: Some(1.0 + reward),
         length: 10.0,
         episodes: 10,
+        diagnostics: None,
     };
     JobResult {
         config,

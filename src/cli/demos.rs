@@ -3,7 +3,8 @@
 use super::{CliError, CliResult};
 use dqaas::demo::format;
 use dqaas::demo::record::SplitSizes;
-use dqaas::tasks::chase::{record_demos, ChaseSpec, ExpertKind};
+use dqaas::tasks::chase::training::ExpertReport;
+use dqaas::tasks::chase::{expert_report_file, record_demos, save_expert, ChaseSpec, ExpertKind};
 use dqaas::tasks::football::dataset::{describe, Provenance};
 use dqaas::tasks::football::{self, FootballDemoConfig, FootballError, Task};
 use dqaas::tasks::TaskKind;
@@ -122,7 +123,7 @@ pub fn run(cmd: Command) -> CliResult {
             }
             outln!("source environment: {}", data.meta.env)?;
             summarise(&data)?;
-            return Ok(());
+            return expert_info(&file);
         }
     };
     if !(args.ratio.is_finite() && args.ratio > 0.0) {
@@ -146,17 +147,19 @@ pub fn run(cmd: Command) -> CliResult {
         .check(args.episodes)
         .map_err(|e| CliError::Input(format!("--episodes {}: {e}", args.episodes)))?;
     let recorded = record_demos(&spec, args.episodes, args.seed, &mut |n| eprintln!("{n}"))?;
-    if let Some((expert, out)) = &recorded.expert {
-        let final_eval = out.checkpoints.last().expect("a final checkpoint");
-        outln!(
-            "trained the DQN expert for {} steps ({} updates) in {:.1} s: greedy capture rate {:.2} on {} random initial states",
-            args.expert_steps,
-            out.updates,
-            out.timings.total,
-            final_eval.reward,
-            final_eval.episodes
-        )?;
-        expert.save(&path)?;
+    if let Some((expert, report)) = &recorded.expert {
+        if let Some(r) = report {
+            outln!(
+                "trained the DQN expert {} for {} steps in {:.1} s: greedy capture rate {:.2}, mean length {:.1} steps on {} random initial states",
+                r.key,
+                r.steps,
+                r.seconds,
+                r.eval.reward,
+                r.eval.length,
+                r.eval.episodes
+            )?;
+        }
+        save_expert(&path, expert, report.as_ref())?;
     }
     let data = recorded.data;
     format::save(&data, &path).map_err(|e| CliError::Failed(e.into()))?;
@@ -170,6 +173,34 @@ pub fn run(cmd: Command) -> CliResult {
         args.seed
     )?;
     summarise(&data)
+}
+
+/// Prints how the DQN expert beside a chase dataset `file` played after its training,
+/// when its report is there.
+fn expert_info(file: &std::path::Path) -> CliResult {
+    let report = expert_report_file(file);
+    let Ok(text) = std::fs::read_to_string(&report) else {
+        return Ok(());
+    };
+    let r: ExpertReport = serde_json::from_str(&text).map_err(|e| {
+        CliError::Input(format!(
+            "{}: expected a DQN expert report: {e}",
+            report.display()
+        ))
+    })?;
+    outln!(
+        "DQN expert {} ({} training steps): greedy capture rate {:.3}, mean length {:.1} steps on {} random initial states",
+        r.key, r.steps, r.eval.reward, r.eval.length, r.eval.episodes
+    )?;
+    if let Some(p) = r.curve.last() {
+        outln!(
+            "  its last training episodes (step {}): capture rate {:.3}, mean length {:.1} steps",
+            p.step,
+            p.capture_rate,
+            p.mean_length
+        )?;
+    }
+    Ok(())
 }
 
 /// Prints the success rate of the learning team, the mean length and the split.

@@ -20,6 +20,7 @@ pub mod check;
 pub mod compare;
 pub mod demos;
 pub mod dtw;
+pub mod expert;
 pub mod football;
 pub mod plot;
 pub mod run;

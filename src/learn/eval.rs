@@ -2,6 +2,7 @@
 //! DTW distance to the demonstration that started from the same state.
 
 use super::acting::{greedy_by_episode, inputs_by_agent, joint_actions, masks_by_agent, QValues};
+use super::dq::learner::Diagnostics;
 use super::task::{Score, Task};
 use crate::dtw::{distance, Series, Window};
 use crate::env::MultiAgentEnv;
@@ -25,6 +26,10 @@ pub struct EvalMetrics {
     pub length: f64,
     /// Episodes evaluated.
     pub episodes: usize,
+    /// The DQN family's training diagnostics over the updates since the previous
+    /// evaluation (absent in files written before they existed, and for other learners).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub diagnostics: Option<Diagnostics>,
 }
 
 /// One evaluation episode's trajectory.
@@ -168,5 +173,6 @@ pub fn evaluate<E: MultiAgentEnv + Clone>(
         dtw,
         length: rolls.iter().map(|r| r.len as f64).sum::<f64>() / n,
         episodes: rolls.len(),
+        diagnostics: None,
     }
 }

@@ -7,7 +7,11 @@
 /// Version of the numbers training produces: bumped whenever a change gives other results
 /// for the same spec and seed (learner, network, expert), so that job results and cached
 /// demonstrations of an earlier version are never resumed as if they were current.
-pub const NUMERICS_VERSION: u32 = 2;
+///
+/// 3: `DQN` learns without demonstrations (the former `DQN` is `DQN+TD`), the L2 term is
+/// the authors' mean absolute value, the target-training demonstrations enter replay when
+/// target training starts.
+pub const NUMERICS_VERSION: u32 = 3;
 
 pub mod acting;
 pub mod cds;

@@ -37,6 +37,23 @@ pub struct ReplayConfig {
     pub eps_agent: f64,
     /// Transitions by priority, or whole episodes.
     pub sampling: Sampling,
+    /// When the demonstrations of the target-training initial states enter the buffer.
+    pub target_demos: TargetDemos,
+}
+
+/// When the demonstrations of the target-training initial states (the paper's 50 "train"
+/// episodes of the target RL) join the pre-training demonstrations in replay.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TargetDemos {
+    /// When target training starts: pre-training sees only the pre-training split, as
+    /// the paper's 400/50/50 split says.
+    #[default]
+    TargetTraining,
+    /// From the start: pre-training sees them too.
+    FromStart,
+    /// Never: they only serve as references for the RL episodes' action targets.
+    Never,
 }
 
 impl Default for ReplayConfig {
@@ -49,12 +66,13 @@ impl Default for ReplayConfig {
             eps_demo: 1.0,
             eps_agent: 0.001,
             sampling: Sampling::Transitions,
+            target_demos: TargetDemos::default(),
         }
     }
 }
 
 /// A binary sum tree over `leaves` priorities: O(log n) update and proportional lookup.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SumTree {
     leaves: usize,
     nodes: Vec<f64>,
@@ -108,7 +126,7 @@ impl SumTree {
 }
 
 /// One stored episode of the learning agents. Arrays are time-major, then agent-major.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StoredEpisode {
     /// Steps.
     pub len: usize,
@@ -242,8 +260,8 @@ pub enum Sampling {
     Episodes,
 }
 
-/// The replay buffer.
-#[derive(Clone, Debug)]
+/// The replay buffer (serialisable whole, for training snapshots).
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Replay {
     cfg: ReplayConfig,
     n_learners: usize,
@@ -251,6 +269,8 @@ pub struct Replay {
     max_len: usize,
     slots: Vec<Option<StoredEpisode>>,
     n_demo: usize,
+    /// Demonstration slots filled so far (`add_demo` fills the rest).
+    placed_demos: usize,
     next_agent: usize,
     tree: SumTree,
     transitions: usize,
@@ -258,16 +278,17 @@ pub struct Replay {
 }
 
 impl Replay {
-    /// A buffer holding `demos` permanently plus `cfg.capacity` agent episodes of at most
-    /// `max_len` steps.
+    /// A buffer holding `demos` permanently, room for `later_demos` more demonstrations
+    /// ([`Replay::add_demo`]), plus `cfg.capacity` agent episodes of at most `max_len` steps.
     pub fn new(
         cfg: ReplayConfig,
         n_learners: usize,
         input_dim: usize,
         max_len: usize,
         demos: Vec<StoredEpisode>,
+        later_demos: usize,
     ) -> Self {
-        let n_demo = demos.len();
+        let n_demo = demos.len() + later_demos;
         let slots_total = n_demo + cfg.capacity;
         let mut r = Self {
             cfg,
@@ -276,15 +297,30 @@ impl Replay {
             max_len,
             slots: vec![None; slots_total],
             n_demo,
+            placed_demos: 0,
             next_agent: 0,
             tree: SumTree::new(slots_total * max_len),
             transitions: 0,
             max_priority: 1.0,
         };
-        for (i, ep) in demos.into_iter().enumerate() {
-            r.place(i, ep);
+        for ep in demos {
+            r.add_demo(ep);
         }
         r
+    }
+
+    /// Stores a demonstration permanently in the next free demonstration slot.
+    ///
+    /// # Panics
+    /// When every slot reserved by [`Replay::new`] is taken (a caller's bug).
+    pub fn add_demo(&mut self, ep: StoredEpisode) {
+        assert!(
+            self.placed_demos < self.n_demo,
+            "all {} demonstration slots are taken",
+            self.n_demo
+        );
+        self.placed_demos += 1;
+        self.place(self.placed_demos - 1, ep);
     }
 
     /// Stored transitions.
@@ -417,7 +453,7 @@ mod tests {
             eps_agent: 0.0,
             ..ReplayConfig::default()
         };
-        let mut r = Replay::new(cfg, 1, 2, 4, vec![episode(4, true)]);
+        let mut r = Replay::new(cfg, 1, 2, 4, vec![episode(4, true)], 0);
         r.push(episode(4, false));
         // Priorities 1..=8 over the eight transitions (leaves 0-3 and 4-7).
         let leaves: Vec<(usize, usize)> = (0..8).map(|i| (i, i)).collect();
@@ -452,7 +488,7 @@ mod tests {
             eps_agent: 0.0,
             ..ReplayConfig::default()
         };
-        let mut r = Replay::new(cfg, 1, 2, 4, vec![episode(2, true)]);
+        let mut r = Replay::new(cfg, 1, 2, 4, vec![episode(2, true)], 0);
         r.update_priorities(&[(0, 0), (1, 1)], &[1.0, 3.0]);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
         let b = r.sample(&mut rng, 1.0);
@@ -478,12 +514,16 @@ mod tests {
             capacity: 2,
             ..ReplayConfig::default()
         };
-        let mut r = Replay::new(cfg, 1, 2, 4, vec![episode(3, true)]);
+        let mut r = Replay::new(cfg, 1, 2, 4, vec![episode(3, true)], 1);
         for _ in 0..5 {
             r.push(episode(4, false));
         }
         assert_eq!(r.transitions(), 3 + 2 * 4);
-        assert!(r.slots[0].as_ref().unwrap().demo);
+        // A demonstration added later takes its reserved slot, not an agent one.
+        r.add_demo(episode(2, true));
+        r.push(episode(4, false));
+        assert_eq!(r.transitions(), 3 + 2 + 2 * 4);
+        assert!(r.slots[0].as_ref().unwrap().demo && r.slots[1].as_ref().unwrap().demo);
     }
 
     #[test]

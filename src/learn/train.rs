@@ -4,11 +4,11 @@
 //! action target the stored episodes carry.
 
 use super::acting::{greedy_by_episode, joint_actions, masks_by_agent, random_allowed};
-use super::dq::learner::{Learner, NumericError};
-use super::dq::method::{ActionTarget, Method, Supervision};
+use super::dq::learner::{DiagnosticCounts, Learner, NumericError};
+use super::dq::method::{ActionTarget, Coverage, Method, SupervisedRows, Supervision};
 use super::dq::qnet::{QNet, QNetConfig};
 use super::eval::{evaluate, EvalMetrics};
-use super::replay::{Replay, ReplayConfig, StoredEpisode, NO_TARGET};
+use super::replay::{Replay, ReplayConfig, StoredEpisode, TargetDemos, NO_TARGET};
 use super::targets::{adapted_targets, same_time_targets};
 use super::task::{input_of, stored_demo, Task};
 use crate::demo::Episode;
@@ -16,6 +16,7 @@ use crate::env::{EnvSpec, MultiAgentEnv, Status};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use std::path::Path;
 use std::time::Instant;
 
 /// Training budgets and hyper-parameters.
@@ -24,8 +25,10 @@ use std::time::Instant;
 pub struct TrainConfig {
     /// Discount factor.
     pub gamma: f32,
-    /// Adam learning rate.
+    /// Adam learning rate (pre-training, and target training unless `finetune_lr` is set).
     pub lr: f64,
+    /// Adam learning rate of target training (fine-tuning); `None`: `lr`.
+    pub finetune_lr: Option<f64>,
     /// Updates on demonstrations before target training.
     pub pretrain_updates: usize,
     /// Environment steps of target training.
@@ -55,6 +58,7 @@ impl Default for TrainConfig {
         Self {
             gamma: 0.9,
             lr: 5e-4,
+            finetune_lr: None,
             pretrain_updates: 2000,
             target_steps: 500_000,
             eval_every: 500_000,
@@ -138,6 +142,10 @@ fn demo_reference(ep: &Episode, spec: &EnvSpec, learners: &[usize]) -> (Vec<u8>,
 struct Slot<E> {
     env: E,
     demo: Option<usize>,
+    /// The initial state and every joint action so far: enough to replay the episode
+    /// into a fresh environment when training resumes from a snapshot.
+    initial: Vec<f64>,
+    joint: Vec<usize>,
     inputs: Vec<f32>,
     actions: Vec<u8>,
     rewards: Vec<f32>,
@@ -149,6 +157,45 @@ struct Slot<E> {
 
 /// What [`Trainer::on_progress`] calls: `(steps done, target steps)`.
 pub type ProgressFn<'a> = &'a mut dyn FnMut(usize, usize);
+
+/// Sums over the training episodes finished since they were last taken
+/// ([`Trainer::take_episode_stats`]): the learning curve of a run without demonstrations.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeStats {
+    /// Episodes finished.
+    pub episodes: usize,
+    /// Of which the environment calls a success (chase: a capture).
+    pub successes: usize,
+    /// Their steps.
+    pub steps: usize,
+    /// Per learning agent, the sum of its episode returns.
+    pub returns: Vec<f64>,
+}
+
+/// A slot of a snapshot: the episode in progress, replayed on restore.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct SlotState {
+    initial: Vec<f64>,
+    joint: Vec<usize>,
+    demo: Option<usize>,
+}
+
+/// The trainer's state besides the networks and the optimiser (see
+/// [`Trainer::snapshot`]).
+#[derive(Serialize, Deserialize)]
+struct TrainerState {
+    steps: usize,
+    updates: usize,
+    pending: usize,
+    target_started: bool,
+    method: Method,
+    /// `(seed, stream, word position)` of the trainer's ChaCha8 generator.
+    rng: ([u8; 32], u64, u128),
+    replay: Replay,
+    slots: Option<Vec<SlotState>>,
+    diagnostics: DiagnosticCounts,
+    episodes: EpisodeStats,
+}
 
 /// The trainer of one job.
 pub struct Trainer<'a, E> {
@@ -162,13 +209,27 @@ pub struct Trainer<'a, E> {
     rng: ChaCha8Rng,
     updates: usize,
     steps: usize,
+    /// Environment steps not yet paid for by an update.
+    pending: usize,
+    /// Whether target training has begun (fine-tuning settings on, target demonstrations
+    /// added).
+    target_started: bool,
+    /// The episodes in progress, kept between calls of [`Trainer::train_to`].
+    slots: Option<Vec<Slot<E>>>,
+    /// The target-training demonstrations still to enter replay.
+    later_demos: Vec<StoredEpisode>,
+    diagnostics: DiagnosticCounts,
+    episodes: EpisodeStats,
+    network: QNetConfig,
     timings: Timings,
     /// Called every so many target steps, with the steps done and the total.
     progress: Option<(usize, ProgressFn<'a>)>,
 }
 
 impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
-    /// A trainer with fresh networks (seeded by `seed`) and the demonstrations in replay.
+    /// A trainer with fresh networks (seeded by `seed`) and, when the method learns from
+    /// them, the demonstrations in replay (those of the target-training initial states
+    /// when `replay.target_demos` says).
     pub fn new(config: LearnerConfig, method: Method, task: Task<'a, E>, seed: u64) -> Self {
         let LearnerConfig {
             train: cfg,
@@ -187,20 +248,33 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
             cfg.lr,
             &mut init_rng,
         );
-        let demos = task.demos.map_or_else(Vec::new, |d| {
-            d.split
-                .pretrain_train
-                .iter()
-                .chain(&d.split.target_train)
-                .map(|&i| stored_demo(&d.episodes[i], &spec, &task.learners))
-                .collect()
+        let stored = |indices: &[usize]| -> Vec<StoredEpisode> {
+            match task.demos.filter(|_| method.demos) {
+                Some(d) => indices
+                    .iter()
+                    .map(|&i| stored_demo(&d.episodes[i], &spec, &task.learners))
+                    .collect(),
+                None => Vec::new(),
+            }
+        };
+        let (mut demos, mut later_demos) = task.demos.map_or((Vec::new(), Vec::new()), |d| {
+            (
+                stored(&d.split.pretrain_train),
+                stored(&d.split.target_train),
+            )
         });
+        match replay_cfg.target_demos {
+            TargetDemos::FromStart => demos.append(&mut later_demos),
+            TargetDemos::TargetTraining => {}
+            TargetDemos::Never => later_demos.clear(),
+        }
         let replay = Replay::new(
             replay_cfg,
             task.learners.len(),
             input_dim,
             spec.max_steps,
             demos,
+            later_demos.len(),
         );
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(2);
@@ -215,8 +289,141 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
             rng,
             updates: 0,
             steps: 0,
+            pending: 0,
+            target_started: false,
+            slots: None,
+            later_demos,
+            diagnostics: DiagnosticCounts::default(),
+            episodes: EpisodeStats::default(),
+            network,
             timings: Timings::default(),
             progress: None,
+        }
+    }
+
+    /// Target steps taken so far.
+    pub fn steps(&self) -> usize {
+        self.steps
+    }
+
+    /// The training episodes' sums since the last call (and resets them).
+    pub fn take_episode_stats(&mut self) -> EpisodeStats {
+        std::mem::take(&mut self.episodes)
+    }
+
+    /// Evaluates the current networks on the task's evaluation states.
+    pub fn evaluate_now(&mut self) -> EvalMetrics {
+        let idx = self.task.eval_indices();
+        evaluate(self.learner.networks(), &mut self.task, &idx, self.steps)
+    }
+
+    /// Target training (no pre-training, no evaluations) up to `until` steps (at most
+    /// `train.target_steps`); the episodes in progress carry over to the next call. Calls
+    /// that stop on multiples of `train.parallel_envs` (or at the end) give exactly the
+    /// numbers of one uninterrupted call.
+    pub fn train_to(&mut self, until: usize) -> Result<(), TrainError> {
+        self.begin_target();
+        self.target_phase(until.min(self.cfg.target_steps), &mut |_, _| {})
+    }
+
+    /// Saves everything [`Trainer::restore`] needs to continue exactly where this trainer
+    /// is: networks, optimiser, replay, random generator, counters and the episodes in
+    /// progress (as their initial states and joint actions), into the directory `dir`.
+    pub fn snapshot(&self, dir: &Path) -> anyhow::Result<()> {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.display()))?;
+        self.learner.snapshot(dir)?;
+        let state = TrainerState {
+            steps: self.steps,
+            updates: self.updates,
+            pending: self.pending,
+            target_started: self.target_started,
+            method: self.method,
+            rng: (
+                self.rng.get_seed(),
+                self.rng.get_stream(),
+                self.rng.get_word_pos(),
+            ),
+            replay: self.replay.clone(),
+            slots: self.slots.as_ref().map(|slots| {
+                slots
+                    .iter()
+                    .map(|s| SlotState {
+                        initial: s.initial.clone(),
+                        joint: s.joint.clone(),
+                        demo: s.demo,
+                    })
+                    .collect()
+            }),
+            diagnostics: self.diagnostics,
+            episodes: self.episodes.clone(),
+        };
+        let bytes = postcard::to_stdvec(&state)?;
+        let packed = zstd::encode_all(bytes.as_slice(), 3)?;
+        crate::fsio::write_atomic(&dir.join(STATE_FILE), &packed)?;
+        Ok(())
+    }
+
+    /// Continues from the snapshot in `dir` written by [`Trainer::snapshot`] of a trainer
+    /// made with the same settings, method, task and seed.
+    pub fn restore(&mut self, dir: &Path) -> anyhow::Result<()> {
+        let file = dir.join(STATE_FILE);
+        let bad = |e: &dyn std::fmt::Display| {
+            anyhow::anyhow!("{}: not a training snapshot: {e}", file.display())
+        };
+        let packed = std::fs::read(&file).map_err(|e| bad(&e))?;
+        let bytes = zstd::decode_all(packed.as_slice()).map_err(|e| bad(&e))?;
+        let state: TrainerState = postcard::from_bytes(&bytes).map_err(|e| bad(&e))?;
+        self.learner.restore(&self.network, dir)?;
+        if state.target_started {
+            self.learner
+                .set_lr(self.cfg.finetune_lr.unwrap_or(self.cfg.lr));
+            self.later_demos.clear();
+        }
+        self.steps = state.steps;
+        self.updates = state.updates;
+        self.pending = state.pending;
+        self.target_started = state.target_started;
+        self.method = state.method;
+        let (seed, stream, word) = state.rng;
+        self.rng = ChaCha8Rng::from_seed(seed);
+        self.rng.set_stream(stream);
+        self.rng.set_word_pos(word);
+        self.replay = state.replay;
+        self.diagnostics = state.diagnostics;
+        self.episodes = state.episodes;
+        self.slots = state
+            .slots
+            .map(|slots| slots.into_iter().map(|s| self.replayed_slot(s)).collect());
+        Ok(())
+    }
+
+    /// A slot whose environment has replayed the snapshot's episode in progress.
+    fn replayed_slot(&self, state: SlotState) -> Slot<E> {
+        let mut slot = self.empty_slot();
+        slot.demo = state.demo;
+        slot.env.reset(&state.initial);
+        slot.initial = state.initial;
+        self.record_state(&mut slot);
+        let na = self.spec.n_agents;
+        let mut rewards = vec![0.0f32; na];
+        for actions in state.joint.chunks_exact(na) {
+            self.play(&mut slot, actions, &mut rewards);
+        }
+        slot
+    }
+
+    /// Switches to target training once: the fine-tuning weight and learning rate, and
+    /// the target-training demonstrations into replay.
+    fn begin_target(&mut self) {
+        if std::mem::replace(&mut self.target_started, true) {
+            return;
+        }
+        self.method.weights = self.method.weights.finetuning();
+        self.learner
+            .set_lr(self.cfg.finetune_lr.unwrap_or(self.cfg.lr));
+        for ep in std::mem::take(&mut self.later_demos) {
+            self.replay.add_demo(ep);
         }
     }
 
@@ -238,15 +445,15 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
     ) -> Result<TrainOutcome, TrainError> {
         let start = Instant::now();
         let (mut checkpoints, mut curve) = (Vec::new(), Vec::new());
-        if self.task.demos.is_some() {
+        if self.task.demos.is_some() && self.method.demos {
             for _ in 0..self.cfg.pretrain_updates {
                 self.update("pre-training")?;
             }
         }
         let mut evaluation = |t: &mut Self, is_checkpoint: bool| {
             let t0 = Instant::now();
-            let idx = t.task.eval_indices();
-            let m = evaluate(t.learner.networks(), &mut t.task, &idx, t.steps);
+            let mut m = t.evaluate_now();
+            m.diagnostics = std::mem::take(&mut t.diagnostics).summary();
             t.timings.eval += t0.elapsed().as_secs_f64();
             if is_checkpoint {
                 on_checkpoint(&m, t.learner.networks());
@@ -256,7 +463,8 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
         };
         evaluation(self, true);
         let target_start = Instant::now();
-        self.target_phase(&mut evaluation)?;
+        self.begin_target();
+        self.target_phase(self.cfg.target_steps, &mut evaluation)?;
         let target_s = target_start.elapsed().as_secs_f64();
         self.timings.total = start.elapsed().as_secs_f64();
         Ok(TrainOutcome {
@@ -275,7 +483,7 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
         let progress = (self.steps as f64 / self.cfg.target_steps.max(1) as f64).min(1.0);
         let beta = self.replay_cfg.beta0 + (1.0 - self.replay_cfg.beta0) * progress;
         let batch = self.replay.sample(&mut self.rng, beta);
-        let (_, mean_td) = self
+        let out = self
             .learner
             .update(&batch, &self.method, self.cfg.gamma)
             .map_err(|source| TrainError {
@@ -283,7 +491,8 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
                 step: self.steps,
                 source,
             })?;
-        self.replay.update_priorities(&batch.leaves, &mean_td);
+        self.diagnostics.add(&out.diagnostics);
+        self.replay.update_priorities(&batch.leaves, &out.abs_td);
         self.updates += 1;
         if self.updates.is_multiple_of(self.cfg.target_update.max(1)) {
             self.learner.sync_target();
@@ -311,6 +520,8 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
             None => slot.env.sample_initial(&mut self.rng),
         };
         slot.env.reset(&init);
+        slot.initial = init;
+        slot.joint.clear();
         slot.inputs.clear();
         slot.actions.clear();
         slot.rewards.clear();
@@ -342,23 +553,41 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
         let t0 = Instant::now();
         let k = self.task.learners.len();
         let len = slot.actions.len() / k;
-        let targets = match (self.method.supervision, self.task.demos, slot.demo) {
-            (Supervision::None, _, _) | (_, None, _) | (_, _, None) => vec![NO_TARGET; len * k],
-            (_, Some(d), Some(i)) => {
+        let w = &self.method.weights;
+        let labelled =
+            self.method.supervision != Supervision::None && w.rows == SupervisedRows::All;
+        let targets = match (labelled, self.task.demos, slot.demo) {
+            (false, _, _) | (_, None, _) | (_, _, None) => vec![NO_TARGET; len * k],
+            (true, Some(d), Some(i)) => {
                 let (demo_actions, demo_positions) =
                     demo_reference(&d.episodes[i], &self.spec, &self.task.learners);
                 match self.method.target {
                     ActionTarget::SameTime => same_time_targets(len, &demo_actions, k),
-                    ActionTarget::Adapted => adapted_targets(
-                        &slot.positions,
-                        &demo_positions,
-                        k * self.spec.pos_dim,
-                        &demo_actions,
-                        k,
-                    ),
+                    ActionTarget::Adapted => {
+                        let mut t = adapted_targets(
+                            &slot.positions,
+                            &demo_positions,
+                            k * self.spec.pos_dim,
+                            &demo_actions,
+                            k,
+                        );
+                        if w.coverage == Coverage::DemoLength {
+                            let end = demo_actions.len().min(t.len());
+                            t[end..].fill(NO_TARGET);
+                        }
+                        t
+                    }
                 }
             }
         };
+        let e = &mut self.episodes;
+        e.episodes += 1;
+        e.successes += usize::from(slot.env.success());
+        e.steps += len;
+        e.returns.resize(k, 0.0);
+        for (li, r) in slot.rewards.iter().enumerate() {
+            e.returns[li % k] += f64::from(*r);
+        }
         self.timings.align += t0.elapsed().as_secs_f64();
         self.replay.push(StoredEpisode {
             len,
@@ -377,19 +606,26 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
         });
     }
 
+    /// A slot with nothing recorded, its environment a clone of the task's.
+    fn empty_slot(&self) -> Slot<E> {
+        Slot {
+            env: self.task.env.clone(),
+            demo: None,
+            initial: Vec::new(),
+            joint: Vec::new(),
+            inputs: Vec::new(),
+            actions: Vec::new(),
+            rewards: Vec::new(),
+            positions: Vec::new(),
+            masks: Vec::new(),
+            last: vec![None; self.spec.n_agents],
+        }
+    }
+
     /// Fresh episode slots, one per parallel environment, each reset.
     fn new_slots(&mut self) -> Vec<Slot<E>> {
         let mut slots: Vec<Slot<E>> = (0..self.cfg.parallel_envs.max(1))
-            .map(|_| Slot {
-                env: self.task.env.clone(),
-                demo: None,
-                inputs: Vec::new(),
-                actions: Vec::new(),
-                rewards: Vec::new(),
-                positions: Vec::new(),
-                masks: Vec::new(),
-                last: vec![None; self.spec.n_agents],
-            })
+            .map(|_| self.empty_slot())
             .collect();
         for slot in &mut slots {
             self.reset_slot(slot);
@@ -441,6 +677,21 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
         self.timings.env += t1.elapsed().as_secs_f64();
     }
 
+    /// Steps `slot` by the joint action `actions` and records the step.
+    fn play(&self, slot: &mut Slot<E>, actions: &[usize], rewards: &mut [f32]) -> Status {
+        let status = slot.env.step(actions, rewards);
+        slot.joint.extend_from_slice(actions);
+        for (i, &a) in actions.iter().enumerate() {
+            slot.last[i] = Some(a);
+        }
+        for &i in &self.task.learners {
+            slot.actions.push(actions[i] as u8);
+            slot.rewards.push(rewards[i]);
+        }
+        self.record_state(slot);
+        status
+    }
+
     /// Steps the first `active` slots with their joint actions, records each step, and
     /// stores and restarts every episode that ends.
     fn step_slots(&mut self, slots: &mut [Slot<E>], joint: &[usize], active: usize) {
@@ -448,16 +699,7 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
         let na = self.spec.n_agents;
         let mut rewards = vec![0.0f32; na];
         for (si, slot) in slots.iter_mut().enumerate().take(active) {
-            let actions = &joint[si * na..(si + 1) * na];
-            let status = slot.env.step(actions, &mut rewards);
-            for i in 0..na {
-                slot.last[i] = Some(actions[i]);
-            }
-            for &i in &self.task.learners {
-                slot.actions.push(actions[i] as u8);
-                slot.rewards.push(rewards[i]);
-            }
-            self.record_state(slot);
+            let status = self.play(slot, &joint[si * na..(si + 1) * na], &mut rewards);
             self.steps += 1;
             if status.is_done() {
                 self.finish_episode(slot, status == Status::Terminal);
@@ -467,24 +709,28 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
         self.timings.env += t0.elapsed().as_secs_f64();
     }
 
-    /// Target training: `parallel_envs` episodes at a time, epsilon-greedy learners, the
-    /// fixed policy for the others; an update every `update_every` steps; evaluations on
-    /// the schedule of `eval_every` (checkpoints) and `curve_every`.
+    /// Target training up to `until` steps: `parallel_envs` episodes at a time,
+    /// epsilon-greedy learners, the fixed policy for the others; an update every
+    /// `update_every` steps; evaluations on the schedule of `eval_every` (checkpoints) and
+    /// `curve_every`.
     fn target_phase(
         &mut self,
+        until: usize,
         evaluation: &mut dyn FnMut(&mut Self, bool),
     ) -> Result<(), TrainError> {
-        let mut slots = self.new_slots();
+        let mut slots = match self.slots.take() {
+            Some(slots) => slots,
+            None => self.new_slots(),
+        };
         let mut joint = vec![0usize; slots.len() * self.spec.n_agents];
         let every = self.cfg.update_every.max(1);
-        let mut pending = 0usize;
-        let mut schedule = Schedule::new(&self.cfg);
-        while self.steps < self.cfg.target_steps {
+        let mut schedule = Schedule::new(&self.cfg, self.steps);
+        while self.steps < until {
             // Step only as many episodes as land exactly on the next evaluation.
-            let active = slots.len().min(schedule.boundary() - self.steps);
+            let active = slots.len().min(schedule.boundary().min(until) - self.steps);
             self.choose_actions(&slots, &mut joint);
             self.step_slots(&mut slots, &joint, active);
-            pending += active;
+            self.pending += active;
             if let Some((every, f)) = self.progress.as_mut() {
                 let (now, before) = (self.steps, self.steps - active);
                 if now / *every > before / *every || now == self.cfg.target_steps {
@@ -492,17 +738,24 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E> {
                 }
             }
             // Without demonstrations the buffer fills only as episodes end: updates wait.
-            while pending >= every && self.replay.transitions() > 0 {
-                pending -= every;
-                self.update("target training")?;
+            while self.pending >= every && self.replay.transitions() > 0 {
+                self.pending -= every;
+                if let Err(e) = self.update("target training") {
+                    self.slots = Some(slots);
+                    return Err(e);
+                }
             }
             if let Some(is_checkpoint) = schedule.due(self.steps) {
                 evaluation(self, is_checkpoint);
             }
         }
+        self.slots = Some(slots);
         Ok(())
     }
 }
+
+/// The file of a snapshot's trainer state (replay, generator, counters, episodes).
+const STATE_FILE: &str = "trainer.postcard.zst";
 
 /// When target training evaluates: checkpoints every `eval_every` steps and at the end,
 /// learning-curve points every `curve_every` (0: none besides checkpoints).
@@ -515,13 +768,15 @@ struct Schedule {
 }
 
 impl Schedule {
-    fn new(cfg: &TrainConfig) -> Self {
+    /// The schedule of `cfg` from step `from` on (its next evaluations lie past `from`).
+    fn new(cfg: &TrainConfig, from: usize) -> Self {
+        let next = |every: usize| (from / every + 1) * every;
         Self {
             eval_every: cfg.eval_every.max(1),
             curve_every: cfg.curve_every,
             end: cfg.target_steps,
-            next_eval: cfg.eval_every.max(1),
-            next_curve: cfg.curve_every.max(1),
+            next_eval: next(cfg.eval_every.max(1)),
+            next_curve: next(cfg.curve_every.max(1)),
         }
     }
 

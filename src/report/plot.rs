@@ -40,8 +40,9 @@ fn agent_colour(i: usize) -> RGBColor {
 }
 
 /// Method colours in the paper's method order, the same in every figure.
-const METHOD_COLOURS: [RGBColor; 5] = [
+const METHOD_COLOURS: [RGBColor; 6] = [
     RGBColor(127, 127, 127),
+    RGBColor(140, 86, 75),
     RGBColor(44, 160, 44),
     RGBColor(148, 103, 189),
     RGBColor(31, 119, 180),

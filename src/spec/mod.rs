@@ -118,7 +118,7 @@ impl Default for Spec {
         Self {
             name: "experiment".into(),
             extends: None,
-            methods: MethodName::ALL
+            methods: MethodName::PAPER
                 .iter()
                 .map(|m| m.as_str().to_string())
                 .collect(),

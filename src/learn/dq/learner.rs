@@ -2,15 +2,18 @@
 //! optimiser and the update that applies a method's losses.
 
 use super::losses::{
-    action_supervision_loss, double_dqn_target, l2_loss, margin_loss, td_loss, total_loss,
+    action_supervision_loss, double_dqn_target, l2_loss, margin_loss, mean_abs_loss, td_loss,
+    total_loss,
 };
-use super::method::{Method, Supervision};
+use super::method::{L2Form, Method, Supervision};
 use super::qnet::{QNet, QNetConfig};
 use crate::learn::replay::{Batch, NO_TARGET};
 use burn::module::{Module, ParamId};
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer, OptimizerRecord};
 use burn::tensor::{Device, Int, Tensor, TensorData};
-use rand::Rng;
+use rand::{Rng, SeedableRng};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
 
 /// Each agent's gradient is rescaled to at most this L2 norm before the Adam step.
 pub const MAX_GRAD_NORM: f32 = 10.0;
@@ -38,6 +41,107 @@ pub struct UpdateStats {
     pub sup: f32,
     /// L2 term.
     pub l2: f32,
+}
+
+/// Counts behind the training diagnostics, summed over updates and agents: how far the
+/// TD targets leave the reward range, how decided the Q-values are, and how often the
+/// supervised labels agree with the greedy action.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct DiagnosticCounts {
+    /// Updates counted.
+    pub updates: u64,
+    /// Transition rows (per agent).
+    pub transitions: u64,
+    /// Transition rows whose TD target `y` lies outside `[-1, 1]`.
+    pub td_outside: u64,
+    /// Sum over transition rows of the best minus the second-best online Q-value.
+    pub gap_sum: f64,
+    /// Transition rows with a supervised label.
+    pub labelled: u64,
+    /// Labelled rows whose greedy action is the label.
+    pub agree: u64,
+}
+
+/// What [`DiagnosticCounts`] say, as shares and means (logged with every learning-curve
+/// point for the updates since the previous one).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Diagnostics {
+    /// Updates these numbers cover.
+    pub updates: u64,
+    /// Share of the TD targets outside `[-1, 1]` (the range of a chase return).
+    pub td_outside: f64,
+    /// Mean best-to-second Q-value gap.
+    pub q_gap: f64,
+    /// Share of labelled rows whose greedy action is the label; `None` without labels.
+    pub label_agreement: Option<f64>,
+}
+
+impl DiagnosticCounts {
+    /// Adds `other`'s counts.
+    pub fn add(&mut self, other: &DiagnosticCounts) {
+        self.updates += other.updates;
+        self.transitions += other.transitions;
+        self.td_outside += other.td_outside;
+        self.gap_sum += other.gap_sum;
+        self.labelled += other.labelled;
+        self.agree += other.agree;
+    }
+
+    /// The shares and means, or `None` before any update.
+    pub fn summary(&self) -> Option<Diagnostics> {
+        (self.updates > 0).then(|| {
+            let n = self.transitions.max(1) as f64;
+            Diagnostics {
+                updates: self.updates,
+                td_outside: self.td_outside as f64 / n,
+                q_gap: self.gap_sum / n,
+                label_agreement: (self.labelled > 0)
+                    .then(|| self.agree as f64 / self.labelled as f64),
+            }
+        })
+    }
+}
+
+/// The diagnostic counts of one update: `q` (`k x m x a`, row-major) and `y` (`k x m`)
+/// on the host, the batch's weights and labels.
+fn count_diagnostics(q: &[f32], y: &[f32], batch: &Batch, a: usize) -> DiagnosticCounts {
+    let m = batch.rows();
+    let mut c = DiagnosticCounts {
+        updates: 1,
+        ..DiagnosticCounts::default()
+    };
+    for (agent, targets) in batch.targets.iter().enumerate() {
+        for row in (0..m).filter(|&r| batch.weights[r] > 0.0) {
+            let qs = &q[(agent * m + row) * a..(agent * m + row + 1) * a];
+            let (mut best, mut second, mut greedy) = (f32::NEG_INFINITY, f32::NEG_INFINITY, 0);
+            for (i, &v) in qs.iter().enumerate() {
+                if v > best {
+                    (second, best, greedy) = (best, v, i);
+                } else if v > second {
+                    second = v;
+                }
+            }
+            c.transitions += 1;
+            c.td_outside += u64::from(y[agent * m + row].abs() > 1.0);
+            c.gap_sum += f64::from(best - second);
+            if targets[row] != NO_TARGET {
+                c.labelled += 1;
+                c.agree += u64::from(usize::from(targets[row]) == greedy);
+            }
+        }
+    }
+    c
+}
+
+/// What one update returns: each agent's loss terms, per row the agents' mean absolute
+/// TD error (for priorities; 0 on rows without a transition), and the diagnostic counts.
+pub struct UpdateOutcome {
+    /// Loss terms per agent.
+    pub stats: Vec<UpdateStats>,
+    /// Mean absolute TD error per row.
+    pub abs_td: Vec<f32>,
+    /// Diagnostic counts of this update.
+    pub diagnostics: DiagnosticCounts,
 }
 
 /// The learning agents of one job, updated together.
@@ -88,6 +192,70 @@ impl Learner {
         }
     }
 
+    /// Sets the Adam learning rate of the next updates (the optimiser's moments are kept).
+    pub fn set_lr(&mut self, lr: f64) {
+        self.lr = lr;
+    }
+
+    /// Saves what continues training exactly: the online and target networks, the
+    /// optimiser's state and the update counter, as files in `dir` (see
+    /// [`Learner::restore`]). The networks keep their parameter ids, which key the
+    /// optimiser's state.
+    pub fn snapshot(&self, dir: &Path) -> anyhow::Result<()> {
+        let err = |what: &str, e: &dyn std::fmt::Debug| {
+            anyhow::anyhow!("saving {} in {}: {e:?}", what, dir.display())
+        };
+        self.online
+            .clone()
+            .save_file(dir.join("online.bpk"))
+            .map_err(|e| err("online.bpk", &e))?;
+        self.target
+            .clone()
+            .save_file(dir.join("target.bpk"))
+            .map_err(|e| err("target.bpk", &e))?;
+        self.optim
+            .to_record()
+            .save(dir.join("optimizer.bpk"))
+            .map_err(|e| err("optimizer.bpk", &e))?;
+        crate::fsio::write_atomic(
+            &dir.join("learner.json"),
+            self.updates.to_string().as_bytes(),
+        )?;
+        Ok(())
+    }
+
+    /// Loads what [`Learner::snapshot`] saved in `dir` into this learner (built with the
+    /// same shapes).
+    pub fn restore(&mut self, cfg: &QNetConfig, dir: &Path) -> anyhow::Result<()> {
+        let file = |name: &str| dir.join(name);
+        let bad = |name: &str, e: &dyn std::fmt::Debug| {
+            anyhow::anyhow!("{}: cannot load: {e:?}", file(name).display())
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+        let (k, d, a) = (self.agents, self.input_dim, self.n_actions);
+        let ad = self.device.clone().autodiff();
+        self.online = cfg
+            .init(k, d, a, &mut rng, &ad)
+            .try_load_file(file("online.bpk"))
+            .map_err(|e| bad("online.bpk", &e))?;
+        self.target = cfg
+            .load(&file("target.bpk"), k, d, a)
+            .map_err(|e| anyhow::anyhow!(e))?;
+        self.acting = self.online.valid();
+        let record =
+            OptimizerRecord::load(file("optimizer.bpk")).map_err(|e| bad("optimizer.bpk", &e))?;
+        self.optim = AdamConfig::new().init().load_record(record);
+        let text = std::fs::read_to_string(file("learner.json"))
+            .map_err(|e| anyhow::anyhow!("{}: {e}", file("learner.json").display()))?;
+        self.updates = text.trim().parse().map_err(|_| {
+            anyhow::anyhow!(
+                "{}: expected an update count, found {text:?}",
+                file("learner.json").display()
+            )
+        })?;
+        Ok(())
+    }
+
     /// Copies the online networks into the target networks (hard update).
     pub fn sync_target(&mut self) {
         self.target = self.acting.clone();
@@ -100,15 +268,13 @@ impl Learner {
 
     /// One gradient step of `method`'s losses for every agent on `batch` (row layout, see
     /// [`Batch`]). Agents share no parameters, so one backward pass of the summed losses
-    /// gives every agent the gradient of its own loss. Returns each agent's loss terms
-    /// and, per row, the agents' mean absolute TD error (for priorities; 0 on rows
-    /// without a transition).
+    /// gives every agent the gradient of its own loss.
     pub fn update(
         &mut self,
         batch: &Batch,
         method: &Method,
         gamma: f32,
-    ) -> Result<(Vec<UpdateStats>, Vec<f32>), NumericError> {
+    ) -> Result<UpdateOutcome, NumericError> {
         let (k, m, d, a) = (self.agents, batch.rows(), self.input_dim, self.n_actions);
         let ad = self.device.clone().autodiff();
         // Host vectors to `[K, m]` tensors: per agent, or one shared row for every agent.
@@ -141,6 +307,13 @@ impl Learner {
             gamma,
             disallowed,
         );
+        let host = |t: Tensor<3>| t.into_data().try_into_vec::<f32>().expect("f32");
+        let diagnostics = count_diagnostics(
+            &host(q.clone().detach()),
+            &host(y.clone().unsqueeze_dim(2)),
+            batch,
+            a,
+        );
         let n = batch.transitions as f32;
         let (td, td_err) = td_loss(
             q.clone(),
@@ -166,7 +339,10 @@ impl Learner {
                 })
             }
         };
-        let l2 = method.l2.then(|| l2_loss(self.online.layer_params()));
+        let l2 = method.l2.then(|| match method.weights.l2_form {
+            L2Form::SumSquares => l2_loss(self.online.layer_params()),
+            L2Form::MeanAbs => mean_abs_loss(self.online.layer_params()),
+        });
         self.updates += 1;
         let stats = self.check_finite(&td, sup.as_ref(), l2.as_ref())?;
 
@@ -181,7 +357,11 @@ impl Learner {
             .into_data()
             .try_into_vec::<f32>()
             .expect("f32");
-        Ok((stats, abs_td))
+        Ok(UpdateOutcome {
+            stats,
+            abs_td,
+            diagnostics,
+        })
     }
 
     /// Each agent's loss terms, or the first one that is not finite.

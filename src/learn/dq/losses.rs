@@ -110,9 +110,31 @@ pub fn l2_loss(layers: Vec<(Tensor<3>, Tensor<3>)>) -> Tensor<1> {
         .expect("a network has a layer")
 }
 
+/// Eq. 7's regulariser as the authors' code computes it: per agent, the mean absolute
+/// value of every weight and bias (layers given as for [`l2_loss`]).
+pub fn mean_abs_loss(layers: Vec<(Tensor<3>, Tensor<3>)>) -> Tensor<1> {
+    let count: usize = layers
+        .iter()
+        .map(|(w, b)| {
+            let (wd, bd) = (w.dims(), b.dims());
+            wd[1] * wd[2] + bd[1] * bd[2]
+        })
+        .sum();
+    let per_agent = |t: Tensor<3>| {
+        let k = t.dims()[0];
+        t.abs().sum_dim(2).sum_dim(1).reshape([k])
+    };
+    let sum = layers
+        .into_iter()
+        .map(|(w, b)| per_agent(w) + per_agent(b))
+        .reduce(|a, b| a + b)
+        .expect("a network has a layer");
+    sum / count.max(1) as f32
+}
+
 /// Eq. 7: `J = lambda_td J_DQ + lambda_sup J_sup + lambda_l2 J_L2`, where `J_sup` is the
-/// margin (Eq. 3) or the action-supervision (Eq. 4/6) loss and `J_L2` the sum of squared
-/// network parameters, per agent.
+/// margin (Eq. 3) or the action-supervision (Eq. 4/6) loss and `J_L2` the regulariser
+/// ([`l2_loss`] or [`mean_abs_loss`]), per agent.
 pub fn total_loss(
     td: Tensor<1>,
     sup: Option<Tensor<1>>,
@@ -232,12 +254,22 @@ mod tests {
     }
 
     #[test]
+    fn mean_abs_is_the_mean_absolute_parameter_per_agent() {
+        // Agent 0: |1| + |-2| + |3| over 3 values; agent 1: |-6| + 0 + 0.
+        let w = q3(&[1., -2., -6., 0.], 2, 2);
+        let b = q3(&[3., 0.], 2, 1);
+        let got = vals(mean_abs_loss(vec![(w, b)]));
+        close(got[0], 2.0);
+        close(got[1], 2.0);
+    }
+
+    #[test]
     fn total_loss_weights_each_term() {
         let w = crate::learn::dq::method::LossWeights {
             td: 1.0,
             sup: 0.5,
             l2: 0.1,
-            margin: 0.8,
+            ..Default::default()
         };
         let j = total_loss(t1(&[1.]), Some(t1(&[2.])), Some(t1(&[3.])), &w);
         close(vals(j)[0], 2.3);

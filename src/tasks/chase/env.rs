@@ -90,6 +90,34 @@ pub struct ChaseConfig {
     pub arena: f64,
     /// Initial positions are uniform in `[-init_range, init_range]^2`.
     pub init_range: f64,
+    /// The observation layout (written only when not ours, so that earlier datasets'
+    /// environment descriptions stay as they were).
+    #[serde(default, skip_serializing_if = "Observation::is_ours")]
+    pub observation: Observation,
+    /// A capture on the step an agent leaves the arena cancels the exit penalties (the
+    /// reference environment's rule); `false`: both count.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub capture_wins: bool,
+}
+
+/// Which observation the agents get.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Observation {
+    /// Ours (module docs): vectors rotated into the frame towards the agent's target, the
+    /// absolute own velocity at values 2-3.
+    #[default]
+    Ours,
+    /// The reference environment's: vectors rotated by the angle of the agent's own
+    /// absolute position, and the rotated own velocity at values 2-3 as well as 4-5.
+    Reference,
+}
+
+impl Observation {
+    /// Whether this is [`Observation::Ours`].
+    pub fn is_ours(&self) -> bool {
+        *self == Observation::Ours
+    }
 }
 
 impl Default for ChaseConfig {
@@ -104,6 +132,8 @@ impl Default for ChaseConfig {
             capture_distance: 0.1,
             arena: 1.0,
             init_range: 0.5,
+            observation: Observation::Ours,
+            capture_wins: false,
         }
     }
 }
@@ -214,7 +244,9 @@ impl ChaseState {
         }
         for i in 0..N_AGENTS {
             if self.pos[i][0].abs() > cfg.arena || self.pos[i][1].abs() > cfg.arena {
-                rewards[i] -= 1.0;
+                if !(cfg.capture_wins && self.captured) {
+                    rewards[i] -= 1.0;
+                }
                 self.out = true;
             }
         }
@@ -239,9 +271,20 @@ impl ChaseState {
         }
     }
 
-    /// Writes agent `i`'s 18-value observation (layout in the module docs).
-    pub fn observe(&self, i: usize, out: &mut [f32]) {
-        let [fx, fy] = self.frame(i);
+    /// Writes agent `i`'s 18-value observation of kind `kind` (layout in the module docs).
+    pub fn observe(&self, kind: Observation, i: usize, out: &mut [f32]) {
+        let [fx, fy] = match kind {
+            Observation::Ours => self.frame(i),
+            Observation::Reference => {
+                let [x, y] = self.pos[i];
+                let norm = (x * x + y * y).sqrt();
+                if norm > 0.0 {
+                    [x / norm, y / norm]
+                } else {
+                    [1.0, 0.0]
+                }
+            }
+        };
         let rot = |v: [f64; 2]| [v[0] * fx + v[1] * fy, fx * v[1] - fy * v[0]];
         let (first, second) = match i {
             0 => (1, PREY),
@@ -254,8 +297,12 @@ impl ChaseState {
         let own = self.pos[i];
         let mut vals = [0.0f64; OBS_DIM];
         vals[0..2].copy_from_slice(&own);
-        vals[2..4].copy_from_slice(&self.vel[i]);
-        vals[4..6].copy_from_slice(&rot(self.vel[i]));
+        let own_vel = rot(self.vel[i]);
+        match kind {
+            Observation::Ours => vals[2..4].copy_from_slice(&self.vel[i]),
+            Observation::Reference => vals[2..4].copy_from_slice(&own_vel),
+        }
+        vals[4..6].copy_from_slice(&own_vel);
         for (slot, j) in [first, second].into_iter().enumerate() {
             let base = 6 + 6 * slot;
             let p = self.pos[j];
@@ -350,7 +397,7 @@ impl MultiAgentEnv for Chase {
     }
 
     fn observe(&self, agent: usize, out: &mut [f32]) {
-        self.state.observe(agent, out);
+        self.state.observe(self.cfg.observation, agent, out);
     }
 
     fn positions(&self, out: &mut [f64]) {
@@ -413,7 +460,11 @@ impl ChaseBatch {
             .zip(out.chunks_exact_mut(N_AGENTS * OBS_DIM))
         {
             for i in 0..N_AGENTS {
-                s.observe(i, &mut o[i * OBS_DIM..(i + 1) * OBS_DIM]);
+                s.observe(
+                    self.cfg.observation,
+                    i,
+                    &mut o[i * OBS_DIM..(i + 1) * OBS_DIM],
+                );
             }
         }
     }
@@ -482,12 +533,53 @@ mod tests {
     fn observation_puts_the_target_on_the_frame_axis() {
         let s = ChaseState::at_rest(&[0.0, 0.0, 0.5, 0.5, 0.0, 0.4]);
         let mut o = [0.0f32; OBS_DIM];
-        s.observe(0, &mut o);
+        s.observe(Observation::Ours, 0, &mut o);
         // Predator 0: second other agent is the prey, 0.4 straight ahead in the frame.
         assert!((o[14] - 0.4).abs() < 1e-6 && o[15].abs() < 1e-6);
-        s.observe(PREY, &mut o);
+        s.observe(Observation::Ours, PREY, &mut o);
         // The prey's first other agent is its nearest predator (predator 0).
         assert_eq!(&o[6..8], &[0.0, 0.0]);
+    }
+
+    #[test]
+    fn reference_observation_rotates_by_the_own_position_angle() {
+        // Predator 0 at (0, 0.5): its position angle is 90 degrees, so a velocity along +y
+        // reads as +x, twice (values 2-3 and 4-5); the prey 0.4 above it reads as +x too.
+        let mut s = ChaseState::at_rest(&[0.0, 0.5, -0.5, 0.0, 0.0, 0.9]);
+        s.vel[0] = [0.0, 0.2];
+        let mut o = [0.0f32; OBS_DIM];
+        s.observe(Observation::Reference, 0, &mut o);
+        for v in [&o[2..4], &o[4..6]] {
+            assert!((v[0] - 0.2).abs() < 1e-6 && v[1].abs() < 1e-6, "{o:?}");
+        }
+        assert!((o[14] - 0.4).abs() < 1e-6 && o[15].abs() < 1e-6, "{o:?}");
+        s.observe(Observation::Ours, 0, &mut o);
+        assert_eq!(
+            &o[2..4],
+            &[0.0, 0.2],
+            "ours keeps the absolute own velocity"
+        );
+    }
+
+    #[test]
+    fn a_capture_can_cancel_the_exit_penalty() {
+        // The prey leaves the arena on the step predator 0 catches it.
+        let at = [0.0, 0.97, 0.9, 0.9, 0.0, 0.999];
+        let mut r = [0.0; 3];
+        let mut s = ChaseState::at_rest(&at);
+        s.vel[PREY] = [0.0, 0.5];
+        s.vel[0] = [0.0, 0.5];
+        let mut both = s;
+        assert!(both.step(&ChaseConfig::default(), [IDLE; 3], &mut r));
+        assert!(both.captured && both.out);
+        let ours = r;
+        let cfg = ChaseConfig {
+            capture_wins: true,
+            ..ChaseConfig::default()
+        };
+        assert!(s.step(&cfg, [IDLE; 3], &mut r));
+        assert_eq!(r[PREY], -1.0, "capture only");
+        assert!(ours[PREY] < r[PREY], "ours adds the exit: {ours:?}");
     }
 
     #[test]

@@ -1,22 +1,24 @@
 //! Chase-and-escape 2vs1 (paper Section 5.1): the environment ([`env`]), the scripted
-//! expert ([`expert`]), the learned DQN expert ([`learned`]), the `[task.chase]` spec
-//! table and the task's entry in the registry ([`ChaseTask`]).
+//! expert ([`expert`]), the learned DQN expert ([`learned`]) and its long training
+//! ([`training`]), the `[task.chase]` spec table and the task's entry in the registry
+//! ([`ChaseTask`]).
 
 pub mod env;
 pub mod expert;
 pub mod learned;
+pub mod training;
 
 use super::def::{given_demonstrations, DemoSpec, TaskDef, TaskInfo};
 use crate::demo::record::{record, SplitSizes};
 use crate::demo::{format, Dataset};
 use crate::env::Policy;
 use crate::learn::task::{Score, Task};
-use crate::learn::train::TrainOutcome;
-use env::{Chase, ChaseConfig};
+use env::{Chase, ChaseConfig, Observation};
 use expert::ScriptedChase;
-use learned::{train_chase_expert, LearnedChase};
+use learned::LearnedChase;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use training::{expert_file, expert_key, experts_dir, train_chase_expert, ExpertReport};
 
 /// The expert that records chase demonstrations.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -42,6 +44,12 @@ pub struct ChaseSpec {
     pub expert: ExpertKind,
     /// Training steps of the DQN expert.
     pub expert_steps: usize,
+    /// The agents' observation: ours (relative frame towards the target) or the
+    /// reference environment's (frame of the agent's own position angle).
+    pub observation: Observation,
+    /// Whether a capture on the step an agent leaves the arena cancels the exit
+    /// penalties (the reference environment's rule); ours adds both.
+    pub capture_wins: bool,
 }
 
 impl Default for ChaseSpec {
@@ -52,6 +60,8 @@ impl Default for ChaseSpec {
             max_steps: 300,
             expert: ExpertKind::Scripted,
             expert_steps: 1_000_000,
+            observation: Observation::default(),
+            capture_wins: false,
         }
     }
 }
@@ -78,11 +88,14 @@ impl ChaseSpec {
         bad
     }
 
-    /// The environment at mobility `ratio` with this spec's time limit.
-    fn env(&self, ratio: f64) -> ChaseConfig {
+    /// The environment at mobility `ratio` with this spec's time limit, observation and
+    /// capture rule.
+    pub fn env(&self, ratio: f64) -> ChaseConfig {
         ChaseConfig {
             ratio,
             max_steps: self.max_steps,
+            observation: self.observation,
+            capture_wins: self.capture_wins,
             ..ChaseConfig::default()
         }
     }
@@ -119,24 +132,81 @@ impl ChaseTask {
     fn demo_key(&self, demos: &DemoSpec) -> String {
         let s = &self.spec;
         let dqn = s.expert == ExpertKind::Dqn;
-        let key = serde_json::json!({
+        let mut key = serde_json::json!({
             "task": "chase_2vs1", "ratio": s.source_ratio, "max_steps": s.max_steps,
             "expert": s.expert, "episodes": demos.episodes, "seed": demos.seed,
             "expert_steps": dqn.then_some(s.expert_steps),
             "numerics": dqn.then_some(crate::learn::NUMERICS_VERSION),
             "format": format::FORMAT_VERSION,
         });
+        // Keys added later enter only when set, so earlier caches keep their names.
+        if s.observation != Observation::default() {
+            key["observation"] = serde_json::json!(s.observation);
+        }
+        if s.capture_wins {
+            key["capture_wins"] = serde_json::json!(true);
+        }
         blake3::hash(key.to_string().as_bytes()).to_hex()[..16].to_string()
     }
 }
 
-/// Demonstrations just recorded, with the DQN expert that acted (and how its training
-/// went) when there is one.
+/// Demonstrations just recorded, with the DQN expert that acted when there is one (and
+/// how its training went, when it was trained here rather than found in
+/// [`experts_dir`]).
 pub struct Recorded {
     /// The dataset.
     pub data: Dataset,
     /// The learned expert, to save beside the dataset.
-    pub expert: Option<(LearnedChase, TrainOutcome)>,
+    pub expert: Option<(LearnedChase, Option<ExpertReport>)>,
+}
+
+/// The DQN expert of `spec` with demonstration seed `seed`: the committed one in
+/// [`experts_dir`] when its key matches, else trained now (without snapshots).
+pub fn dqn_expert(
+    spec: &ChaseSpec,
+    seed: u64,
+    note: &mut dyn FnMut(&str),
+) -> anyhow::Result<(LearnedChase, Option<ExpertReport>)> {
+    let cfg = spec.env(spec.source_ratio);
+    let file = expert_file(&experts_dir(), &expert_key(&cfg, spec.expert_steps, seed));
+    if file.exists() {
+        note(&format!(
+            "using the committed DQN expert {}",
+            file.display()
+        ));
+        let report = std::fs::read_to_string(file.with_extension("json"))
+            .ok()
+            .and_then(|text| serde_json::from_str(&text).ok());
+        return Ok((LearnedChase::load_file(&file)?, report));
+    }
+    note(&format!(
+        "no committed DQN expert {}: training one for {} steps",
+        file.display(),
+        spec.expert_steps
+    ));
+    let (expert, report) = train_chase_expert(cfg, spec.expert_steps, seed, None, note)?;
+    Ok((expert, Some(report)))
+}
+
+/// The file beside a dataset `path` that describes its DQN expert (`x.dqd` ->
+/// `x.expert.json`).
+pub fn expert_report_file(path: &Path) -> PathBuf {
+    LearnedChase::file(path).with_extension("json")
+}
+
+/// Saves the DQN expert beside the dataset `path`, with its report when known.
+pub fn save_expert(
+    path: &Path,
+    expert: &LearnedChase,
+    report: Option<&ExpertReport>,
+) -> anyhow::Result<()> {
+    expert.save(path)?;
+    if let Some(r) = report {
+        let file = expert_report_file(path);
+        crate::fsio::write_atomic(&file, serde_json::to_string_pretty(r)?.as_bytes())
+            .map_err(|e| anyhow::anyhow!("writing {}: {e}", file.display()))?;
+    }
+    Ok(())
 }
 
 /// Records `episodes` chase demonstrations in the environment of mobility `ratio` (time
@@ -162,7 +232,7 @@ pub fn record_demos(
             (data.map_err(bad_count)?, None)
         }
         ExpertKind::Dqn => {
-            let (mut expert, outcome) = train_chase_expert(cfg, spec.expert_steps, seed, note)?;
+            let (mut expert, outcome) = dqn_expert(spec, seed, note)?;
             note(&format!(
                 "recording {episodes} episodes with the trained expert"
             ));
@@ -212,8 +282,8 @@ impl TaskDef for ChaseTask {
         ));
         let t = std::time::Instant::now();
         let recorded = record_demos(s, demos.episodes, demos.seed, note)?;
-        if let Some((expert, _)) = &recorded.expert {
-            expert.save(&path)?;
+        if let Some((expert, report)) = &recorded.expert {
+            save_expert(&path, expert, report.as_ref())?;
         }
         format::save(&recorded.data, &path)?;
         note(&format!(
