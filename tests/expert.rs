@@ -90,3 +90,76 @@ fn the_expert_key_follows_every_setting() {
         assert_ne!(k, other);
     }
 }
+
+#[test]
+fn an_installed_expert_is_used_for_matching_settings_and_described_by_demos_info() {
+    let dir = tempfile::tempdir().unwrap();
+    let bin = env!("CARGO_BIN_EXE_dqaas");
+    let run = |args: &[&str]| {
+        let out = std::process::Command::new(bin)
+            .args(args)
+            .env("DQAAS_DATA", dir.path().join("data"))
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        (
+            String::from_utf8(out.stdout).unwrap(),
+            String::from_utf8(out.stderr).unwrap(),
+        )
+    };
+    let (trained, _) = run(&[
+        "expert",
+        "chase",
+        "--steps",
+        "1600",
+        "--out",
+        "exp",
+        "--log-every",
+        "800",
+        "--snapshot-every",
+        "800",
+    ]);
+    assert!(trained.contains("installed"), "{trained}");
+    assert!(dir.path().join("exp/curve.png").exists());
+    let (_, heard) = run(&[
+        "demos",
+        "chase",
+        "--expert",
+        "dqn",
+        "--expert-steps",
+        "1600",
+        "--episodes",
+        "20",
+        "--out",
+        "demos",
+    ]);
+    assert!(heard.contains("using the committed DQN expert"), "{heard}");
+    let (info, _) = run(&["demos", "info", "demos/demos.dqd"]);
+    assert!(
+        info.contains("capture rate") && info.contains("mean length"),
+        "{info}"
+    );
+    assert!(
+        info.contains("DQN expert") && info.contains("1600 training steps"),
+        "{info}"
+    );
+    // Another budget is another expert: trained, not looked up.
+    let (_, heard) = run(&[
+        "demos",
+        "chase",
+        "--expert",
+        "dqn",
+        "--expert-steps",
+        "800",
+        "--episodes",
+        "20",
+        "--out",
+        "other",
+    ]);
+    assert!(heard.contains("no committed DQN expert"), "{heard}");
+}

@@ -350,6 +350,12 @@ fn ad_hoc_results_are_ignored_by_git_and_committed_ones_are_not() {
     assert_eq!(ignored("results/my_ablation/table.md"), Some(0));
     assert_eq!(ignored("results/chase_2vs1/table.md"), Some(1));
     assert_eq!(ignored("results/ablation_mobility/summary.json"), Some(1));
+    assert_eq!(ignored("results/expert_chase/curve.csv"), Some(1));
+    assert_eq!(
+        ignored("results/expert_chase/snapshot-1000000/online.bpk"),
+        Some(0)
+    );
+    assert_eq!(ignored("results/expert_chase/snapshot.json"), Some(0));
 }
 
 /// The x coordinate of the SVG text element whose content is `label`.

@@ -173,6 +173,7 @@ impl Settings {
         for (k, v) in [
             ("loss.td", l.td),
             ("loss.sup", l.sup),
+            ("loss.finetune_sup", l.finetune_sup.unwrap_or(0.0)),
             ("loss.l2", l.l2),
             ("loss.margin", l.margin),
         ] {
@@ -228,6 +229,14 @@ impl Settings {
             positive,
             tr.lr.to_string(),
         );
+        if let Some(lr) = tr.finetune_lr {
+            need(
+                lr > 0.0 && lr.is_finite(),
+                "train.finetune_lr",
+                positive,
+                lr.to_string(),
+            );
+        }
         for (k, v) in [
             ("train.eval_every", tr.eval_every),
             ("train.update_every", tr.update_every),

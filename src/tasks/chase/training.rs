@@ -321,6 +321,17 @@ fn write_curve(dir: &Path, curve: &[CurvePoint]) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// `1.5M`, `200k` or `800`.
+fn steps_label(x: f64) -> String {
+    if x >= 1e6 {
+        format!("{}M", x / 1e6)
+    } else if x >= 1e3 {
+        format!("{}k", x / 1e3)
+    } else {
+        format!("{x}")
+    }
+}
+
 /// Draws the learning curve: capture rate, mean episode length and both sides' returns
 /// against training steps.
 pub fn plot_curve(file: &Path, curve: &[CurvePoint]) -> anyhow::Result<()> {
@@ -364,6 +375,8 @@ pub fn plot_curve(file: &Path, curve: &[CurvePoint]) -> anyhow::Result<()> {
             .configure_mesh()
             .x_desc("training steps")
             .axis_desc_style(("sans-serif", 14))
+            .x_labels(6)
+            .x_label_formatter(&|x| steps_label(*x))
             .draw()
             .map_err(err)?;
         for (label, colour, f) in lines {
