@@ -375,3 +375,47 @@ fn supervision_keys_change_which_rows_are_labelled() {
     assert_ne!(all.diagnostics, demos_only.diagnostics);
     assert_ne!(all.diagnostics, short.diagnostics);
 }
+
+#[test]
+fn fine_tuning_takes_its_own_learning_rate_and_weight() {
+    let data = scripted_demos(60, 4);
+    let drift = |finetune_lr: Option<f64>| {
+        let cfg = learner(TrainConfig {
+            pretrain_updates: 30,
+            target_steps: 400,
+            eval_every: 400,
+            finetune_lr,
+            ..TrainConfig::default()
+        });
+        let weights = LossWeights {
+            sup: 50.0,
+            finetune_sup: Some(10.0),
+            ..LossWeights::default()
+        };
+        let mut t = Trainer::new(
+            cfg,
+            Method::new(MethodName::Dqas, weights),
+            chase_task(&data),
+            1,
+        );
+        let mut q = Vec::new();
+        t.run(&mut |_, nets| q.push(nets.q_values(&vec![0.1; 2 * 31])))
+            .unwrap();
+        q[0].iter()
+            .zip(&q[1])
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f32, f32::max)
+    };
+    assert!(
+        drift(Some(1e-12)) < 1e-6,
+        "a tiny fine-tuning rate freezes the networks"
+    );
+    assert!(drift(None) > 1e-3, "the pre-training rate goes on");
+    let w = LossWeights {
+        sup: 50.0,
+        finetune_sup: Some(10.0),
+        ..LossWeights::default()
+    };
+    assert_eq!(w.finetuning().sup, 10.0);
+    assert_eq!(LossWeights::default().finetuning(), LossWeights::default());
+}
