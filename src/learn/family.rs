@@ -6,10 +6,23 @@
 //! when it updates.
 
 use super::acting::QValues;
-use super::dq::learner::NumericError;
-use super::dq::method::{ActionTarget, Supervision};
+use super::dq::learner::{Diagnostics, NumericError};
+use super::dq::method::{ActionTarget, Coverage, SupervisedRows, Supervision};
 use super::replay::StoredEpisode;
 use rand_chacha::ChaCha8Rng;
+
+/// Which expert actions the loop attaches to a finished episode.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Labelling {
+    /// The method's supervised term (none: no labels).
+    pub supervision: Supervision,
+    /// Same-time or DTW-adapted action targets.
+    pub target: ActionTarget,
+    /// Whether RL episodes get labels at all ([`SupervisedRows::All`]).
+    pub rows: SupervisedRows,
+    /// How far adapted labels reach into an RL episode.
+    pub coverage: Coverage,
+}
 
 /// A learner family as the training loop sees it.
 pub trait Family {
@@ -24,9 +37,23 @@ pub trait Family {
     /// mixer conditions on it); the loop records it only then.
     fn centralised(&self) -> bool;
 
-    /// The method's supervised term and its action target: which expert actions the
-    /// loop attaches to every finished episode.
-    fn supervision(&self) -> (Supervision, ActionTarget);
+    /// Which expert actions the loop attaches to every finished episode.
+    fn labelling(&self) -> Labelling;
+
+    /// Whether the method learns from the demonstrations (pre-training and replay); the
+    /// paper's DQN does not.
+    fn uses_demos(&self) -> bool {
+        true
+    }
+
+    /// Called once when target training starts (fine-tuning settings, demonstrations
+    /// that join replay only then).
+    fn begin_target(&mut self) {}
+
+    /// The training diagnostics since the last call, if the family keeps any.
+    fn take_diagnostics(&mut self) -> Option<Diagnostics> {
+        None
+    }
 
     /// One pre-training update on the demonstrations.
     fn pretrain(&mut self, rng: &mut ChaCha8Rng) -> Result<(), NumericError>;

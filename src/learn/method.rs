@@ -1,5 +1,5 @@
 //! Every method of every learner family by its name in specs and tables: the DQN
-//! family's five and CDS's five. A name serialises as the plain string (`"DQAAS"`,
+//! family's six (the paper's five and `DQN+TD`) and CDS's five. A name serialises as the plain string (`"DQAAS"`,
 //! `"CDS+AAS"`), so job ids of the DQN family are what they were before CDS existed.
 
 use super::cds::method::CdsMethodName;
@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum MethodName {
-    /// DQN, DQfD, DQfAD, DQAS, DQAAS.
+    /// DQN, DQN+TD, DQfD, DQfAD, DQAS, DQAAS.
     Dq(DqMethodName),
     /// CDS, CDS+fD, CDS+fAD, CDS+AS, CDS+AAS.
     Cds(CdsMethodName),
@@ -18,8 +18,9 @@ pub enum MethodName {
 
 impl MethodName {
     /// All methods in table order.
-    pub const ALL: [MethodName; 10] = [
+    pub const ALL: [MethodName; 11] = [
         Self::Dq(DqMethodName::Dqn),
+        Self::Dq(DqMethodName::DqnTd),
         Self::Dq(DqMethodName::Dqfd),
         Self::Dq(DqMethodName::Dqfad),
         Self::Dq(DqMethodName::Dqas),
@@ -42,6 +43,14 @@ impl MethodName {
     /// Parses a name as written in specs (case-sensitive, as in the paper).
     pub fn parse(s: &str) -> Option<Self> {
         Self::ALL.into_iter().find(|m| m.as_str() == s)
+    }
+
+    /// The version of the numbers of this method's family.
+    pub fn numerics(self) -> u32 {
+        match self {
+            Self::Dq(_) => super::dq::NUMERICS_VERSION,
+            Self::Cds(_) => super::NUMERICS_VERSION,
+        }
     }
 
     /// Every name, comma-separated, for messages.

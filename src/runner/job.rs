@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 #[serde(deny_unknown_fields)]
 pub struct JobConfig {
     /// Stable id: a hash of the experiment, method, seed index, base seed, sweep point,
-    /// settings and [`crate::learn::NUMERICS_VERSION`].
+    /// settings and the numerics version of its family ([`MethodName::numerics`]).
     pub id: String,
     /// Experiment name.
     pub experiment: String,
@@ -52,7 +52,7 @@ impl JobConfig {
         let content = serde_json::json!({
             "experiment": experiment, "method": method, "seed_index": seed_index,
             "base_seed": base_seed, "point": point, "settings": settings,
-            "numerics": crate::learn::NUMERICS_VERSION,
+            "numerics": method.numerics(),
         });
         let hash = blake3::hash(content.to_string().as_bytes());
         let id = hash.to_hex()[..16].to_string();

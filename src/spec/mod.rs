@@ -127,7 +127,7 @@ impl Default for Spec {
         Self {
             name: "experiment".into(),
             extends: None,
-            methods: DqMethodName::ALL
+            methods: DqMethodName::PAPER
                 .iter()
                 .map(|m| m.as_str().to_string())
                 .collect(),
@@ -184,6 +184,7 @@ impl Settings {
         for (k, v) in [
             ("loss.td", l.td),
             ("loss.sup", l.sup),
+            ("loss.finetune_sup", l.finetune_sup.unwrap_or(0.0)),
             ("loss.l2", l.l2),
             ("loss.margin", l.margin),
         ] {
@@ -239,6 +240,14 @@ impl Settings {
             positive,
             tr.lr.to_string(),
         );
+        if let Some(lr) = tr.finetune_lr {
+            need(
+                lr > 0.0 && lr.is_finite(),
+                "train.finetune_lr",
+                positive,
+                lr.to_string(),
+            );
+        }
         for (k, v) in [
             ("train.eval_every", tr.eval_every),
             ("train.update_every", tr.update_every),

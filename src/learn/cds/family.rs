@@ -12,8 +12,8 @@ use super::config::CdsConfig;
 use super::learner::{CdsLearner, CdsNets};
 use super::method::CdsMethod;
 use crate::learn::dq::learner::NumericError;
-use crate::learn::dq::method::{ActionTarget, Supervision};
-use crate::learn::family::Family;
+use crate::learn::dq::method::{Coverage, SupervisedRows};
+use crate::learn::family::{Family, Labelling};
 use crate::learn::replay::{EpisodeReplay, StoredEpisode};
 use rand_chacha::ChaCha8Rng;
 
@@ -102,8 +102,13 @@ impl Family for CdsFamily {
         true
     }
 
-    fn supervision(&self) -> (Supervision, ActionTarget) {
-        (self.method.supervision, self.method.target)
+    fn labelling(&self) -> Labelling {
+        Labelling {
+            supervision: self.method.supervision,
+            target: self.method.target,
+            rows: SupervisedRows::All,
+            coverage: Coverage::Clamp,
+        }
     }
 
     fn pretrain(&mut self, rng: &mut ChaCha8Rng) -> Result<(), NumericError> {

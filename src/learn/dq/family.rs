@@ -2,12 +2,14 @@
 //! episodes) and its schedule, an update every `update_every` target steps and a target
 //! copy every `target_update` updates, counted over both phases.
 
-use super::learner::{Learner, NumericError};
-use super::method::{ActionTarget, Method, Supervision};
-use super::qnet::QNet;
-use crate::learn::family::Family;
+use super::learner::{DiagnosticCounts, Diagnostics, Learner, NumericError};
+use super::method::Method;
+use super::qnet::{QNet, QNetConfig};
+use crate::learn::family::{Family, Labelling};
 use crate::learn::replay::{Replay, ReplayConfig, StoredEpisode};
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
 
 /// The DQN family's schedule.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -18,6 +20,8 @@ pub struct DqSchedule {
     pub update_every: usize,
     /// Updates between hard copies of the online into the target network.
     pub target_update: usize,
+    /// Adam learning rate of target training (`None`: the pre-training one).
+    pub finetune_lr: Option<f64>,
 }
 
 /// The DQN family's learning agents with their replay (see the module docs).
@@ -30,17 +34,34 @@ pub struct DqFamily {
     updates: usize,
     /// Target steps not yet paid for by an update.
     pending: usize,
+    /// The target-training demonstrations still to enter replay (at target training).
+    later_demos: Vec<StoredEpisode>,
+    diagnostics: DiagnosticCounts,
+    network: QNetConfig,
+}
+
+/// The family's state besides the networks and the optimiser, in a snapshot.
+#[derive(Serialize, Deserialize)]
+pub struct DqState {
+    updates: usize,
+    pending: usize,
+    method: Method,
+    replay: Replay,
+    diagnostics: DiagnosticCounts,
 }
 
 impl DqFamily {
-    /// The family around a fresh `learner` and `replay` (holding the demonstrations).
+    /// The family around a fresh `learner` (of networks `network`) and `replay` (holding
+    /// the demonstrations of pre-training), with `later_demos` to add when target
+    /// training starts.
     pub fn new(
         learner: Learner,
-        replay: Replay,
-        replay_cfg: ReplayConfig,
+        network: QNetConfig,
+        replay: (Replay, ReplayConfig, Vec<StoredEpisode>),
         method: Method,
         schedule: DqSchedule,
     ) -> Self {
+        let (replay, replay_cfg, later_demos) = replay;
         Self {
             learner,
             replay,
@@ -49,7 +70,40 @@ impl DqFamily {
             schedule,
             updates: 0,
             pending: 0,
+            later_demos,
+            diagnostics: DiagnosticCounts::default(),
+            network,
         }
+    }
+
+    /// Saves the networks and the optimiser into `dir` and returns the rest of the state.
+    pub fn snapshot(&self, dir: &Path) -> anyhow::Result<DqState> {
+        self.learner.snapshot(dir)?;
+        Ok(DqState {
+            updates: self.updates,
+            pending: self.pending,
+            method: self.method,
+            replay: self.replay.clone(),
+            diagnostics: self.diagnostics,
+        })
+    }
+
+    /// Continues from a [`DqFamily::snapshot`] (`dir` and its state), target training
+    /// begun or not.
+    pub fn restore(&mut self, dir: &Path, state: DqState, target_started: bool) -> anyhow::Result<()> {
+        self.learner.restore(&self.network, dir)?;
+        if target_started {
+            if let Some(lr) = self.schedule.finetune_lr {
+                self.learner.set_lr(lr);
+            }
+            self.later_demos.clear();
+        }
+        self.updates = state.updates;
+        self.pending = state.pending;
+        self.method = state.method;
+        self.replay = state.replay;
+        self.diagnostics = state.diagnostics;
+        Ok(())
     }
 
     /// One update of every agent on one sampled batch; priorities follow the agents'
@@ -57,10 +111,11 @@ impl DqFamily {
     fn update(&mut self, rng: &mut ChaCha8Rng, progress: f64) -> Result<(), NumericError> {
         let beta = self.replay_cfg.beta0 + (1.0 - self.replay_cfg.beta0) * progress;
         let batch = self.replay.sample(rng, beta);
-        let (_, mean_td) = self
+        let out = self
             .learner
             .update(&batch, &self.method, self.schedule.gamma)?;
-        self.replay.update_priorities(&batch.leaves, &mean_td);
+        self.diagnostics.add(&out.diagnostics);
+        self.replay.update_priorities(&batch.leaves, &out.abs_td);
         self.updates += 1;
         if self
             .updates
@@ -83,8 +138,31 @@ impl Family for DqFamily {
         false
     }
 
-    fn supervision(&self) -> (Supervision, ActionTarget) {
-        (self.method.supervision, self.method.target)
+    fn labelling(&self) -> Labelling {
+        Labelling {
+            supervision: self.method.supervision,
+            target: self.method.target,
+            rows: self.method.weights.rows,
+            coverage: self.method.weights.coverage,
+        }
+    }
+
+    fn uses_demos(&self) -> bool {
+        self.method.demos
+    }
+
+    fn begin_target(&mut self) {
+        self.method.weights = self.method.weights.finetuning();
+        if let Some(lr) = self.schedule.finetune_lr {
+            self.learner.set_lr(lr);
+        }
+        for ep in std::mem::take(&mut self.later_demos) {
+            self.replay.add_demo(ep);
+        }
+    }
+
+    fn take_diagnostics(&mut self) -> Option<Diagnostics> {
+        std::mem::take(&mut self.diagnostics).summary()
     }
 
     fn pretrain(&mut self, rng: &mut ChaCha8Rng) -> Result<(), NumericError> {

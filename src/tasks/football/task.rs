@@ -160,7 +160,7 @@ impl FootballTask {
     fn defenders_file(&self, path: &Path) -> PathBuf {
         let key = serde_json::json!({
             "env": self.spec.env, "defenders": self.spec.defenders,
-            "numerics": crate::learn::NUMERICS_VERSION,
+            "numerics": crate::learn::dq::NUMERICS_VERSION,
         });
         let hash = blake3::hash(key.to_string().as_bytes()).to_hex();
         path.with_extension(format!("defenders-{}.bpk", &hash[..12]))
