@@ -430,11 +430,12 @@ fn the_readme_command_table_matches_the_help() {
     for row in table.lines().filter(|l| l.starts_with("| `dqaas ")) {
         let usage = row.split('`').nth(1).unwrap();
         let words: Vec<&str> = usage.split_whitespace().collect();
-        // `dqaas demos chase ...` and `dqaas football frames ...` document sub-subcommands.
+        // `dqaas demos chase ...`, `dqaas expert chase ...` and `dqaas football frames ...`
+        // document sub-subcommands.
         let command: Vec<&str> = words[1..]
             .iter()
             .take_while(|w| w.chars().all(|c| c.is_ascii_lowercase()))
-            .take(if matches!(words[1], "demos" | "football") {
+            .take(if matches!(words[1], "demos" | "expert" | "football") {
                 2
             } else {
                 1

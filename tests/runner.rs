@@ -310,11 +310,12 @@ fn a_failing_job_is_recorded_and_the_others_go_on() {
         .filter(|j: &serde_json::Value| j["status"] == "failed")
         .collect();
     assert_eq!(failed.len(), 2);
+    // DQN has no pre-training (no demonstrations): it fails at its first updates.
     assert!(
         failed[0]["error"]
             .as_str()
             .unwrap()
-            .contains("pre-training"),
+            .contains("target training"),
         "{}",
         failed[0]["error"]
     );

@@ -4,9 +4,7 @@
 
 use super::{CliError, CliResult};
 use dqaas::tasks::chase::env::Observation;
-use dqaas::tasks::chase::training::{
-    expert_file, experts_dir, train_chase_expert, ExpertOutput, EXPERT_PARALLEL_ENVS,
-};
+use dqaas::tasks::chase::training::{expert_file, experts_dir, train_chase_expert, ExpertOutput};
 use dqaas::tasks::chase::ChaseSpec;
 use std::path::PathBuf;
 
@@ -72,19 +70,6 @@ pub fn run(cmd: Command) -> CliResult {
             args.ratio
         )));
     }
-    let n = EXPERT_PARALLEL_ENVS;
-    if args.log_every == 0 || !args.log_every.is_multiple_of(n) {
-        return Err(CliError::Input(format!(
-            "--log-every: expected a positive multiple of {n}, found {}",
-            args.log_every
-        )));
-    }
-    if args.snapshot_every == 0 || !args.snapshot_every.is_multiple_of(args.log_every) {
-        return Err(CliError::Input(format!(
-            "--snapshot-every: expected a positive multiple of --log-every ({}), found {}",
-            args.log_every, args.snapshot_every
-        )));
-    }
     if args.max_steps == 0 {
         return Err(CliError::Input(
             "--max-steps: expected at least 1, found 0".into(),
@@ -105,6 +90,7 @@ pub fn run(cmd: Command) -> CliResult {
         log_every: args.log_every,
         snapshot_every: args.snapshot_every,
     };
+    out.check().map_err(CliError::Input)?;
     std::fs::create_dir_all(&out.dir).map_err(|e| {
         CliError::Input(format!(
             "--out {}: cannot create it: {e}",

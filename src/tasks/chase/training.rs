@@ -82,6 +82,27 @@ pub struct ExpertOutput {
     pub snapshot_every: usize,
 }
 
+impl ExpertOutput {
+    /// Whether curve points and snapshots fall where they change no number: an error
+    /// naming the flag (`--log-every`, `--snapshot-every`) and what it expects.
+    pub fn check(&self) -> Result<(), String> {
+        let n = EXPERT_PARALLEL_ENVS;
+        if self.log_every == 0 || !self.log_every.is_multiple_of(n) {
+            return Err(format!(
+                "--log-every: expected a positive multiple of {n} (episodes played at once), found {}",
+                self.log_every
+            ));
+        }
+        if self.snapshot_every == 0 || !self.snapshot_every.is_multiple_of(self.log_every) {
+            return Err(format!(
+                "--snapshot-every: expected a positive multiple of --log-every ({}), found {}",
+                self.log_every, self.snapshot_every
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// What a finished expert training reports.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ExpertReport {
@@ -158,7 +179,7 @@ pub fn train_chase_expert(
     let mut trainer = Trainer::new(config, method, task, seed);
     let mut curve = Vec::new();
     if let Some(o) = out {
-        check_output(o)?;
+        o.check().map_err(|e| anyhow::anyhow!(e))?;
         if let Some(p) = read_pointer(&o.dir)? {
             if p.key == key {
                 let snap = o.dir.join(&p.dir);
@@ -230,24 +251,6 @@ pub fn train_chase_expert(
         plot_curve(&o.dir.join("curve.png"), &report.curve)?;
     }
     Ok((LearnedChase::new(trainer.networks().clone()), report))
-}
-
-fn check_output(o: &ExpertOutput) -> anyhow::Result<()> {
-    let n = EXPERT_PARALLEL_ENVS;
-    if o.log_every == 0 || !o.log_every.is_multiple_of(n) {
-        anyhow::bail!(
-            "log_every: expected a positive multiple of {n} (episodes played at once), found {}",
-            o.log_every
-        );
-    }
-    if o.snapshot_every == 0 || !o.snapshot_every.is_multiple_of(o.log_every) {
-        anyhow::bail!(
-            "snapshot_every: expected a positive multiple of log_every ({}), found {}",
-            o.log_every,
-            o.snapshot_every
-        );
-    }
-    Ok(())
 }
 
 fn curve_point(step: usize, s: crate::learn::train::EpisodeStats) -> CurvePoint {
