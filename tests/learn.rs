@@ -322,11 +322,11 @@ fn the_papers_dqn_starts_untrained_and_dqn_td_pretrains() {
             .unwrap();
         (q, out)
     };
-    let (dqn, dqn_out) = first_q(MethodName::Dqn);
-    let (dqn_td, _) = first_q(MethodName::DqnTd);
+    let (dqn, dqn_out) = first_q(DqMethodName::Dqn);
+    let (dqn_td, _) = first_q(DqMethodName::DqnTd);
     // The untrained network of seed 2 (no update before the first checkpoint).
     let untrained = {
-        let method = Method::new(MethodName::Dqn, LossWeights::default());
+        let method = Method::new(DqMethodName::Dqn, LossWeights::default());
         let t = Trainer::new(cfg.clone(), method, chase_task(&data), 2);
         t.networks().q_values(&vec![0.1; 2 * 31])
     };
@@ -357,7 +357,7 @@ fn supervision_keys_change_which_rows_are_labelled() {
         ..TrainConfig::default()
     });
     let agreement = |weights: LossWeights| {
-        let method = Method::new(MethodName::Dqaas, weights);
+        let method = Method::new(DqMethodName::Dqaas, weights);
         let mut t = Trainer::new(cfg.clone(), method, chase_task(&data), 5);
         let out = t.run(&mut |_, _| {}).unwrap();
         let pre = out.checkpoints[0].diagnostics.unwrap();
@@ -397,7 +397,7 @@ fn fine_tuning_takes_its_own_learning_rate_and_weight() {
         };
         let mut t = Trainer::new(
             cfg,
-            Method::new(MethodName::Dqas, weights),
+            Method::new(DqMethodName::Dqas, weights),
             chase_task(&data),
             1,
         );

@@ -9,7 +9,8 @@ use super::sequences::Rules;
 use crate::demo::{format, Dataset};
 use crate::env::{Nobody, Policy};
 use crate::learn::acting::{greedy_by_episode, inputs_by_agent, masks_by_agent};
-use crate::learn::dq::method::{DqMethodName, LossWeights, Method};
+use crate::learn::dq::method::{DqMethodName, L2Form, LossWeights, Method};
+use crate::learn::replay::{ReplayConfig, TargetDemos};
 use crate::learn::dq::qnet::{QNet, QNetConfig};
 use crate::learn::task::{Score, Task};
 use crate::learn::train::{LearnerConfig, TrainConfig, Trainer};
@@ -185,8 +186,14 @@ impl FootballTask {
             curve_every: 0,
             ..TrainConfig::default()
         };
+        // The recipe the defenders were first trained with: the textbook L2 and every
+        // demonstration in replay from the start (the paper gives no recipe for them).
         let config = LearnerConfig {
             train,
+            replay: ReplayConfig {
+                target_demos: TargetDemos::FromStart,
+                ..ReplayConfig::default()
+            },
             ..LearnerConfig::default()
         };
         let task = Task {
@@ -197,7 +204,11 @@ impl FootballTask {
             eval_initials: Vec::new(),
             score: Score::TeamReturn,
         };
-        let method = Method::new(DqMethodName::Dqaas, LossWeights::default());
+        let weights = LossWeights {
+            l2_form: L2Form::SumSquares,
+            ..LossWeights::default()
+        };
+        let method = Method::new(DqMethodName::Dqaas, weights);
         note(&format!(
             "training the football defenders: all {n} players with DQAAS, {} pre-training updates and {} steps",
             d.pretrain_updates, d.target_steps
