@@ -11,8 +11,8 @@ use super::cds::config::CdsConfig;
 use super::cds::family::CdsFamily;
 use super::cds::learner::CdsLearner;
 use super::cds::method::CdsMethod;
-use super::dq::family::{DqFamily, DqSchedule};
 use super::dq::family::DqState;
+use super::dq::family::{DqFamily, DqSchedule};
 use super::dq::learner::{Learner, NumericError};
 use super::dq::method::{ActionTarget, Coverage, Method, SupervisedRows, Supervision};
 use super::dq::qnet::QNetConfig;
@@ -366,7 +366,8 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E, DqFamily> {
         let packed = std::fs::read(&file).map_err(|e| bad(&e))?;
         let bytes = zstd::decode_all(packed.as_slice()).map_err(|e| bad(&e))?;
         let state: TrainerState = postcard::from_bytes(&bytes).map_err(|e| bad(&e))?;
-        self.family.restore(dir, state.family, state.target_started)?;
+        self.family
+            .restore(dir, state.family, state.target_started)?;
         self.steps = state.steps;
         self.updates = state.updates;
         self.target_started = state.target_started;

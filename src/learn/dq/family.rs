@@ -90,7 +90,12 @@ impl DqFamily {
 
     /// Continues from a [`DqFamily::snapshot`] (`dir` and its state), target training
     /// begun or not.
-    pub fn restore(&mut self, dir: &Path, state: DqState, target_started: bool) -> anyhow::Result<()> {
+    pub fn restore(
+        &mut self,
+        dir: &Path,
+        state: DqState,
+        target_started: bool,
+    ) -> anyhow::Result<()> {
         self.learner.restore(&self.network, dir)?;
         if target_started {
             if let Some(lr) = self.schedule.finetune_lr {

@@ -168,6 +168,21 @@ impl QNet {
         self.fc1.weight.dims()[1]
     }
 
+    /// The same networks with their parameter ids numbered in layer order (burn draws
+    /// ids at random, and saves them), so that saving equal weights writes equal bytes.
+    pub fn with_stable_ids(self) -> Self {
+        let renumber = |l: StackedLinear, i: u64| StackedLinear {
+            weight: Param::initialized(ParamId::from(2 * i), l.weight.val()),
+            bias: Param::initialized(ParamId::from(2 * i + 1), l.bias.val()),
+        };
+        QNet {
+            fc1: renumber(self.fc1, 0),
+            fc2: renumber(self.fc2, 1),
+            heads: renumber(self.heads, 2),
+            out: renumber(self.out, 3),
+        }
+    }
+
     fn layers(&self) -> [&StackedLinear; 4] {
         [&self.fc1, &self.fc2, &self.heads, &self.out]
     }

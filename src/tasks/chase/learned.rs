@@ -38,13 +38,15 @@ impl LearnedChase {
         self.save_file(&Self::file(path))
     }
 
-    /// Saves the networks as the burnpack file `file`.
+    /// Saves the networks as the burnpack file `file` (the same bytes for the same
+    /// weights: [`QNet::with_stable_ids`]).
     pub fn save_file(&self, file: &Path) -> anyhow::Result<()> {
         if let Some(dir) = file.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir)?;
         }
         self.nets
             .clone()
+            .with_stable_ids()
             .save_file(file)
             .map_err(|e| anyhow::anyhow!("saving {}: {e:?}", file.display()))
     }
