@@ -13,7 +13,7 @@ use super::cds::learner::CdsLearner;
 use super::cds::method::CdsMethod;
 use super::dq::family::DqState;
 use super::dq::family::{DqFamily, DqSchedule};
-use super::dq::learner::{Learner, NumericError};
+use super::dq::learner::{DiagnosticCounts, Learner, NumericError};
 use super::dq::method::{ActionTarget, Coverage, Method, SupervisedRows, Supervision};
 use super::dq::qnet::QNetConfig;
 use super::eval::{evaluate, EvalMetrics};
@@ -194,17 +194,21 @@ struct SlotState {
 }
 
 /// A DQN-family trainer's state besides the networks and the optimiser (see
-/// [`Trainer::snapshot`]).
+/// [`Trainer::snapshot`]), the family's parts in between the loop's (the layout of the
+/// format's first version).
 #[derive(Serialize, Deserialize)]
 struct TrainerState {
     steps: usize,
     updates: usize,
+    pending: usize,
     target_started: bool,
+    method: Method,
     /// `(seed, stream, word position)` of the trainer's ChaCha8 generator.
     rng: ([u8; 32], u64, u128),
+    replay: Replay,
     slots: Option<Vec<SlotState>>,
+    diagnostics: DiagnosticCounts,
     episodes: EpisodeStats,
-    family: DqState,
 }
 
 /// The file of a snapshot's trainer state (replay, generator, counters, episodes).
@@ -328,15 +332,19 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E, DqFamily> {
     pub fn snapshot(&self, dir: &Path) -> anyhow::Result<()> {
         std::fs::create_dir_all(dir)
             .map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.display()))?;
+        let family = self.family.snapshot(dir)?;
         let state = TrainerState {
             steps: self.steps,
             updates: self.updates,
+            pending: family.pending,
             target_started: self.target_started,
+            method: family.method,
             rng: (
                 self.rng.get_seed(),
                 self.rng.get_stream(),
                 self.rng.get_word_pos(),
             ),
+            replay: family.replay,
             slots: self.slots.as_ref().map(|slots| {
                 slots
                     .iter()
@@ -347,8 +355,8 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E, DqFamily> {
                     })
                     .collect()
             }),
+            diagnostics: family.diagnostics,
             episodes: self.episodes.clone(),
-            family: self.family.snapshot(dir)?,
         };
         let bytes = postcard::to_stdvec(&state)?;
         let packed = zstd::encode_all(bytes.as_slice(), 3)?;
@@ -366,8 +374,14 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E, DqFamily> {
         let packed = std::fs::read(&file).map_err(|e| bad(&e))?;
         let bytes = zstd::decode_all(packed.as_slice()).map_err(|e| bad(&e))?;
         let state: TrainerState = postcard::from_bytes(&bytes).map_err(|e| bad(&e))?;
-        self.family
-            .restore(dir, state.family, state.target_started)?;
+        let family = DqState {
+            updates: state.updates,
+            pending: state.pending,
+            method: state.method,
+            replay: state.replay,
+            diagnostics: state.diagnostics,
+        };
+        self.family.restore(dir, family, state.target_started)?;
         self.steps = state.steps;
         self.updates = state.updates;
         self.target_started = state.target_started;

@@ -8,7 +8,6 @@ use super::qnet::{QNet, QNetConfig};
 use crate::learn::family::{Family, Labelling};
 use crate::learn::replay::{Replay, ReplayConfig, StoredEpisode};
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// The DQN family's schedule.
@@ -40,14 +39,19 @@ pub struct DqFamily {
     network: QNetConfig,
 }
 
-/// The family's state besides the networks and the optimiser, in a snapshot.
-#[derive(Serialize, Deserialize)]
+/// The family's state besides the networks and the optimiser, in a snapshot (laid out
+/// by [`crate::learn::train`]'s snapshot, so that one file format holds both).
 pub struct DqState {
-    updates: usize,
-    pending: usize,
-    method: Method,
-    replay: Replay,
-    diagnostics: DiagnosticCounts,
+    /// Updates so far (both phases).
+    pub updates: usize,
+    /// Target steps not yet paid for by an update.
+    pub pending: usize,
+    /// The method (its weights switched to fine-tuning once target training started).
+    pub method: Method,
+    /// The replay buffer.
+    pub replay: Replay,
+    /// Diagnostic counts since the last evaluation.
+    pub diagnostics: DiagnosticCounts,
 }
 
 impl DqFamily {
