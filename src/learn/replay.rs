@@ -37,9 +37,7 @@ pub struct ReplayConfig {
     pub eps_agent: f64,
     /// Transitions by priority, or whole episodes.
     pub sampling: Sampling,
-    /// When the demonstrations of the target-training initial states enter the buffer
-    /// (left out of job ids when `from_start`, the behaviour from before the key).
-    #[serde(skip_serializing_if = "TargetDemos::is_from_start")]
+    /// When the demonstrations of the target-training initial states enter the buffer.
     pub target_demos: TargetDemos,
 }
 
@@ -56,12 +54,6 @@ pub enum TargetDemos {
     FromStart,
     /// Never: they only serve as references for the RL episodes' action targets.
     Never,
-}
-
-impl TargetDemos {
-    fn is_from_start(&self) -> bool {
-        *self == Self::FromStart
-    }
 }
 
 impl Default for ReplayConfig {

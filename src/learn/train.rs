@@ -38,7 +38,6 @@ pub struct TrainConfig {
     /// Adam learning rate (pre-training, and target training unless `finetune_lr` is set).
     pub lr: f64,
     /// Adam learning rate of target training (fine-tuning); `None`: `lr`. (DQN family.)
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub finetune_lr: Option<f64>,
     /// Updates on demonstrations before target training.
     pub pretrain_updates: usize,

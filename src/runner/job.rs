@@ -38,6 +38,34 @@ pub struct JobConfig {
     pub settings: Settings,
 }
 
+/// Keys added after the first results, each with the value that keeps the behaviour from
+/// before it (`[table, key]`, value).
+fn later_keys() -> [([&'static str; 2], serde_json::Value); 6] {
+    use serde_json::{json, Value};
+    [
+        (["train", "finetune_lr"], Value::Null),
+        (["loss", "finetune_sup"], Value::Null),
+        (["loss", "l2_form"], json!("sum_squares")),
+        (["loss", "rows"], json!("all")),
+        (["loss", "coverage"], json!("clamp")),
+        (["replay", "target_demos"], json!("from_start")),
+    ]
+}
+
+/// The settings as job ids hash them: without the [`later_keys`] that hold their earlier
+/// behaviour, so that jobs which do not use a new key keep their ids (and their results).
+fn id_settings(settings: &Settings) -> serde_json::Value {
+    let mut v = serde_json::to_value(settings).expect("settings serialise");
+    for ([table, key], old) in later_keys() {
+        if let Some(t) = v.get_mut(table).and_then(|t| t.as_object_mut()) {
+            if t.get(key) == Some(&old) {
+                t.remove(key);
+            }
+        }
+    }
+    v
+}
+
 impl JobConfig {
     /// A job with its id derived from its content and its seed from `(base_seed,
     /// seed_index)`, so results depend neither on `--jobs` nor on order.
@@ -51,7 +79,7 @@ impl JobConfig {
     ) -> Self {
         let content = serde_json::json!({
             "experiment": experiment, "method": method, "seed_index": seed_index,
-            "base_seed": base_seed, "point": point, "settings": settings,
+            "base_seed": base_seed, "point": point, "settings": id_settings(&settings),
             "numerics": method.numerics(),
         });
         let hash = blake3::hash(content.to_string().as_bytes());

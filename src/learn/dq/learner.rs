@@ -292,6 +292,7 @@ impl Learner {
         self.target = cfg
             .load(&file("target.bpk"), k, d, a)
             .map_err(|e| anyhow::anyhow!(e))?;
+        self.target_out = self.target.output_layer();
         self.acting = self.online.valid();
         let record =
             OptimizerRecord::load(file("optimizer.bpk")).map_err(|e| bad("optimizer.bpk", &e))?;

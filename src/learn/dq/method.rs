@@ -48,24 +48,6 @@ pub enum Coverage {
     DemoLength,
 }
 
-impl SupervisedRows {
-    fn is_all(&self) -> bool {
-        *self == Self::All
-    }
-}
-
-impl Coverage {
-    fn is_clamp(&self) -> bool {
-        *self == Self::Clamp
-    }
-}
-
-impl L2Form {
-    fn is_sum_squares(&self) -> bool {
-        *self == Self::SumSquares
-    }
-}
-
 /// The form of the regulariser `J_L2` of Eq. 7.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -88,21 +70,16 @@ pub struct LossWeights {
     /// target training unless `finetune_sup` is set.
     pub sup: f32,
     /// Weight of the supervised loss in target training (fine-tuning); `None`: `sup`.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub finetune_sup: Option<f32>,
     /// Weight of the L2 regulariser, lambda_2.
     pub l2: f32,
-    /// What `J_L2` is. (Job ids hash the settings: each new key is left out where it
-    /// keeps the behaviour from before it existed, so those jobs keep their ids.)
-    #[serde(skip_serializing_if = "L2Form::is_sum_squares")]
+    /// What `J_L2` is.
     pub l2_form: L2Form,
     /// Margin `l(a_E, a)` for `a != a_E` (Eq. 3).
     pub margin: f32,
     /// Which rows are supervised.
-    #[serde(skip_serializing_if = "SupervisedRows::is_all")]
     pub rows: SupervisedRows,
     /// How far adapted targets reach into an RL episode.
-    #[serde(skip_serializing_if = "Coverage::is_clamp")]
     pub coverage: Coverage,
 }
 
