@@ -215,6 +215,25 @@ fn sweeps_expand_to_stable_jobs() {
             "train.lr=0.0005"
         ])
     );
+
+    // Fine-tuning values equal to the ones they override are hashed as unset.
+    spec(dir.path(), "ft.toml", TINY);
+    let ids_of = |set: &[&str]| {
+        let mut args = vec!["plan", "ft.toml", "--json"];
+        for s in set {
+            args.extend(["--set", s]);
+        }
+        let out = dqaas(dir.path(), &args, &[]);
+        assert!(out.status.success(), "{}", stderr(&out));
+        let v: Vec<serde_json::Value> = serde_json::from_slice(&out.stdout).unwrap();
+        v.iter().map(|j| j["id"].clone()).collect::<Vec<_>>()
+    };
+    let plain = ids_of(&[]);
+    assert_eq!(
+        ids_of(&["loss.finetune_sup=1.0", "train.finetune_lr=0.0005"]),
+        plain
+    );
+    assert_ne!(ids_of(&["loss.finetune_sup=10.0"]), plain);
 }
 
 #[test]
@@ -285,6 +304,78 @@ fn runs_resume_are_deterministic_and_tables_rebuild_byte_for_byte() {
     assert!(rebuilt.status.success(), "{}", stderr(&rebuilt));
     for (n, b) in names.iter().zip(before) {
         assert_eq!(std::fs::read(store.join(n)).unwrap(), b, "{n}");
+    }
+}
+
+#[test]
+fn an_ablation_reuses_identical_finished_jobs_of_another_experiment() {
+    let dir = tempfile::tempdir().unwrap();
+    spec(dir.path(), "tiny.toml", TINY);
+    let sweep = "extends = \"tiny.toml\"\nname = \"tiny_sup\"\nmethods = [\"DQAAS\"]\n\
+                 [sweep]\n\"loss.sup\" = [1.0, 2.0]\n";
+    spec(dir.path(), "sup.toml", sweep);
+    let read = |p: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+    };
+    let jobs_of = |exp: &str| -> Vec<serde_json::Value> {
+        let mut v: Vec<_> = std::fs::read_dir(dir.path().join(exp).join("jobs"))
+            .unwrap()
+            .map(|e| read(&e.unwrap().path()))
+            .collect();
+        v.sort_by_key(|j| {
+            (
+                j["config"]["point"].to_string(),
+                j["config"]["seed_index"].as_u64(),
+            )
+        });
+        v
+    };
+    assert!(dqaas(dir.path(), &["run", "tiny.toml", "--out", "a"], &[])
+        .status
+        .success());
+    // A job file that claims other settings than its id says (as one written by another
+    // numerics version would) must not be reused: here DQAAS seed 0 claims loss.sup = 2.
+    let forged = jobs_of("a/tiny")
+        .into_iter()
+        .find(|j| j["config"]["method"] == "DQAAS" && j["config"]["seed_index"] == 0)
+        .unwrap();
+    let id = forged["config"]["id"].as_str().unwrap().to_string();
+    let mut copy = forged.clone();
+    copy["config"]["id"] = "forged0000000000".into();
+    copy["config"]["settings"]["loss"]["sup"] = 2.0.into();
+    std::fs::write(
+        dir.path().join("a/tiny/jobs/forged0000000000.json"),
+        serde_json::to_string(&copy).unwrap(),
+    )
+    .unwrap();
+
+    let out = dqaas(dir.path(), &["run", "sup.toml", "--out", "a"], &[]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("2 jobs copied from identical finished jobs"),
+        "{}",
+        stderr(&out)
+    );
+    let reused = jobs_of("a/tiny_sup");
+    assert_eq!(reused.len(), 4);
+    let from: Vec<_> = reused.iter().map(|j| j["reused_from"].clone()).collect();
+    assert_eq!(from[0], format!("tiny/{id}").as_str(), "{from:?}");
+    assert!(
+        from[1].is_string() && from[2].is_null() && from[3].is_null(),
+        "{from:?}"
+    );
+    assert!(dir
+        .path()
+        .join("a/tiny_sup/checkpoints")
+        .join(reused[0]["config"]["id"].as_str().unwrap())
+        .is_dir());
+
+    // Copied results are the numbers the jobs give when they run.
+    let alone = dqaas(dir.path(), &["run", "sup.toml", "--out", "b"], &[]);
+    assert!(alone.status.success(), "{}", stderr(&alone));
+    for (r, a) in reused.iter().zip(jobs_of("b/tiny_sup")) {
+        assert_eq!(r["config"], a["config"]);
+        assert_eq!(r["checkpoints"], a["checkpoints"]);
     }
 }
 

@@ -98,6 +98,7 @@ fn result(method: MethodName, seed: u64, reward: f64) -> JobResult {
         target_steps_per_s: None,
         peak_heap_bytes: None,
         wall_s: 1.0,
+        reused_from: None,
         dqaas_version: "test".into(),
         git_rev: "test".into(),
     }

@@ -32,6 +32,10 @@ pub struct JobConfig {
     /// exploration noise (paired comparisons, as the paper's identical pre-trained rows of
     /// DQfD/DQfAD and DQAS/DQAAS show).
     pub seed: u64,
+    /// The spec's base seed (`seed`) the job's seed derives from (0 in job files written
+    /// before it was recorded, the default).
+    #[serde(default)]
+    pub base_seed: u64,
     /// The sweep point, as `key=value` labels.
     pub point: Vec<String>,
     /// Resolved settings.
@@ -56,6 +60,17 @@ fn later_keys() -> [([&'static str; 2], serde_json::Value); 6] {
 /// behaviour, so that jobs which do not use a new key keep their ids (and their results).
 fn id_settings(settings: &Settings) -> serde_json::Value {
     let mut v = serde_json::to_value(settings).expect("settings serialise");
+    // A fine-tuning value equal to the one it overrides changes nothing: hash it as unset.
+    for (table, key, base) in [
+        ("loss", "finetune_sup", "sup"),
+        ("train", "finetune_lr", "lr"),
+    ] {
+        if let Some(t) = v.get_mut(table).and_then(|t| t.as_object_mut()) {
+            if t.get(key).is_some_and(|x| Some(x) == t.get(base)) {
+                t.insert(key.into(), serde_json::Value::Null);
+            }
+        }
+    }
     for ([table, key], old) in later_keys() {
         if let Some(t) = v.get_mut(table).and_then(|t| t.as_object_mut()) {
             if t.get(key) == Some(&old) {
@@ -84,23 +99,56 @@ impl JobConfig {
         });
         let hash = blake3::hash(content.to_string().as_bytes());
         let id = hash.to_hex()[..16].to_string();
-        let seed_hash = blake3::hash(format!("dqaas-seed:{base_seed}:{seed_index}").as_bytes());
-        let seed = u64::from_le_bytes(seed_hash.as_bytes()[..8].try_into().expect("8 bytes"));
+        let seed = job_seed(base_seed, seed_index);
         Self {
             id,
             experiment: experiment.into(),
             method,
             seed_index,
             seed,
+            base_seed,
             point,
             settings,
         }
+    }
+
+    /// What the job computes, whatever experiment or sweep point asks for it: a hash of
+    /// the method, its numerics version, the seed and the settings. Two jobs with the same
+    /// work give the same result (runs are deterministic), which lets one experiment reuse
+    /// another's finished job ([`super::reuse`]).
+    pub fn work(&self) -> String {
+        let content = serde_json::json!({
+            "method": self.method, "numerics": self.method.numerics(),
+            "seed": self.seed, "settings": id_settings(&self.settings),
+        });
+        blake3::hash(content.to_string().as_bytes()).to_hex()[..16].to_string()
+    }
+
+    /// Whether this job's id and seed are the ones the current code gives its content:
+    /// false for a job file written under another numerics version or id rule, whose
+    /// numbers the current code would not reproduce.
+    pub fn current(&self) -> bool {
+        let now = Self::new(
+            &self.experiment,
+            self.method,
+            self.seed_index,
+            self.base_seed,
+            self.point.clone(),
+            self.settings.clone(),
+        );
+        now.id == self.id && now.seed == self.seed
     }
 
     /// Row label in tables: the method, and the sweep point if any.
     pub fn row_label(&self) -> String {
         row_label(self.method.as_str(), &self.point)
     }
+}
+
+/// The seed of seed index `seed_index` under the spec's base seed.
+fn job_seed(base_seed: u64, seed_index: u64) -> u64 {
+    let hash = blake3::hash(format!("dqaas-seed:{base_seed}:{seed_index}").as_bytes());
+    u64::from_le_bytes(hash.as_bytes()[..8].try_into().expect("8 bytes"))
 }
 
 /// A row's label: the method, and the sweep point if any.
@@ -135,6 +183,10 @@ pub struct JobResult {
     pub peak_heap_bytes: Option<u64>,
     /// Wall time of the job in seconds.
     pub wall_s: f64,
+    /// `<experiment>/<id>` of the identical finished job this result was copied from
+    /// ([`super::reuse`]); absent when the job ran itself.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reused_from: Option<String>,
     /// dqaas version.
     pub dqaas_version: String,
     /// Git revision dqaas was built from (`unknown` outside git).
@@ -212,6 +264,7 @@ pub fn run_job(
         target_steps_per_s: sps,
         peak_heap_bytes,
         wall_s: start.elapsed().as_secs_f64(),
+        reused_from: None,
         dqaas_version: env!("CARGO_PKG_VERSION").into(),
         git_rev: env!("BUILD_GIT_REVISION").into(),
     }

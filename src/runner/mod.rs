@@ -4,6 +4,7 @@
 
 pub mod job;
 pub mod progress;
+pub mod reuse;
 pub mod slurm;
 pub mod status;
 pub mod store;
@@ -66,6 +67,9 @@ pub struct RunSummary {
     pub ran: usize,
     /// Jobs skipped because a result existed.
     pub skipped: usize,
+    /// Of the skipped, jobs whose result was copied from an identical finished job of
+    /// another experiment ([`reuse`]).
+    pub reused: usize,
     /// Jobs that failed.
     pub failed: usize,
 }
@@ -128,6 +132,9 @@ pub fn run(jobs: &[JobConfig], opts: &RunOptions) -> anyhow::Result<RunSummary> 
     let mut summary = RunSummary::default();
     let mut todo = Vec::new();
     warn_stale(jobs, &opts.out);
+    if !opts.fresh {
+        summary.reused = reuse::reuse_finished(jobs, &opts.out)?;
+    }
     for j in jobs {
         let store = Store::new(&opts.out, &j.experiment);
         if !opts.fresh && store.finished(&j.id).is_some() {

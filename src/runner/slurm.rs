@@ -347,6 +347,9 @@ pub struct SlurmSummary {
     pub in_flight: usize,
     /// Jobs skipped because a result existed.
     pub skipped: usize,
+    /// Of the skipped, jobs whose result was copied from an identical finished job of
+    /// another experiment.
+    pub reused: usize,
     /// The arrays submitted now.
     pub arrays: Vec<String>,
     /// Jobs that failed, each described with its task's state, exit code and log.
@@ -410,6 +413,9 @@ pub fn run(jobs: &[JobConfig], opts: &SlurmOptions) -> anyhow::Result<SlurmSumma
     let mut tracked: Vec<Tracked> = Vec::new();
     let mut todo: Vec<(usize, &JobConfig)> = Vec::new();
     let mut arrays = Arrays::new();
+    if !opts.fresh {
+        summary.reused = super::reuse::reuse_finished(jobs, &opts.out)?;
+    }
     for j in jobs {
         let e = match by_name.get(j.experiment.as_str()) {
             Some(&e) => e,
