@@ -78,7 +78,13 @@ fn holm_matches_statsmodels() {
 
 /// A successful job result of `method`, seed `seed`, with `reward` at steps 0 and 1000.
 fn result(method: MethodName, seed: u64, reward: f64) -> JobResult {
-    let config = JobConfig::new("cmp", method, seed, 0, Vec::new(), Default::default());
+    result_at(method, seed, reward, &[])
+}
+
+/// [`result`] at the sweep point labelled `point`.
+fn result_at(method: MethodName, seed: u64, reward: f64, point: &[&str]) -> JobResult {
+    let point = point.iter().map(|l| l.to_string()).collect();
+    let config = JobConfig::new("cmp", method, seed, 0, point, Default::default());
     let at = |step| EvalMetrics {
         step,
         reward,
@@ -219,6 +225,81 @@ fn compare_pairs_by_seed_and_corrects_across_methods() {
         metrics.into_iter().collect::<Vec<_>>(),
         [Metric::Dtw.as_str(), Metric::Reward.as_str()]
     );
+}
+
+#[test]
+fn compare_pairs_each_method_with_itself_at_a_baseline_point() {
+    let dir = tempfile::tempdir().unwrap();
+    let (dqas, dqaas_) = (
+        MethodName::Dq(DqMethodName::Dqas),
+        MethodName::Dq(DqMethodName::Dqaas),
+    );
+    let mut results = Vec::new();
+    for s in 0..5 {
+        let k = s as u64;
+        results.push(result_at(dqas, k, B[s], &["loss.rows=all", "train.lr=1"]));
+        results.push(result_at(dqaas_, k, A[s], &["loss.rows=all", "train.lr=1"]));
+        results.push(result_at(
+            dqas,
+            k,
+            B[s] + 0.1,
+            &["loss.rows=demonstrations", "train.lr=1"],
+        ));
+        results.push(result_at(
+            dqaas_,
+            k,
+            B[s],
+            &["loss.rows=demonstrations", "train.lr=1"],
+        ));
+    }
+    write_jobs(dir.path(), &results);
+    let out = dqaas(
+        &[
+            "compare",
+            "--baseline-point",
+            "loss.rows=all",
+            "--metric",
+            "reward",
+        ],
+        dir.path(),
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let md = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        md.contains("Each method against itself at loss.rows=all"),
+        "{md}"
+    );
+    let csv = std::fs::read_to_string(dir.path().join("compare_loss.rows=all_reward.csv")).unwrap();
+    let rows = csv_rows(&csv);
+    assert_eq!(rows.len(), 4, "2 methods x 2 checkpoints:\n{csv}");
+    let at = |m: &str| {
+        rows.iter()
+            .find(|r| r["method"] == m && r["step"] == "1000")
+            .unwrap()
+    };
+    assert_eq!(at("DQAS")["point"], "loss.rows=demonstrations; train.lr=1");
+    close(at("DQAS")["diff"].parse().unwrap(), 0.1);
+    // B - A is the negated DQAAS - DQAS of the method comparison above.
+    close(at("DQAAS")["t"].parse().unwrap(), -2.2806929798068922);
+
+    let out = dqaas(
+        &["compare", "--baseline-point", "loss.rows=none"],
+        dir.path(),
+    );
+    assert_eq!(out.status.code(), Some(2));
+    let e = String::from_utf8(out.stderr).unwrap();
+    assert!(
+        e.contains("no sweep point here has loss.rows=none")
+            && e.contains("loss.rows=all, train.lr=1"),
+        "{e}"
+    );
+    let out = dqaas(&["compare", "--baseline-point", "loss.rows"], dir.path());
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("expected KEY=VALUE"));
 }
 
 #[test]

@@ -1,10 +1,11 @@
-//! `dqaas compare DIR --baseline METHOD [--metric NAME]`: every method against a baseline,
+//! `dqaas compare DIR --baseline METHOD | --baseline-point K=V... [--metric NAME]`: every
+//! row against a baseline (another method, or the same method at another sweep point),
 //! paired by seed, with paired t-tests and exact sign-flip tests, Holm-corrected.
 
 use super::{CliError, CliResult};
 use dqaas::fsio::write_atomic;
 use dqaas::learn::method::MethodName;
-use dqaas::report::stats::{compare, compare_csv, compare_markdown, Metric};
+use dqaas::report::stats::{compare, compare_csv, compare_markdown, Baseline, Metric};
 use dqaas::runner::store::Store;
 use std::path::PathBuf;
 
@@ -13,9 +14,18 @@ use std::path::PathBuf;
 pub struct Args {
     /// An experiment's results directory, e.g. results/chase_2vs1.
     dir: PathBuf,
-    /// The method every other one is compared with: DQN, DQfD, DQfAD, DQAS or DQAAS.
-    #[arg(long)]
-    baseline: String,
+    /// The method every other one is compared with at the same sweep point (DQN, DQfD,
+    /// DQfAD, DQAS, DQAAS, ...).
+    #[arg(
+        long,
+        required_unless_present = "baseline_point",
+        conflicts_with = "baseline_point"
+    )]
+    baseline: Option<String>,
+    /// Compare every method with itself at the sweep point with this `key=value` (as the
+    /// table labels it, e.g. `loss.rows=all`; repeat for the keys of a zipped sweep).
+    #[arg(long = "baseline-point", value_name = "KEY=VALUE")]
+    baseline_point: Vec<String>,
     /// Compare only this metric: reward, dtw or length (default: reward and dtw, the
     /// table's metrics).
     #[arg(long)]
@@ -24,14 +34,23 @@ pub struct Args {
 
 /// Writes `DIR/compare_<BASELINE>[_<METRIC>].md` and `.csv` and prints the Markdown.
 pub fn run(args: Args) -> CliResult {
-    let names: Vec<&str> = MethodName::ALL.iter().map(|m| m.as_str()).collect();
-    let baseline = MethodName::parse(&args.baseline).ok_or_else(|| {
-        CliError::Input(format!(
-            "--baseline {:?}: no such method; expected one of {}",
-            args.baseline,
-            names.join(", ")
-        ))
-    })?;
+    let baseline = match &args.baseline {
+        Some(name) => Baseline::Method(MethodName::parse(name).ok_or_else(|| {
+            let names: Vec<&str> = MethodName::ALL.iter().map(|m| m.as_str()).collect();
+            CliError::Input(format!(
+                "--baseline {name:?}: no such method; expected one of {}",
+                names.join(", ")
+            ))
+        })?),
+        None => {
+            if let Some(bad) = args.baseline_point.iter().find(|l| !l.contains('=')) {
+                return Err(CliError::Input(format!(
+                    "--baseline-point {bad:?}: expected KEY=VALUE as the table labels a sweep point, e.g. loss.rows=all"
+                )));
+            }
+            Baseline::Point(args.baseline_point.clone())
+        }
+    };
     let metrics = match &args.metric {
         None => vec![Metric::Reward, Metric::Dtw],
         Some(m) => vec![Metric::parse(m).ok_or_else(|| {
@@ -46,12 +65,16 @@ pub fn run(args: Args) -> CliResult {
         dir: args.dir.clone(),
     };
     let results = store.all().map_err(|e| CliError::Input(format!("{e:#}")))?;
-    let comparisons = compare(&results, baseline, &metrics)
+    let comparisons = compare(&results, &baseline, &metrics)
         .map_err(|e| CliError::Input(format!("{}: {e}", args.dir.display())))?;
     let markdown = compare_markdown(&comparisons);
+    let name = match &baseline {
+        Baseline::Method(m) => m.as_str().to_string(),
+        Baseline::Point(labels) => labels.join("_"),
+    };
     let stem = match &args.metric {
-        None => format!("compare_{}", baseline.as_str()),
-        Some(m) => format!("compare_{}_{m}", baseline.as_str()),
+        None => format!("compare_{name}"),
+        Some(m) => format!("compare_{name}_{m}"),
     };
     let write = |ext: &str, text: &str| {
         write_atomic(&args.dir.join(format!("{stem}.{ext}")), text.as_bytes())

@@ -187,11 +187,11 @@ pub struct Comparison {
     pub metric: Metric,
     /// Checkpoint (target steps).
     pub step: usize,
-    /// Sweep point labels (the baseline is taken at the same point).
+    /// Sweep point labels.
     pub point: Vec<String>,
     /// The method compared.
     pub method: String,
-    /// The baseline method.
+    /// The baseline: a method (at the same point) or point labels (same method).
     pub baseline: String,
     /// Seed indices present, successful and with the metric for both methods.
     pub seeds: Vec<u64>,
@@ -225,12 +225,53 @@ fn holm_some(p: &[Option<f64>]) -> Vec<Option<f64>> {
     p.iter().map(|x| x.and_then(|_| adjusted.next())).collect()
 }
 
-/// Compares every method with `baseline` at every sweep point, checkpoint and metric of
-/// `metrics`, pairing successful runs by seed index. Ordered by metric, checkpoint, then
-/// the table's row order. Errors when no row uses `baseline`.
+/// What every row of a table is compared with.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Baseline {
+    /// Another method at the same sweep point.
+    Method(MethodName),
+    /// The same method at the sweep point with these `key=value` labels in place of the
+    /// row's own values of those keys (an ablation's default point).
+    Point(Vec<String>),
+}
+
+impl Baseline {
+    /// The baseline's name in captions and file names.
+    pub fn name(&self) -> String {
+        match self {
+            Baseline::Method(m) => m.as_str().into(),
+            Baseline::Point(labels) => labels.join(", "),
+        }
+    }
+
+    /// The baseline row of `(point, method)`: `None` for a baseline row itself.
+    fn row_of(&self, point: &[String], method: MethodName) -> Option<(Vec<String>, MethodName)> {
+        match self {
+            Baseline::Method(m) => (*m != method).then(|| (point.to_vec(), *m)),
+            Baseline::Point(labels) => {
+                let key = |l: &str| l.split('=').next().unwrap_or_default().to_string();
+                let base: Vec<String> = point
+                    .iter()
+                    .map(|l| {
+                        labels
+                            .iter()
+                            .find(|b| key(b) == key(l))
+                            .unwrap_or(l)
+                            .clone()
+                    })
+                    .collect();
+                (base != point).then_some((base, method))
+            }
+        }
+    }
+}
+
+/// Compares every row with its `baseline` row at every sweep point, checkpoint and
+/// metric of `metrics`, pairing successful runs by seed index. Ordered by metric,
+/// checkpoint, then the table's row order. Errors when no row is a baseline row.
 pub fn compare(
     results: &[JobResult],
-    baseline: MethodName,
+    baseline: &Baseline,
     metrics: &[Metric],
 ) -> Result<Vec<Comparison>, String> {
     // (point, method) -> seed index -> that seed's checkpoints.
@@ -241,17 +282,37 @@ pub fn compare(
             .map(|r| (r.config.seed_index, r.checkpoints.clone()))
             .collect()
     };
-    if !rows.iter().any(|((_, m), _)| *m == baseline) {
-        let found: Vec<&str> = rows.iter().map(|((_, m), _)| m.as_str()).collect();
-        return Err(format!(
-            "baseline {} has no jobs here; the methods found are {}",
-            baseline.as_str(),
-            if found.is_empty() {
-                "none".to_string()
-            } else {
-                found.join(", ")
-            }
-        ));
+    match baseline {
+        Baseline::Method(b) if !rows.iter().any(|((_, m), _)| m == b) => {
+            let found: Vec<&str> = rows.iter().map(|((_, m), _)| m.as_str()).collect();
+            return Err(format!(
+                "baseline {} has no jobs here; the methods found are {}",
+                b.as_str(),
+                if found.is_empty() {
+                    "none".to_string()
+                } else {
+                    found.join(", ")
+                }
+            ));
+        }
+        Baseline::Point(labels)
+            if !rows
+                .iter()
+                .any(|((p, _), _)| labels.iter().all(|l| p.contains(l))) =>
+        {
+            let mut found: Vec<String> = rows.iter().map(|((p, _), _)| p.join(", ")).collect();
+            found.dedup();
+            return Err(format!(
+                "no sweep point here has {}; the points found are {}",
+                labels.join(", "),
+                if found.iter().all(|p| p.is_empty()) {
+                    "none (no sweep)".to_string()
+                } else {
+                    found.join("; ")
+                }
+            ));
+        }
+        _ => {}
     }
     let mut out = Vec::new();
     for &metric in metrics {
@@ -284,11 +345,12 @@ pub fn compare(
                     flush(&mut family);
                     current_point = Some(point);
                 }
-                if *method == baseline {
+                let Some((base_point, base_method)) = baseline.row_of(point, *method) else {
                     continue;
-                }
-                let Some((_, base_rs)) =
-                    rows.iter().find(|((p, m), _)| p == point && *m == baseline)
+                };
+                let Some((_, base_rs)) = rows
+                    .iter()
+                    .find(|((p, m), _)| *p == base_point && *m == base_method)
                 else {
                     continue;
                 };
@@ -307,7 +369,7 @@ pub fn compare(
                     step,
                     point: point.clone(),
                     method: method.as_str().into(),
-                    baseline: baseline.as_str().into(),
+                    baseline: baseline.name(),
                     seeds: pairs.iter().map(|p| p.0).collect(),
                     method_mean: pairs.iter().map(|p| p.1).sum::<f64>() / n,
                     baseline_mean: pairs.iter().map(|p| p.2).sum::<f64>() / n,
@@ -339,8 +401,13 @@ pub fn compare_markdown(comparisons: &[Comparison]) -> String {
         return "No comparisons: no method shares a seed with the baseline.\n".into();
     };
     let baseline = &first.baseline;
+    let (against, minus) = if baseline.contains('=') {
+        (format!("itself at {baseline}"), "baseline".to_string())
+    } else {
+        (baseline.clone(), baseline.clone())
+    };
     let mut out = format!(
-        "Each method against {baseline}, paired by seed (difference = method - {baseline}, \
+        "Each method against {against}, paired by seed (difference = method - {minus}, \
          mean over the n seeds both have; 95% confidence interval from the t distribution \
          with n - 1 degrees of freedom). p-values are two-sided: the paired t-test and the \
          exact sign-flip permutation test (all 2^n sign vectors; its smallest possible \
@@ -356,7 +423,11 @@ pub fn compare_markdown(comparisons: &[Comparison]) -> String {
             "Method".to_string(),
             "n".into(),
             "Method mean".into(),
-            format!("{baseline} mean"),
+            if baseline.contains('=') {
+                "Baseline mean".to_string()
+            } else {
+                format!("{baseline} mean")
+            },
             "Difference (95% CI)".into(),
             "t".into(),
             "p (t)".into(),
