@@ -291,8 +291,20 @@ fn runs_resume_are_deterministic_and_tables_rebuild_byte_for_byte() {
         assert_eq!(a["checkpoints"], b["checkpoints"], "{}", job.display());
     }
 
-    // `dqaas table` rebuilds the three reports exactly.
-    let names = ["summary.json", "summary.csv", "table.md"];
+    // `dqaas table` rebuilds the four reports exactly.
+    // The training diagnostics: DQAAS has labels, DQN has none (`-`).
+    let diag = std::fs::read_to_string(store.join("diagnostics.md")).unwrap();
+    let line = |m: &str| {
+        diag.lines()
+            .find(|l| l.starts_with(&format!("| {m} ")))
+            .unwrap()
+            .to_string()
+    };
+    assert!(
+        !line("DQAAS").trim_end().ends_with("| -   |") && line("DQN").contains("| -"),
+        "{diag}"
+    );
+    let names = ["summary.json", "summary.csv", "table.md", "diagnostics.md"];
     let before: Vec<Vec<u8>> = names
         .iter()
         .map(|n| std::fs::read(store.join(n)).unwrap())

@@ -1,5 +1,6 @@
 //! Reports: per method (and sweep point), the mean and standard error over seeds of every
-//! checkpoint's metrics, as `summary.json`, `summary.csv` and the paper-style `table.md`.
+//! checkpoint's metrics, as `summary.json`, `summary.csv` and the paper-style `table.md`,
+//! and the training diagnostics as `diagnostics.md`.
 //! Everything is computed from the job files alone, so `dqaas table` rebuilds the same
 //! bytes.
 
@@ -341,7 +342,62 @@ pub fn csv(rows: &[Row]) -> String {
     out
 }
 
-/// Writes `summary.json`, `summary.csv` and `table.md` of a store; returns the table.
+/// The DQN family's training diagnostics per row and checkpoint after pre-training
+/// (`None` when no job recorded any): the evaluation episodes' length beside the share of
+/// TD targets outside `[-1, 1]`, the best-to-second Q gap and the labels' agreement with
+/// the greedy action over the updates before the checkpoint, each mean ± s.e. over seeds.
+pub fn diagnostics_table(results: &[JobResult]) -> Option<String> {
+    let mut b = Builder::default();
+    b.push_record([
+        "Method",
+        "n",
+        "Checkpoint",
+        "Episode length",
+        "TD targets outside [-1, 1]",
+        "Q gap (best - second)",
+        "Label agreement",
+    ]);
+    let mut any = false;
+    for ((point, method), rs) in groups(results) {
+        let ok: Vec<&[EvalMetrics]> = rs
+            .iter()
+            .filter(|r| r.status == "ok")
+            .map(|r| r.checkpoints.as_slice())
+            .collect();
+        for (step, at) in by_step(&ok) {
+            let d: Vec<_> = at.iter().filter_map(|c| c.diagnostics.as_ref()).collect();
+            if step == 0 || d.is_empty() {
+                continue;
+            }
+            any = true;
+            let cell = |v: Vec<f64>| Stat::of(&v).map_or("-".into(), |s| s.cell());
+            b.push_record([
+                row_label(method.as_str(), &point),
+                d.len().to_string(),
+                step_label(step),
+                cell(at.iter().map(|c| c.length).collect()),
+                cell(d.iter().map(|d| d.td_outside).collect()),
+                cell(d.iter().map(|d| d.q_gap).collect()),
+                cell(d.iter().filter_map(|d| d.label_agreement).collect()),
+            ]);
+        }
+    }
+    let mut t = b.build();
+    t.with(Style::markdown());
+    any.then(|| {
+        format!(
+            "{t}\n\nEpisode length: of the greedy evaluation episodes at the checkpoint. The \
+             other columns cover the target-training updates since the previous checkpoint: \
+             the share of TD targets outside [-1, 1] (the range of a chase return), the mean \
+             gap between the best and second Q-value of the sampled rows, and the share of \
+             labelled rows whose greedy action is the label (`-`: no labels). Mean ± \
+             standard error over the n seeds.\n"
+        )
+    })
+}
+
+/// Writes `summary.json`, `summary.csv`, `table.md` and, when jobs recorded training
+/// diagnostics, `diagnostics.md` of a store; returns the table.
 pub fn write_reports(store: &Store) -> anyhow::Result<String> {
     let results = store.all()?;
     let rows = summarise(&results);
@@ -350,6 +406,9 @@ pub fn write_reports(store: &Store) -> anyhow::Result<String> {
     write_atomic(&store.dir.join("summary.json"), json.as_bytes())?;
     write_atomic(&store.dir.join("summary.csv"), csv(&rows).as_bytes())?;
     write_atomic(&store.dir.join("table.md"), table.as_bytes())?;
+    if let Some(d) = diagnostics_table(&results) {
+        write_atomic(&store.dir.join("diagnostics.md"), d.as_bytes())?;
+    }
     Ok(table)
 }
 
