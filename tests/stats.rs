@@ -237,20 +237,13 @@ fn compare_pairs_each_method_with_itself_at_a_baseline_point() {
     let mut results = Vec::new();
     for s in 0..5 {
         let k = s as u64;
-        results.push(result_at(dqas, k, B[s], &["loss.rows=all", "train.lr=1"]));
-        results.push(result_at(dqaas_, k, A[s], &["loss.rows=all", "train.lr=1"]));
-        results.push(result_at(
-            dqas,
-            k,
-            B[s] + 0.1,
-            &["loss.rows=demonstrations", "train.lr=1"],
-        ));
-        results.push(result_at(
-            dqaas_,
-            k,
-            B[s],
-            &["loss.rows=demonstrations", "train.lr=1"],
-        ));
+        // String values are labelled as TOML writes them, quoted.
+        let all = ["loss.rows=\"all\"", "train.lr=1"];
+        let demos = ["loss.rows=\"demonstrations\"", "train.lr=1"];
+        results.push(result_at(dqas, k, B[s], &all));
+        results.push(result_at(dqaas_, k, A[s], &all));
+        results.push(result_at(dqas, k, B[s] + 0.1, &demos));
+        results.push(result_at(dqaas_, k, B[s], &demos));
     }
     write_jobs(dir.path(), &results);
     let out = dqaas(
@@ -300,6 +293,24 @@ fn compare_pairs_each_method_with_itself_at_a_baseline_point() {
     let out = dqaas(&["compare", "--baseline-point", "loss.rows"], dir.path());
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("expected KEY=VALUE"));
+
+    // A row whose baseline point has no jobs (one key of a zip given): an error.
+    let zip = tempfile::tempdir().unwrap();
+    write_jobs(
+        zip.path(),
+        &[
+            result_at(dqas, 0, 0.5, &["loss.sup=1", "train.lr=1"]),
+            result_at(dqas, 0, 0.6, &["loss.sup=50", "train.lr=2"]),
+        ],
+    );
+    let out = dqaas(&["compare", "--baseline-point", "loss.sup=1"], zip.path());
+    assert_eq!(out.status.code(), Some(2));
+    let e = String::from_utf8(out.stderr).unwrap();
+    assert!(
+        e.contains("DQAS [loss.sup=1, train.lr=2], which has no jobs here")
+            && e.contains("every key of the zip"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -76,9 +76,10 @@ pub fn run(args: Args) -> CliResult {
     let summary = run_jobs(&jobs, &opts)?;
     print_tables(&loaded, &args.out)?;
     eprintln!(
-        "{} jobs run, {} skipped, {} failed in {:.1} s",
+        "{} jobs run, {} skipped{}, {} failed in {:.1} s",
         summary.ran,
         summary.skipped,
+        copied(summary.reused),
         summary.failed,
         t.elapsed().as_secs_f64()
     );
@@ -189,5 +190,14 @@ pub fn job(args: JobArgs) -> CliResult {
             "job {} failed: {e}",
             job.id
         ))),
+    }
+}
+
+/// ` (K copied from other experiments)` when jobs were reused, else nothing.
+pub fn copied(reused: usize) -> String {
+    if reused > 0 {
+        format!(" ({reused} copied from other experiments)")
+    } else {
+        String::new()
     }
 }

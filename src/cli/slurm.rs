@@ -123,11 +123,12 @@ pub fn run(
     }
     print_tables(loaded, out)?;
     eprintln!(
-        "{} jobs run on Slurm ({} submitted now, {} from earlier arrays), {} skipped, {} failed in {:.1} s",
+        "{} jobs run on Slurm ({} submitted now, {} from earlier arrays), {} skipped{}, {} failed in {:.1} s",
         summary.submitted + summary.in_flight,
         summary.submitted,
         summary.in_flight,
         summary.skipped,
+        super::run::copied(summary.reused),
         summary.failed.len(),
         t.elapsed().as_secs_f64()
     );

@@ -8,6 +8,7 @@ pub mod plot;
 pub mod stats;
 
 use crate::fsio::write_atomic;
+use crate::learn::dq::learner::Diagnostics;
 use crate::learn::eval::EvalMetrics;
 use crate::learn::method::MethodName;
 use crate::runner::job::{row_label, JobResult};
@@ -342,10 +343,45 @@ pub fn csv(rows: &[Row]) -> String {
     out
 }
 
-/// The DQN family's training diagnostics per row and checkpoint after pre-training
-/// (`None` when no job recorded any): the evaluation episodes' length beside the share of
-/// TD targets outside `[-1, 1]`, the best-to-second Q gap and the labels' agreement with
-/// the greedy action over the updates before the checkpoint, each mean ± s.e. over seeds.
+/// The training diagnostics of `r` over the updates after checkpoint `prev` up to
+/// checkpoint `step` (pre-training for step 0): its evaluations' diagnostics in that
+/// interval (curve points included), weighted by their updates.
+fn interval_diagnostics(r: &JobResult, prev: Option<usize>, step: usize) -> Option<Diagnostics> {
+    let inside = |s: usize| match prev {
+        Some(p) => p < s && s <= step,
+        None => s == step,
+    };
+    let evals = if r.curve.is_empty() {
+        &r.checkpoints
+    } else {
+        &r.curve
+    };
+    let d: Vec<&Diagnostics> = evals
+        .iter()
+        .filter(|c| inside(c.step))
+        .filter_map(|c| c.diagnostics.as_ref())
+        .collect();
+    let weighted = |f: &dyn Fn(&Diagnostics) -> Option<f64>| {
+        let (sum, w) = d
+            .iter()
+            .filter_map(|d| f(d).map(|v| (v * d.updates as f64, d.updates as f64)))
+            .fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+        (w > 0.0).then(|| sum / w)
+    };
+    let updates: u64 = d.iter().map(|d| d.updates).sum();
+    (updates > 0).then(|| Diagnostics {
+        updates,
+        td_outside: weighted(&|d| Some(d.td_outside)).unwrap_or_default(),
+        q_gap: weighted(&|d| Some(d.q_gap)).unwrap_or_default(),
+        label_agreement: weighted(&|d| d.label_agreement),
+    })
+}
+
+/// The DQN family's training diagnostics per row and checkpoint (`None` when no job
+/// recorded any): the evaluation episodes' length beside the share of TD targets outside
+/// `[-1, 1]`, the best-to-second Q gap and the labels' agreement with the greedy action
+/// over the updates since the previous checkpoint, each mean ± s.e. over the seeds that
+/// recorded them.
 pub fn diagnostics_table(results: &[JobResult]) -> Option<String> {
     let mut b = Builder::default();
     b.push_record([
@@ -359,26 +395,35 @@ pub fn diagnostics_table(results: &[JobResult]) -> Option<String> {
     ]);
     let mut any = false;
     for ((point, method), rs) in groups(results) {
-        let ok: Vec<&[EvalMetrics]> = rs
+        let ok: Vec<&JobResult> = rs.into_iter().filter(|r| r.status == "ok").collect();
+        let mut steps: Vec<usize> = ok
             .iter()
-            .filter(|r| r.status == "ok")
-            .map(|r| r.checkpoints.as_slice())
+            .flat_map(|r| r.checkpoints.iter().map(|c| c.step))
             .collect();
-        for (step, at) in by_step(&ok) {
-            let d: Vec<_> = at.iter().filter_map(|c| c.diagnostics.as_ref()).collect();
-            if step == 0 || d.is_empty() {
+        steps.sort_unstable();
+        steps.dedup();
+        for (k, &step) in steps.iter().enumerate() {
+            let prev = k.checked_sub(1).map(|i| steps[i]);
+            let seeds: Vec<(f64, Diagnostics)> = ok
+                .iter()
+                .filter_map(|r| {
+                    let length = r.checkpoints.iter().find(|c| c.step == step)?.length;
+                    Some((length, interval_diagnostics(r, prev, step)?))
+                })
+                .collect();
+            if seeds.is_empty() {
                 continue;
             }
             any = true;
             let cell = |v: Vec<f64>| Stat::of(&v).map_or("-".into(), |s| s.cell());
             b.push_record([
                 row_label(method.as_str(), &point),
-                d.len().to_string(),
+                seeds.len().to_string(),
                 step_label(step),
-                cell(at.iter().map(|c| c.length).collect()),
-                cell(d.iter().map(|d| d.td_outside).collect()),
-                cell(d.iter().map(|d| d.q_gap).collect()),
-                cell(d.iter().filter_map(|d| d.label_agreement).collect()),
+                cell(seeds.iter().map(|s| s.0).collect()),
+                cell(seeds.iter().map(|s| s.1.td_outside).collect()),
+                cell(seeds.iter().map(|s| s.1.q_gap).collect()),
+                cell(seeds.iter().filter_map(|s| s.1.label_agreement).collect()),
             ]);
         }
     }
@@ -387,11 +432,12 @@ pub fn diagnostics_table(results: &[JobResult]) -> Option<String> {
     any.then(|| {
         format!(
             "{t}\n\nEpisode length: of the greedy evaluation episodes at the checkpoint. The \
-             other columns cover the target-training updates since the previous checkpoint: \
+             other columns cover the updates since the previous checkpoint (pre-training for \
+             the pre-trained row), every evaluation between them weighted by its updates: \
              the share of TD targets outside [-1, 1] (the range of a chase return), the mean \
              gap between the best and second Q-value of the sampled rows, and the share of \
              labelled rows whose greedy action is the label (`-`: no labels). Mean ± \
-             standard error over the n seeds.\n"
+             standard error over the n seeds that recorded them (the DQN family does).\n"
         )
     })
 }
@@ -406,8 +452,13 @@ pub fn write_reports(store: &Store) -> anyhow::Result<String> {
     write_atomic(&store.dir.join("summary.json"), json.as_bytes())?;
     write_atomic(&store.dir.join("summary.csv"), csv(&rows).as_bytes())?;
     write_atomic(&store.dir.join("table.md"), table.as_bytes())?;
-    if let Some(d) = diagnostics_table(&results) {
-        write_atomic(&store.dir.join("diagnostics.md"), d.as_bytes())?;
+    let diagnostics = store.dir.join("diagnostics.md");
+    match diagnostics_table(&results) {
+        Some(d) => write_atomic(&diagnostics, d.as_bytes())?,
+        None => match std::fs::remove_file(&diagnostics) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e.into()),
+            _ => {}
+        },
     }
     Ok(table)
 }

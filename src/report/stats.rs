@@ -244,7 +244,8 @@ impl Baseline {
         }
     }
 
-    /// The baseline row of `(point, method)`: `None` for a baseline row itself.
+    /// The baseline row of `(point, method)`, with `point` as [`unquoted`] labels:
+    /// `None` for a baseline row itself.
     fn row_of(&self, point: &[String], method: MethodName) -> Option<(Vec<String>, MethodName)> {
         match self {
             Baseline::Method(m) => (*m != method).then(|| (point.to_vec(), *m)),
@@ -256,13 +257,23 @@ impl Baseline {
                         labels
                             .iter()
                             .find(|b| key(b) == key(l))
-                            .unwrap_or(l)
-                            .clone()
+                            .map_or_else(|| l.clone(), |b| unquoted(b))
                     })
                     .collect();
                 (base != point).then_some((base, method))
             }
         }
+    }
+}
+
+/// A `key=value` label with a quoted string value unquoted (tables label string sweep
+/// values as TOML writes them, `loss.rows="all"`; users type `loss.rows=all`).
+fn unquoted(label: &str) -> String {
+    match label.split_once('=') {
+        Some((k, v)) if v.len() >= 2 && v.starts_with('"') && v.ends_with('"') => {
+            format!("{k}={}", &v[1..v.len() - 1])
+        }
+        _ => label.to_string(),
     }
 }
 
@@ -274,8 +285,11 @@ pub fn compare(
     baseline: &Baseline,
     metrics: &[Metric],
 ) -> Result<Vec<Comparison>, String> {
-    // (point, method) -> seed index -> that seed's checkpoints.
-    let rows = groups(results);
+    // (point, method) -> seed index -> that seed's checkpoints; points unquoted.
+    let rows: Vec<_> = groups(results)
+        .into_iter()
+        .map(|((p, m), rs)| ((p.iter().map(|l| unquoted(l)).collect::<Vec<_>>(), m), rs))
+        .collect();
     let by_seed = |rs: &[&JobResult]| -> BTreeMap<u64, Vec<EvalMetrics>> {
         rs.iter()
             .filter(|r| r.status == "ok")
@@ -298,7 +312,7 @@ pub fn compare(
         Baseline::Point(labels)
             if !rows
                 .iter()
-                .any(|((p, _), _)| labels.iter().all(|l| p.contains(l))) =>
+                .any(|((p, _), _)| labels.iter().all(|l| p.contains(&unquoted(l)))) =>
         {
             let mut found: Vec<String> = rows.iter().map(|((p, _), _)| p.join(", ")).collect();
             found.dedup();
@@ -352,6 +366,14 @@ pub fn compare(
                     .iter()
                     .find(|((p, m), _)| *p == base_point && *m == base_method)
                 else {
+                    if matches!(baseline, Baseline::Point(_)) {
+                        return Err(format!(
+                            "the baseline of {} would be {}, which has no jobs here; \
+                             for a zipped sweep give every key of the zip",
+                            row_label(method.as_str(), point),
+                            row_label(base_method.as_str(), &base_point)
+                        ));
+                    }
                     continue;
                 };
                 let (mine, base) = (by_seed(rs), by_seed(base_rs));

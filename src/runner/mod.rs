@@ -132,17 +132,17 @@ pub fn run(jobs: &[JobConfig], opts: &RunOptions) -> anyhow::Result<RunSummary> 
     let mut summary = RunSummary::default();
     let mut todo = Vec::new();
     warn_stale(jobs, &opts.out);
-    if !opts.fresh {
-        summary.reused = reuse::reuse_finished(jobs, &opts.out)?;
-    }
+    let mut reuse = reuse::Reuse::new(&opts.out);
     for j in jobs {
         let store = Store::new(&opts.out, &j.experiment);
-        if !opts.fresh && store.finished(&j.id).is_some() {
+        if !opts.fresh && (store.finished(&j.id).is_some() || reuse.try_job(j)?) {
             summary.skipped += 1;
         } else {
             todo.push((j, store));
         }
     }
+    reuse.report();
+    summary.reused = reuse.reused;
     progress::TALLY.start(todo.len(), summary.skipped);
     shared_inputs(todo.iter().map(|(j, _)| *j), &cache)?;
     for (j, store) in &todo {

@@ -5,12 +5,76 @@
 
 use super::job::{JobConfig, JobResult};
 use super::store::Store;
-use std::collections::BTreeMap;
-use std::path::Path;
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+/// Finds and copies identical finished jobs under a results root; reads the root's job
+/// files once, at the first job that asks.
+pub struct Reuse {
+    out: PathBuf,
+    found: Option<BTreeMap<String, JobResult>>,
+    sources: BTreeSet<String>,
+    /// Jobs copied so far.
+    pub reused: usize,
+}
+
+impl Reuse {
+    /// Reuse from the experiments under `out`.
+    pub fn new(out: &Path) -> Self {
+        Self {
+            out: out.to_path_buf(),
+            found: None,
+            sources: BTreeSet::new(),
+            reused: 0,
+        }
+    }
+
+    /// Copies to `job`'s store the finished result of an identical job of another
+    /// experiment or sweep point (with its network checkpoints, where the original kept
+    /// them); true when it did. Call it only for a job without a result of its own that
+    /// nothing is running.
+    pub fn try_job(&mut self, job: &JobConfig) -> anyhow::Result<bool> {
+        let out = &self.out;
+        let found = self.found.get_or_insert_with(|| finished_work(out));
+        let Some(original) = found.get(&job.work()) else {
+            return Ok(false);
+        };
+        let from = Store::new(out, &original.config.experiment);
+        let to = Store::new(out, &job.experiment);
+        copy_dir(
+            &from.checkpoint_dir(&original.config.id),
+            &to.checkpoint_dir(&job.id),
+        )?;
+        let mut r = original.clone();
+        r.reused_from = Some(format!(
+            "{}/{}",
+            original.config.experiment, original.config.id
+        ));
+        r.config = job.clone();
+        to.save(&r)?;
+        to.finish_config(&job.id)?;
+        self.sources.insert(from.dir.display().to_string());
+        self.reused += 1;
+        Ok(true)
+    }
+
+    /// Says on stderr how many jobs were copied and from where (nothing when none).
+    pub fn report(&self) {
+        if self.reused > 0 {
+            let from: Vec<&str> = self.sources.iter().map(|s| s.as_str()).collect();
+            eprintln!(
+                "{} jobs copied from identical finished jobs of {} (same method, seed and settings; `reused_from` in their job files)",
+                self.reused,
+                from.join(", ")
+            );
+        }
+    }
+}
 
 /// Finished results under `out` (every experiment's `jobs/`), by [`JobConfig::work`].
 /// Only jobs the current code would give the same id count, so a job file of an older
-/// numerics version is never reused.
+/// numerics version is never reused; an experiment whose job files cannot all be read is
+/// not a source.
 fn finished_work(out: &Path) -> BTreeMap<String, JobResult> {
     let mut found = BTreeMap::new();
     let Ok(entries) = std::fs::read_dir(out) else {
@@ -32,52 +96,6 @@ fn finished_work(out: &Path) -> BTreeMap<String, JobResult> {
         }
     }
     found
-}
-
-/// Copies, for each of `jobs` without a finished result of its own, the finished result
-/// of an identical job of another experiment (or sweep point) under `out`, with its
-/// network checkpoints. Returns how many were reused; with none to reuse, reads nothing
-/// more than the results directories.
-pub fn reuse_finished(jobs: &[JobConfig], out: &Path) -> anyhow::Result<usize> {
-    let missing: Vec<&JobConfig> = jobs
-        .iter()
-        .filter(|j| Store::new(out, &j.experiment).finished(&j.id).is_none())
-        .collect();
-    if missing.is_empty() {
-        return Ok(0);
-    }
-    let found = finished_work(out);
-    let mut reused = 0;
-    let mut sources = std::collections::BTreeSet::new();
-    for j in missing {
-        let Some(original) = found.get(&j.work()) else {
-            continue;
-        };
-        let from = Store::new(out, &original.config.experiment);
-        let to = Store::new(out, &j.experiment);
-        copy_dir(
-            &from.checkpoint_dir(&original.config.id),
-            &to.checkpoint_dir(&j.id),
-        )?;
-        let mut r = original.clone();
-        r.reused_from = Some(format!(
-            "{}/{}",
-            original.config.experiment, original.config.id
-        ));
-        r.config = j.clone();
-        to.save(&r)?;
-        to.finish_config(&j.id)?;
-        sources.insert(from.dir.display().to_string());
-        reused += 1;
-    }
-    if reused > 0 {
-        let from: Vec<String> = sources.into_iter().collect();
-        eprintln!(
-            "{reused} jobs copied from identical finished jobs of {} (same method, seed and settings; `reused_from` in their job files)",
-            from.join(", ")
-        );
-    }
-    Ok(reused)
 }
 
 /// Copies the files of `from` (when it exists) into `to`.

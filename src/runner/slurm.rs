@@ -413,9 +413,7 @@ pub fn run(jobs: &[JobConfig], opts: &SlurmOptions) -> anyhow::Result<SlurmSumma
     let mut tracked: Vec<Tracked> = Vec::new();
     let mut todo: Vec<(usize, &JobConfig)> = Vec::new();
     let mut arrays = Arrays::new();
-    if !opts.fresh {
-        summary.reused = super::reuse::reuse_finished(jobs, &opts.out)?;
-    }
+    let mut reuse = super::reuse::Reuse::new(&opts.out);
     for j in jobs {
         let e = match by_name.get(j.experiment.as_str()) {
             Some(&e) => e,
@@ -452,7 +450,7 @@ pub fn run(jobs: &[JobConfig], opts: &SlurmOptions) -> anyhow::Result<SlurmSumma
                 continue;
             }
         }
-        if !opts.fresh && exp.store.finished(&j.id).is_some() {
+        if !opts.fresh && (exp.store.finished(&j.id).is_some() || reuse.try_job(j)?) {
             summary.skipped += 1;
             continue;
         }
@@ -468,6 +466,8 @@ pub fn run(jobs: &[JobConfig], opts: &SlurmOptions) -> anyhow::Result<SlurmSumma
         }
         todo.push((e, j));
     }
+    reuse.report();
+    summary.reused = reuse.reused;
     if summary.skipped > 0 {
         eprintln!(
             "{} finished jobs skipped (use --fresh to rerun them)",
