@@ -8,14 +8,21 @@ fn main() {
         .filter(|o| o.status.success())
         .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
         .unwrap_or_else(|| "unknown".into());
-    // A build of uncommitted changes says so, so a job file never names code it did not run.
+    // A build of uncommitted changes to what is compiled says so, so a job file never
+    // names code it did not run; results, specs and docs do not make a build dirty.
+    const COMPILED: [&str; 4] = ["src", "build.rs", "Cargo.toml", "Cargo.lock"];
     let dirty = std::process::Command::new("git")
-        .args(["status", "--porcelain", "--untracked-files=no"])
+        .args(["status", "--porcelain", "--untracked-files=all", "--"])
+        .args(COMPILED)
         .output()
         .ok()
         .is_some_and(|o| o.status.success() && !o.stdout.is_empty());
     let rev = if dirty { format!("{rev}-dirty") } else { rev };
     println!("cargo:rustc-env=BUILD_GIT_REVISION={rev}");
-    println!("cargo:rerun-if-changed=.git/HEAD");
-    println!("cargo:rerun-if-changed=.git/refs/heads");
+    for path in COMPILED
+        .iter()
+        .chain(&[".git/HEAD", ".git/refs/heads", ".git/index"])
+    {
+        println!("cargo:rerun-if-changed={path}");
+    }
 }

@@ -61,6 +61,11 @@ fn an_interrupted_expert_training_resumes_to_the_same_networks() {
         .iter()
         .any(|n| n.contains("resuming from the snapshot at step 4800")));
     assert_eq!(fingerprint(&resumed), fingerprint(&straight));
+    // The same networks give the same file, byte for byte (parameter ids are numbered).
+    let (a, b) = (dir.path().join("a.bpk"), dir.path().join("b.bpk"));
+    straight.save_file(&a).unwrap();
+    resumed.save_file(&b).unwrap();
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
     assert_eq!(again.curve, report.curve);
     assert_eq!(again.eval, report.eval);
     let snapshots: Vec<String> = std::fs::read_dir(dir.path())

@@ -127,6 +127,16 @@ fn dqaas(args: &[&str], dir: &Path) -> Output {
         .unwrap()
 }
 
+/// The standard output of a command that must succeed.
+fn stdout_of(out: Output) -> String {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
 /// The CSV's rows as maps from column to value.
 fn csv_rows(text: &str) -> Vec<std::collections::HashMap<String, String>> {
     let mut r = csv::Reader::from_reader(text.as_bytes());
@@ -164,12 +174,7 @@ fn compare_pairs_by_seed_and_corrects_across_methods() {
         &["compare", "--baseline", "DQAS", "--metric", "reward"],
         dir.path(),
     );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let md = String::from_utf8(out.stdout).unwrap();
+    let md = stdout_of(out);
     assert_eq!(
         md,
         std::fs::read_to_string(dir.path().join("compare_DQAS_reward.md")).unwrap()
@@ -256,12 +261,7 @@ fn compare_pairs_each_method_with_itself_at_a_baseline_point() {
         ],
         dir.path(),
     );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let md = String::from_utf8(out.stdout).unwrap();
+    let md = stdout_of(out);
     assert!(
         md.contains("Each method against itself at loss.rows=all"),
         "{md}"
@@ -278,6 +278,27 @@ fn compare_pairs_each_method_with_itself_at_a_baseline_point() {
     close(at("DQAS")["diff"].parse().unwrap(), 0.1);
     // B - A is the negated DQAAS - DQAS of the method comparison above.
     close(at("DQAAS")["t"].parse().unwrap(), -2.2806929798068922);
+    // Several labels (a zipped sweep's keys): the CSV still parses, one baseline column.
+    stdout_of(dqaas(
+        &[
+            "compare",
+            "--baseline-point",
+            "loss.rows=all",
+            "--baseline-point",
+            "train.lr=1",
+            "--metric",
+            "reward",
+        ],
+        dir.path(),
+    ));
+    let csv = std::fs::read_to_string(
+        dir.path()
+            .join("compare_loss.rows=all_train.lr=1_reward.csv"),
+    )
+    .unwrap();
+    let rows = csv_rows(&csv);
+    assert_eq!(rows.len(), 4, "{csv}");
+    assert_eq!(rows[0]["baseline"], "loss.rows=all; train.lr=1");
 
     let out = dqaas(
         &["compare", "--baseline-point", "loss.rows=none"],
@@ -357,13 +378,7 @@ fn table_says_what_plus_minus_means_and_gives_intervals() {
         .map(|s| result(MethodName::Dq(DqMethodName::Dqaas), s as u64, A[s]))
         .collect();
     write_jobs(dir.path(), &results);
-    let out = dqaas(&["table"], dir.path());
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let table = String::from_utf8(out.stdout).unwrap();
+    let table = stdout_of(dqaas(&["table"], dir.path()));
     assert!(table.contains("| DQAAS  | 5 | **0.72 ± 0.06**"), "{table}");
     assert!(table.contains("standard error over the n seeds"), "{table}");
     assert!(table.contains("| DQAAS  | 5 | [0.54, 0.90]"), "{table}");

@@ -240,7 +240,8 @@ impl Baseline {
     pub fn name(&self) -> String {
         match self {
             Baseline::Method(m) => m.as_str().into(),
-            Baseline::Point(labels) => labels.join(", "),
+            // `; ` as the CSV's point column joins labels: no comma to quote.
+            Baseline::Point(labels) => labels.join("; "),
         }
     }
 
