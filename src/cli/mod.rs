@@ -87,3 +87,12 @@ pub fn write_stdout(args: fmt::Arguments) -> CliResult {
 
 /// Result of a subcommand.
 pub type CliResult = Result<(), CliError>;
+
+/// ` (K copied from other experiments)` when jobs were reused, else nothing.
+pub fn copied(reused: usize) -> String {
+    if reused > 0 {
+        format!(" ({reused} copied from other experiments)")
+    } else {
+        String::new()
+    }
+}

@@ -79,7 +79,7 @@ pub fn run(args: Args) -> CliResult {
         "{} jobs run, {} skipped{}, {} failed in {:.1} s",
         summary.ran,
         summary.skipped,
-        copied(summary.reused),
+        super::copied(summary.reused),
         summary.failed,
         t.elapsed().as_secs_f64()
     );
@@ -190,14 +190,5 @@ pub fn job(args: JobArgs) -> CliResult {
             "job {} failed: {e}",
             job.id
         ))),
-    }
-}
-
-/// ` (K copied from other experiments)` when jobs were reused, else nothing.
-pub fn copied(reused: usize) -> String {
-    if reused > 0 {
-        format!(" ({reused} copied from other experiments)")
-    } else {
-        String::new()
     }
 }

@@ -128,7 +128,7 @@ pub fn run(
         summary.submitted,
         summary.in_flight,
         summary.skipped,
-        super::run::copied(summary.reused),
+        super::copied(summary.reused),
         summary.failed.len(),
         t.elapsed().as_secs_f64()
     );
