@@ -236,6 +236,16 @@ fn ignored_and_shadowed_inputs_are_warned_about() {
     ] {
         assert!(err.contains(expected), "expected {expected:?} in:\n{err}");
     }
+
+    // A base spec's overrides for a method the extending spec does not run: no warning.
+    spec(
+        dir.path(),
+        "child.toml",
+        "extends = \"w.toml\"\nname = \"child\"\nmethods = [\"DQAS\"]\n",
+    );
+    let out = dqaas(dir.path(), &["plan", "child.toml"], &[]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(!stderr(&out).contains("is ignored"), "{}", stderr(&out));
 }
 
 #[test]

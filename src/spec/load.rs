@@ -416,7 +416,15 @@ fn load_layers(path: Option<&Path>, sets: &[String]) -> Result<Loaded, SpecError
                 nearest(m, &method_names()).map(|n| format!("did you mean [overrides.{n}]?")),
             ));
         }
-        if !spec.methods.contains(m) {
+        // Overrides a base spec holds for methods this spec does not run are expected
+        // (Table 1's `[overrides.DQN]` under an ablation without DQN): warn only about
+        // the spec's own.
+        let own = layers
+            .files
+            .iter()
+            .find(|(f, _)| *f == layers.spec)
+            .is_none_or(|(_, text)| locate(text, &["overrides", m]).is_some());
+        if own && !spec.methods.contains(m) {
             warnings.push(format!(
                 "[overrides.{m}] is ignored: {m} is not in `methods` ({}) of {}",
                 spec.methods.join(", "),
