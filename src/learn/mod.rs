@@ -20,6 +20,7 @@ pub mod cds;
 pub mod dq;
 pub mod eval;
 pub mod family;
+pub mod kernels;
 pub mod linalg;
 pub mod method;
 pub mod replay;

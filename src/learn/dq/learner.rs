@@ -6,7 +6,7 @@ use super::losses::{
     total_loss,
 };
 use super::method::{L2Form, Method, Supervision};
-use super::qnet::{OutputLayer, QNet, QNetConfig};
+use super::qnet::{HostNet, QNet, QNetConfig};
 use crate::learn::replay::{Batch, NO_TARGET};
 use burn::module::{Module, ParamId};
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer, OptimizerRecord};
@@ -198,8 +198,8 @@ pub struct Learner {
     /// `online.valid()` as of the last update: acting and Double-DQN action selection.
     acting: QNet,
     target: QNet,
-    /// `target.output_layer()`, folded once per target sync.
-    target_out: OutputLayer,
+    /// `target` as host matrices, taken once per target sync.
+    target_host: HostNet,
     optim: ModuleOptimizer,
     lr: f64,
     agents: usize,
@@ -229,7 +229,7 @@ impl Learner {
         );
         let acting = online.valid();
         Self {
-            target_out: acting.output_layer(),
+            target_host: acting.host_net(),
             target: acting.clone(),
             acting,
             online,
@@ -292,7 +292,7 @@ impl Learner {
         self.target = cfg
             .load(&file("target.bpk"), k, d, a)
             .map_err(|e| anyhow::anyhow!(e))?;
-        self.target_out = self.target.output_layer();
+        self.target_host = self.target.host_net();
         self.acting = self.online.valid();
         let record =
             OptimizerRecord::load(file("optimizer.bpk")).map_err(|e| bad("optimizer.bpk", &e))?;
@@ -311,7 +311,7 @@ impl Learner {
     /// Copies the online networks into the target networks (hard update).
     pub fn sync_target(&mut self) {
         self.target = self.acting.clone();
-        self.target_out = self.target.output_layer();
+        self.target_host = self.target.host_net();
     }
 
     /// The current online networks, for acting elsewhere and saving.
@@ -341,83 +341,49 @@ impl Learner {
         gamma: f32,
         mark: &mut dyn FnMut(UpdatePass),
     ) -> Result<UpdateOutcome, NumericError> {
-        let (k, m, d, a) = (self.agents, batch.rows(), self.input_dim, self.n_actions);
+        let (k, m, a) = (self.agents, batch.rows(), self.n_actions);
         let ad = self.device.clone().autodiff();
-        // Host vectors to `[K, m]` tensors: per agent, or one shared row for every agent.
-        let per_agent =
-            |v: &[Vec<f32>]| Tensor::<2>::from_data(TensorData::new(v.concat(), [k, m]), &ad);
-        let shared = |v: &[f32]| per_agent(&vec![v.to_vec(); k]);
-        let int_col =
-            |data: Vec<i64>| Tensor::<3, Int>::from_data(TensorData::new(data, [k, m, 1]), &ad);
-
         // One pass of each network over all rows: Q(s_t) is row t, Q(s_{t+1}) row t + 1.
         // Rows without a transition have weight 0 and no expert action, so every loss
-        // runs over all rows.
-        let x = Tensor::<3>::from_data(TensorData::new(batch.inputs.concat(), [k, m, d]), &ad);
-        let q = self.online.forward(x.clone());
+        // runs over all rows. The networks run on host matrices (`HostNet`: burn's numbers,
+        // faster); the losses run in burn's autodiff on the Q-values as a leaf, and the
+        // gradient with respect to them goes back through the networks by hand.
+        let (online_host, folded) = self.online.host_net_with_fold();
+        let passes = online_host.forward(&batch.inputs, m);
+        let q_host = passes.q_values(a);
+        let q =
+            Tensor::<3>::from_data(TensorData::new(q_host.clone(), [k, m, a]), &ad).require_grad();
         mark(UpdatePass::OnlineForward);
-        let target = Tensor::from_inner(self.target.forward_with(x.inner(), &self.target_out));
+        let target = self.target_host.forward(&batch.inputs, m).q_values(a);
+        let target = Tensor::<3>::from_data(TensorData::new(target, [k, m, a]), &ad);
         mark(UpdatePass::TargetForward);
-        let disallowed = (!batch.masks.iter().all(Vec::is_empty)).then(|| {
-            let penalty: Vec<f32> = batch
-                .masks
-                .iter()
-                .flatten()
-                .map(|&ok| if ok { 0.0 } else { -1e9 })
-                .collect();
-            Tensor::<3>::from_data(TensorData::new(penalty, [k, m, a]), &ad)
-        });
-        let y = double_dqn_target(
-            q.clone().detach(),
-            target,
-            per_agent(&batch.rewards),
-            shared(&batch.not_done),
-            gamma,
-            disallowed,
-        );
         let host = |t: Tensor<3>| t.into_data().try_into_vec::<f32>().expect("f32");
-        let diagnostics = count_diagnostics(
-            &host(q.clone().detach()),
-            &host(y.clone().unsqueeze_dim(2)),
-            batch,
-            a,
-        );
-        let n = batch.transitions as f32;
-        let (td, td_err) = td_loss(
-            q.clone(),
-            int_col(batch.actions.concat()),
-            y,
-            shared(&batch.weights),
-            n,
-        );
-        let sup = match method.supervision {
-            Supervision::None => None,
-            kind => {
-                let weight = per_agent(&expert_weights(&batch.targets));
-                let idx = expert_indices(&batch.targets);
-                Some(match kind {
-                    Supervision::Margin => {
-                        let onehot = Tensor::<3>::from_data(
-                            TensorData::new(one_hot(&idx, a), [k, m, a]),
-                            &ad,
-                        );
-                        margin_loss(q, int_col(idx), onehot, weight, method.weights.margin)
-                    }
-                    _ => action_supervision_loss(q, int_col(idx), weight),
-                })
-            }
-        };
-        let l2 = method.l2.then(|| match method.weights.l2_form {
-            L2Form::SumSquares => l2_loss(self.online.layer_params()),
-            L2Form::MeanAbs => mean_abs_loss(self.online.layer_params()),
-        });
+        let (y, td, td_err, sup, l2) = self.losses(q.clone(), target, batch, method, gamma);
+        let diagnostics = count_diagnostics(&q_host, &host(y.unsqueeze_dim(2)), batch, a);
         self.updates += 1;
         let stats = self.check_finite(&td, sup.as_ref(), l2.as_ref())?;
         mark(UpdatePass::Losses);
 
         let loss = total_loss(td, sup, l2, &method.weights).sum();
-        let mut grads = GradientsParams::from_grads(loss.backward(), &self.online);
-        mark(UpdatePass::Backward);
+        let loss_grads = loss.backward();
+        let dq = q
+            .grad(&loss_grads)
+            .map(host)
+            .unwrap_or_else(|| vec![0.0; k * m * a]);
+        // The L2 term's gradient (if any) reaches the parameters directly; the rest
+        // through the networks, by hand, then through the folded output layer by autodiff.
+        let mut grads = GradientsParams::from_grads(loss_grads, &self.online);
+        let net_grads = online_host.backward(&batch.inputs, &passes, &dq);
+        let surrogate = self.online.gradient_surrogate(folded, net_grads);
+        let through_nets = GradientsParams::from_grads(surrogate.backward(), &self.online);
+        let split = (method.l2 && method.weights.l2_form == L2Form::SumSquares)
+            .then(|| self.online.deep_param_ids());
+        merge_grads(
+            &mut grads,
+            through_nets,
+            &self.online.param_ids(),
+            split.as_deref(),
+        );
         clip_grad_norm_per_agent(&mut grads, &self.online.param_ids(), k, MAX_GRAD_NORM);
         mark(UpdatePass::Clip);
         self.online = self.optim.step(self.lr, self.online.clone(), grads);
@@ -435,6 +401,87 @@ impl Learner {
             abs_td,
             diagnostics,
         })
+    }
+
+    /// The method's losses on the online Q-values `q` and the target network's `target`
+    /// (both `[K, m, A]`): the Double-DQN targets, the TD loss and the TD errors, the
+    /// supervised loss and the L2 term, each per agent.
+    #[allow(clippy::type_complexity)]
+    fn losses(
+        &self,
+        q: Tensor<3>,
+        target: Tensor<3>,
+        batch: &Batch,
+        method: &Method,
+        gamma: f32,
+    ) -> (
+        Tensor<2>,
+        Tensor<1>,
+        Tensor<2>,
+        Option<Tensor<1>>,
+        Option<Tensor<1>>,
+    ) {
+        let (k, m, a) = (self.agents, batch.rows(), self.n_actions);
+        let ad = self.device.clone().autodiff();
+        // Host vectors to `[K, m]` tensors: per agent, or one shared row for every agent.
+        let per_agent =
+            |v: &[Vec<f32>]| Tensor::<2>::from_data(TensorData::new(v.concat(), [k, m]), &ad);
+        let shared = |v: &[f32]| per_agent(&vec![v.to_vec(); k]);
+        let int_col =
+            |data: Vec<i64>| Tensor::<3, Int>::from_data(TensorData::new(data, [k, m, 1]), &ad);
+        let disallowed = (!batch.masks.iter().all(Vec::is_empty)).then(|| {
+            let penalty: Vec<f32> = batch
+                .masks
+                .iter()
+                .flatten()
+                .map(|&ok| if ok { 0.0 } else { -1e9 })
+                .collect();
+            Tensor::<3>::from_data(TensorData::new(penalty, [k, m, a]), &ad)
+        });
+        let y = double_dqn_target(
+            q.clone().detach(),
+            target,
+            per_agent(&batch.rewards),
+            shared(&batch.not_done),
+            gamma,
+            disallowed,
+        );
+        let n = batch.transitions as f32;
+        let (td, td_err) = td_loss(
+            q.clone(),
+            int_col(batch.actions.concat()),
+            y.clone(),
+            shared(&batch.weights),
+            n,
+        );
+        let sup = match method.supervision {
+            Supervision::None => None,
+            kind => {
+                let weight = per_agent(&expert_weights(&batch.targets));
+                let idx = expert_indices(&batch.targets);
+                Some(match kind {
+                    Supervision::Margin => {
+                        let onehot = Tensor::<3>::from_data(
+                            TensorData::new(one_hot(&idx, a), [k, m, a]),
+                            &ad,
+                        );
+                        margin_loss(
+                            q.clone(),
+                            int_col(idx),
+                            onehot,
+                            weight,
+                            method.weights.margin,
+                        )
+                    }
+                    _ => action_supervision_loss(q.clone(), int_col(idx), weight),
+                })
+            }
+        };
+        let l2 = method.l2.then(|| match method.weights.l2_form {
+            L2Form::SumSquares => l2_loss(self.online.layer_params()),
+            L2Form::MeanAbs => mean_abs_loss(self.online.layer_params()),
+        });
+        (y, td, td_err, sup, l2)
     }
 
     /// Each agent's loss terms, or the first one that is not finite.
@@ -510,6 +557,33 @@ fn one_hot(idx: &[i64], n_actions: usize) -> Vec<f32> {
     out
 }
 
+/// Adds `nets`, the gradient through the networks, to `l2`, the L2 term's, for every
+/// parameter in `ids`, in the order burn's autodiff adds them (its numbers, bit for bit):
+/// the square `w * w` of [`l2_loss`] gives two equal terms `c`, which autodiff adds one at
+/// a time, after the network's term for the parameters in `split` (whose first use in the
+/// forward pass is deeper in the graph than the square): `(nets + c) + c`; for the others
+/// (and for the mean absolute value's single term) the sum of two terms.
+fn merge_grads(
+    l2: &mut GradientsParams,
+    mut nets: GradientsParams,
+    ids: &[ParamId],
+    split: Option<&[ParamId]>,
+) {
+    for &id in ids {
+        if let Some(g) = nets.remove::<3>(id) {
+            let sum = match l2.remove::<3>(id) {
+                Some(two_c) if split.is_some_and(|s| s.contains(&id)) => {
+                    let c = two_c * 0.5;
+                    g + c.clone() + c
+                }
+                Some(r) => r + g,
+                None => g,
+            };
+            l2.register(id, sum);
+        }
+    }
+}
+
 /// Rescales each agent's whole gradient (all its parameter tensors together) to an L2
 /// norm of at most `max_norm`, as `torch.nn.utils.clip_grad_norm_` does per network.
 /// Every parameter in `ids` is `[agents, ..]`.
@@ -537,6 +611,7 @@ fn clip_grad_norm_per_agent(
 
 #[cfg(test)]
 mod tests {
+    use super::super::method::{DqMethodName, LossWeights};
     use super::*;
 
     #[test]
@@ -564,6 +639,99 @@ mod tests {
             .zip([6.0, 0.0, 3.0, 0.0, 0.0, 8.0, 0.0, 4.0])
         {
             assert!((got - want).abs() < 1e-4, "{ga:?} {gb:?}");
+        }
+    }
+    /// The update as burn's autodiff computes it over the whole graph (networks
+    /// included): what the hand-written passes must reproduce bit for bit.
+    fn reference_update(l: &mut Learner, batch: &Batch, method: &Method, gamma: f32) {
+        let (k, m, d) = (l.agents, batch.rows(), l.input_dim);
+        let ad = l.device.clone().autodiff();
+        let x = Tensor::<3>::from_data(TensorData::new(batch.inputs.concat(), [k, m, d]), &ad);
+        let q = l.online.forward(x.clone());
+        let target = Tensor::from_inner(l.target.forward(x.inner()));
+        let (_, td, _, sup, l2) = l.losses(q, target, batch, method, gamma);
+        let loss = total_loss(td, sup, l2, &method.weights).sum();
+        let mut grads = GradientsParams::from_grads(loss.backward(), &l.online);
+        clip_grad_norm_per_agent(&mut grads, &l.online.param_ids(), k, MAX_GRAD_NORM);
+        l.online = l.optim.step(l.lr, l.online.clone(), grads);
+        l.acting = l.online.valid();
+    }
+
+    /// `episodes` episodes of `len` states for `k` agents, in row layout: every state but
+    /// an episode's last carries a transition, every third row an expert action.
+    fn batch(k: usize, d: usize, a: usize, episodes: usize, len: usize, seed: u64) -> Batch {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let rows = episodes * len;
+        let mut b = Batch::with_capacity(k, rows, d);
+        for agent in 0..k {
+            b.inputs[agent] = (0..rows * d).map(|_| rng.random_range(-1.0..1.0)).collect();
+            b.actions[agent] = (0..rows).map(|_| rng.random_range(0..a as i64)).collect();
+            b.rewards[agent] = (0..rows).map(|_| rng.random_range(-1.0..1.0)).collect();
+            b.targets[agent] = (0..rows)
+                .map(|r| {
+                    if r % 3 == agent {
+                        rng.random_range(0..a as u8)
+                    } else {
+                        NO_TARGET
+                    }
+                })
+                .collect();
+        }
+        let last = |r: usize| r % len == len - 1;
+        b.not_done = (0..rows)
+            .map(|r| f32::from(u8::from(!last(r + 1))))
+            .collect();
+        b.weights = (0..rows)
+            .map(|r| {
+                if last(r) {
+                    0.0
+                } else {
+                    rng.random_range(0.2..1.0)
+                }
+            })
+            .collect();
+        b.transitions = b.weights.iter().filter(|&&w| w > 0.0).count();
+        b
+    }
+
+    #[test]
+    fn the_hand_written_passes_give_burns_update_bit_for_bit() {
+        // Transition-sized and episode-sized batches (the latter across a 512-row block),
+        // every kind of supervision, both forms of the L2 term.
+        let (k, d, a) = (2, 9, 5);
+        let cfg = QNetConfig::default();
+        for (episodes, len) in [(32, 2), (6, 151)] {
+            for name in [DqMethodName::Dqn, DqMethodName::Dqfd, DqMethodName::Dqas] {
+                for l2_form in [L2Form::MeanAbs, L2Form::SumSquares] {
+                    let weights = LossWeights {
+                        l2: 0.1,
+                        l2_form,
+                        ..LossWeights::default()
+                    };
+                    let method = Method::new(name, weights);
+                    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+                    let mut ours = Learner::new(&cfg, k, d, a, 1e-3, &mut rng);
+                    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+                    let mut theirs = Learner::new(&cfg, k, d, a, 1e-3, &mut rng);
+                    for step in 0..3 {
+                        let b = batch(k, d, a, episodes, len, step);
+                        ours.update(&b, &method, 0.99).unwrap();
+                        reference_update(&mut theirs, &b, &method, 0.99);
+                    }
+                    let params = |l: &Learner| -> Vec<Vec<f32>> {
+                        l.networks()
+                            .layer_params()
+                            .into_iter()
+                            .flat_map(|(w, b)| [w, b])
+                            .map(|t| t.into_data().try_into_vec::<f32>().unwrap())
+                            .collect()
+                    };
+                    assert!(
+                        params(&ours) == params(&theirs),
+                        "{name:?}, {l2_form:?}, {episodes} episodes of {len}"
+                    );
+                }
+            }
         }
     }
 }

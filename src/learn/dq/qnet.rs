@@ -7,6 +7,7 @@
 //! every tensor; agents share no parameters. Stacking halves the number of tensor
 //! operations (and their overhead) for two agents compared with one network each.
 
+use crate::learn::kernels::{self, padded, Epilogue};
 use crate::learn::linalg::rows_times;
 use burn::module::{Module, Param, ParamId};
 use burn::tensor::activation::relu;
@@ -47,14 +48,6 @@ impl StackedLinear {
     fn forward(&self, x: Tensor<3>) -> Tensor<3> {
         rows_times(x, self.weight.val()) + self.bias.val()
     }
-}
-
-/// [`QNet`]'s output layer with the dueling combination folded in: weight
-/// `[agents, 2 head, A]` and bias `[agents, 1, A]` (see [`QNet::output_layer`]).
-#[derive(Clone, Debug)]
-pub struct OutputLayer {
-    weight: Tensor<3>,
-    bias: Tensor<3>,
 }
 
 /// Dueling MLP Q-networks of `agents` agents, stacked (see the module docs).
@@ -215,6 +208,19 @@ impl QNet {
         (weight, self.out.bias.val().matmul(combine))
     }
 
+    /// Ids of the parameters whose first operation in [`QNet::forward`] is not the first
+    /// of the graph: every one but the input layer's weight and the output layer's weight
+    /// and bias (see `merge_grads` in [`super::learner`]).
+    pub fn deep_param_ids(&self) -> Vec<ParamId> {
+        vec![
+            self.fc1.bias.id,
+            self.fc2.weight.id,
+            self.fc2.bias.id,
+            self.heads.weight.id,
+            self.heads.bias.id,
+        ]
+    }
+
     /// Ids of all parameter tensors (each `[agents, ..]`).
     pub fn param_ids(&self) -> Vec<ParamId> {
         self.layers()
@@ -226,23 +232,88 @@ impl QNet {
     /// Q-values `[agents, rows, actions]` for inputs `[agents, rows, input]`:
     /// `Q = V + A - mean(A)` with the combination folded into the output layer.
     pub fn forward(&self, x: Tensor<3>) -> Tensor<3> {
-        self.forward_with(x, &self.output_layer())
-    }
-
-    /// The output layer with the dueling combination folded in ([`QNet::forward`]'s last
-    /// layer), to keep while the parameters do not change: a network that only runs
-    /// forward between updates (the target) folds it once, not at every pass.
-    pub fn output_layer(&self) -> OutputLayer {
         let (weight, bias) = self.dueling_out();
-        OutputLayer { weight, bias }
-    }
-
-    /// [`QNet::forward`] with `out`, this network's [`QNet::output_layer`] (the same
-    /// numbers, bit for bit, while the parameters have not changed since it was taken).
-    pub fn forward_with(&self, x: Tensor<3>, out: &OutputLayer) -> Tensor<3> {
         let h = relu(self.fc2.forward(relu(self.fc1.forward(x))));
         let z = relu(self.heads.forward(h));
-        rows_times(z, out.weight.clone()) + out.bias.clone()
+        rows_times(z, weight) + bias
+    }
+
+    /// The layers as host matrices for [`HostNet`]'s passes, the output layer folded
+    /// (`folded`: this network's [`QNet::dueling_out`], kept to take its gradient).
+    fn host(&self, folded: &(Tensor<3>, Tensor<3>)) -> HostNet {
+        let k = self.agents();
+        let layer = |w: Tensor<3>, b: Tensor<3>| {
+            let [_, d_in, d_out] = w.dims();
+            let p = padded(d_out);
+            let (w, b) = (to_host(w), to_host(b));
+            let mut hw = vec![0.0; k * d_in * p];
+            let mut hb = vec![0.0; k * p];
+            for (row, dst) in w.chunks_exact(d_out).zip(hw.chunks_exact_mut(p)) {
+                dst[..d_out].copy_from_slice(row);
+            }
+            for (row, dst) in b.chunks_exact(d_out).zip(hb.chunks_exact_mut(p)) {
+                dst[..d_out].copy_from_slice(row);
+            }
+            HostLayer {
+                d_in,
+                d_out,
+                w: hw,
+                b: hb,
+            }
+        };
+        let [fc1, fc2, heads, _] = self.layers();
+        HostNet {
+            agents: k,
+            layers: [
+                layer(fc1.weight.val(), fc1.bias.val()),
+                layer(fc2.weight.val(), fc2.bias.val()),
+                layer(heads.weight.val(), heads.bias.val()),
+                layer(folded.0.clone(), folded.1.clone()),
+            ],
+        }
+    }
+
+    /// The host matrices of this network (see [`HostNet`]), for a network that only runs
+    /// forward (the target).
+    pub fn host_net(&self) -> HostNet {
+        self.host(&self.dueling_out())
+    }
+
+    /// The host matrices of this network (see [`HostNet`]) and its folded output layer,
+    /// in the autodiff graph: [`QNet::gradient_surrogate`] takes its gradient.
+    pub fn host_net_with_fold(&self) -> (HostNet, (Tensor<3>, Tensor<3>)) {
+        let folded = self.dueling_out();
+        (self.host(&folded), folded)
+    }
+
+    /// A scalar whose gradient with respect to this network's parameters is `grads`
+    /// (from [`HostNet::backward`]), carried through the folded output layer `folded`
+    /// (from [`QNet::host_net_with_fold`]) by autodiff: `sum_l <W_l, G_l> + <b_l, g_l>`,
+    /// the output layer's terms on the folded weight and bias.
+    pub fn gradient_surrogate(
+        &self,
+        folded: (Tensor<3>, Tensor<3>),
+        grads: [(Vec<f32>, Vec<f32>); 4],
+    ) -> Tensor<1> {
+        let [fc1, fc2, heads, _] = self.layers();
+        let params = [
+            (fc1.weight.val(), fc1.bias.val()),
+            (fc2.weight.val(), fc2.bias.val()),
+            (heads.weight.val(), heads.bias.val()),
+            folded,
+        ];
+        params
+            .into_iter()
+            .zip(grads)
+            .map(|((w, b), (gw, gb))| {
+                let (wd, bd) = (w.dims(), b.dims());
+                let device = w.device();
+                let gw = Tensor::<3>::from_data(TensorData::new(gw, wd), &device);
+                let gb = Tensor::<3>::from_data(TensorData::new(gb, bd), &device);
+                (w * gw).sum() + (b * gb).sum()
+            })
+            .reduce(|a, b| a + b)
+            .expect("four layers")
     }
 
     /// Q-values for `n` inputs per agent, agent-major: `inputs` is `agents x n x input`
@@ -265,6 +336,172 @@ impl QNet {
             .iter()
             .map(|l| (l.weight.val(), l.bias.val()))
             .collect()
+    }
+}
+
+/// A tensor's values, row-major.
+fn to_host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data().try_into_vec::<f32>().expect("f32 tensor")
+}
+
+/// One layer of every agent as host matrices: weight `agents x d_in x p` and bias
+/// `agents x p`, the columns padded with zeros to `p = padded(d_out)`.
+#[derive(Clone, Debug)]
+struct HostLayer {
+    d_in: usize,
+    d_out: usize,
+    w: Vec<f32>,
+    b: Vec<f32>,
+}
+
+impl HostLayer {
+    /// Padded width of the output.
+    fn p(&self) -> usize {
+        padded(self.d_out)
+    }
+
+    /// Agent `k`'s weight and bias.
+    fn of(&self, k: usize) -> (&[f32], &[f32]) {
+        let (wl, p) = (self.d_in * self.p(), self.p());
+        (&self.w[k * wl..(k + 1) * wl], &self.b[k * p..(k + 1) * p])
+    }
+
+    /// Agent `k`'s weight transposed, `d_out x padded(d_in)`: the right operand of the
+    /// input gradient `dY W^T`.
+    fn transposed(&self, k: usize) -> Vec<f32> {
+        let (w, _) = self.of(k);
+        let (p, q) = (self.p(), padded(self.d_in));
+        let mut t = vec![0.0; self.d_out * q];
+        for i in 0..self.d_in {
+            for j in 0..self.d_out {
+                t[j * q + i] = w[i * p + j];
+            }
+        }
+        t
+    }
+}
+
+/// [`QNet`]'s layers (trunk, heads, output with the dueling combination folded in) as
+/// host matrices, run by the kernels of [`crate::learn::kernels`]: the same numbers, bit
+/// for bit, as burn's forward pass and its autodiff backward (`tests` below), in a
+/// fraction of the time (no per-operation allocation, rows without a gradient skipped).
+#[derive(Clone, Debug)]
+pub struct HostNet {
+    agents: usize,
+    layers: [HostLayer; 4],
+}
+
+/// What [`HostNet::forward`] keeps for the backward pass: per agent, the outputs of the
+/// three hidden layers (row stride their padded width) and the Q-values (row stride
+/// `padded(actions)`).
+pub struct Passes {
+    rows: usize,
+    hidden: [Vec<Vec<f32>>; 3],
+    q: Vec<Vec<f32>>,
+}
+
+impl Passes {
+    /// The Q-values, agent-major `agents x rows x actions`.
+    pub fn q_values(&self, actions: usize) -> Vec<f32> {
+        let p = padded(actions);
+        self.q
+            .iter()
+            .flat_map(|q| q.chunks_exact(p).flat_map(|row| row[..actions].to_vec()))
+            .collect()
+    }
+}
+
+impl HostNet {
+    /// The forward pass over `rows` rows per agent (`inputs[k]` is agent `k`'s
+    /// `rows x input` matrix).
+    pub fn forward(&self, inputs: &[Vec<f32>], rows: usize) -> Passes {
+        let mut hidden: [Vec<Vec<f32>>; 3] = Default::default();
+        let mut q = Vec::with_capacity(self.agents);
+        for (k, x) in inputs.iter().enumerate().take(self.agents) {
+            let mut input: &[f32] = x;
+            let mut stride = self.layers[0].d_in;
+            for (l, layer) in self.layers.iter().enumerate() {
+                let (w, b) = layer.of(k);
+                let p = layer.p();
+                let mut out = vec![0.0; rows * p];
+                let epi = if l < 3 {
+                    Epilogue::BiasRelu(b)
+                } else {
+                    Epilogue::Bias(b)
+                };
+                kernels::linear(input, stride, rows, layer.d_in, w, p, epi, &mut out);
+                if l < 3 {
+                    hidden[l].push(out);
+                    input = hidden[l].last().expect("just pushed");
+                    stride = p;
+                } else {
+                    q.push(out);
+                }
+            }
+        }
+        Passes { rows, hidden, q }
+    }
+
+    /// The gradients of the loss with respect to every layer's weight and bias (agent-major
+    /// `agents x d_in x d_out` and `agents x d_out`, the output layer's with respect to
+    /// the folded weight and bias), given `dq`, its gradient with respect to the Q-values
+    /// (`agents x rows x actions`), and the forward pass `passes` on `inputs`. Rows whose
+    /// `dq` is zero add nothing to any gradient and are skipped.
+    pub fn backward(
+        &self,
+        inputs: &[Vec<f32>],
+        passes: &Passes,
+        dq: &[f32],
+    ) -> [(Vec<f32>, Vec<f32>); 4] {
+        let (rows, a) = (passes.rows, self.layers[3].d_out);
+        let mut grads: [(Vec<f32>, Vec<f32>); 4] = Default::default();
+        for k in 0..self.agents {
+            let dq = &dq[k * rows * a..(k + 1) * rows * a];
+            let active: Vec<usize> = (0..rows)
+                .filter(|&r| dq[r * a..(r + 1) * a].iter().any(|&g| g != 0.0))
+                .collect();
+            let blocks = kernels::row_blocks(&active);
+            let n = active.len();
+            // The active rows of a `rows x width` matrix, compacted.
+            let pick = |m: &[f32], width: usize| -> Vec<f32> {
+                active
+                    .iter()
+                    .flat_map(|&r| m[r * width..(r + 1) * width].iter().copied())
+                    .collect()
+            };
+            let pa = padded(a);
+            let mut d = vec![0.0; n * pa];
+            for (i, &r) in active.iter().enumerate() {
+                d[i * pa..i * pa + a].copy_from_slice(&dq[r * a..(r + 1) * a]);
+            }
+            for l in (0..4).rev() {
+                let layer = &self.layers[l];
+                let p = layer.p();
+                let (below, width) = if l == 0 {
+                    (pick(&inputs[k], layer.d_in), layer.d_in)
+                } else {
+                    let prev = &self.layers[l - 1];
+                    (pick(&passes.hidden[l - 1][k], prev.p()), prev.p())
+                };
+                let mut gw = vec![0.0; layer.d_in * p];
+                kernels::transpose_times(&below, width, layer.d_in, &d, p, &blocks, &mut gw);
+                let mut gb = vec![0.0; p];
+                kernels::column_sums(&d, p, n, &mut gb);
+                for row in gw.chunks_exact(p) {
+                    grads[l].0.extend_from_slice(&row[..layer.d_out]);
+                }
+                grads[l].1.extend_from_slice(&gb[..layer.d_out]);
+                if l > 0 {
+                    // The input gradient through the ReLU of the layer below.
+                    let mut dx = vec![0.0; n * width];
+                    let wt = layer.transposed(k);
+                    let epi = Epilogue::ReluMask(&below);
+                    kernels::linear(&d, p, n, layer.d_out, &wt, width, epi, &mut dx);
+                    d = dx;
+                }
+            }
+        }
+        grads
     }
 }
 

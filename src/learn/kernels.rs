@@ -1,0 +1,709 @@
+//! The matrix kernels of the DQN update, with the sums `gemm` computes, at every SIMD level.
+//!
+//! burn-flex multiplies through `gemm`, whose AVX2+FMA micro-kernel computes each output
+//! element as one chain of fused multiply-adds over the contraction, in order, starting
+//! from zero, and sums contractions longer than [`ROW_BLOCK`] block by block (see
+//! [`crate::learn::linalg`]). These kernels compute exactly those chains, vectorised
+//! *across output columns* rather than along the contraction, so the lane count never
+//! enters a sum: AVX-512 (16 lanes), AVX2 (8) and the scalar code (`f32::mul_add`) give
+//! the same bits as each other and as burn's products, only faster (register tiles, no
+//! per-operation allocation, rows without a gradient skipped).
+//!
+//! Matrices are row-major `f32` slices; an output's row stride (`p`) is its width rounded
+//! up to [`LANES`], and padding columns are computed like the others (callers keep them
+//! zero in the weights).
+
+use crate::simd::{level, Level};
+use std::ops::Range;
+
+/// Longest contraction over rows summed as one chain (`gemm`'s `kc` for small outputs).
+pub const ROW_BLOCK: usize = crate::learn::linalg::ROW_BLOCK;
+
+/// Output row strides are multiples of this (the widest vector).
+pub const LANES: usize = 16;
+
+/// `n` rounded up to a multiple of [`LANES`].
+pub fn padded(n: usize) -> usize {
+    n.div_ceil(LANES) * LANES
+}
+
+/// What [`linear`] does to each sum before storing it.
+#[derive(Clone, Copy, Debug)]
+pub enum Epilogue<'a> {
+    /// `s + b[c]`.
+    Bias(&'a [f32]),
+    /// `relu(s + b[c])`, NaN kept (burn-flex's `relu`).
+    BiasRelu(&'a [f32]),
+    /// `s` where `act[r][c] > 0` or is NaN, else 0 (burn-flex's `relu_backward` with the
+    /// layer's output `act`, row stride `p`).
+    ReluMask(&'a [f32]),
+}
+
+/// One SIMD vector of `f32` lanes and the operations the kernels use.
+trait Lanes: Copy {
+    const W: usize;
+    unsafe fn zero() -> Self;
+    unsafe fn splat(x: f32) -> Self;
+    unsafe fn load(p: *const f32) -> Self;
+    unsafe fn store(self, p: *mut f32);
+    /// `a * b + self`, rounded once.
+    unsafe fn fma(self, a: Self, b: Self) -> Self;
+    unsafe fn add(self, b: Self) -> Self;
+    /// `self` where `gate > 0` or `gate` is NaN, else 0.
+    unsafe fn keep_positive(self, gate: Self) -> Self;
+}
+
+impl Lanes for f32 {
+    const W: usize = 1;
+    unsafe fn zero() -> Self {
+        0.0
+    }
+    unsafe fn splat(x: f32) -> Self {
+        x
+    }
+    unsafe fn load(p: *const f32) -> Self {
+        unsafe { *p }
+    }
+    unsafe fn store(self, p: *mut f32) {
+        unsafe { *p = self }
+    }
+    unsafe fn fma(self, a: Self, b: Self) -> Self {
+        a.mul_add(b, self)
+    }
+    unsafe fn add(self, b: Self) -> Self {
+        self + b
+    }
+    unsafe fn keep_positive(self, gate: Self) -> Self {
+        if gate.is_nan() || gate > 0.0 {
+            self
+        } else {
+            0.0
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use super::Lanes;
+    use std::arch::x86_64::*;
+
+    impl Lanes for __m256 {
+        const W: usize = 8;
+        #[inline(always)]
+        unsafe fn zero() -> Self {
+            unsafe { _mm256_setzero_ps() }
+        }
+        #[inline(always)]
+        unsafe fn splat(x: f32) -> Self {
+            unsafe { _mm256_set1_ps(x) }
+        }
+        #[inline(always)]
+        unsafe fn load(p: *const f32) -> Self {
+            unsafe { _mm256_loadu_ps(p) }
+        }
+        #[inline(always)]
+        unsafe fn store(self, p: *mut f32) {
+            unsafe { _mm256_storeu_ps(p, self) }
+        }
+        #[inline(always)]
+        unsafe fn fma(self, a: Self, b: Self) -> Self {
+            unsafe { _mm256_fmadd_ps(a, b, self) }
+        }
+        #[inline(always)]
+        unsafe fn add(self, b: Self) -> Self {
+            unsafe { _mm256_add_ps(self, b) }
+        }
+        #[inline(always)]
+        unsafe fn keep_positive(self, gate: Self) -> Self {
+            // Not (gate <= 0), unordered: true for NaN.
+            unsafe {
+                let keep = _mm256_cmp_ps::<_CMP_NLE_UQ>(gate, _mm256_setzero_ps());
+                _mm256_and_ps(self, keep)
+            }
+        }
+    }
+
+    impl Lanes for __m512 {
+        const W: usize = 16;
+        #[inline(always)]
+        unsafe fn zero() -> Self {
+            unsafe { _mm512_setzero_ps() }
+        }
+        #[inline(always)]
+        unsafe fn splat(x: f32) -> Self {
+            unsafe { _mm512_set1_ps(x) }
+        }
+        #[inline(always)]
+        unsafe fn load(p: *const f32) -> Self {
+            unsafe { _mm512_loadu_ps(p) }
+        }
+        #[inline(always)]
+        unsafe fn store(self, p: *mut f32) {
+            unsafe { _mm512_storeu_ps(p, self) }
+        }
+        #[inline(always)]
+        unsafe fn fma(self, a: Self, b: Self) -> Self {
+            unsafe { _mm512_fmadd_ps(a, b, self) }
+        }
+        #[inline(always)]
+        unsafe fn add(self, b: Self) -> Self {
+            unsafe { _mm512_add_ps(self, b) }
+        }
+        #[inline(always)]
+        unsafe fn keep_positive(self, gate: Self) -> Self {
+            unsafe {
+                let keep = _mm512_cmp_ps_mask::<_CMP_NLE_UQ>(gate, _mm512_setzero_ps());
+                _mm512_maskz_mov_ps(keep, self)
+            }
+        }
+    }
+}
+
+/// `R` rows by `V` vectors of [`linear`]'s output, starting at row `r0`, column `c0`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn linear_tile<S: Lanes, const R: usize, const V: usize>(
+    x: *const f32,
+    sx: usize,
+    k: usize,
+    w: *const f32,
+    p: usize,
+    epi: Epilogue,
+    out: *mut f32,
+    r0: usize,
+    c0: usize,
+) {
+    unsafe {
+        let mut acc = [[S::zero(); V]; R];
+        for kk in 0..k {
+            let row = w.add(kk * p + c0);
+            let wv: [S; V] = std::array::from_fn(|v| S::load(row.add(v * S::W)));
+            for r in 0..R {
+                let xb = S::splat(*x.add((r0 + r) * sx + kk));
+                for v in 0..V {
+                    acc[r][v] = acc[r][v].fma(xb, wv[v]);
+                }
+            }
+        }
+        for r in 0..R {
+            for v in 0..V {
+                let c = c0 + v * S::W;
+                let y = match epi {
+                    Epilogue::Bias(b) => acc[r][v].add(S::load(b.as_ptr().add(c))),
+                    Epilogue::BiasRelu(b) => {
+                        let y = acc[r][v].add(S::load(b.as_ptr().add(c)));
+                        y.keep_positive(y)
+                    }
+                    Epilogue::ReluMask(act) => {
+                        acc[r][v].keep_positive(S::load(act.as_ptr().add((r0 + r) * p + c)))
+                    }
+                };
+                y.store(out.add((r0 + r) * p + c));
+            }
+        }
+    }
+}
+
+/// [`linear`] over columns `cols` in groups of `V` vectors, rows in tiles of `R`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn linear_groups<S: Lanes, const R: usize, const V: usize>(
+    x: &[f32],
+    sx: usize,
+    rows: usize,
+    k: usize,
+    w: &[f32],
+    p: usize,
+    epi: Epilogue,
+    out: &mut [f32],
+    cols: Range<usize>,
+) {
+    let (x, w, o) = (x.as_ptr(), w.as_ptr(), out.as_mut_ptr());
+    let mut c0 = cols.start;
+    while c0 < cols.end {
+        let mut r0 = 0;
+        while r0 + R <= rows {
+            unsafe { linear_tile::<S, R, V>(x, sx, k, w, p, epi, o, r0, c0) };
+            r0 += R;
+        }
+        while r0 < rows {
+            unsafe { linear_tile::<S, 1, V>(x, sx, k, w, p, epi, o, r0, c0) };
+            r0 += 1;
+        }
+        c0 += V * S::W;
+    }
+}
+
+/// The body of [`linear`] for vectors `S`: `R1 x V1` tiles over the widest column
+/// groups, `R2 x V2` tiles (one [`LANES`] group) over the rest.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn linear_body<
+    S: Lanes,
+    const R1: usize,
+    const V1: usize,
+    const R2: usize,
+    const V2: usize,
+>(
+    x: &[f32],
+    sx: usize,
+    rows: usize,
+    k: usize,
+    w: &[f32],
+    p: usize,
+    epi: Epilogue,
+    out: &mut [f32],
+) {
+    let wide = p / (V1 * S::W) * (V1 * S::W);
+    unsafe {
+        linear_groups::<S, R1, V1>(x, sx, rows, k, w, p, epi, out, 0..wide);
+        linear_groups::<S, R2, V2>(x, sx, rows, k, w, p, epi, out, wide..p);
+    }
+}
+
+/// `out = epi(x W)` for `x` `rows x k` (row stride `sx`), `W` `k x p` and `out`
+/// `rows x p`: each element is the chain `fma(x[r][k-1], W[k-1][c], .. fma(x[r][0],
+/// W[0][c], 0))`, then the epilogue.
+#[allow(clippy::too_many_arguments)]
+pub fn linear(
+    x: &[f32],
+    sx: usize,
+    rows: usize,
+    k: usize,
+    w: &[f32],
+    p: usize,
+    epi: Epilogue,
+    out: &mut [f32],
+) {
+    assert!((p.is_multiple_of(LANES) && k <= sx) || rows == 0, "linear: bad shape");
+    assert!(
+        rows == 0 || x.len() >= (rows - 1) * sx + k,
+        "linear: x too short"
+    );
+    assert!(
+        w.len() >= k * p && out.len() >= rows * p,
+        "linear: W or out too short"
+    );
+    match epi {
+        Epilogue::Bias(b) | Epilogue::BiasRelu(b) => assert!(b.len() >= p),
+        Epilogue::ReluMask(a) => assert!(a.len() >= rows * p),
+    }
+    linear_at(level(), x, sx, rows, k, w, p, epi, out)
+}
+
+/// [`linear`] at `level`, shapes checked.
+#[allow(clippy::too_many_arguments)]
+fn linear_at(
+    level: Level,
+    x: &[f32],
+    sx: usize,
+    rows: usize,
+    k: usize,
+    w: &[f32],
+    p: usize,
+    epi: Epilogue,
+    out: &mut [f32],
+) {
+    assert!(level.available(), "{level} does not run here");
+    // SAFETY: the caller checked the shapes; each level runs only where the CPU has it.
+    unsafe {
+        match level {
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx512 => linear_v4(x, sx, rows, k, w, p, epi, out),
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx2 => linear_v3(x, sx, rows, k, w, p, epi, out),
+            _ => linear_body::<f32, 1, 16, 1, 16>(x, sx, rows, k, w, p, epi, out),
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn linear_v4(
+    x: &[f32],
+    sx: usize,
+    rows: usize,
+    k: usize,
+    w: &[f32],
+    p: usize,
+    epi: Epilogue,
+    out: &mut [f32],
+) {
+    use std::arch::x86_64::__m512;
+    unsafe { linear_body::<__m512, 6, 4, 8, 1>(x, sx, rows, k, w, p, epi, out) }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn linear_v3(
+    x: &[f32],
+    sx: usize,
+    rows: usize,
+    k: usize,
+    w: &[f32],
+    p: usize,
+    epi: Epilogue,
+    out: &mut [f32],
+) {
+    use std::arch::x86_64::__m256;
+    unsafe { linear_body::<__m256, 3, 4, 6, 2>(x, sx, rows, k, w, p, epi, out) }
+}
+
+/// `R` rows (`i0..`) by `V` vectors (from column `c0`) of `a^T d` over `rows`, added to
+/// `out` unless `first`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn gram_tile<S: Lanes, const R: usize, const V: usize>(
+    a: *const f32,
+    sa: usize,
+    d: *const f32,
+    p: usize,
+    rows: Range<usize>,
+    out: *mut f32,
+    first: bool,
+    i0: usize,
+    c0: usize,
+) {
+    unsafe {
+        let mut acc = [[S::zero(); V]; R];
+        for r in rows {
+            let drow = d.add(r * p + c0);
+            let dv: [S; V] = std::array::from_fn(|v| S::load(drow.add(v * S::W)));
+            for i in 0..R {
+                let ab = S::splat(*a.add(r * sa + i0 + i));
+                for v in 0..V {
+                    acc[i][v] = acc[i][v].fma(ab, dv[v]);
+                }
+            }
+        }
+        for i in 0..R {
+            for v in 0..V {
+                let o = out.add((i0 + i) * p + c0 + v * S::W);
+                let y = if first {
+                    acc[i][v]
+                } else {
+                    S::load(o).add(acc[i][v])
+                };
+                y.store(o);
+            }
+        }
+    }
+}
+
+/// The body of [`transpose_times`] for vectors `S` (tiles as in [`linear_body`]).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn gram_body<
+    S: Lanes,
+    const R1: usize,
+    const V1: usize,
+    const R2: usize,
+    const V2: usize,
+>(
+    a: &[f32],
+    sa: usize,
+    m: usize,
+    d: &[f32],
+    p: usize,
+    blocks: &[Range<usize>],
+    out: &mut [f32],
+) {
+    let (a, d, o) = (a.as_ptr(), d.as_ptr(), out.as_mut_ptr());
+    let wide = p / (V1 * S::W) * (V1 * S::W);
+    for (b, rows) in blocks.iter().enumerate() {
+        let first = b == 0;
+        let mut c0 = 0;
+        while c0 < wide {
+            let mut i0 = 0;
+            while i0 + R1 <= m {
+                unsafe { gram_tile::<S, R1, V1>(a, sa, d, p, rows.clone(), o, first, i0, c0) };
+                i0 += R1;
+            }
+            while i0 < m {
+                unsafe { gram_tile::<S, 1, V1>(a, sa, d, p, rows.clone(), o, first, i0, c0) };
+                i0 += 1;
+            }
+            c0 += V1 * S::W;
+        }
+        while c0 < p {
+            let mut i0 = 0;
+            while i0 + R2 <= m {
+                unsafe { gram_tile::<S, R2, V2>(a, sa, d, p, rows.clone(), o, first, i0, c0) };
+                i0 += R2;
+            }
+            while i0 < m {
+                unsafe { gram_tile::<S, 1, V2>(a, sa, d, p, rows.clone(), o, first, i0, c0) };
+                i0 += 1;
+            }
+            c0 += V2 * S::W;
+        }
+    }
+}
+
+/// `out = a^T d` (a weight gradient) for `a` `rows x m` (row stride `sa`), `d`
+/// `rows x p` and `out` `m x p`, as `gemm` sums it: one chain of fused multiply-adds
+/// from zero per block of rows (`blocks`, in order, each at most [`ROW_BLOCK`] rows),
+/// the blocks' sums added one after the other. Rows left out of every block are rows
+/// whose `d` is zero: their terms would add nothing (a chain from `+0` never holds `-0`).
+pub fn transpose_times(
+    a: &[f32],
+    sa: usize,
+    m: usize,
+    d: &[f32],
+    p: usize,
+    blocks: &[Range<usize>],
+    out: &mut [f32],
+) {
+    let rows = blocks.last().map_or(0, |b| b.end);
+    assert!(p.is_multiple_of(LANES) && m <= sa, "transpose_times: bad shape");
+    assert!(
+        rows == 0 || (a.len() >= (rows - 1) * sa + m && d.len() >= rows * p),
+        "transpose_times: a or d too short"
+    );
+    assert!(out.len() >= m * p, "transpose_times: out too short");
+    assert!(
+        blocks.windows(2).all(|w| w[0].end <= w[1].start),
+        "transpose_times: blocks out of order"
+    );
+    if blocks.is_empty() {
+        out[..m * p].fill(0.0);
+        return;
+    }
+    gram_at(level(), a, sa, m, d, p, blocks, out)
+}
+
+/// [`transpose_times`] at `level`, shapes checked.
+#[allow(clippy::too_many_arguments)]
+fn gram_at(
+    level: Level,
+    a: &[f32],
+    sa: usize,
+    m: usize,
+    d: &[f32],
+    p: usize,
+    blocks: &[Range<usize>],
+    out: &mut [f32],
+) {
+    assert!(level.available(), "{level} does not run here");
+    // SAFETY: as in `linear_at`.
+    unsafe {
+        match level {
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx512 => gram_v4(a, sa, m, d, p, blocks, out),
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx2 => gram_v3(a, sa, m, d, p, blocks, out),
+            _ => gram_body::<f32, 1, 16, 1, 16>(a, sa, m, d, p, blocks, out),
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+unsafe fn gram_v4(
+    a: &[f32],
+    sa: usize,
+    m: usize,
+    d: &[f32],
+    p: usize,
+    blocks: &[Range<usize>],
+    out: &mut [f32],
+) {
+    use std::arch::x86_64::__m512;
+    unsafe { gram_body::<__m512, 4, 4, 8, 1>(a, sa, m, d, p, blocks, out) }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn gram_v3(
+    a: &[f32],
+    sa: usize,
+    m: usize,
+    d: &[f32],
+    p: usize,
+    blocks: &[Range<usize>],
+    out: &mut [f32],
+) {
+    use std::arch::x86_64::__m256;
+    unsafe { gram_body::<__m256, 3, 4, 6, 2>(a, sa, m, d, p, blocks, out) }
+}
+
+/// `out[c] = sum_r d[r][c]` over `rows` in order from zero (burn-flex's `sum_dim` over
+/// rows: a bias gradient), for `d` with row stride `p`.
+pub fn column_sums(d: &[f32], p: usize, rows: usize, out: &mut [f32]) {
+    let out = &mut out[..p];
+    out.fill(0.0);
+    // Element-wise adds in row order: every level gives these bits, and the compiler
+    // vectorises the inner loop on its own.
+    for row in d[..rows * p].chunks_exact(p) {
+        for (o, v) in out.iter_mut().zip(row) {
+            *o += v;
+        }
+    }
+}
+
+/// The blocks [`transpose_times`] sums for `active`, the sorted original indices of the
+/// rows kept (compacted to `0..active.len()`): rows whose original indices fall in the
+/// same [`ROW_BLOCK`] of the full batch form one block.
+pub fn row_blocks(active: &[usize]) -> Vec<Range<usize>> {
+    let mut blocks: Vec<Range<usize>> = Vec::new();
+    for (i, &r) in active.iter().enumerate() {
+        match blocks.last_mut() {
+            Some(b) if active[b.start] / ROW_BLOCK == r / ROW_BLOCK => b.end = i + 1,
+            _ => blocks.push(i..i + 1),
+        }
+    }
+    blocks
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::tensor::{Device, Tensor, TensorData};
+
+    fn values(n: usize, seed: u32) -> Vec<f32> {
+        (0..n)
+            .map(|i| {
+                let h = (i as u32)
+                    .wrapping_mul(2654435761)
+                    .wrapping_add(seed.wrapping_mul(97));
+                ((h >> 8) % 2001) as f32 / 1000.0 - 1.0
+            })
+            .collect()
+    }
+
+    fn burn2(v: &[f32], rows: usize, cols: usize) -> Tensor<2> {
+        Tensor::from_data(TensorData::new(v.to_vec(), [rows, cols]), &Device::flex())
+    }
+
+    fn host(t: Tensor<2>) -> Vec<f32> {
+        t.into_data().try_into_vec::<f32>().unwrap()
+    }
+
+    /// Pads `rows x n` to `rows x padded(n)` with zeros.
+    fn pad(v: &[f32], rows: usize, n: usize) -> Vec<f32> {
+        let p = padded(n);
+        let mut out = vec![0.0; rows * p];
+        for r in 0..rows {
+            out[r * p..r * p + n].copy_from_slice(&v[r * n..(r + 1) * n]);
+        }
+        out
+    }
+
+    fn unpad(v: &[f32], rows: usize, n: usize) -> Vec<f32> {
+        let p = padded(n);
+        (0..rows)
+            .flat_map(|r| v[r * p..r * p + n].to_vec())
+            .collect()
+    }
+
+    #[test]
+    fn linear_gives_burns_bits() {
+        // The update's shapes: an episode batch, a transition batch, the output layer.
+        for (rows, k, n) in [(4832, 31, 64), (64, 64, 64), (4832, 64, 12), (700, 12, 64)] {
+            let (x, w, b) = (values(rows * k, 1), values(k * n, 2), values(n, 3));
+            let want = host(burn2(&x, rows, k).matmul(burn2(&w, k, n)) + burn2(&b, 1, n));
+            let mut out = vec![0.0; rows * padded(n)];
+            let bp = pad(&b, 1, n);
+            linear(
+                &x,
+                k,
+                rows,
+                k,
+                &pad(&w, k, n),
+                padded(n),
+                Epilogue::Bias(&bp),
+                &mut out,
+            );
+            assert_eq!(unpad(&out, rows, n), want, "{rows}x{k}x{n}");
+        }
+    }
+
+    #[test]
+    fn weight_gradients_give_burns_bits() {
+        for (rows, m, n) in [(4832, 31, 64), (4832, 64, 12), (64, 64, 64), (1100, 64, 64)] {
+            let (a, d) = (values(rows * m, 4), values(rows * n, 5));
+            let want = host(burn2(&a, rows, m).transpose().matmul(burn2(&d, rows, n)));
+            let all: Vec<usize> = (0..rows).collect();
+            let mut out = vec![0.0; m * padded(n)];
+            transpose_times(
+                &a,
+                m,
+                m,
+                &pad(&d, rows, n),
+                padded(n),
+                &row_blocks(&all),
+                &mut out,
+            );
+            assert_eq!(unpad(&out, m, n), want, "{rows}x{m}x{n}");
+        }
+    }
+
+    #[test]
+    fn skipping_zero_rows_changes_no_bit() {
+        let (rows, m, n) = (1300, 8, 16);
+        let a = values(rows * m, 6);
+        let mut d = values(rows * n, 7);
+        let active: Vec<usize> = (0..rows).filter(|r| r % 3 != 1).collect();
+        for r in (0..rows).filter(|r| r % 3 == 1) {
+            d[r * n..(r + 1) * n].fill(0.0);
+        }
+        let all: Vec<usize> = (0..rows).collect();
+        let mut full = vec![0.0; m * n];
+        transpose_times(&a, m, m, &d, n, &row_blocks(&all), &mut full);
+        let pick = |v: &[f32], w: usize| -> Vec<f32> {
+            active
+                .iter()
+                .flat_map(|&r| v[r * w..(r + 1) * w].to_vec())
+                .collect()
+        };
+        let mut part = vec![0.0; m * n];
+        transpose_times(
+            &pick(&a, m),
+            m,
+            m,
+            &pick(&d, n),
+            n,
+            &row_blocks(&active),
+            &mut part,
+        );
+        assert_eq!(full, part);
+    }
+
+    #[test]
+    fn every_level_gives_the_same_bits() {
+        let (rows, k, n) = (37, 20, 80);
+        let (x, w, b) = (values(rows * k, 8), values(k * n, 9), values(n, 10));
+        let d = values(rows * n, 12);
+        let blocks = [0..20, 20..37];
+        let run = |level: Level| {
+            let mut y = vec![0.0; rows * n];
+            linear_at(level, &x, k, rows, k, &w, n, Epilogue::BiasRelu(&b), &mut y);
+            let mut g = vec![0.0; k * n];
+            gram_at(level, &x, k, k, &d, n, &blocks, &mut g);
+            (y, g)
+        };
+        let scalar = run(Level::Scalar);
+        assert!(scalar.0.contains(&0.0) && scalar.0.iter().any(|&v| v > 0.0));
+        for level in Level::available_levels() {
+            assert_eq!(run(level), scalar, "{level}");
+        }
+    }
+
+    #[test]
+    fn column_sums_are_burns_sum_over_rows() {
+        let (rows, n) = (900, 16);
+        let d = values(rows * n, 11);
+        let want = host(burn2(&d, rows, n).sum_dim(0));
+        let mut out = vec![0.0; n];
+        column_sums(&d, n, rows, &mut out);
+        assert_eq!(out, want);
+    }
+
+    #[test]
+    fn row_blocks_follow_the_full_batch() {
+        let active = [0, 5, 511, 512, 1000, 1024, 2000];
+        assert_eq!(row_blocks(&active), vec![0..3, 3..5, 5..6, 6..7]);
+    }
+}
