@@ -348,7 +348,7 @@ unsafe fn linear_v3(
     out: &mut [f32],
 ) {
     use std::arch::x86_64::__m256;
-    unsafe { linear_body::<__m256, 3, 4, 6, 2>(x, sx, rows, k, w, p, epi, out) }
+    unsafe { linear_body::<__m256, 6, 2, 6, 2>(x, sx, rows, k, w, p, epi, out) }
 }
 
 /// `R` rows (`i0..`) by `V` vectors (from column `c0`) of `a^T d` over `rows`, added to
@@ -526,7 +526,7 @@ unsafe fn gram_v3(
     out: &mut [f32],
 ) {
     use std::arch::x86_64::__m256;
-    unsafe { gram_body::<__m256, 3, 4, 6, 2>(a, sa, m, d, p, blocks, out) }
+    unsafe { gram_body::<__m256, 6, 2, 6, 2>(a, sa, m, d, p, blocks, out) }
 }
 
 /// `out[c] = sum_r d[r][c]` over `rows` in order from zero (burn-flex's `sum_dim` over

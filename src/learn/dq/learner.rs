@@ -354,7 +354,9 @@ impl Learner {
         let q =
             Tensor::<3>::from_data(TensorData::new(q_host.clone(), [k, m, a]), &ad).require_grad();
         mark(UpdatePass::OnlineForward);
-        let target = self.target_host.forward(&batch.inputs, m).q_values(a);
+        // The target network's values enter only as next states of transitions.
+        let next: Vec<usize> = (1..m).filter(|&r| batch.weights[r - 1] > 0.0).collect();
+        let target = self.target_host.q_values_of(&batch.inputs, m, &next);
         let target = Tensor::<3>::from_data(TensorData::new(target, [k, m, a]), &ad);
         mark(UpdatePass::TargetForward);
         let host = |t: Tensor<3>| t.into_data().try_into_vec::<f32>().expect("f32");
@@ -371,19 +373,22 @@ impl Learner {
             .map(host)
             .unwrap_or_else(|| vec![0.0; k * m * a]);
         // The L2 term's gradient (if any) reaches the parameters directly; the rest
-        // through the networks, by hand, then through the folded output layer by autodiff.
-        let mut grads = GradientsParams::from_grads(loss_grads, &self.online);
-        let net_grads = online_host.backward(&batch.inputs, &passes, &dq);
-        let surrogate = self.online.gradient_surrogate(folded, net_grads);
-        let through_nets = GradientsParams::from_grads(surrogate.backward(), &self.online);
+        // through the networks, by hand (the output layer's through the fold by autodiff).
+        let l2_grads = GradientsParams::from_grads(loss_grads, &self.online);
+        let mut net_grads = online_host.backward(&batch.inputs, &passes, &dq);
+        let out = std::mem::take(&mut net_grads[3]);
+        net_grads[3] = self.online.unfold_gradient(folded, out);
         let split = (method.l2 && method.weights.l2_form == L2Form::SumSquares)
             .then(|| self.online.deep_param_ids());
-        merge_grads(
-            &mut grads,
-            through_nets,
+        let mut grads = merge_grads(
+            l2_grads,
+            net_grads.into_iter().flat_map(|(w, b)| [w, b]).collect(),
             &self.online.param_ids(),
             split.as_deref(),
+            &self.online.param_dims(),
+            &self.device,
         );
+        mark(UpdatePass::Backward);
         clip_grad_norm_per_agent(&mut grads, &self.online.param_ids(), k, MAX_GRAD_NORM);
         mark(UpdatePass::Clip);
         self.online = self.optim.step(self.lr, self.online.clone(), grads);
@@ -557,31 +562,38 @@ fn one_hot(idx: &[i64], n_actions: usize) -> Vec<f32> {
     out
 }
 
-/// Adds `nets`, the gradient through the networks, to `l2`, the L2 term's, for every
-/// parameter in `ids`, in the order burn's autodiff adds them (its numbers, bit for bit):
-/// the square `w * w` of [`l2_loss`] gives two equal terms `c`, which autodiff adds one at
-/// a time, after the network's term for the parameters in `split` (whose first use in the
-/// forward pass is deeper in the graph than the square): `(nets + c) + c`; for the others
-/// (and for the mean absolute value's single term) the sum of two terms.
+/// The gradient of every parameter in `ids` (of shapes `dims`): `nets`, the gradient
+/// through the networks (host vectors, in `ids`' order), plus `l2`, the L2 term's, added
+/// in the order burn's autodiff adds them (its numbers, bit for bit): the square `w * w`
+/// of [`l2_loss`] gives two equal terms `c`, which autodiff adds one at a time after the
+/// network's term for the parameters in `split` (whose first use in the forward pass is
+/// deeper in the graph than the square): `(nets + c) + c`; for the others (and for the
+/// mean absolute value's single term) the sum of the two terms.
 fn merge_grads(
-    l2: &mut GradientsParams,
-    mut nets: GradientsParams,
+    mut l2: GradientsParams,
+    nets: Vec<Vec<f32>>,
     ids: &[ParamId],
     split: Option<&[ParamId]>,
-) {
-    for &id in ids {
-        if let Some(g) = nets.remove::<3>(id) {
-            let sum = match l2.remove::<3>(id) {
-                Some(two_c) if split.is_some_and(|s| s.contains(&id)) => {
-                    let c = two_c * 0.5;
-                    g + c.clone() + c
-                }
-                Some(r) => r + g,
-                None => g,
-            };
-            l2.register(id, sum);
+    dims: &[[usize; 3]],
+    device: &Device,
+) -> GradientsParams {
+    let mut grads = GradientsParams::new();
+    for ((&id, mut g), &dim) in ids.iter().zip(nets).zip(dims) {
+        if let Some(r) = l2.remove::<3>(id) {
+            let r = r.into_data().try_into_vec::<f32>().expect("f32");
+            let deep = split.is_some_and(|s| s.contains(&id));
+            for (g, r) in g.iter_mut().zip(r) {
+                *g = if deep {
+                    let c = r * 0.5;
+                    *g + c + c
+                } else {
+                    r + *g
+                };
+            }
         }
+        grads.register(id, Tensor::<3>::from_data(TensorData::new(g, dim), device));
     }
+    grads
 }
 
 /// Rescales each agent's whole gradient (all its parameter tensors together) to an L2

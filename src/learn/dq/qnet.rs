@@ -13,6 +13,7 @@ use burn::module::{Module, Param, ParamId};
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::{Rng, SeedableRng};
+use std::borrow::Cow;
 use serde::{Deserialize, Serialize};
 
 /// Layer sizes of [`QNet`].
@@ -280,40 +281,36 @@ impl QNet {
     }
 
     /// The host matrices of this network (see [`HostNet`]) and its folded output layer,
-    /// in the autodiff graph: [`QNet::gradient_surrogate`] takes its gradient.
+    /// in the autodiff graph: [`QNet::unfold_gradient`] takes its gradient.
     pub fn host_net_with_fold(&self) -> (HostNet, (Tensor<3>, Tensor<3>)) {
         let folded = self.dueling_out();
         (self.host(&folded), folded)
     }
 
-    /// A scalar whose gradient with respect to this network's parameters is `grads`
-    /// (from [`HostNet::backward`]), carried through the folded output layer `folded`
-    /// (from [`QNet::host_net_with_fold`]) by autodiff: `sum_l <W_l, G_l> + <b_l, g_l>`,
-    /// the output layer's terms on the folded weight and bias.
-    pub fn gradient_surrogate(
+    /// The gradient with respect to the output layer's weight and bias, given `grads`,
+    /// the gradient with respect to the folded ones `folded` (from
+    /// [`QNet::host_net_with_fold`]): burn's autodiff carries it back through the fold
+    /// (a handful of small operations), agent-major like [`HostNet::backward`]'s.
+    pub fn unfold_gradient(
         &self,
         folded: (Tensor<3>, Tensor<3>),
-        grads: [(Vec<f32>, Vec<f32>); 4],
-    ) -> Tensor<1> {
-        let [fc1, fc2, heads, _] = self.layers();
-        let params = [
-            (fc1.weight.val(), fc1.bias.val()),
-            (fc2.weight.val(), fc2.bias.val()),
-            (heads.weight.val(), heads.bias.val()),
-            folded,
-        ];
-        params
-            .into_iter()
-            .zip(grads)
-            .map(|((w, b), (gw, gb))| {
-                let (wd, bd) = (w.dims(), b.dims());
-                let device = w.device();
-                let gw = Tensor::<3>::from_data(TensorData::new(gw, wd), &device);
-                let gb = Tensor::<3>::from_data(TensorData::new(gb, bd), &device);
-                (w * gw).sum() + (b * gb).sum()
-            })
-            .reduce(|a, b| a + b)
-            .expect("four layers")
+        grads: (Vec<f32>, Vec<f32>),
+    ) -> (Vec<f32>, Vec<f32>) {
+        let (w, b) = folded;
+        let device = w.device();
+        let gw = Tensor::<3>::from_data(TensorData::new(grads.0, w.dims()), &device);
+        let gb = Tensor::<3>::from_data(TensorData::new(grads.1, b.dims()), &device);
+        let back = ((w * gw).sum() + (b * gb).sum()).backward();
+        let grad = |p: &Param<Tensor<3>>| to_host(p.val().grad(&back).expect("output layer"));
+        (grad(&self.out.weight), grad(&self.out.bias))
+    }
+
+    /// Every parameter tensor's shape, in [`QNet::param_ids`]' order.
+    pub fn param_dims(&self) -> Vec<[usize; 3]> {
+        self.layers()
+            .iter()
+            .flat_map(|l| [l.weight.dims(), l.bias.dims()])
+            .collect()
     }
 
     /// Q-values for `n` inputs per agent, agent-major: `inputs` is `agents x n x input`
@@ -404,10 +401,11 @@ impl Passes {
     /// The Q-values, agent-major `agents x rows x actions`.
     pub fn q_values(&self, actions: usize) -> Vec<f32> {
         let p = padded(actions);
-        self.q
-            .iter()
-            .flat_map(|q| q.chunks_exact(p).flat_map(|row| row[..actions].to_vec()))
-            .collect()
+        let mut out = Vec::with_capacity(self.q.len() * self.rows * actions);
+        for row in self.q.iter().flat_map(|q| q.chunks_exact(p)) {
+            out.extend_from_slice(&row[..actions]);
+        }
+        out
     }
 }
 
@@ -442,32 +440,71 @@ impl HostNet {
         Passes { rows, hidden, q }
     }
 
+    /// The Q-values (agent-major `agents x rows x actions`) of the rows in `keep` (sorted)
+    /// only, zero on the others: each row's values are those of [`HostNet::forward`].
+    pub fn q_values_of(&self, inputs: &[Vec<f32>], rows: usize, keep: &[usize]) -> Vec<f32> {
+        let (d, a) = (self.layers[0].d_in, self.layers[3].d_out);
+        let picked: Vec<Vec<f32>> = inputs
+            .iter()
+            .map(|x| {
+                let mut rows = Vec::with_capacity(keep.len() * d);
+                for &r in keep {
+                    rows.extend_from_slice(&x[r * d..(r + 1) * d]);
+                }
+                rows
+            })
+            .collect();
+        let q = self.forward(&picked, keep.len()).q_values(a);
+        let mut out = vec![0.0; self.agents * rows * a];
+        for k in 0..self.agents {
+            for (i, &r) in keep.iter().enumerate() {
+                let src = (k * keep.len() + i) * a;
+                out[(k * rows + r) * a..(k * rows + r + 1) * a].copy_from_slice(&q[src..src + a]);
+            }
+        }
+        out
+    }
+
     /// The gradients of the loss with respect to every layer's weight and bias (agent-major
     /// `agents x d_in x d_out` and `agents x d_out`, the output layer's with respect to
     /// the folded weight and bias), given `dq`, its gradient with respect to the Q-values
     /// (`agents x rows x actions`), and the forward pass `passes` on `inputs`. Rows whose
     /// `dq` is zero add nothing to any gradient and are skipped.
-    pub fn backward(
+    pub fn backward<'a>(
         &self,
-        inputs: &[Vec<f32>],
-        passes: &Passes,
+        inputs: &'a [Vec<f32>],
+        passes: &'a Passes,
         dq: &[f32],
     ) -> [(Vec<f32>, Vec<f32>); 4] {
         let (rows, a) = (passes.rows, self.layers[3].d_out);
         let mut grads: [(Vec<f32>, Vec<f32>); 4] = Default::default();
         for k in 0..self.agents {
             let dq = &dq[k * rows * a..(k + 1) * rows * a];
-            let active: Vec<usize> = (0..rows)
+            let mut active: Vec<usize> = (0..rows)
                 .filter(|&r| dq[r * a..(r + 1) * a].iter().any(|&g| g != 0.0))
                 .collect();
+            // Compacting the rows with a gradient pays when many have none (a transition
+            // batch's next states); rows without one add nothing either way.
+            let compact = active.len() < rows * 3 / 4;
+            if !compact {
+                active = (0..rows).collect();
+            }
             let blocks = kernels::row_blocks(&active);
             let n = active.len();
-            // The active rows of a `rows x width` matrix, compacted.
-            let pick = |m: &[f32], width: usize| -> Vec<f32> {
-                active
-                    .iter()
-                    .flat_map(|&r| m[r * width..(r + 1) * width].iter().copied())
-                    .collect()
+            // The active rows of a `rows x width` matrix (borrowed when all are).
+            let pick = |m: &'_ [f32], width: usize| -> Vec<f32> {
+                let mut out = Vec::with_capacity(n * width);
+                for &r in &active {
+                    out.extend_from_slice(&m[r * width..(r + 1) * width]);
+                }
+                out
+            };
+            let rows_of = |m: &'a [f32], width: usize| -> Cow<'a, [f32]> {
+                if compact {
+                    Cow::Owned(pick(m, width))
+                } else {
+                    Cow::Borrowed(&m[..rows * width])
+                }
             };
             let pa = padded(a);
             let mut d = vec![0.0; n * pa];
@@ -478,10 +515,10 @@ impl HostNet {
                 let layer = &self.layers[l];
                 let p = layer.p();
                 let (below, width) = if l == 0 {
-                    (pick(&inputs[k], layer.d_in), layer.d_in)
+                    (rows_of(&inputs[k], layer.d_in), layer.d_in)
                 } else {
                     let prev = &self.layers[l - 1];
-                    (pick(&passes.hidden[l - 1][k], prev.p()), prev.p())
+                    (rows_of(&passes.hidden[l - 1][k], prev.p()), prev.p())
                 };
                 let mut gw = vec![0.0; layer.d_in * p];
                 kernels::transpose_times(&below, width, layer.d_in, &d, p, &blocks, &mut gw);
