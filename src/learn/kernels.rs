@@ -275,7 +275,10 @@ pub fn linear(
     epi: Epilogue,
     out: &mut [f32],
 ) {
-    assert!((p.is_multiple_of(LANES) && k <= sx) || rows == 0, "linear: bad shape");
+    assert!(
+        (p.is_multiple_of(LANES) && k <= sx) || rows == 0,
+        "linear: bad shape"
+    );
     assert!(
         rows == 0 || x.len() >= (rows - 1) * sx + k,
         "linear: x too short"
@@ -457,7 +460,10 @@ pub fn transpose_times(
     out: &mut [f32],
 ) {
     let rows = blocks.last().map_or(0, |b| b.end);
-    assert!(p.is_multiple_of(LANES) && m <= sa, "transpose_times: bad shape");
+    assert!(
+        p.is_multiple_of(LANES) && m <= sa,
+        "transpose_times: bad shape"
+    );
     assert!(
         rows == 0 || (a.len() >= (rows - 1) * sa + m && d.len() >= rows * p),
         "transpose_times: a or d too short"

@@ -2,16 +2,15 @@
 //! optimiser and the update that applies a method's losses.
 
 use super::losses::{
-    action_supervision_loss, double_dqn_target, l2_loss, margin_loss, mean_abs_loss, td_loss,
-    total_loss,
+    action_supervision_loss, double_dqn_target, l2_regulariser, margin_loss, td_loss, total_loss,
 };
 use super::method::{L2Form, Method, Supervision};
+use super::optim::{clip_per_agent, Adam};
 use super::qnet::{HostNet, QNet, QNetConfig};
 use crate::learn::replay::{Batch, NO_TARGET};
-use burn::module::{Module, ParamId};
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer, OptimizerRecord};
+use burn::module::Module;
 use burn::tensor::{Device, Int, Tensor, TensorData};
-use rand::{Rng, SeedableRng};
+use rand::Rng;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -194,13 +193,15 @@ pub struct UpdateOutcome {
 
 /// The learning agents of one job, updated together.
 pub struct Learner {
-    online: QNet,
-    /// `online.valid()` as of the last update: acting and Double-DQN action selection.
+    /// The online networks as of the last update (acting, saving); their parameters are
+    /// `params`, which the optimiser steps.
     acting: QNet,
     target: QNet,
     /// `target` as host matrices, taken once per target sync.
     target_host: HostNet,
-    optim: ModuleOptimizer,
+    /// The online networks' parameters as host vectors ([`QNet::param_ids`]' order).
+    params: Vec<Vec<f32>>,
+    optim: Adam,
     lr: f64,
     agents: usize,
     n_actions: usize,
@@ -220,20 +221,13 @@ impl Learner {
         rng: &mut R,
     ) -> Self {
         let device = Device::flex();
-        let online = cfg.init(
-            agents,
-            input_dim,
-            n_actions,
-            rng,
-            &device.clone().autodiff(),
-        );
-        let acting = online.valid();
+        let acting = cfg.init(agents, input_dim, n_actions, rng, &device);
         Self {
             target_host: acting.host_net(),
             target: acting.clone(),
+            params: acting.param_values(),
             acting,
-            online,
-            optim: AdamConfig::new().init(),
+            optim: Adam::default(),
             lr,
             agents,
             n_actions,
@@ -256,7 +250,7 @@ impl Learner {
         let err = |what: &str, e: &dyn std::fmt::Debug| {
             anyhow::anyhow!("saving {} in {}: {e:?}", what, dir.display())
         };
-        self.online
+        self.acting
             .clone()
             .save_file(dir.join("online.bpk"))
             .map_err(|e| err("online.bpk", &e))?;
@@ -264,10 +258,9 @@ impl Learner {
             .clone()
             .save_file(dir.join("target.bpk"))
             .map_err(|e| err("target.bpk", &e))?;
-        self.optim
-            .to_record()
-            .save(dir.join("optimizer.bpk"))
-            .map_err(|e| err("optimizer.bpk", &e))?;
+        let optim = postcard::to_allocvec(&self.optim).map_err(|e| err("optimizer.bin", &e))?;
+        let optim = zstd::encode_all(optim.as_slice(), 3).map_err(|e| err("optimizer.bin", &e))?;
+        crate::fsio::write_atomic(&dir.join("optimizer.bin"), &optim)?;
         crate::fsio::write_atomic(
             &dir.join("learner.json"),
             self.updates.to_string().as_bytes(),
@@ -282,21 +275,26 @@ impl Learner {
         let bad = |name: &str, e: &dyn std::fmt::Debug| {
             anyhow::anyhow!("{}: cannot load: {e:?}", file(name).display())
         };
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
         let (k, d, a) = (self.agents, self.input_dim, self.n_actions);
-        let ad = self.device.clone().autodiff();
-        self.online = cfg
-            .init(k, d, a, &mut rng, &ad)
-            .try_load_file(file("online.bpk"))
-            .map_err(|e| bad("online.bpk", &e))?;
+        self.acting = cfg
+            .load(&file("online.bpk"), k, d, a)
+            .map_err(|e| anyhow::anyhow!(e))?;
         self.target = cfg
             .load(&file("target.bpk"), k, d, a)
             .map_err(|e| anyhow::anyhow!(e))?;
         self.target_host = self.target.host_net();
-        self.acting = self.online.valid();
-        let record =
-            OptimizerRecord::load(file("optimizer.bpk")).map_err(|e| bad("optimizer.bpk", &e))?;
-        self.optim = AdamConfig::new().init().load_record(record);
+        self.params = self.acting.param_values();
+        if !file("optimizer.bin").exists() && file("optimizer.bpk").exists() {
+            anyhow::bail!(
+                "{}: a snapshot of an earlier dqaas (burn's optimizer record): remove {} to \
+                 start this training over",
+                dir.display(),
+                dir.display()
+            );
+        }
+        let packed = std::fs::read(file("optimizer.bin")).map_err(|e| bad("optimizer.bin", &e))?;
+        let bytes = zstd::decode_all(packed.as_slice()).map_err(|e| bad("optimizer.bin", &e))?;
+        self.optim = postcard::from_bytes(&bytes).map_err(|e| bad("optimizer.bin", &e))?;
         let text = std::fs::read_to_string(file("learner.json"))
             .map_err(|e| anyhow::anyhow!("{}: {e}", file("learner.json").display()))?;
         self.updates = text.trim().parse().map_err(|_| {
@@ -348,7 +346,7 @@ impl Learner {
         // runs over all rows. The networks run on host matrices (`HostNet`: burn's numbers,
         // faster); the losses run in burn's autodiff on the Q-values as a leaf, and the
         // gradient with respect to them goes back through the networks by hand.
-        let (online_host, folded) = self.online.host_net_with_fold();
+        let online_host = self.acting.host_net();
         let passes = online_host.forward(&batch.inputs, m);
         let q_host = passes.q_values(a);
         let q =
@@ -360,39 +358,42 @@ impl Learner {
         let target = Tensor::<3>::from_data(TensorData::new(target, [k, m, a]), &ad);
         mark(UpdatePass::TargetForward);
         let host = |t: Tensor<3>| t.into_data().try_into_vec::<f32>().expect("f32");
-        let (y, td, td_err, sup, l2) = self.losses(q.clone(), target, batch, method, gamma);
+        let (y, td, td_err, sup) = self.losses(q.clone(), target, batch, method, gamma);
         let diagnostics = count_diagnostics(&q_host, &host(y.unsqueeze_dim(2)), batch, a);
+        let rows: Vec<usize> = self.acting.param_dims().iter().map(|d| d[1]).collect();
+        let l2 = method.l2.then(|| {
+            let w = &method.weights;
+            l2_regulariser(&self.params, &rows, k, w.l2_form, w.l2)
+        });
         self.updates += 1;
-        let stats = self.check_finite(&td, sup.as_ref(), l2.as_ref())?;
+        let stats = self.check_finite(&td, sup.as_ref(), l2.as_ref().map(|(v, _)| v))?;
         mark(UpdatePass::Losses);
 
-        let loss = total_loss(td, sup, l2, &method.weights).sum();
-        let loss_grads = loss.backward();
+        // The TD and supervised losses' gradient with respect to the Q-values by autodiff,
+        // then through the networks by hand (the folded output layer's through the fold),
+        // plus the L2 term's.
+        let loss = total_loss(td, sup, None, &method.weights).sum();
         let dq = q
-            .grad(&loss_grads)
+            .grad(&loss.backward())
             .map(host)
             .unwrap_or_else(|| vec![0.0; k * m * a]);
-        // The L2 term's gradient (if any) reaches the parameters directly; the rest
-        // through the networks, by hand (the output layer's through the fold by autodiff).
-        let l2_grads = GradientsParams::from_grads(loss_grads, &self.online);
         let mut net_grads = online_host.backward(&batch.inputs, &passes, &dq);
         let out = std::mem::take(&mut net_grads[3]);
-        net_grads[3] = self.online.unfold_gradient(folded, out);
-        let split = (method.l2 && method.weights.l2_form == L2Form::SumSquares)
-            .then(|| self.online.deep_param_ids());
-        let mut grads = merge_grads(
-            l2_grads,
-            net_grads.into_iter().flat_map(|(w, b)| [w, b]).collect(),
-            &self.online.param_ids(),
-            split.as_deref(),
-            &self.online.param_dims(),
-            &self.device,
-        );
+        net_grads[3] = self.acting.unfold_gradient(out);
+        let mut grads: Vec<Vec<f32>> = net_grads.into_iter().flat_map(|(w, b)| [w, b]).collect();
+        if let Some((_, l2_grads)) = l2 {
+            let deep = self.acting.deep_param_ids();
+            let ids = self.acting.param_ids();
+            let twice = method.weights.l2_form == L2Form::SumSquares;
+            for ((g, c), id) in grads.iter_mut().zip(l2_grads).zip(ids) {
+                add_l2(g, &c, twice, deep.contains(&id));
+            }
+        }
         mark(UpdatePass::Backward);
-        clip_grad_norm_per_agent(&mut grads, &self.online.param_ids(), k, MAX_GRAD_NORM);
+        clip_per_agent(&mut grads, &rows, k, MAX_GRAD_NORM);
         mark(UpdatePass::Clip);
-        self.online = self.optim.step(self.lr, self.online.clone(), grads);
-        self.acting = self.online.valid();
+        self.optim.step(self.lr, &mut self.params, &grads);
+        self.acting = self.acting.with_values(&self.params);
         mark(UpdatePass::Optimizer);
         let abs_td = td_err
             .abs()
@@ -409,8 +410,8 @@ impl Learner {
     }
 
     /// The method's losses on the online Q-values `q` and the target network's `target`
-    /// (both `[K, m, A]`): the Double-DQN targets, the TD loss and the TD errors, the
-    /// supervised loss and the L2 term, each per agent.
+    /// (both `[K, m, A]`): the Double-DQN targets, the TD loss and the TD errors, and the
+    /// supervised loss, each per agent.
     #[allow(clippy::type_complexity)]
     fn losses(
         &self,
@@ -419,13 +420,7 @@ impl Learner {
         batch: &Batch,
         method: &Method,
         gamma: f32,
-    ) -> (
-        Tensor<2>,
-        Tensor<1>,
-        Tensor<2>,
-        Option<Tensor<1>>,
-        Option<Tensor<1>>,
-    ) {
+    ) -> (Tensor<2>, Tensor<1>, Tensor<2>, Option<Tensor<1>>) {
         let (k, m, a) = (self.agents, batch.rows(), self.n_actions);
         let ad = self.device.clone().autodiff();
         // Host vectors to `[K, m]` tensors: per agent, or one shared row for every agent.
@@ -482,11 +477,7 @@ impl Learner {
                 })
             }
         };
-        let l2 = method.l2.then(|| match method.weights.l2_form {
-            L2Form::SumSquares => l2_loss(self.online.layer_params()),
-            L2Form::MeanAbs => mean_abs_loss(self.online.layer_params()),
-        });
-        (y, td, td_err, sup, l2)
+        (y, td, td_err, sup)
     }
 
     /// Each agent's loss terms, or the first one that is not finite.
@@ -494,7 +485,7 @@ impl Learner {
         &self,
         td: &Tensor<1>,
         sup: Option<&Tensor<1>>,
-        l2: Option<&Tensor<1>>,
+        l2: Option<&Vec<f32>>,
     ) -> Result<Vec<UpdateStats>, NumericError> {
         let host = |t: Option<&Tensor<1>>| -> Vec<f32> {
             t.map_or_else(
@@ -502,7 +493,8 @@ impl Learner {
                 |t| t.clone().into_data().try_into_vec::<f32>().expect("f32"),
             )
         };
-        let (td, sup, l2) = (host(Some(td)), host(sup), host(l2));
+        let (td, sup) = (host(Some(td)), host(sup));
+        let l2 = l2.cloned().unwrap_or_else(|| vec![0.0; self.agents]);
         let mut stats = Vec::with_capacity(self.agents);
         for agent in 0..self.agents {
             for (term, value) in [
@@ -562,62 +554,19 @@ fn one_hot(idx: &[i64], n_actions: usize) -> Vec<f32> {
     out
 }
 
-/// The gradient of every parameter in `ids` (of shapes `dims`): `nets`, the gradient
-/// through the networks (host vectors, in `ids`' order), plus `l2`, the L2 term's, added
+/// Adds the L2 term's gradient `c` to `g`, a parameter's gradient through the networks,
 /// in the order burn's autodiff adds them (its numbers, bit for bit): the square `w * w`
-/// of [`l2_loss`] gives two equal terms `c`, which autodiff adds one at a time after the
-/// network's term for the parameters in `split` (whose first use in the forward pass is
-/// deeper in the graph than the square): `(nets + c) + c`; for the others (and for the
-/// mean absolute value's single term) the sum of the two terms.
-fn merge_grads(
-    mut l2: GradientsParams,
-    nets: Vec<Vec<f32>>,
-    ids: &[ParamId],
-    split: Option<&[ParamId]>,
-    dims: &[[usize; 3]],
-    device: &Device,
-) -> GradientsParams {
-    let mut grads = GradientsParams::new();
-    for ((&id, mut g), &dim) in ids.iter().zip(nets).zip(dims) {
-        if let Some(r) = l2.remove::<3>(id) {
-            let r = r.into_data().try_into_vec::<f32>().expect("f32");
-            let deep = split.is_some_and(|s| s.contains(&id));
-            for (g, r) in g.iter_mut().zip(r) {
-                *g = if deep {
-                    let c = r * 0.5;
-                    *g + c + c
-                } else {
-                    r + *g
-                };
-            }
-        }
-        grads.register(id, Tensor::<3>::from_data(TensorData::new(g, dim), device));
-    }
-    grads
-}
-
-/// Rescales each agent's whole gradient (all its parameter tensors together) to an L2
-/// norm of at most `max_norm`, as `torch.nn.utils.clip_grad_norm_` does per network.
-/// Every parameter in `ids` is `[agents, ..]`.
-fn clip_grad_norm_per_agent(
-    grads: &mut GradientsParams,
-    ids: &[ParamId],
-    agents: usize,
-    max_norm: f32,
-) {
-    let squared = ids
-        .iter()
-        .filter_map(|&id| grads.get::<3>(id))
-        .map(|g| g.powi_scalar(2).sum_dim(2).sum_dim(1))
-        .reduce(|a, b| a + b);
-    let Some(squared) = squared else { return };
-    let scale = (squared.sqrt().add_scalar(1e-6).recip() * max_norm)
-        .clamp_max(1.0)
-        .reshape([agents, 1, 1]);
-    for &id in ids {
-        if let Some(g) = grads.remove::<3>(id) {
-            grads.register(id, g * scale.clone());
-        }
+/// (`twice`) gives two equal terms, which autodiff adds one at a time after the network's
+/// term for a parameter whose first use in the forward pass is deeper in the graph than
+/// the square (`deep`): `(g + c) + c`; otherwise `(c + c) + g`. The mean absolute value
+/// gives one term: `c + g`.
+fn add_l2(g: &mut [f32], c: &[f32], twice: bool, deep: bool) {
+    for (g, &c) in g.iter_mut().zip(c) {
+        *g = match (twice, deep) {
+            (true, true) => *g + c + c,
+            (true, false) => (c + c) + *g,
+            (false, _) => c + *g,
+        };
     }
 }
 
@@ -625,48 +574,97 @@ fn clip_grad_norm_per_agent(
 mod tests {
     use super::super::method::{DqMethodName, LossWeights};
     use super::*;
+    use burn::module::ParamId;
+    use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+    use rand::SeedableRng;
 
-    #[test]
-    fn clipping_bounds_each_agent_by_its_own_norm() {
-        // Agent 0: norm 50 over two tensors -> scaled to 10; agent 1: norm 5 -> unchanged.
-        let device = Device::flex();
-        let t = |v: Vec<f32>| Tensor::<3>::from_data(TensorData::new(v, [2, 1, 2]), &device);
-        let (a, b) = (ParamId::new(), ParamId::new());
-        let mut grads = GradientsParams::new();
-        grads.register(a, t(vec![30.0, 0.0, 3.0, 0.0]));
-        grads.register(b, t(vec![0.0, 40.0, 0.0, 4.0]));
-        clip_grad_norm_per_agent(&mut grads, &[a, b], 2, 10.0);
-        let host = |id| {
-            grads
-                .get::<3>(id)
-                .unwrap()
-                .into_data()
-                .try_into_vec::<f32>()
-                .unwrap()
-        };
-        let (ga, gb) = (host(a), host(b));
-        for (got, want) in ga
+    /// burn's per-agent clip of the whole gradient (the reference of [`clip_per_agent`]).
+    /// Rescales each agent's whole gradient (all its parameter tensors together) to an L2
+    /// norm of at most `max_norm`, as `torch.nn.utils.clip_grad_norm_` does per network.
+    /// Every parameter in `ids` is `[agents, ..]`.
+    fn clip_grad_norm_per_agent(
+        grads: &mut GradientsParams,
+        ids: &[ParamId],
+        agents: usize,
+        max_norm: f32,
+    ) {
+        let squared = ids
             .iter()
-            .chain(&gb)
-            .zip([6.0, 0.0, 3.0, 0.0, 0.0, 8.0, 0.0, 4.0])
-        {
-            assert!((got - want).abs() < 1e-4, "{ga:?} {gb:?}");
+            .filter_map(|&id| grads.get::<3>(id))
+            .map(|g| g.powi_scalar(2).sum_dim(2).sum_dim(1))
+            .reduce(|a, b| a + b);
+        let Some(squared) = squared else { return };
+        let scale = (squared.sqrt().add_scalar(1e-6).recip() * max_norm)
+            .clamp_max(1.0)
+            .reshape([agents, 1, 1]);
+        for &id in ids {
+            if let Some(g) = grads.remove::<3>(id) {
+                grads.register(id, g * scale.clone());
+            }
         }
     }
-    /// The update as burn's autodiff computes it over the whole graph (networks
-    /// included): what the hand-written passes must reproduce bit for bit.
-    fn reference_update(l: &mut Learner, batch: &Batch, method: &Method, gamma: f32) {
-        let (k, m, d) = (l.agents, batch.rows(), l.input_dim);
-        let ad = l.device.clone().autodiff();
-        let x = Tensor::<3>::from_data(TensorData::new(batch.inputs.concat(), [k, m, d]), &ad);
-        let q = l.online.forward(x.clone());
-        let target = Tensor::from_inner(l.target.forward(x.inner()));
-        let (_, td, _, sup, l2) = l.losses(q, target, batch, method, gamma);
-        let loss = total_loss(td, sup, l2, &method.weights).sum();
-        let mut grads = GradientsParams::from_grads(loss.backward(), &l.online);
-        clip_grad_norm_per_agent(&mut grads, &l.online.param_ids(), k, MAX_GRAD_NORM);
-        l.online = l.optim.step(l.lr, l.online.clone(), grads);
-        l.acting = l.online.valid();
+
+    /// Eq. 7's regulariser `J_L2`: per agent, the sum of the squares of every weight and
+    /// bias, given per layer (`[agents, ..]` tensors, as the reference's layers).
+    fn l2_loss(layers: Vec<(Tensor<3>, Tensor<3>)>) -> Tensor<1> {
+        let per_agent = |t: Tensor<3>| {
+            let k = t.dims()[0];
+            t.powi_scalar(2).sum_dim(2).sum_dim(1).reshape([k])
+        };
+        layers
+            .into_iter()
+            .map(|(w, b)| per_agent(w) + per_agent(b))
+            .reduce(|a, b| a + b)
+            .expect("a network has a layer")
+    }
+
+    /// Eq. 7's regulariser as the authors' code computes it: per agent, the mean absolute
+    /// value of every weight and bias (layers given as for [`l2_loss`]).
+    fn mean_abs_loss(layers: Vec<(Tensor<3>, Tensor<3>)>) -> Tensor<1> {
+        let count: usize = layers
+            .iter()
+            .map(|(w, b)| {
+                let (wd, bd) = (w.dims(), b.dims());
+                wd[1] * wd[2] + bd[1] * bd[2]
+            })
+            .sum();
+        let per_agent = |t: Tensor<3>| {
+            let k = t.dims()[0];
+            t.abs().sum_dim(2).sum_dim(1).reshape([k])
+        };
+        let sum = layers
+            .into_iter()
+            .map(|(w, b)| per_agent(w) + per_agent(b))
+            .reduce(|a, b| a + b)
+            .expect("a network has a layer");
+        sum / count.max(1) as f32
+    }
+
+    /// The update as burn's autodiff computes it over the whole graph (networks, L2
+    /// term, clip and Adam included): what the learner must reproduce bit for bit.
+    struct Reference {
+        online: QNet,
+        optim: ModuleOptimizer,
+    }
+
+    impl Reference {
+        fn update(&mut self, l: &Learner, batch: &Batch, method: &Method, gamma: f32) {
+            let (k, m, d) = (l.agents, batch.rows(), l.input_dim);
+            let ad = l.device.clone().autodiff();
+            let x = Tensor::<3>::from_data(TensorData::new(batch.inputs.concat(), [k, m, d]), &ad);
+            let q = self.online.forward(x.clone());
+            let target = Tensor::from_inner(l.target.forward(x.inner()));
+            let (_, td, _, sup) = l.losses(q, target, batch, method, gamma);
+            let layers = self.online.layer_params();
+            let l2 = method.l2.then(|| match method.weights.l2_form {
+                L2Form::SumSquares => l2_loss(layers),
+                L2Form::MeanAbs => mean_abs_loss(layers),
+            });
+            let loss = total_loss(td, sup, l2, &method.weights).sum();
+            let mut grads = GradientsParams::from_grads(loss.backward(), &self.online);
+            clip_grad_norm_per_agent(&mut grads, &self.online.param_ids(), k, MAX_GRAD_NORM);
+            self.online = self.optim.step(l.lr, self.online.clone(), grads);
+        }
     }
 
     /// `episodes` episodes of `len` states for `k` agents, in row layout: every state but
@@ -723,23 +721,23 @@ mod tests {
                     let method = Method::new(name, weights);
                     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
                     let mut ours = Learner::new(&cfg, k, d, a, 1e-3, &mut rng);
-                    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-                    let mut theirs = Learner::new(&cfg, k, d, a, 1e-3, &mut rng);
+                    let mut theirs = Reference {
+                        online: cfg.init(
+                            k,
+                            d,
+                            a,
+                            &mut rand_chacha::ChaCha8Rng::seed_from_u64(1),
+                            &Device::flex().autodiff(),
+                        ),
+                        optim: AdamConfig::new().init(),
+                    };
                     for step in 0..3 {
                         let b = batch(k, d, a, episodes, len, step);
+                        theirs.update(&ours, &b, &method, 0.99);
                         ours.update(&b, &method, 0.99).unwrap();
-                        reference_update(&mut theirs, &b, &method, 0.99);
                     }
-                    let params = |l: &Learner| -> Vec<Vec<f32>> {
-                        l.networks()
-                            .layer_params()
-                            .into_iter()
-                            .flat_map(|(w, b)| [w, b])
-                            .map(|t| t.into_data().try_into_vec::<f32>().unwrap())
-                            .collect()
-                    };
                     assert!(
-                        params(&ours) == params(&theirs),
+                        ours.networks().param_values() == theirs.online.param_values(),
                         "{name:?}, {l2_form:?}, {episodes} episodes of {len}"
                     );
                 }

@@ -7,6 +7,7 @@
 //! paper become means over the batch here (the scale is absorbed by the learning rate);
 //! masked means divide by the number of transitions that have an expert action.
 
+use super::method::L2Form;
 use burn::tensor::activation::log_softmax;
 use burn::tensor::{Int, Tensor};
 
@@ -96,45 +97,82 @@ pub fn action_supervision_loss(
     per_agent(log_p * expert_weight).neg()
 }
 
-/// Eq. 7's regulariser `J_L2`: per agent, the sum of the squares of every weight and
-/// bias, given per layer (`[agents, ..]` tensors, as [`super::qnet::QNet::layer_params`]).
-pub fn l2_loss(layers: Vec<(Tensor<3>, Tensor<3>)>) -> Tensor<1> {
-    let per_agent = |t: Tensor<3>| {
-        let k = t.dims()[0];
-        t.powi_scalar(2).sum_dim(2).sum_dim(1).reshape([k])
+/// Eq. 7's regulariser `J_L2` on the parameter tensors `params` (agent-major, each
+/// `[agents, rows[t], ..]`), in one of its two forms: per agent its value (the sum of the
+/// squared parameters, or their mean absolute value as the authors' code computes it),
+/// summed as burn sums `t.powi(2)` or `t.abs()` over `sum_dim(2).sum_dim(1)` tensor by
+/// tensor; and, per tensor, the gradient term of `weight * J_L2`: `weight * w` (of which
+/// the square contributes two, see `merge_grads` in [`super::learner`]) or
+/// `weight / count * sign(w)`.
+pub fn l2_regulariser(
+    params: &[Vec<f32>],
+    rows: &[usize],
+    agents: usize,
+    form: L2Form,
+    weight: f32,
+) -> (Vec<f32>, Vec<Vec<f32>>) {
+    let count: usize = params.iter().map(|p| p.len() / agents).sum();
+    let term = |x: f32| match form {
+        L2Form::SumSquares => x * x,
+        L2Form::MeanAbs => x.abs(),
     };
-    layers
-        .into_iter()
-        .map(|(w, b)| per_agent(w) + per_agent(b))
-        .reduce(|a, b| a + b)
-        .expect("a network has a layer")
+    let mut value: Option<Vec<f32>> = None;
+    for pair in params.chunks(2).zip(rows.chunks(2)) {
+        let per_tensor = |p: &[f32], r: usize| -> Vec<f32> {
+            let per_agent = p.len() / agents;
+            p.chunks_exact(per_agent)
+                .map(|a| {
+                    a.chunks_exact(per_agent / r)
+                        .map(|row| row.iter().fold(0.0f32, |s, &x| s + term(x)))
+                        .fold(0.0f32, |s, v| s + v)
+                })
+                .collect()
+        };
+        let (w, b) = (
+            per_tensor(&pair.0[0], pair.1[0]),
+            per_tensor(&pair.0[1], pair.1[1]),
+        );
+        let layer: Vec<f32> = w.iter().zip(&b).map(|(w, b)| w + b).collect();
+        value = Some(match value {
+            None => layer,
+            Some(acc) => acc.iter().zip(&layer).map(|(a, l)| a + l).collect(),
+        });
+    }
+    let mut value = value.unwrap_or_else(|| vec![0.0; agents]);
+    let grads = match form {
+        L2Form::SumSquares => params
+            .iter()
+            .map(|p| p.iter().map(|&x| weight * x).collect())
+            .collect(),
+        L2Form::MeanAbs => {
+            let n = count.max(1) as f32;
+            for v in &mut value {
+                *v /= n;
+            }
+            let g = weight / n;
+            params
+                .iter()
+                .map(|p| p.iter().map(|&x| g * sign(x)).collect())
+                .collect()
+        }
+    };
+    (value, grads)
 }
 
-/// Eq. 7's regulariser as the authors' code computes it: per agent, the mean absolute
-/// value of every weight and bias (layers given as for [`l2_loss`]).
-pub fn mean_abs_loss(layers: Vec<(Tensor<3>, Tensor<3>)>) -> Tensor<1> {
-    let count: usize = layers
-        .iter()
-        .map(|(w, b)| {
-            let (wd, bd) = (w.dims(), b.dims());
-            wd[1] * wd[2] + bd[1] * bd[2]
-        })
-        .sum();
-    let per_agent = |t: Tensor<3>| {
-        let k = t.dims()[0];
-        t.abs().sum_dim(2).sum_dim(1).reshape([k])
-    };
-    let sum = layers
-        .into_iter()
-        .map(|(w, b)| per_agent(w) + per_agent(b))
-        .reduce(|a, b| a + b)
-        .expect("a network has a layer");
-    sum / count.max(1) as f32
+/// burn's `sign`: -1, 0 or 1 (NaN kept).
+fn sign(x: f32) -> f32 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        x
+    }
 }
 
 /// Eq. 7: `J = lambda_td J_DQ + lambda_sup J_sup + lambda_l2 J_L2`, where `J_sup` is the
 /// margin (Eq. 3) or the action-supervision (Eq. 4/6) loss and `J_L2` the regulariser
-/// ([`l2_loss`] or [`mean_abs_loss`]), per agent.
+/// ([`l2_regulariser`]), per agent.
 pub fn total_loss(
     td: Tensor<1>,
     sup: Option<Tensor<1>>,
@@ -256,11 +294,20 @@ mod tests {
     #[test]
     fn mean_abs_is_the_mean_absolute_parameter_per_agent() {
         // Agent 0: |1| + |-2| + |3| over 3 values; agent 1: |-6| + 0 + 0.
-        let w = q3(&[1., -2., -6., 0.], 2, 2);
-        let b = q3(&[3., 0.], 2, 1);
-        let got = vals(mean_abs_loss(vec![(w, b)]));
+        let params = [vec![1., -2., -6., 0.], vec![3., 0.]];
+        let (got, grads) = l2_regulariser(&params, &[2, 1], 2, L2Form::MeanAbs, 0.3);
         close(got[0], 2.0);
         close(got[1], 2.0);
+        assert_eq!(grads[0], vec![0.1, -0.1, -0.1, 0.0]);
+    }
+
+    #[test]
+    fn sum_squares_is_the_sum_of_squared_parameters_per_agent() {
+        let params = [vec![1., -2., -6., 0.], vec![3., 0.5]];
+        let (got, grads) = l2_regulariser(&params, &[2, 1], 2, L2Form::SumSquares, 0.5);
+        close(got[0], 1. + 4. + 9.);
+        close(got[1], 36.25);
+        assert_eq!(grads[1], vec![1.5, 0.25]);
     }
 
     #[test]

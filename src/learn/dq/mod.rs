@@ -14,4 +14,5 @@ pub mod family;
 pub mod learner;
 pub mod losses;
 pub mod method;
+pub mod optim;
 pub mod qnet;

@@ -13,8 +13,8 @@ use burn::module::{Module, Param, ParamId};
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::{Rng, SeedableRng};
-use std::borrow::Cow;
 use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 
 /// Layer sizes of [`QNet`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -191,6 +191,14 @@ impl QNet {
     /// column 0 and the advantage rows of the others, and `C` (`(1 + A) x A`) is the
     /// dueling combination: `C[0][j] = 1`, `C[1 + i][j] = [i = j] - 1 / A`.
     fn dueling_out(&self) -> (Tensor<3>, Tensor<3>) {
+        let (mask, combine) = self.dueling_matrices();
+        let weight = (self.out.weight.val() * mask).matmul(combine.clone());
+        (weight, self.out.bias.val().matmul(combine))
+    }
+
+    /// The mask `M` (`[1, 2 head, 1 + A]`) and the combination `C` (`[1, 1 + A, A]`) of
+    /// [`QNet::dueling_out`].
+    fn dueling_matrices(&self) -> (Tensor<3>, Tensor<3>) {
         let [_, rows, cols] = self.out.weight.dims();
         let (g, a) = (rows / 2, cols - 1);
         let device = self.out.weight.device();
@@ -205,8 +213,7 @@ impl QNet {
             .collect();
         let mask = Tensor::<3>::from_data(TensorData::new(mask, [1, rows, cols]), &device);
         let combine = Tensor::<3>::from_data(TensorData::new(combine, [1, cols, a]), &device);
-        let weight = (self.out.weight.val() * mask).matmul(combine.clone());
-        (weight, self.out.bias.val().matmul(combine))
+        (mask, combine)
     }
 
     /// Ids of the parameters whose first operation in [`QNet::forward`] is not the first
@@ -240,7 +247,7 @@ impl QNet {
     }
 
     /// The layers as host matrices for [`HostNet`]'s passes, the output layer folded
-    /// (`folded`: this network's [`QNet::dueling_out`], kept to take its gradient).
+    /// (`folded`: this network's [`QNet::dueling_out`]).
     fn host(&self, folded: &(Tensor<3>, Tensor<3>)) -> HostNet {
         let k = self.agents();
         let layer = |w: Tensor<3>, b: Tensor<3>| {
@@ -274,35 +281,57 @@ impl QNet {
         }
     }
 
-    /// The host matrices of this network (see [`HostNet`]), for a network that only runs
-    /// forward (the target).
+    /// The host matrices of this network (see [`HostNet`]).
     pub fn host_net(&self) -> HostNet {
         self.host(&self.dueling_out())
     }
 
-    /// The host matrices of this network (see [`HostNet`]) and its folded output layer,
-    /// in the autodiff graph: [`QNet::unfold_gradient`] takes its gradient.
-    pub fn host_net_with_fold(&self) -> (HostNet, (Tensor<3>, Tensor<3>)) {
-        let folded = self.dueling_out();
-        (self.host(&folded), folded)
+    /// The gradient with respect to the output layer's weight and bias, given `grads`,
+    /// the gradient with respect to the folded ones (agent-major, as
+    /// [`HostNet::backward`] gives it): through the fold as burn's autodiff takes it,
+    /// `dW = (dW' C^T) * M` and `db = db' C^T` (see [`QNet::dueling_out`]).
+    pub fn unfold_gradient(&self, grads: (Vec<f32>, Vec<f32>)) -> (Vec<f32>, Vec<f32>) {
+        let (mask, combine) = self.dueling_matrices();
+        let [k, rows, cols] = self.out.weight.dims();
+        let device = self.out.weight.device();
+        let gw = Tensor::<3>::from_data(TensorData::new(grads.0, [k, rows, cols - 1]), &device);
+        let gb = Tensor::<3>::from_data(TensorData::new(grads.1, [k, 1, cols - 1]), &device);
+        let back = combine.transpose();
+        (
+            to_host(gw.matmul(back.clone()) * mask),
+            to_host(gb.matmul(back)),
+        )
     }
 
-    /// The gradient with respect to the output layer's weight and bias, given `grads`,
-    /// the gradient with respect to the folded ones `folded` (from
-    /// [`QNet::host_net_with_fold`]): burn's autodiff carries it back through the fold
-    /// (a handful of small operations), agent-major like [`HostNet::backward`]'s.
-    pub fn unfold_gradient(
-        &self,
-        folded: (Tensor<3>, Tensor<3>),
-        grads: (Vec<f32>, Vec<f32>),
-    ) -> (Vec<f32>, Vec<f32>) {
-        let (w, b) = folded;
-        let device = w.device();
-        let gw = Tensor::<3>::from_data(TensorData::new(grads.0, w.dims()), &device);
-        let gb = Tensor::<3>::from_data(TensorData::new(grads.1, b.dims()), &device);
-        let back = ((w * gw).sum() + (b * gb).sum()).backward();
-        let grad = |p: &Param<Tensor<3>>| to_host(p.val().grad(&back).expect("output layer"));
-        (grad(&self.out.weight), grad(&self.out.bias))
+    /// Every parameter tensor's values (agent-major), in [`QNet::param_ids`]' order.
+    pub fn param_values(&self) -> Vec<Vec<f32>> {
+        self.layers()
+            .iter()
+            .flat_map(|l| [to_host(l.weight.val()), to_host(l.bias.val())])
+            .collect()
+    }
+
+    /// These networks with the parameter values `values` ([`QNet::param_values`]'
+    /// layout), the parameter ids kept.
+    pub fn with_values(&self, values: &[Vec<f32>]) -> QNet {
+        let param = |p: &Param<Tensor<3>>, v: &[f32]| {
+            let t = p.val();
+            let (dims, device) = (t.dims(), t.device());
+            Param::initialized(
+                p.id,
+                Tensor::from_data(TensorData::new(v.to_vec(), dims), &device),
+            )
+        };
+        let layer = |l: &StackedLinear, i: usize| StackedLinear {
+            weight: param(&l.weight, &values[2 * i]),
+            bias: param(&l.bias, &values[2 * i + 1]),
+        };
+        QNet {
+            fc1: layer(&self.fc1, 0),
+            fc2: layer(&self.fc2, 1),
+            heads: layer(&self.heads, 2),
+            out: layer(&self.out, 3),
+        }
     }
 
     /// Every parameter tensor's shape, in [`QNet::param_ids`]' order.
@@ -327,8 +356,9 @@ impl QNet {
     }
 
     /// Every layer's weight and bias (each `[agents, ..]`), input layer first: what the
-    /// regulariser of Eq. 7 ([`super::losses::l2_loss`]) sums over.
-    pub fn layer_params(&self) -> Vec<(Tensor<3>, Tensor<3>)> {
+    /// burn reference of the regulariser of Eq. 7 sums over (in the learner's tests).
+    #[cfg(test)]
+    pub(crate) fn layer_params(&self) -> Vec<(Tensor<3>, Tensor<3>)> {
         self.layers()
             .iter()
             .map(|l| (l.weight.val(), l.bias.val()))
@@ -568,31 +598,6 @@ mod tests {
             head_hidden: 3,
         };
         cfg.init(agents, 5, 2, &mut rng, &Device::flex())
-    }
-
-    #[test]
-    fn l2_loss_is_the_sum_of_squared_parameters_per_agent() {
-        let net = net(2, 0);
-        let mut want = [0.0f64; 2];
-        for l in net.layers() {
-            for t in [l.weight.val(), l.bias.val()] {
-                let vals = t.into_data().try_into_vec::<f32>().unwrap();
-                let half = vals.len() / 2;
-                for (k, w) in want.iter_mut().enumerate() {
-                    *w += vals[k * half..(k + 1) * half]
-                        .iter()
-                        .map(|&v| f64::from(v) * f64::from(v))
-                        .sum::<f64>();
-                }
-            }
-        }
-        let got = super::super::losses::l2_loss(net.layer_params())
-            .into_data()
-            .try_into_vec::<f32>()
-            .unwrap();
-        for (g, w) in got.iter().zip(want) {
-            assert!((f64::from(*g) - w).abs() < 1e-4 * w, "{got:?} vs {want:?}");
-        }
     }
 
     fn host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
