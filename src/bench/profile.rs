@@ -205,6 +205,9 @@ pub struct ProductRate {
     pub burn_gflops: f64,
     /// GFLOP/s through `gemm::gemm`, one thread.
     pub gemm_gflops: f64,
+    /// GFLOP/s through our kernels ([`crate::learn::kernels`], at the
+    /// [`crate::simd::level`]), which the update runs: the same sums as `gemm`'s.
+    pub kernel_gflops: f64,
 }
 
 /// Times `p` for about `seconds` each way.
@@ -265,11 +268,52 @@ pub fn product_rate(p: &Product, seconds: f64) -> ProductRate {
         }
         std::hint::black_box(&dst);
     });
+    let kernel_ms = kernel_ms(p, &lhs, &rhs, seconds);
     ProductRate {
         product: p.clone(),
         burn_gflops: p.flop() / burn_ms / 1e6,
         gemm_gflops: p.flop() / gemm_ms / 1e6,
+        kernel_gflops: p.flop() / kernel_ms / 1e6,
     }
+}
+
+/// Milliseconds of `p` through our kernels, as the update calls them: the weight
+/// gradient through [`kernels::transpose_times`], the others through [`kernels::linear`]
+/// (a transposed right operand transposed once beforehand, as the update does per layer).
+fn kernel_ms(p: &Product, lhs: &[f32], rhs: &[f32], seconds: f64) -> f64 {
+    use crate::learn::kernels::{self, padded, Epilogue};
+    let (b, m, k, n) = (p.batch, p.m, p.k, p.n);
+    let pn = padded(n);
+    // The right operand `[k, n]` with its rows padded to `pn` columns.
+    let right: Vec<f32> = (0..b)
+        .flat_map(|i| {
+            let r = &rhs[i * k * n..(i + 1) * k * n];
+            (0..k).flat_map(move |kk| {
+                (0..pn).map(move |j| match (j < n, p.rhs_t) {
+                    (false, _) => 0.0,
+                    (true, false) => r[kk * n + j],
+                    (true, true) => r[j * k + kk],
+                })
+            })
+        })
+        .collect();
+    let zero = vec![0.0f32; pn];
+    let mut dst = vec![0.0f32; m * pn];
+    let blocks = kernels::row_blocks(&(0..k).collect::<Vec<_>>());
+    time_ms(seconds, || {
+        for i in 0..b {
+            let w = &right[i * k * pn..(i + 1) * k * pn];
+            if p.lhs_t {
+                // `lhs` holds `[k, m]`: rows of the batch, read transposed.
+                let a = &lhs[i * m * k..(i + 1) * m * k];
+                kernels::transpose_times(a, m, m, w, pn, &blocks, &mut dst);
+            } else {
+                let x = &lhs[i * m * k..(i + 1) * m * k];
+                kernels::linear(x, k, m, k, w, pn, Epilogue::Bias(&zero), &mut dst);
+            }
+        }
+        std::hint::black_box(&dst);
+    })
 }
 
 /// One pass of the profile.

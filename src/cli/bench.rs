@@ -414,13 +414,16 @@ fn profile_table(p: &Profile, cpu: &Cpu) -> Vec<String> {
         100.0 * floor / p.update_ms
     ));
     out.push(String::new());
-    out.push("| product (per agent) | m x k x n | burn matmul GFLOP/s | gemm GFLOP/s |".into());
-    out.push("|---|---|---|---|".into());
+    out.push(format!(
+        "| product (per agent) | m x k x n | burn matmul GFLOP/s | gemm GFLOP/s | dqaas kernels ({}) GFLOP/s |",
+        dqaas::simd::level()
+    ));
+    out.push("|---|---|---|---|---|".into());
     for r in &p.products {
         let q = &r.product;
         out.push(format!(
-            "| {} | {} x {} x {} | {:.1} | {:.1} |",
-            q.label, q.m, q.k, q.n, r.burn_gflops, r.gemm_gflops
+            "| {} | {} x {} x {} | {:.1} | {:.1} | {:.1} |",
+            q.label, q.m, q.k, q.n, r.burn_gflops, r.gemm_gflops, r.kernel_gflops
         ));
     }
     out.push(String::new());
@@ -452,6 +455,7 @@ fn profile_json(p: &Profile) -> Value {
         "products": p.products.iter().map(|r| json!({
             "product": r.product.label, "m": r.product.m, "k": r.product.k, "n": r.product.n,
             "batch": r.product.batch, "burn_gflops": r.burn_gflops, "gemm_gflops": r.gemm_gflops,
+            "kernel_gflops": r.kernel_gflops,
         })).collect::<Vec<_>>(),
     })
 }

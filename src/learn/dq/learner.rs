@@ -221,7 +221,10 @@ impl Learner {
         rng: &mut R,
     ) -> Self {
         let device = Device::flex();
-        let acting = cfg.init(agents, input_dim, n_actions, rng, &device);
+        // Ids numbered in layer order: saved checkpoints of equal weights are equal bytes.
+        let acting = cfg
+            .init(agents, input_dim, n_actions, rng, &device)
+            .with_stable_ids();
         Self {
             target_host: acting.host_net(),
             target: acting.clone(),
