@@ -1,9 +1,9 @@
 //! The CPU a measurement ran on: its model, the SIMD flags that pick matmul kernels, and
 //! the kernel level the build uses.
 
-/// The kernels every matmul of this build runs: `burn-flex` is built without its `x86-v4`
-/// feature, so `gemm` uses the same AVX2+FMA kernels (and rounds the same way) on AVX2 and
-/// AVX-512 CPUs.
+/// The kernels the other matmuls of this build run: `burn-flex` is built without its
+/// `x86-v4` feature, so `gemm` uses the same AVX2+FMA kernels (and rounds the same way) on
+/// AVX2 and AVX-512 CPUs.
 pub const MATMUL_KERNELS: &str = "gemm AVX2+FMA kernels (pinned: burn-flex without x86-v4)";
 
 /// What `/proc/cpuinfo` says of the first processor.
@@ -101,9 +101,10 @@ impl std::fmt::Display for Cpu {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "CPU: {} ({}); matmuls: {MATMUL_KERNELS}",
+            "CPU: {} ({}); DQN update: dqaas kernels at {}; other matmuls: {MATMUL_KERNELS}",
             self.model,
-            self.simd_flags()
+            self.simd_flags(),
+            crate::simd::level()
         )
     }
 }

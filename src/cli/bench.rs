@@ -359,6 +359,7 @@ pub fn run(args: Args) -> CliResult {
     if args.json {
         fields.insert("cpu".into(), json!(cpu));
         fields.insert("matmul_kernels".into(), json!(MATMUL_KERNELS));
+        fields.insert("kernel_level".into(), json!(dqaas::simd::level().name()));
         outln!("{}", Value::Object(fields))?;
     } else {
         outln!("{cpu}")?;

@@ -6,7 +6,7 @@ use super::losses::{
 };
 use super::method::{L2Form, Method, Supervision};
 use super::optim::{clip_per_agent, Adam};
-use super::qnet::{HostNet, QNet, QNetConfig};
+use super::qnet::{HostNet, Passes, QNet, QNetConfig};
 use crate::learn::replay::{Batch, NO_TARGET};
 use burn::module::Module;
 use burn::tensor::{Device, Int, Tensor, TensorData};
@@ -201,6 +201,9 @@ pub struct Learner {
     target_host: HostNet,
     /// The online networks' parameters as host vectors ([`QNet::param_ids`]' order).
     params: Vec<Vec<f32>>,
+    /// Buffers of the passes, kept between updates: the online and target networks'
+    /// activations and the backward pass's gradients.
+    scratch: (Passes, Passes, [Vec<f32>; 2]),
     optim: Adam,
     lr: f64,
     agents: usize,
@@ -229,6 +232,7 @@ impl Learner {
             target_host: acting.host_net(),
             target: acting.clone(),
             params: acting.param_values(),
+            scratch: Default::default(),
             acting,
             optim: Adam::default(),
             lr,
@@ -350,14 +354,17 @@ impl Learner {
         // faster); the losses run in burn's autodiff on the Q-values as a leaf, and the
         // gradient with respect to them goes back through the networks by hand.
         let online_host = self.acting.host_net();
-        let passes = online_host.forward(&batch.inputs, m);
+        let (mut passes, mut target_passes, mut grad_scratch) = std::mem::take(&mut self.scratch);
+        online_host.forward_into(&batch.inputs, m, &mut passes);
         let q_host = passes.q_values(a);
         let q =
             Tensor::<3>::from_data(TensorData::new(q_host.clone(), [k, m, a]), &ad).require_grad();
         mark(UpdatePass::OnlineForward);
         // The target network's values enter only as next states of transitions.
         let next: Vec<usize> = (1..m).filter(|&r| batch.weights[r - 1] > 0.0).collect();
-        let target = self.target_host.q_values_of(&batch.inputs, m, &next);
+        let target = self
+            .target_host
+            .q_values_of(&batch.inputs, m, &next, &mut target_passes);
         let target = Tensor::<3>::from_data(TensorData::new(target, [k, m, a]), &ad);
         mark(UpdatePass::TargetForward);
         let host = |t: Tensor<3>| t.into_data().try_into_vec::<f32>().expect("f32");
@@ -380,7 +387,8 @@ impl Learner {
             .grad(&loss.backward())
             .map(host)
             .unwrap_or_else(|| vec![0.0; k * m * a]);
-        let mut net_grads = online_host.backward(&batch.inputs, &passes, &dq);
+        let mut net_grads = online_host.backward(&batch.inputs, &passes, &dq, &mut grad_scratch);
+        self.scratch = (passes, target_passes, grad_scratch);
         let out = std::mem::take(&mut net_grads[3]);
         net_grads[3] = self.acting.unfold_gradient(out);
         let mut grads: Vec<Vec<f32>> = net_grads.into_iter().flat_map(|(w, b)| [w, b]).collect();

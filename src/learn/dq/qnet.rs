@@ -421,6 +421,7 @@ pub struct HostNet {
 /// What [`HostNet::forward`] keeps for the backward pass: per agent, the outputs of the
 /// three hidden layers (row stride their padded width) and the Q-values (row stride
 /// `padded(actions)`).
+#[derive(Default)]
 pub struct Passes {
     rows: usize,
     hidden: [Vec<Vec<f32>>; 3],
@@ -443,36 +444,55 @@ impl HostNet {
     /// The forward pass over `rows` rows per agent (`inputs[k]` is agent `k`'s
     /// `rows x input` matrix).
     pub fn forward(&self, inputs: &[Vec<f32>], rows: usize) -> Passes {
-        let mut hidden: [Vec<Vec<f32>>; 3] = Default::default();
-        let mut q = Vec::with_capacity(self.agents);
-        for (k, x) in inputs.iter().enumerate().take(self.agents) {
-            let mut input: &[f32] = x;
-            let mut stride = self.layers[0].d_in;
-            for (l, layer) in self.layers.iter().enumerate() {
+        let mut passes = Passes::default();
+        self.forward_into(inputs, rows, &mut passes);
+        passes
+    }
+
+    /// [`HostNet::forward`] into `passes`, whose buffers are reused (an update's
+    /// activations are megabytes: fresh ones would be zeroed pages at every update).
+    pub fn forward_into(&self, inputs: &[Vec<f32>], rows: usize, passes: &mut Passes) {
+        passes.rows = rows;
+        let k = self.agents;
+        for buffers in passes.hidden.iter_mut().chain([&mut passes.q]) {
+            buffers.resize_with(k, Vec::new);
+        }
+        for (k, x) in inputs.iter().enumerate().take(k) {
+            for l in 0..4 {
+                let layer = &self.layers[l];
                 let (w, b) = layer.of(k);
                 let p = layer.p();
-                let mut out = vec![0.0; rows * p];
+                let (below, above) = passes.hidden.split_at_mut(l.min(3));
+                let (input, stride): (&[f32], usize) = match l {
+                    0 => (x, layer.d_in),
+                    _ => (&below[l - 1][k], self.layers[l - 1].p()),
+                };
+                let out = if l < 3 {
+                    &mut above[0][k]
+                } else {
+                    &mut passes.q[k]
+                };
+                // Every element is written by the kernel: only a longer batch grows it.
+                out.resize(rows * p, 0.0);
                 let epi = if l < 3 {
                     Epilogue::BiasRelu(b)
                 } else {
                     Epilogue::Bias(b)
                 };
-                kernels::linear(input, stride, rows, layer.d_in, w, p, epi, &mut out);
-                if l < 3 {
-                    hidden[l].push(out);
-                    input = hidden[l].last().expect("just pushed");
-                    stride = p;
-                } else {
-                    q.push(out);
-                }
+                kernels::linear(input, stride, rows, layer.d_in, w, p, epi, out);
             }
         }
-        Passes { rows, hidden, q }
     }
 
     /// The Q-values (agent-major `agents x rows x actions`) of the rows in `keep` (sorted)
     /// only, zero on the others: each row's values are those of [`HostNet::forward`].
-    pub fn q_values_of(&self, inputs: &[Vec<f32>], rows: usize, keep: &[usize]) -> Vec<f32> {
+    pub fn q_values_of(
+        &self,
+        inputs: &[Vec<f32>],
+        rows: usize,
+        keep: &[usize],
+        passes: &mut Passes,
+    ) -> Vec<f32> {
         let (d, a) = (self.layers[0].d_in, self.layers[3].d_out);
         let picked: Vec<Vec<f32>> = inputs
             .iter()
@@ -484,7 +504,8 @@ impl HostNet {
                 rows
             })
             .collect();
-        let q = self.forward(&picked, keep.len()).q_values(a);
+        self.forward_into(&picked, keep.len(), passes);
+        let q = passes.q_values(a);
         let mut out = vec![0.0; self.agents * rows * a];
         for k in 0..self.agents {
             for (i, &r) in keep.iter().enumerate() {
@@ -505,6 +526,7 @@ impl HostNet {
         inputs: &'a [Vec<f32>],
         passes: &'a Passes,
         dq: &[f32],
+        scratch: &mut [Vec<f32>; 2],
     ) -> [(Vec<f32>, Vec<f32>); 4] {
         let (rows, a) = (passes.rows, self.layers[3].d_out);
         let mut grads: [(Vec<f32>, Vec<f32>); 4] = Default::default();
@@ -537,7 +559,9 @@ impl HostNet {
                 }
             };
             let pa = padded(a);
-            let mut d = vec![0.0; n * pa];
+            let [mut d, mut dx] = std::mem::take(scratch);
+            d.clear();
+            d.resize(n * pa, 0.0);
             for (i, &r) in active.iter().enumerate() {
                 d[i * pa..i * pa + a].copy_from_slice(&dq[r * a..(r + 1) * a]);
             }
@@ -559,14 +583,16 @@ impl HostNet {
                 }
                 grads[l].1.extend_from_slice(&gb[..layer.d_out]);
                 if l > 0 {
-                    // The input gradient through the ReLU of the layer below.
-                    let mut dx = vec![0.0; n * width];
+                    // The input gradient through the ReLU of the layer below (every
+                    // element written by the kernel).
+                    dx.resize(n * width, 0.0);
                     let wt = layer.transposed(k);
                     let epi = Epilogue::ReluMask(&below);
-                    kernels::linear(&d, p, n, layer.d_out, &wt, width, epi, &mut dx);
-                    d = dx;
+                    kernels::linear(&d, p, n, layer.d_out, &wt, width, epi, &mut dx[..n * width]);
+                    std::mem::swap(&mut d, &mut dx);
                 }
             }
+            *scratch = [d, dx];
         }
         grads
     }
