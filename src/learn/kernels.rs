@@ -87,76 +87,69 @@ mod x86 {
     use super::Lanes;
     use std::arch::x86_64::*;
 
-    impl Lanes for __m256 {
-        const W: usize = 8;
-        #[inline(always)]
-        unsafe fn zero() -> Self {
-            unsafe { _mm256_setzero_ps() }
-        }
-        #[inline(always)]
-        unsafe fn splat(x: f32) -> Self {
-            unsafe { _mm256_set1_ps(x) }
-        }
-        #[inline(always)]
-        unsafe fn load(p: *const f32) -> Self {
-            unsafe { _mm256_loadu_ps(p) }
-        }
-        #[inline(always)]
-        unsafe fn store(self, p: *mut f32) {
-            unsafe { _mm256_storeu_ps(p, self) }
-        }
-        #[inline(always)]
-        unsafe fn fma(self, a: Self, b: Self) -> Self {
-            unsafe { _mm256_fmadd_ps(a, b, self) }
-        }
-        #[inline(always)]
-        unsafe fn add(self, b: Self) -> Self {
-            unsafe { _mm256_add_ps(self, b) }
-        }
-        #[inline(always)]
-        unsafe fn keep_positive(self, gate: Self) -> Self {
-            // Not (gate <= 0), unordered: true for NaN.
-            unsafe {
-                let keep = _mm256_cmp_ps::<_CMP_NLE_UQ>(gate, _mm256_setzero_ps());
-                _mm256_and_ps(self, keep)
+    /// [`Lanes`] for one x86 vector type from its intrinsics; `keep` computes
+    /// `keep_positive` from `s` (the value) and `g` (the gate).
+    macro_rules! lanes {
+        ($t:ty, $w:expr, $zero:ident, $set1:ident, $load:ident, $store:ident, $fma:ident,
+         $add:ident, |$s:ident, $g:ident| $keep:expr) => {
+            impl Lanes for $t {
+                const W: usize = $w;
+                #[inline(always)]
+                unsafe fn zero() -> Self {
+                    unsafe { $zero() }
+                }
+                #[inline(always)]
+                unsafe fn splat(x: f32) -> Self {
+                    unsafe { $set1(x) }
+                }
+                #[inline(always)]
+                unsafe fn load(p: *const f32) -> Self {
+                    unsafe { $load(p) }
+                }
+                #[inline(always)]
+                unsafe fn store(self, p: *mut f32) {
+                    unsafe { $store(p, self) }
+                }
+                #[inline(always)]
+                unsafe fn fma(self, a: Self, b: Self) -> Self {
+                    unsafe { $fma(a, b, self) }
+                }
+                #[inline(always)]
+                unsafe fn add(self, b: Self) -> Self {
+                    unsafe { $add(self, b) }
+                }
+                #[inline(always)]
+                unsafe fn keep_positive(self, gate: Self) -> Self {
+                    let ($s, $g) = (self, gate);
+                    unsafe { $keep }
+                }
             }
-        }
+        };
     }
 
-    impl Lanes for __m512 {
-        const W: usize = 16;
-        #[inline(always)]
-        unsafe fn zero() -> Self {
-            unsafe { _mm512_setzero_ps() }
-        }
-        #[inline(always)]
-        unsafe fn splat(x: f32) -> Self {
-            unsafe { _mm512_set1_ps(x) }
-        }
-        #[inline(always)]
-        unsafe fn load(p: *const f32) -> Self {
-            unsafe { _mm512_loadu_ps(p) }
-        }
-        #[inline(always)]
-        unsafe fn store(self, p: *mut f32) {
-            unsafe { _mm512_storeu_ps(p, self) }
-        }
-        #[inline(always)]
-        unsafe fn fma(self, a: Self, b: Self) -> Self {
-            unsafe { _mm512_fmadd_ps(a, b, self) }
-        }
-        #[inline(always)]
-        unsafe fn add(self, b: Self) -> Self {
-            unsafe { _mm512_add_ps(self, b) }
-        }
-        #[inline(always)]
-        unsafe fn keep_positive(self, gate: Self) -> Self {
-            unsafe {
-                let keep = _mm512_cmp_ps_mask::<_CMP_NLE_UQ>(gate, _mm512_setzero_ps());
-                _mm512_maskz_mov_ps(keep, self)
-            }
-        }
-    }
+    // Not (gate <= 0), unordered: true for NaN.
+    lanes!(
+        __m256,
+        8,
+        _mm256_setzero_ps,
+        _mm256_set1_ps,
+        _mm256_loadu_ps,
+        _mm256_storeu_ps,
+        _mm256_fmadd_ps,
+        _mm256_add_ps,
+        |s, g| _mm256_and_ps(s, _mm256_cmp_ps::<_CMP_NLE_UQ>(g, _mm256_setzero_ps()))
+    );
+    lanes!(
+        __m512,
+        16,
+        _mm512_setzero_ps,
+        _mm512_set1_ps,
+        _mm512_loadu_ps,
+        _mm512_storeu_ps,
+        _mm512_fmadd_ps,
+        _mm512_add_ps,
+        |s, g| _mm512_maskz_mov_ps(_mm512_cmp_ps_mask::<_CMP_NLE_UQ>(g, _mm512_setzero_ps()), s)
+    );
 }
 
 /// `R` rows by `V` vectors of [`linear`]'s output, starting at row `r0`, column `c0`.
