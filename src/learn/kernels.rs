@@ -284,12 +284,16 @@ pub fn linear(
         Epilogue::Bias(b) | Epilogue::BiasRelu(b) => assert!(b.len() >= p),
         Epilogue::ReluMask(a) => assert!(a.len() >= rows * p),
     }
-    linear_at(level(), x, sx, rows, k, w, p, epi, out)
+    // SAFETY: the shapes are checked above.
+    unsafe { linear_at(level(), x, sx, rows, k, w, p, epi, out) }
 }
 
-/// [`linear`] at `level`, shapes checked.
+/// [`linear`] at `level`.
+///
+/// # Safety
+/// The shapes must pass [`linear`]'s checks.
 #[allow(clippy::too_many_arguments)]
-fn linear_at(
+unsafe fn linear_at(
     level: Level,
     x: &[f32],
     sx: usize,
@@ -301,7 +305,7 @@ fn linear_at(
     out: &mut [f32],
 ) {
     assert!(level.available(), "{level} does not run here");
-    // SAFETY: the caller checked the shapes; each level runs only where the CPU has it.
+    // SAFETY: the caller checked the shapes; the level runs on this CPU (asserted).
     unsafe {
         match level {
             #[cfg(target_arch = "x86_64")]
@@ -440,9 +444,11 @@ unsafe fn gram_body<
 
 /// `out = a^T d` (a weight gradient) for `a` `rows x m` (row stride `sa`), `d`
 /// `rows x p` and `out` `m x p`, as `gemm` sums it: one chain of fused multiply-adds
-/// from zero per block of rows (`blocks`, in order, each at most [`ROW_BLOCK`] rows),
-/// the blocks' sums added one after the other. Rows left out of every block are rows
-/// whose `d` is zero: their terms would add nothing (a chain from `+0` never holds `-0`).
+/// from zero per block of rows (`blocks`, disjoint, each at most [`ROW_BLOCK`] rows),
+/// the blocks' sums added one after the other in the order given. Rows left out of every block are rows
+/// whose `d` is zero: their terms would add nothing (a chain from `+0` never holds `-0`),
+/// as long as their `a` is finite (`inf * 0` is NaN in the full product; only a run that
+/// has already diverged has infinite activations).
 pub fn transpose_times(
     a: &[f32],
     sa: usize,
@@ -462,20 +468,26 @@ pub fn transpose_times(
         "transpose_times: a or d too short"
     );
     assert!(out.len() >= m * p, "transpose_times: out too short");
+    let mut sorted: Vec<&Range<usize>> = blocks.iter().collect();
+    sorted.sort_by_key(|b| b.start);
     assert!(
-        blocks.windows(2).all(|w| w[0].end <= w[1].start),
-        "transpose_times: blocks out of order"
+        sorted.windows(2).all(|w| w[0].end <= w[1].start),
+        "transpose_times: blocks overlap"
     );
     if blocks.is_empty() {
         out[..m * p].fill(0.0);
         return;
     }
-    gram_at(level(), a, sa, m, d, p, blocks, out)
+    // SAFETY: the shapes are checked above.
+    unsafe { gram_at(level(), a, sa, m, d, p, blocks, out) }
 }
 
-/// [`transpose_times`] at `level`, shapes checked.
+/// [`transpose_times`] at `level`.
+///
+/// # Safety
+/// The shapes must pass [`transpose_times`]' checks.
 #[allow(clippy::too_many_arguments)]
-fn gram_at(
+unsafe fn gram_at(
     level: Level,
     a: &[f32],
     sa: usize,
@@ -677,14 +689,25 @@ mod tests {
         let d = values(rows * n, 12);
         let blocks = [0..20, 20..37];
         let run = |level: Level| {
-            let mut y = vec![0.0; rows * n];
-            linear_at(level, &x, k, rows, k, &w, n, Epilogue::BiasRelu(&b), &mut y);
+            let mut outs = Vec::new();
+            for epi in [
+                Epilogue::Bias(&b),
+                Epilogue::BiasRelu(&b),
+                Epilogue::ReluMask(&d),
+            ] {
+                let mut y = vec![0.0; rows * n];
+                // SAFETY: the shapes pass `linear`'s checks.
+                unsafe { linear_at(level, &x, k, rows, k, &w, n, epi, &mut y) };
+                outs.push(y);
+            }
             let mut g = vec![0.0; k * n];
-            gram_at(level, &x, k, k, &d, n, &blocks, &mut g);
-            (y, g)
+            // SAFETY: the shapes pass `transpose_times`' checks.
+            unsafe { gram_at(level, &x, k, k, &d, n, &blocks, &mut g) };
+            outs.push(g);
+            outs
         };
         let scalar = run(Level::Scalar);
-        assert!(scalar.0.contains(&0.0) && scalar.0.iter().any(|&v| v > 0.0));
+        assert!(scalar[1].contains(&0.0) && scalar[1].iter().any(|&v| v > 0.0));
         for level in Level::available_levels() {
             assert_eq!(run(level), scalar, "{level}");
         }

@@ -21,7 +21,7 @@ pub const NARROW: usize = 64;
 
 /// Whether a contraction of `k` terms into an `m x n` output would be blocked by the
 /// CPU's cache size.
-fn cache_blocked(m: usize, n: usize, k: usize) -> bool {
+pub fn cache_blocked(m: usize, n: usize, k: usize) -> bool {
     k > ROW_BLOCK && (m > NARROW || n > NARROW)
 }
 

@@ -26,7 +26,8 @@ fn per_agent(t: Tensor<2>) -> Tensor<1> {
 /// `online` and `target` are the online and target networks' Q-values (both without
 /// gradient) of every row of a batch in row layout, where the next state of row `t` is
 /// row `t + 1` (see [`crate::learn::replay::Batch`]); the last row has no next state and
-/// gets `y = r`. `disallowed`, when some actions are masked, is `[K, N, A]` with a large
+/// gets `y = r`. Only the target's rows that are some transition's next state are read
+/// into a weighted loss (the learner computes only those). `disallowed`, when some actions are masked, is `[K, N, A]` with a large
 /// negative value on each row's unavailable actions, so the argmax only picks actions the
 /// agent could take (their values are never trained and would otherwise leak in).
 pub fn double_dqn_target(
@@ -102,7 +103,7 @@ pub fn action_supervision_loss(
 /// squared parameters, or their mean absolute value as the authors' code computes it),
 /// summed as burn sums `t.powi(2)` or `t.abs()` over `sum_dim(2).sum_dim(1)` tensor by
 /// tensor; and, per tensor, the gradient term of `weight * J_L2`: `weight * w` (of which
-/// the square contributes two, see `merge_grads` in [`super::learner`]) or
+/// the square contributes two, see `add_l2` in [`super::learner`]) or
 /// `weight / count * sign(w)`.
 pub fn l2_regulariser(
     params: &[Vec<f32>],

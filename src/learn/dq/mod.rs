@@ -1,7 +1,7 @@
 //! The DQN family: stacked dueling Q-networks ([`qnet`]), the learner that applies a
 //! method's losses ([`learner`]), the paper's losses, one function per equation
-//! ([`losses`]), the methods as data ([`method`]) and the family's place in the training
-//! loop ([`family`]).
+//! ([`losses`]), the optimiser step on host vectors ([`optim`]), the methods as data
+//! ([`method`]) and the family's place in the training loop ([`family`]).
 
 /// The DQN family's version of [`crate::learn::NUMERICS_VERSION`] (of its jobs, the chase
 /// expert and the football defenders). 4: `DQN` learns without demonstrations (the

@@ -8,13 +8,14 @@
 //! operations (and their overhead) for two agents compared with one network each.
 
 use crate::learn::kernels::{self, padded, Epilogue};
-use crate::learn::linalg::rows_times;
+use crate::learn::linalg::{self, rows_times};
 use burn::module::{Module, Param, ParamId};
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
+use std::ops::Range;
 
 /// Layer sizes of [`QNet`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -218,7 +219,7 @@ impl QNet {
 
     /// Ids of the parameters whose first operation in [`QNet::forward`] is not the first
     /// of the graph: every one but the input layer's weight and the output layer's weight
-    /// and bias (see `merge_grads` in [`super::learner`]).
+    /// and bias (see `add_l2` in [`super::learner`]).
     pub fn deep_param_ids(&self) -> Vec<ParamId> {
         vec![
             self.fc1.bias.id,
@@ -246,9 +247,10 @@ impl QNet {
         rows_times(z, weight) + bias
     }
 
-    /// The layers as host matrices for [`HostNet`]'s passes, the output layer folded
-    /// (`folded`: this network's [`QNet::dueling_out`]).
-    fn host(&self, folded: &(Tensor<3>, Tensor<3>)) -> HostNet {
+    /// The layers as host matrices (see [`HostNet`]), the output layer folded
+    /// ([`QNet::dueling_out`]).
+    pub fn host_net(&self) -> HostNet {
+        let folded = self.dueling_out();
         let k = self.agents();
         let layer = |w: Tensor<3>, b: Tensor<3>| {
             let [_, d_in, d_out] = w.dims();
@@ -279,11 +281,6 @@ impl QNet {
                 layer(folded.0.clone(), folded.1.clone()),
             ],
         }
-    }
-
-    /// The host matrices of this network (see [`HostNet`]).
-    pub fn host_net(&self) -> HostNet {
-        self.host(&self.dueling_out())
     }
 
     /// The gradient with respect to the output layer's weight and bias, given `grads`,
@@ -410,7 +407,7 @@ impl HostLayer {
 
 /// [`QNet`]'s layers (trunk, heads, output with the dueling combination folded in) as
 /// host matrices, run by the kernels of [`crate::learn::kernels`]: the same numbers, bit
-/// for bit, as burn's forward pass and its autodiff backward (`tests` below), in a
+/// for bit, as burn's forward pass and its autodiff backward (the learner's tests), in a
 /// fraction of the time (no per-operation allocation, rows without a gradient skipped).
 #[derive(Clone, Debug)]
 pub struct HostNet {
@@ -418,7 +415,7 @@ pub struct HostNet {
     layers: [HostLayer; 4],
 }
 
-/// What [`HostNet::forward`] keeps for the backward pass: per agent, the outputs of the
+/// What [`HostNet::forward_into`] keeps for the backward pass: per agent, the outputs of the
 /// three hidden layers (row stride their padded width) and the Q-values (row stride
 /// `padded(actions)`).
 #[derive(Default)]
@@ -442,16 +439,10 @@ impl Passes {
 
 impl HostNet {
     /// The forward pass over `rows` rows per agent (`inputs[k]` is agent `k`'s
-    /// `rows x input` matrix).
-    pub fn forward(&self, inputs: &[Vec<f32>], rows: usize) -> Passes {
-        let mut passes = Passes::default();
-        self.forward_into(inputs, rows, &mut passes);
-        passes
-    }
-
-    /// [`HostNet::forward`] into `passes`, whose buffers are reused (an update's
+    /// `rows x input` matrix) into `passes`, whose buffers are reused (an update's
     /// activations are megabytes: fresh ones would be zeroed pages at every update).
     pub fn forward_into(&self, inputs: &[Vec<f32>], rows: usize, passes: &mut Passes) {
+        assert_eq!(inputs.len(), self.agents, "one input matrix per agent");
         passes.rows = rows;
         let k = self.agents;
         for buffers in passes.hidden.iter_mut().chain([&mut passes.q]) {
@@ -485,7 +476,7 @@ impl HostNet {
     }
 
     /// The Q-values (agent-major `agents x rows x actions`) of the rows in `keep` (sorted)
-    /// only, zero on the others: each row's values are those of [`HostNet::forward`].
+    /// only, zero on the others: each row's values are those of [`HostNet::forward_into`].
     pub fn q_values_of(
         &self,
         inputs: &[Vec<f32>],
@@ -520,7 +511,9 @@ impl HostNet {
     /// `agents x d_in x d_out` and `agents x d_out`, the output layer's with respect to
     /// the folded weight and bias), given `dq`, its gradient with respect to the Q-values
     /// (`agents x rows x actions`), and the forward pass `passes` on `inputs`. Rows whose
-    /// `dq` is zero add nothing to any gradient and are skipped.
+    /// `dq` is zero add nothing to any gradient: when they are a quarter of the rows or
+    /// more they are left out of the products. `scratch` holds the two gradient buffers
+    /// between updates.
     pub fn backward<'a>(
         &self,
         inputs: &'a [Vec<f32>],
@@ -575,7 +568,16 @@ impl HostNet {
                     (rows_of(&passes.hidden[l - 1][k], prev.p()), prev.p())
                 };
                 let mut gw = vec![0.0; layer.d_in * p];
-                kernels::transpose_times(&below, width, layer.d_in, &d, p, &blocks, &mut gw);
+                // burn's forward cuts a product whose weight gradient gemm would block by
+                // cache size into 512-row parts (`linalg::rows_times`); autodiff then adds
+                // the parts' gradients from the last part to the first.
+                let order: Cow<'_, [Range<usize>]> =
+                    if linalg::cache_blocked(layer.d_in, layer.d_out, rows) {
+                        Cow::Owned(blocks.iter().rev().cloned().collect())
+                    } else {
+                        Cow::Borrowed(&blocks)
+                    };
+                kernels::transpose_times(&below, width, layer.d_in, &d, p, &order, &mut gw);
                 let mut gb = vec![0.0; p];
                 kernels::column_sums(&d, p, n, &mut gb);
                 for row in gw.chunks_exact(p) {
