@@ -317,39 +317,27 @@ unsafe fn linear_at(
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn linear_v4(
-    x: &[f32],
-    sx: usize,
-    rows: usize,
-    k: usize,
-    w: &[f32],
-    p: usize,
-    epi: Epilogue,
-    out: &mut [f32],
-) {
-    use std::arch::x86_64::__m512;
-    unsafe { linear_body::<__m512, 6, 4, 8, 1>(x, sx, rows, k, w, p, epi, out) }
+/// Defines `$name`: `$body` compiled with the target features `$features` (the caller
+/// checks that the CPU has them).
+macro_rules! target_entry {
+    ($name:ident, $features:literal, $body:expr, ($($arg:ident: $ty:ty),*)) => {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $features)]
+        #[allow(clippy::too_many_arguments)]
+        unsafe fn $name($($arg: $ty),*) {
+            #[allow(unused_imports)]
+            use std::arch::x86_64::{__m256, __m512};
+            unsafe { $body($($arg),*) }
+        }
+    };
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn linear_v3(
-    x: &[f32],
-    sx: usize,
-    rows: usize,
-    k: usize,
-    w: &[f32],
-    p: usize,
-    epi: Epilogue,
-    out: &mut [f32],
-) {
-    use std::arch::x86_64::__m256;
-    unsafe { linear_body::<__m256, 6, 2, 6, 2>(x, sx, rows, k, w, p, epi, out) }
-}
+target_entry!(linear_v4, "avx2,fma,avx512f,avx512vl", linear_body::<__m512, 6, 4, 8, 1>,
+    (x: &[f32], sx: usize, rows: usize, k: usize, w: &[f32], p: usize, epi: Epilogue,
+     out: &mut [f32]));
+target_entry!(linear_v3, "avx2,fma", linear_body::<__m256, 6, 2, 6, 2>,
+    (x: &[f32], sx: usize, rows: usize, k: usize, w: &[f32], p: usize, epi: Epilogue,
+     out: &mut [f32]));
 
 /// `R` rows (`i0..`) by `V` vectors (from column `c0`) of `a^T d` over `rows`, added to
 /// `out` unless `first`.
@@ -410,35 +398,44 @@ unsafe fn gram_body<
     blocks: &[Range<usize>],
     out: &mut [f32],
 ) {
-    let (a, d, o) = (a.as_ptr(), d.as_ptr(), out.as_mut_ptr());
     let wide = p / (V1 * S::W) * (V1 * S::W);
     for (b, rows) in blocks.iter().enumerate() {
         let first = b == 0;
-        let mut c0 = 0;
-        while c0 < wide {
-            let mut i0 = 0;
-            while i0 + R1 <= m {
-                unsafe { gram_tile::<S, R1, V1>(a, sa, d, p, rows.clone(), o, first, i0, c0) };
-                i0 += R1;
-            }
-            while i0 < m {
-                unsafe { gram_tile::<S, 1, V1>(a, sa, d, p, rows.clone(), o, first, i0, c0) };
-                i0 += 1;
-            }
-            c0 += V1 * S::W;
+        unsafe {
+            gram_groups::<S, R1, V1>(a, sa, m, d, p, rows, out, first, 0..wide);
+            gram_groups::<S, R2, V2>(a, sa, m, d, p, rows, out, first, wide..p);
         }
-        while c0 < p {
-            let mut i0 = 0;
-            while i0 + R2 <= m {
-                unsafe { gram_tile::<S, R2, V2>(a, sa, d, p, rows.clone(), o, first, i0, c0) };
-                i0 += R2;
-            }
-            while i0 < m {
-                unsafe { gram_tile::<S, 1, V2>(a, sa, d, p, rows.clone(), o, first, i0, c0) };
-                i0 += 1;
-            }
-            c0 += V2 * S::W;
+    }
+}
+
+/// One block of [`gram_body`] over columns `cols` in groups of `V` vectors, the rows of
+/// the output in tiles of `R`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn gram_groups<S: Lanes, const R: usize, const V: usize>(
+    a: &[f32],
+    sa: usize,
+    m: usize,
+    d: &[f32],
+    p: usize,
+    rows: &Range<usize>,
+    out: &mut [f32],
+    first: bool,
+    cols: Range<usize>,
+) {
+    let (a, d, o) = (a.as_ptr(), d.as_ptr(), out.as_mut_ptr());
+    let mut c0 = cols.start;
+    while c0 < cols.end {
+        let mut i0 = 0;
+        while i0 + R <= m {
+            unsafe { gram_tile::<S, R, V>(a, sa, d, p, rows.clone(), o, first, i0, c0) };
+            i0 += R;
         }
+        while i0 < m {
+            unsafe { gram_tile::<S, 1, V>(a, sa, d, p, rows.clone(), o, first, i0, c0) };
+            i0 += 1;
+        }
+        c0 += V * S::W;
     }
 }
 
@@ -510,35 +507,12 @@ unsafe fn gram_at(
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
-unsafe fn gram_v4(
-    a: &[f32],
-    sa: usize,
-    m: usize,
-    d: &[f32],
-    p: usize,
-    blocks: &[Range<usize>],
-    out: &mut [f32],
-) {
-    use std::arch::x86_64::__m512;
-    unsafe { gram_body::<__m512, 4, 4, 8, 1>(a, sa, m, d, p, blocks, out) }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn gram_v3(
-    a: &[f32],
-    sa: usize,
-    m: usize,
-    d: &[f32],
-    p: usize,
-    blocks: &[Range<usize>],
-    out: &mut [f32],
-) {
-    use std::arch::x86_64::__m256;
-    unsafe { gram_body::<__m256, 6, 2, 6, 2>(a, sa, m, d, p, blocks, out) }
-}
+target_entry!(gram_v4, "avx2,fma,avx512f,avx512vl", gram_body::<__m512, 4, 4, 8, 1>,
+    (a: &[f32], sa: usize, m: usize, d: &[f32], p: usize, blocks: &[Range<usize>],
+     out: &mut [f32]));
+target_entry!(gram_v3, "avx2,fma", gram_body::<__m256, 6, 2, 6, 2>,
+    (a: &[f32], sa: usize, m: usize, d: &[f32], p: usize, blocks: &[Range<usize>],
+     out: &mut [f32]));
 
 /// `out[c] = sum_r d[r][c]` over `rows` in order from zero (burn-flex's `sum_dim` over
 /// rows: a bias gradient), for `d` with row stride `p`.
