@@ -8,7 +8,9 @@
 //! and the blocks' partial sums round differently. Every product whose contraction runs
 //! over rows (a batch of samples: the weight gradients) therefore goes through this module,
 //! which cuts such contractions into blocks of at most [`ROW_BLOCK`] itself, in a fixed
-//! order, so `gemm` never blocks them by cache size.
+//! order, so `gemm` never blocks them by cache size. (The DQN update computes the same
+//! sums with its own kernels, [`crate::learn::kernels`]; burn's products remain for
+//! acting and for CDS.)
 
 use burn::tensor::Tensor;
 

@@ -349,9 +349,9 @@ impl Learner {
     ) -> Result<UpdateOutcome, NumericError> {
         let (k, m, a) = (self.agents, batch.rows(), self.n_actions);
         let ad = self.device.clone().autodiff();
-        // One pass of each network over all rows: Q(s_t) is row t, Q(s_{t+1}) row t + 1.
-        // Rows without a transition have weight 0 and no expert action, so every loss
-        // runs over all rows. The networks run on host matrices (`HostNet`: burn's numbers,
+        // One pass of the online network over all rows: Q(s_t) is row t, Q(s_{t+1}) row
+        // t + 1. Rows without a transition have weight 0 and no expert action, so every
+        // loss runs over all rows. The networks run on host matrices (`HostNet`: burn's numbers,
         // faster); the losses run in burn's autodiff on the Q-values as a leaf, and the
         // gradient with respect to them goes back through the networks by hand.
         let online_host = self.acting.host_net();

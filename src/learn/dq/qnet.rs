@@ -248,7 +248,7 @@ impl QNet {
     }
 
     /// The layers as host matrices (see [`HostNet`]), the output layer folded
-    /// ([`QNet::dueling_out`]).
+    /// (`QNet::dueling_out`).
     pub fn host_net(&self) -> HostNet {
         let folded = self.dueling_out();
         let k = self.agents();
@@ -286,7 +286,7 @@ impl QNet {
     /// The gradient with respect to the output layer's weight and bias, given `grads`,
     /// the gradient with respect to the folded ones (agent-major, as
     /// [`HostNet::backward`] gives it): through the fold as burn's autodiff takes it,
-    /// `dW = (dW' C^T) * M` and `db = db' C^T` (see [`QNet::dueling_out`]).
+    /// `dW = (dW' C^T) * M` and `db = db' C^T` (see `QNet::dueling_out`).
     pub fn unfold_gradient(&self, grads: (Vec<f32>, Vec<f32>)) -> (Vec<f32>, Vec<f32>) {
         let (mask, combine) = self.dueling_matrices();
         let [k, rows, cols] = self.out.weight.dims();
