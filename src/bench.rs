@@ -284,7 +284,9 @@ fn time_ms(seconds: f64, mut f: impl FnMut()) -> f64 {
 }
 
 /// Wall seconds of two copies of the quick chase job run one after the other, then side by
-/// side on two threads (as `dqaas run --jobs 2` does). Returns `(serial, parallel)`.
+/// side on two threads (as `dqaas run --jobs 2` does), the best of [`PARALLEL_ROUNDS`]
+/// rounds each: a job lasts about a second, so one round is at the mercy of the other
+/// tenants of a shared machine. Returns `(serial, parallel)`.
 pub fn parallel_jobs() -> anyhow::Result<(f64, f64)> {
     use crate::runner::job::{run_job, JobConfig, JobPaths};
     use crate::spec::load::load;
@@ -303,20 +305,28 @@ pub fn parallel_jobs() -> anyhow::Result<(f64, f64)> {
     };
     // Generate the shared demonstrations before timing.
     crate::runner::job::demonstrations(&pick[0].settings, &paths(0).demo_cache, &mut |_| {})?;
-    let t = Instant::now();
-    for (k, j) in pick.iter().enumerate() {
-        run_job(j, &paths(k), &mut |_| {});
-    }
-    let serial = t.elapsed().as_secs_f64();
-    let t = Instant::now();
-    std::thread::scope(|s| {
+    let (mut serial, mut parallel) = (f64::INFINITY, f64::INFINITY);
+    for round in 0..PARALLEL_ROUNDS {
+        let first = 4 * round;
+        let t = Instant::now();
         for (k, j) in pick.iter().enumerate() {
-            let p = paths(k + 2);
-            s.spawn(move || run_job(j, &p, &mut |_| {}));
+            run_job(j, &paths(first + k), &mut |_| {});
         }
-    });
-    Ok((serial, t.elapsed().as_secs_f64()))
+        serial = serial.min(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        std::thread::scope(|s| {
+            for (k, j) in pick.iter().enumerate() {
+                let p = paths(first + 2 + k);
+                s.spawn(move || run_job(j, &p, &mut |_| {}));
+            }
+        });
+        parallel = parallel.min(t.elapsed().as_secs_f64());
+    }
+    Ok((serial, parallel))
 }
+
+/// Rounds of [`parallel_jobs`].
+pub const PARALLEL_ROUNDS: usize = 3;
 
 /// Reads a SkillCorner match and exports its frames as CSV (to nowhere), on the calling
 /// thread: seconds for the read and for the export.

@@ -20,6 +20,14 @@ thread_local! {
 /// Set once the counting allocator has served an allocation.
 static INSTALLED: AtomicBool = AtomicBool::new(false);
 
+/// Sets `INSTALLED` once: a store on every allocation would bounce its cache line
+/// between the cores of jobs running side by side.
+fn mark_installed() {
+    if !INSTALLED.load(Ordering::Relaxed) {
+        INSTALLED.store(true, Ordering::Relaxed);
+    }
+}
+
 fn add(bytes: i64) {
     // `try_with`: during thread teardown the counters may be gone; those bytes are lost
     // to the count, not to the program.
@@ -35,7 +43,7 @@ unsafe impl<A: GlobalAlloc> GlobalAlloc for Counting<A> {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
         let p = unsafe { self.0.alloc(layout) };
         if !p.is_null() {
-            INSTALLED.store(true, Ordering::Relaxed);
+            mark_installed();
             add(layout.size() as i64);
         }
         p
@@ -44,7 +52,7 @@ unsafe impl<A: GlobalAlloc> GlobalAlloc for Counting<A> {
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
         let p = unsafe { self.0.alloc_zeroed(layout) };
         if !p.is_null() {
-            INSTALLED.store(true, Ordering::Relaxed);
+            mark_installed();
             add(layout.size() as i64);
         }
         p

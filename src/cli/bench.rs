@@ -8,7 +8,7 @@ use dqaas::bench::machine::{Cpu, MATMUL_KERNELS};
 use dqaas::bench::profile::{profile, Profile};
 use dqaas::bench::{
     cds_update_ms, dtw_us_per_call, env_steps_per_s, football_env_steps_per_s,
-    football_read_export, parallel_jobs, update_4vs8_ms, update_ms, CdsShapes,
+    football_read_export, parallel_jobs, update_4vs8_ms, update_ms, CdsShapes, PARALLEL_ROUNDS,
 };
 use serde_json::{json, Value};
 
@@ -342,7 +342,9 @@ pub fn run(args: Args) -> CliResult {
             fields.insert("serial_s".into(), json!(serial));
             fields.insert("parallel_s".into(), json!(parallel));
             fields.insert("speedup".into(), json!(speedup));
-            out.push(format!("2 jobs one after the other: {serial:.2} s; on 2 threads: {parallel:.2} s; speed-up {speedup:.2}"));
+            out.push(format!(
+                "2 jobs one after the other: {serial:.2} s; on 2 threads: {parallel:.2} s; speed-up {speedup:.2} (best of {PARALLEL_ROUNDS} rounds each)"
+            ));
         }
         Target::Football => {
             let (read, export, rows) = football_read_export(&args.match_dir)
