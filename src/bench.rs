@@ -437,16 +437,31 @@ impl CdsUpdateWorkload {
     }
 }
 
-/// Milliseconds per CDS update and per predictor minibatch step of `shapes`, measured for
-/// about `seconds` each.
+/// Milliseconds per CDS update and per predictor minibatch step of `shapes`, the median
+/// of calls over about `seconds` each (the statistic `ref_cds_update.py` reports).
 pub fn cds_update_ms(shapes: CdsShapes, seconds: f64) -> (f64, f64) {
     let mut w = CdsUpdateWorkload::new(shapes);
-    let update = time_ms(seconds, || w.run());
-    w.train_predictors();
-    let t = Instant::now();
-    let mut steps = 0usize;
-    while t.elapsed().as_secs_f64() < seconds || steps < 10 {
-        steps += w.train_predictors();
+    let update = median_ms(seconds, || {
+        w.run();
+        1
+    });
+    let predictor = median_ms(seconds, || w.train_predictors());
+    (update, predictor)
+}
+
+/// Median milliseconds per unit of `f` (which returns how many units a call did), over
+/// calls for about `seconds` (at least five) after three warm-up calls.
+fn median_ms(seconds: f64, mut f: impl FnMut() -> usize) -> f64 {
+    for _ in 0..3 {
+        f();
     }
-    (update, t.elapsed().as_secs_f64() * 1e3 / steps as f64)
+    let t = Instant::now();
+    let mut per_unit = Vec::new();
+    while t.elapsed().as_secs_f64() < seconds || per_unit.len() < 5 {
+        let call = Instant::now();
+        let units = f();
+        per_unit.push(call.elapsed().as_secs_f64() * 1e3 / units as f64);
+    }
+    per_unit.sort_by(f64::total_cmp);
+    per_unit[per_unit.len() / 2]
 }

@@ -1,11 +1,14 @@
-//! The SIMD level of our own kernels (DTW), detected once or forced with the
-//! `DQAAS_SIMD` environment variable (`scalar`, `avx2` or `avx512`).
+//! The SIMD level of our own kernels (DTW, the DQN update's and CDS's matrix products,
+//! the optimizer), detected once or forced with the `DQAAS_SIMD` environment variable
+//! (`scalar`, `avx2` or `avx512`).
 //!
-//! Our kernels give the same bits at every level (each lane runs the scalar code's
-//! operations in the scalar code's order, without fused multiply-adds), so forcing a level
-//! changes speed only; `tests/numerics.rs` checks that on every level the machine has. The
-//! matrix products are `gemm`'s, pinned to its AVX2+FMA kernels (see
-//! [`crate::learn::linalg`]), which this variable does not change.
+//! Our kernels give the same bits at every level: vectors run across independent
+//! outputs, so each lane does the scalar code's operations in the scalar code's order
+//! (see [`crate::learn::kernels`] for the products' fused multiply-adds). Forcing a level
+//! changes speed only; `tests/numerics.rs` checks that on every level the machine has.
+//! burn's own products (tracked tensors, acting of the DQN family) are `gemm`'s, pinned
+//! to its AVX2+FMA kernels (see [`crate::learn::linalg`]), which this variable does not
+//! change.
 
 use std::fmt;
 use std::sync::OnceLock;

@@ -16,8 +16,9 @@
 use crate::simd::{level, Level};
 use std::ops::Range;
 
-/// Longest contraction over rows summed as one chain (`gemm`'s `kc` for small outputs).
-pub const ROW_BLOCK: usize = crate::learn::linalg::ROW_BLOCK;
+/// Longest contraction `gemm` always runs as one chain (its `kc` is at least 512): a
+/// contraction over rows longer than this is summed block by block.
+pub const ROW_BLOCK: usize = 512;
 
 /// Output row strides are multiples of this (the widest vector).
 pub const LANES: usize = 16;
@@ -30,6 +31,8 @@ pub fn padded(n: usize) -> usize {
 /// What [`linear`] does to each sum before storing it.
 #[derive(Clone, Copy, Debug)]
 pub enum Epilogue<'a> {
+    /// `s`.
+    Plain,
     /// `s + b[c]`.
     Bias(&'a [f32]),
     /// `relu(s + b[c])`, NaN kept (burn-flex's `relu`).
@@ -182,6 +185,7 @@ unsafe fn linear_tile<S: Lanes, const R: usize, const V: usize>(
             for v in 0..V {
                 let c = c0 + v * S::W;
                 let y = match epi {
+                    Epilogue::Plain => acc[r][v],
                     Epilogue::Bias(b) => acc[r][v].add(S::load(b.as_ptr().add(c))),
                     Epilogue::BiasRelu(b) => {
                         let y = acc[r][v].add(S::load(b.as_ptr().add(c)));
@@ -281,6 +285,7 @@ pub fn linear(
         "linear: W or out too short"
     );
     match epi {
+        Epilogue::Plain => {}
         Epilogue::Bias(b) | Epilogue::BiasRelu(b) => assert!(b.len() >= p),
         Epilogue::ReluMask(a) => assert!(a.len() >= rows * p),
     }
@@ -312,6 +317,8 @@ unsafe fn linear_at(
             Level::Avx512 => linear_v4(x, sx, rows, k, w, p, epi, out),
             #[cfg(target_arch = "x86_64")]
             Level::Avx2 => linear_v3(x, sx, rows, k, w, p, epi, out),
+            #[cfg(target_arch = "x86_64")]
+            _ if has_fma() => linear_fma(x, sx, rows, k, w, p, epi, out),
             _ => linear_body::<f32, 1, 16, 1, 16>(x, sx, rows, k, w, p, epi, out),
         }
     }
@@ -338,6 +345,17 @@ target_entry!(linear_v4, "avx2,fma,avx512f,avx512vl", linear_body::<__m512, 6, 4
 target_entry!(linear_v3, "avx2,fma", linear_body::<__m256, 6, 2, 6, 2>,
     (x: &[f32], sx: usize, rows: usize, k: usize, w: &[f32], p: usize, epi: Epilogue,
      out: &mut [f32]));
+target_entry!(linear_fma, "fma", linear_body::<f32, 1, 16, 1, 16>,
+    (x: &[f32], sx: usize, rows: usize, k: usize, w: &[f32], p: usize, epi: Epilogue,
+     out: &mut [f32]));
+
+/// Whether the CPU fuses multiply-adds in hardware. The scalar level's code then runs
+/// with the `fma` target feature: without it every `f32::mul_add` is a call into libm's
+/// software `fmaf`, some fifty times slower, for the same bits.
+#[cfg(target_arch = "x86_64")]
+fn has_fma() -> bool {
+    std::arch::is_x86_feature_detected!("fma")
+}
 
 /// `R` rows (`i0..`) by `V` vectors (from column `c0`) of `a^T d` over `rows`, added to
 /// `out` unless `first`.
@@ -502,6 +520,8 @@ unsafe fn gram_at(
             Level::Avx512 => gram_v4(a, sa, m, d, p, blocks, out),
             #[cfg(target_arch = "x86_64")]
             Level::Avx2 => gram_v3(a, sa, m, d, p, blocks, out),
+            #[cfg(target_arch = "x86_64")]
+            _ if has_fma() => gram_fma(a, sa, m, d, p, blocks, out),
             _ => gram_body::<f32, 1, 16, 1, 16>(a, sa, m, d, p, blocks, out),
         }
     }
@@ -511,6 +531,9 @@ target_entry!(gram_v4, "avx2,fma,avx512f,avx512vl", gram_body::<__m512, 4, 4, 8,
     (a: &[f32], sa: usize, m: usize, d: &[f32], p: usize, blocks: &[Range<usize>],
      out: &mut [f32]));
 target_entry!(gram_v3, "avx2,fma", gram_body::<__m256, 6, 2, 6, 2>,
+    (a: &[f32], sa: usize, m: usize, d: &[f32], p: usize, blocks: &[Range<usize>],
+     out: &mut [f32]));
+target_entry!(gram_fma, "fma", gram_body::<f32, 1, 16, 1, 16>,
     (a: &[f32], sa: usize, m: usize, d: &[f32], p: usize, blocks: &[Range<usize>],
      out: &mut [f32]));
 
@@ -662,28 +685,42 @@ mod tests {
         let (x, w, b) = (values(rows * k, 8), values(k * n, 9), values(n, 10));
         let d = values(rows * n, 12);
         let blocks = [0..20, 20..37];
-        let run = |level: Level| {
+        // `None`: the plain code, compiled without target features (a CPU without FMA).
+        let run = |level: Option<Level>| {
             let mut outs = Vec::new();
             for epi in [
+                Epilogue::Plain,
                 Epilogue::Bias(&b),
                 Epilogue::BiasRelu(&b),
                 Epilogue::ReluMask(&d),
             ] {
                 let mut y = vec![0.0; rows * n];
                 // SAFETY: the shapes pass `linear`'s checks.
-                unsafe { linear_at(level, &x, k, rows, k, &w, n, epi, &mut y) };
+                unsafe {
+                    match level {
+                        Some(l) => linear_at(l, &x, k, rows, k, &w, n, epi, &mut y),
+                        None => {
+                            linear_body::<f32, 1, 16, 1, 16>(&x, k, rows, k, &w, n, epi, &mut y)
+                        }
+                    }
+                };
                 outs.push(y);
             }
             let mut g = vec![0.0; k * n];
             // SAFETY: the shapes pass `transpose_times`' checks.
-            unsafe { gram_at(level, &x, k, k, &d, n, &blocks, &mut g) };
+            unsafe {
+                match level {
+                    Some(l) => gram_at(l, &x, k, k, &d, n, &blocks, &mut g),
+                    None => gram_body::<f32, 1, 16, 1, 16>(&x, k, k, &d, n, &blocks, &mut g),
+                }
+            };
             outs.push(g);
             outs
         };
-        let scalar = run(Level::Scalar);
-        assert!(scalar[1].contains(&0.0) && scalar[1].iter().any(|&v| v > 0.0));
+        let plain = run(None);
+        assert!(plain[2].contains(&0.0) && plain[2].iter().any(|&v| v > 0.0));
         for level in Level::available_levels() {
-            assert_eq!(run(level), scalar, "{level}");
+            assert_eq!(run(Some(level)), plain, "{level}");
         }
     }
 

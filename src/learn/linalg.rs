@@ -8,14 +8,17 @@
 //! and the blocks' partial sums round differently. Every product whose contraction runs
 //! over rows (a batch of samples: the weight gradients) therefore goes through this module,
 //! which cuts such contractions into blocks of at most [`ROW_BLOCK`] itself, in a fixed
-//! order, so `gemm` never blocks them by cache size. (The DQN update computes the same
-//! sums with its own kernels, [`crate::learn::kernels`]; burn's products remain for
-//! acting and for CDS.)
+//! order, so `gemm` never blocks them by cache size.
+//!
+//! On tensors outside autodiff, [`times`] and [`transpose_times`] compute the same sums
+//! with [`crate::learn::kernels`] (CDS's recurrent passes, its hand-written backward and
+//! acting); the DQN update runs the kernels on its own host matrices; tracked products
+//! stay with burn.
 
-use burn::tensor::Tensor;
+use crate::learn::kernels::{self, Epilogue};
+use burn::tensor::{Tensor, TensorData};
 
-/// Longest contraction `gemm` always runs as one block (its `kc` is at least 512).
-pub const ROW_BLOCK: usize = 512;
+pub use crate::learn::kernels::ROW_BLOCK;
 
 /// Widest output side for which `gemm` blocks a contraction by [`ROW_BLOCK`] whatever
 /// the cache (its small-matrix path, `m <= 64 && n <= 64`).
@@ -47,10 +50,56 @@ pub fn rows_times<const D: usize>(x: Tensor<D>, w: Tensor<D>) -> Tensor<D> {
     Tensor::cat(parts, D - 2)
 }
 
+/// `x w`, plus `b` (`[1, n]`) when given, for `x` `[rows, k]` and `w` `[k, n]`: burn's
+/// [`rows_times`] on autodiff tensors, [`crate::learn::kernels`] (the same bits) on the
+/// others. [`Weights`] reads `w` and `b` once for many products.
+pub fn times(x: &Tensor<2>, w: &Tensor<2>, b: Option<&Tensor<2>>) -> Tensor<2> {
+    Weights::new(w, b).times(x)
+}
+
+/// A weight matrix `[k, n]` and an optional bias `[1, n]` ready for [`Weights::times`]:
+/// outside autodiff, read out of the tensors once and padded for the kernels.
+pub struct Weights {
+    w: Tensor<2>,
+    b: Option<Tensor<2>>,
+    /// The values of `w` and `b`, rows padded to [`kernels::padded`] columns; `None` for
+    /// tracked tensors (burn's products keep the graph).
+    host: Option<(Vec<f32>, Option<Vec<f32>>)>,
+}
+
+impl Weights {
+    /// `w` and `b` for [`Weights::times`].
+    pub fn new(w: &Tensor<2>, b: Option<&Tensor<2>>) -> Self {
+        let tracked = w.is_autodiff() || b.is_some_and(Tensor::is_autodiff);
+        let n = w.dims()[1];
+        let pad = |t: &Tensor<2>| padded_columns(values(t), n, kernels::padded(n));
+        Self {
+            w: w.clone(),
+            b: b.cloned(),
+            host: (!tracked).then(|| (pad(w), b.map(pad))),
+        }
+    }
+
+    /// `x w (+ b)` (see [`times`]).
+    pub fn times(&self, x: &Tensor<2>) -> Tensor<2> {
+        match &self.host {
+            Some((w, b)) if !x.is_autodiff() => kernel_times(x, w, b.as_deref(), self.w.dims()[1]),
+            _ => {
+                let y = rows_times(x.clone(), self.w.clone());
+                self.b.as_ref().map_or(y.clone(), |b| y + b.clone())
+            }
+        }
+    }
+}
+
 /// `x^T d` for `x` `[rows, a]` and `d` `[rows, b]` (a weight gradient: the contraction
 /// runs over rows), summed block after block of at most [`ROW_BLOCK`] rows when `gemm`
-/// would otherwise block it by cache size.
+/// would otherwise block it by cache size; by [`crate::learn::kernels`] (the same bits)
+/// outside autodiff.
 pub fn transpose_times(x: Tensor<2>, d: Tensor<2>) -> Tensor<2> {
+    if !x.is_autodiff() && !d.is_autodiff() {
+        return kernel_transpose_times(&x, &d);
+    }
     let [rows, a] = x.dims();
     let b = d.dims()[1];
     if !cache_blocked(a, b, rows) {
@@ -67,6 +116,63 @@ pub fn transpose_times(x: Tensor<2>, d: Tensor<2>) -> Tensor<2> {
         })
         .reduce(|acc, part| acc + part)
         .expect("at least one block")
+}
+
+/// [`Weights::times`] by [`kernels::linear`] for padded `w` (and `b`) of `n` columns: the
+/// bits of burn's `x.matmul(w) (+ b)`, in register tiles at the CPU's widest vectors,
+/// without packing per call.
+fn kernel_times(x: &Tensor<2>, w: &[f32], b: Option<&[f32]>, n: usize) -> Tensor<2> {
+    let [rows, k] = x.dims();
+    let p = kernels::padded(n);
+    let xv = values(x);
+    let mut out = vec![0.0; rows * p];
+    let epi = b.map_or(Epilogue::Plain, Epilogue::Bias);
+    kernels::linear(&xv, k, rows, k, w, p, epi, &mut out);
+    let out = if p == n {
+        out
+    } else {
+        out.chunks_exact(p).flat_map(|r| &r[..n]).copied().collect()
+    };
+    Tensor::from_data(TensorData::new(out, [rows, n]), &x.device())
+}
+
+/// [`transpose_times`] by [`kernels::transpose_times`], over blocks of [`ROW_BLOCK`] rows
+/// first to last (as `gemm` sums a narrow product and [`transpose_times`] the blocks of a
+/// wide one).
+fn kernel_transpose_times(x: &Tensor<2>, d: &Tensor<2>) -> Tensor<2> {
+    let ([rows, a], b) = (x.dims(), d.dims()[1]);
+    let p = kernels::padded(b);
+    let (xv, dv) = (values(x), padded_columns(values(d), b, p));
+    let blocks: Vec<_> = (0..rows)
+        .step_by(ROW_BLOCK)
+        .map(|r| r..(r + ROW_BLOCK).min(rows))
+        .collect();
+    let mut out = vec![0.0; a * p];
+    kernels::transpose_times(&xv, a, a, &dv, p, &blocks, &mut out);
+    let out = if p == b {
+        out
+    } else {
+        out.chunks_exact(p).flat_map(|r| &r[..b]).copied().collect()
+    };
+    Tensor::from_data(TensorData::new(out, [a, b]), &x.device())
+}
+
+/// A tensor's values, row-major.
+fn values<const D: usize>(t: &Tensor<D>) -> Vec<f32> {
+    t.clone()
+        .into_data()
+        .try_into_vec::<f32>()
+        .expect("f32 tensor")
+}
+
+/// `v` (`n` columns) with each row widened to `p` columns by zeros.
+fn padded_columns(v: Vec<f32>, n: usize, p: usize) -> Vec<f32> {
+    if p == n {
+        return v;
+    }
+    v.chunks_exact(n)
+        .flat_map(|r| r.iter().copied().chain(std::iter::repeat_n(0.0, p - n)))
+        .collect()
 }
 
 #[cfg(test)]
@@ -101,6 +207,49 @@ mod tests {
             .unwrap();
         for (p, b) in plain.iter().zip(&blocked) {
             assert!((p - b).abs() <= 1e-4 * p.abs().max(1.0), "{p} vs {b}");
+        }
+    }
+
+    fn host(t: Tensor<2>) -> Vec<f32> {
+        t.into_data().try_to_vec::<f32>().unwrap()
+    }
+
+    #[test]
+    fn host_products_give_burns_bits() {
+        // CDS's shapes (4vs8 and 2vs2): fc1 and the GRU's input product over all steps,
+        // one recurrent step, the backward's products with transposed weights.
+        for (rows, k, n) in [
+            (2752, 76, 64),
+            (2752, 64, 192),
+            (32, 64, 192),
+            (16, 64, 192),
+            (1376, 36, 64),
+            (600, 20, 13),
+        ] {
+            let (x, w, b) = (tensor(rows, k, 4), tensor(k, n, 5), tensor(1, n, 6));
+            let plain = host(x.clone().matmul(w.clone()));
+            assert_eq!(host(times(&x, &w, None)), plain, "{rows}x{k}x{n}");
+            let biased = host(x.clone().matmul(w.clone()) + b.clone());
+            assert_eq!(host(times(&x, &w, Some(&b))), biased);
+            let wt = tensor(n, k, 7).transpose();
+            let want = host(x.clone().matmul(wt.clone()));
+            assert_eq!(host(times(&x, &wt, None)), want, "{rows}x{k}x{n} W^T");
+        }
+        for (rows, a, b) in [
+            (2752, 76, 64),
+            (2752, 64, 192),
+            (1376, 36, 64),
+            (1376, 64, 192),
+            (300, 64, 192),
+            (700, 13, 20),
+        ] {
+            let (x, d) = (tensor(rows, a, 8), tensor(rows, b, 9));
+            // On an autodiff device `transpose_times` takes burn's products.
+            let ad = Device::flex().autodiff();
+            let on_ad = |t: &Tensor<2>| Tensor::<2>::from_data(t.clone().into_data(), &ad);
+            let want = transpose_times(on_ad(&x), on_ad(&d)).inner();
+            let got = kernel_transpose_times(&x, &d);
+            assert_eq!(host(got), host(want), "{rows}x{a}x{b}");
         }
     }
 }

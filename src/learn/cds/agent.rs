@@ -19,7 +19,7 @@
 //! gradients against autodiff through [`CdsAgent::unroll`].
 
 use super::dense::{uniform, Dense, Init};
-use crate::learn::linalg::{rows_times, transpose_times};
+use crate::learn::linalg::{rows_times, times, transpose_times, Weights};
 use burn::module::{Module, Param, ParamId};
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor, TensorData};
@@ -63,15 +63,27 @@ impl GruCell {
 
     /// The next hidden state `[N, H]` from the input `x` `[N, d_in]` and `h` `[N, H]`.
     pub fn forward(&self, x: Tensor<2>, h: Tensor<2>) -> Tensor<2> {
-        self.gates(x.matmul(self.w_ih.val()) + self.b_ih.val(), h).0
+        let gi = times(&x, &self.w_ih.val(), Some(&self.b_ih.val()));
+        self.gates(gi, &self.hidden_product(), h).0
     }
 
-    /// One step from the input product `gi = x W_ih + b_ih`: the next hidden state, and
-    /// the gates `[r, z]`, the candidate `n` and the hidden product `W_hn h + b_hn` (what
-    /// the backward pass needs).
-    fn gates(&self, gi: Tensor<2>, h: Tensor<2>) -> (Tensor<2>, Tensor<2>, Tensor<2>, Tensor<2>) {
+    /// `W_hh` and `b_hh`, read once for the steps of an unroll.
+    fn hidden_product(&self) -> Weights {
+        Weights::new(&self.w_hh.val(), Some(&self.b_hh.val()))
+    }
+
+    /// One step from the input product `gi = x W_ih + b_ih` and the hidden product's
+    /// weights `hh` ([`Self::hidden_product`]): the next hidden state, and the gates
+    /// `[r, z]`, the candidate `n` and the hidden product `W_hn h + b_hn` (what the
+    /// backward pass needs).
+    fn gates(
+        &self,
+        gi: Tensor<2>,
+        hh: &Weights,
+        h: Tensor<2>,
+    ) -> (Tensor<2>, Tensor<2>, Tensor<2>, Tensor<2>) {
         let hd = self.hidden();
-        let gh = h.clone().matmul(self.w_hh.val()) + self.b_hh.val();
+        let gh = hh.times(&h);
         let rz = fast_sigmoid(gi.clone().narrow(1, 0, 2 * hd) + gh.clone().narrow(1, 0, 2 * hd));
         let (r, z) = (rz.clone().narrow(1, 0, hd), rz.clone().narrow(1, hd, hd));
         let ghn = gh.narrow(1, 2 * hd, hd);
@@ -188,8 +200,8 @@ impl CdsAgent {
         let hd = self.hidden();
         let x = inputs.reshape([l * n, d]);
         let a1 = relu(self.fc1.forward(x.clone()));
-        let gi =
-            (a1.clone().matmul(self.gru.w_ih.val()) + self.gru.b_ih.val()).reshape([l, n, 3 * hd]);
+        let gru = &self.gru;
+        let gi = times(&a1, &gru.w_ih.val(), Some(&gru.b_ih.val())).reshape([l, n, 3 * hd]);
         let mut h = Tensor::<2>::zeros([n, hd], &x.device());
         let mut tape = UnrollTape {
             x,
@@ -200,9 +212,10 @@ impl CdsAgent {
             ghn: Vec::with_capacity(l),
         };
         let mut out = Vec::with_capacity(l);
+        let hh = self.gru.hidden_product();
         for t in 0..l {
             let gi_t = gi.clone().narrow(0, t, 1).reshape([n, 3 * hd]);
-            let (next, rz, cand, ghn) = self.gru.gates(gi_t, h.clone());
+            let (next, rz, cand, ghn) = self.gru.gates(gi_t, &hh, h.clone());
             tape.h_prev.push(h);
             tape.rz.push(rz);
             tape.n.push(cand);
@@ -218,7 +231,7 @@ impl CdsAgent {
     /// step's hidden state. Run on tensors without autodiff.
     pub fn backward(&self, tape: UnrollTape, dh: Tensor<3>) -> Vec<(ParamId, Tensor<2>)> {
         let [l, n, hd] = dh.dims();
-        let w_hh_t = self.gru.w_hh.val().inner().transpose();
+        let w_hh_t = Weights::new(&self.gru.w_hh.val().inner().transpose(), None);
         let mut carry = Tensor::<2>::zeros([n, hd], &dh.device());
         let (mut dgi, mut dgh) = (Vec::with_capacity(l), Vec::with_capacity(l));
         for t in (0..l).rev() {
@@ -234,7 +247,7 @@ impl CdsAgent {
             let dr = dn_pre.clone() * tape.ghn[t].clone();
             let drz_pre = Tensor::cat(vec![dr, dz], 1) * (rz.clone() * rz.neg().add_scalar(1.0));
             let dgh_t = Tensor::cat(vec![drz_pre.clone(), dn_pre.clone() * r], 1);
-            carry = g * z + dgh_t.clone().matmul(w_hh_t.clone());
+            carry = g * z + w_hh_t.times(&dgh_t);
             dgi.push(Tensor::cat(vec![drz_pre, dn_pre], 1));
             dgh.push(dgh_t);
         }
@@ -244,7 +257,7 @@ impl CdsAgent {
         let dgh = Tensor::cat(dgh, 0);
         let h_prev = Tensor::cat(tape.h_prev, 0);
         let sum_rows = |t: Tensor<2>| t.sum_dim(0);
-        let da1 = dgi.clone().matmul(self.gru.w_ih.val().inner().transpose());
+        let da1 = times(&dgi, &self.gru.w_ih.val().inner().transpose(), None);
         let dpre1 = da1 * tape.a1.clone().greater_elem(0.0).float();
         vec![
             (self.fc1.weight.id, transpose_times(tape.x, dpre1.clone())),

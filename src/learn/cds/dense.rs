@@ -1,7 +1,7 @@
 //! Dense layers with parameters drawn from our own seeded RNG (deterministic per job,
 //! whatever else runs in the process), as PyTorch initialises the reference's layers.
 
-use crate::learn::linalg::rows_times;
+use crate::learn::linalg::times;
 use burn::module::{Module, Param, ParamId};
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::Rng;
@@ -75,7 +75,7 @@ impl Dense {
 
     /// `[rows, d_in]` -> `[rows, d_out]`.
     pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
-        rows_times(x, self.weight.val()) + self.bias.val()
+        times(&x, &self.weight.val(), Some(&self.bias.val()))
     }
 
     /// The ids of the weight and the bias.
