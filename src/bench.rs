@@ -325,8 +325,42 @@ pub fn parallel_jobs() -> anyhow::Result<(f64, f64)> {
     Ok((serial, parallel))
 }
 
-/// Rounds of [`parallel_jobs`].
+/// Rounds of [`parallel_jobs`] and [`streaming_speedup`].
 pub const PARALLEL_ROUNDS: usize = 3;
+
+/// The machine's own two-thread speed-up on a loop that streams through a buffer of
+/// `mib` MiB (1: cache-resident, as a job's networks and batches are; 64: memory, as a
+/// replay buffer is): the loop on one thread twice, then on two threads at once, the
+/// best of [`PARALLEL_ROUNDS`] rounds each. It bounds what two jobs can reach when the
+/// cores share more than their names say (a virtual machine's cores, a shared cache or
+/// memory bus).
+pub fn streaming_speedup(mib: usize) -> f64 {
+    let len = mib << 18;
+    let passes = 600 / mib.max(1) + 1;
+    let stream = move || {
+        let mut x = vec![1.0f32; len];
+        for _ in 0..passes {
+            for v in x.iter_mut() {
+                *v = *v * 0.5 + 1.0;
+            }
+            std::hint::black_box(&mut x);
+        }
+    };
+    let (mut one, mut two) = (f64::INFINITY, f64::INFINITY);
+    for _ in 0..PARALLEL_ROUNDS {
+        let t = Instant::now();
+        stream();
+        stream();
+        one = one.min(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        std::thread::scope(|s| {
+            s.spawn(stream);
+            s.spawn(stream);
+        });
+        two = two.min(t.elapsed().as_secs_f64());
+    }
+    one / two
+}
 
 /// Reads a SkillCorner match and exports its frames as CSV (to nowhere), on the calling
 /// thread: seconds for the read and for the export.

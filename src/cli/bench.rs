@@ -8,7 +8,8 @@ use dqaas::bench::machine::{Cpu, MATMUL_KERNELS};
 use dqaas::bench::profile::{profile, Profile};
 use dqaas::bench::{
     cds_update_ms, dtw_us_per_call, env_steps_per_s, football_env_steps_per_s,
-    football_read_export, parallel_jobs, update_4vs8_ms, update_ms, CdsShapes, PARALLEL_ROUNDS,
+    football_read_export, parallel_jobs, streaming_speedup, update_4vs8_ms, update_ms, CdsShapes,
+    PARALLEL_ROUNDS,
 };
 use serde_json::{json, Value};
 
@@ -342,8 +343,14 @@ pub fn run(args: Args) -> CliResult {
             fields.insert("serial_s".into(), json!(serial));
             fields.insert("parallel_s".into(), json!(parallel));
             fields.insert("speedup".into(), json!(speedup));
+            let (cached, memory) = (streaming_speedup(1), streaming_speedup(64));
+            fields.insert("streaming_1mib_speedup".into(), json!(cached));
+            fields.insert("streaming_64mib_speedup".into(), json!(memory));
             out.push(format!(
                 "2 jobs one after the other: {serial:.2} s; on 2 threads: {parallel:.2} s; speed-up {speedup:.2} (best of {PARALLEL_ROUNDS} rounds each)"
+            ));
+            out.push(format!(
+                "  this machine's own speed-up on a loop streaming through 1 MiB (cache): {cached:.2}; through 64 MiB (memory): {memory:.2}"
             ));
         }
         Target::Football => {
