@@ -246,51 +246,219 @@ fn strip_costs_any(strip_a: &[f64], brev: &[f64], lane_len: usize, m: usize, cos
     }
 }
 
-crate::simd::leveled! {
-    /// [`wavefront_body`] at the [`crate::simd::level`].
-    fn wavefront<>(above: &[f64], cost: &[f64], cells: &mut [f64]) -> [usize; STRIP] = wavefront_body;
+/// One strip of the recurrence in skewed layout: `cells[q][r] = W[i0 + r][q - r]`, from
+/// the row above the strip (`above`, see [`sweep`]) and the skewed local costs; returns
+/// the first column of minimal cost per row. Written with explicit vectors at each
+/// [`crate::simd::level`]: the compiler's own vectorisation of the scalar loop spent
+/// about twice the latency per step.
+fn wavefront(above: &[f64], cost: &[f64], cells: &mut [f64]) -> [usize; STRIP] {
+    assert!(cost.len() == cells.len() && cost.len().is_multiple_of(STRIP));
+    // SAFETY: the slices' lengths are checked above; a level runs only where the CPU has
+    // its features (`simd::level`).
+    unsafe {
+        match crate::simd::level() {
+            #[cfg(target_arch = "x86_64")]
+            crate::simd::Level::Avx512 => wavefront_v4(above, cost, cells),
+            #[cfg(target_arch = "x86_64")]
+            crate::simd::Level::Avx2 => wavefront_v3(above, cost, cells),
+            _ => wavefront_body::<f64, STRIP>(above, cost, cells),
+        }
+    }
 }
 
-/// One strip of the recurrence in skewed layout: `cells[q][r] = W[i0 + r][q - r]`, from
-/// the row above the strip (`above`, see [`sweep`]) and the skewed local costs.
+/// [`wavefront`] with AVX-512 (two vectors of eight rows).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+unsafe fn wavefront_v4(above: &[f64], cost: &[f64], cells: &mut [f64]) -> [usize; STRIP] {
+    unsafe { wavefront_body::<std::arch::x86_64::__m512d, 2>(above, cost, cells) }
+}
+
+/// [`wavefront`] with AVX2 (four vectors of four rows).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn wavefront_v3(above: &[f64], cost: &[f64], cells: &mut [f64]) -> [usize; STRIP] {
+    unsafe { wavefront_body::<std::arch::x86_64::__m256d, 4>(above, cost, cells) }
+}
+
+/// The body of [`wavefront`] for `V` vectors `S` of the strip's rows (`V * S::W ==
+/// STRIP`). Per step, with `cur` the cells of the last step (each row's left neighbour)
+/// and `old` the step before, every row's upper and diagonal neighbours are `cur` and
+/// `old` shifted down one row (row 0's come from the row above the strip):
+/// `new = c + min(min(diag, left), up)`. That is the textbook recurrence's value (a
+/// `min` is exact; no NaN or `-0` occurs), ordered so that only the shift, one `min` and
+/// the add wait for the last step.
+///
+/// # Safety
+/// `cost` and `cells` hold whole steps of [`STRIP`] values and are as long as each other;
+/// the CPU runs `S`'s instructions.
 #[inline(always)]
-fn wavefront_body(above: &[f64], cost: &[f64], cells: &mut [f64]) -> [usize; STRIP] {
-    // cur[r]: row r's cell from the last step (its left neighbour now); old[r]: the step
-    // before (the diagonal neighbour of row r + 1 now).
-    let mut cur = [INF; STRIP];
-    let mut old = [INF; STRIP];
-    // Per row the smallest cell so far and the step it was met at: strict `<` keeps the
-    // first column on ties, since a row's column grows with the step; infinite cells
-    // outside the matrix never win.
-    let mut best = [INF; STRIP];
-    let mut at = [0u64; STRIP];
-    let m = above.len() - 1;
-    for (q, (c, w)) in cost
-        .chunks_exact(STRIP)
-        .zip(cells.chunks_exact_mut(STRIP))
-        .enumerate()
-    {
-        // Row 0 is at column q; its diagonal and upper neighbours are in the row above.
-        let (diag, up) = if q < m {
-            (above[q], above[q + 1])
-        } else {
-            (INF, INF)
-        };
-        let mut new = [INF; STRIP];
-        new[0] = c[0] + min(min(diag, up), cur[0]);
-        for r in 1..STRIP {
-            new[r] = c[r] + min(min(old[r - 1], cur[r - 1]), cur[r]);
+unsafe fn wavefront_body<S: Doubles, const V: usize>(
+    above: &[f64],
+    cost: &[f64],
+    cells: &mut [f64],
+) -> [usize; STRIP] {
+    debug_assert_eq!(V * S::W, STRIP);
+    unsafe {
+        let inf = S::splat(INF);
+        let (mut cur, mut old) = ([inf; V], [inf; V]);
+        // Per row the smallest cell so far and the step it was met at: strict `<` keeps
+        // the first column on ties, since a row's column grows with the step; infinite
+        // cells outside the matrix never win.
+        let (mut best, mut at) = ([inf; V], [S::splat(0.0); V]);
+        let m = above.len() - 1;
+        let (c, w) = (cost.as_ptr(), cells.as_mut_ptr());
+        for q in 0..cost.len() / STRIP {
+            // Row 0 is at column q; its diagonal and upper neighbours are in the row above.
+            let (diag, up) = if q < m {
+                (above[q], above[q + 1])
+            } else {
+                (INF, INF)
+            };
+            let (mut diag_in, mut up_in) = (S::splat(diag), S::splat(up));
+            let step = S::splat(q as f64);
+            let mut new = [inf; V];
+            for v in 0..V {
+                let diag = old[v].shift_in(diag_in);
+                let up = cur[v].shift_in(up_in);
+                (diag_in, up_in) = (old[v], cur[v]);
+                let at_c = c.add(q * STRIP + v * S::W);
+                new[v] = S::load(at_c).add(diag.min(cur[v]).min(up));
+                new[v].store(w.add(q * STRIP + v * S::W));
+                at[v] = S::pick_less(new[v], best[v], step, at[v]);
+                best[v] = new[v].min(best[v]);
+            }
+            old = cur;
+            cur = new;
         }
-        w.copy_from_slice(&new);
-        for r in 0..STRIP {
-            let better = new[r] < best[r];
-            best[r] = if better { new[r] } else { best[r] };
-            at[r] = if better { q as u64 } else { at[r] };
+        let mut steps = [0.0f64; STRIP];
+        for v in 0..V {
+            at[v].store(steps.as_mut_ptr().add(v * S::W));
         }
-        old = cur;
-        cur = new;
+        std::array::from_fn(|r| (steps[r] as usize).saturating_sub(r))
     }
-    std::array::from_fn(|r| (at[r] as usize).saturating_sub(r))
+}
+
+/// A vector of `f64` lanes (one per strip row) and what [`wavefront_body`] does with it.
+trait Doubles: Copy {
+    const W: usize;
+    unsafe fn splat(x: f64) -> Self;
+    unsafe fn load(p: *const f64) -> Self;
+    unsafe fn store(self, p: *mut f64);
+    unsafe fn add(self, b: Self) -> Self;
+    /// `if self < b { self } else { b }` per lane (the scalar [`min`]).
+    unsafe fn min(self, b: Self) -> Self;
+    /// The lanes shifted up one place: `[prev[W - 1], self[0], .., self[W - 2]]`.
+    unsafe fn shift_in(self, prev: Self) -> Self;
+    /// `if a < b { then } else { other }` per lane.
+    unsafe fn pick_less(a: Self, b: Self, then: Self, other: Self) -> Self;
+}
+
+impl Doubles for f64 {
+    const W: usize = 1;
+    unsafe fn splat(x: f64) -> Self {
+        x
+    }
+    unsafe fn load(p: *const f64) -> Self {
+        unsafe { *p }
+    }
+    unsafe fn store(self, p: *mut f64) {
+        unsafe { *p = self }
+    }
+    unsafe fn add(self, b: Self) -> Self {
+        self + b
+    }
+    unsafe fn min(self, b: Self) -> Self {
+        min(self, b)
+    }
+    unsafe fn shift_in(self, prev: Self) -> Self {
+        prev
+    }
+    unsafe fn pick_less(a: Self, b: Self, then: Self, other: Self) -> Self {
+        if a < b {
+            then
+        } else {
+            other
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use super::Doubles;
+    use std::arch::x86_64::*;
+
+    impl Doubles for __m512d {
+        const W: usize = 8;
+        #[inline(always)]
+        unsafe fn splat(x: f64) -> Self {
+            unsafe { _mm512_set1_pd(x) }
+        }
+        #[inline(always)]
+        unsafe fn load(p: *const f64) -> Self {
+            unsafe { _mm512_loadu_pd(p) }
+        }
+        #[inline(always)]
+        unsafe fn store(self, p: *mut f64) {
+            unsafe { _mm512_storeu_pd(p, self) }
+        }
+        #[inline(always)]
+        unsafe fn add(self, b: Self) -> Self {
+            unsafe { _mm512_add_pd(self, b) }
+        }
+        #[inline(always)]
+        unsafe fn min(self, b: Self) -> Self {
+            // `vminpd` returns its second operand unless the first is smaller.
+            unsafe { _mm512_min_pd(self, b) }
+        }
+        #[inline(always)]
+        unsafe fn shift_in(self, prev: Self) -> Self {
+            unsafe {
+                let (a, b) = (_mm512_castpd_si512(self), _mm512_castpd_si512(prev));
+                _mm512_castsi512_pd(_mm512_alignr_epi64::<7>(a, b))
+            }
+        }
+        #[inline(always)]
+        unsafe fn pick_less(a: Self, b: Self, then: Self, other: Self) -> Self {
+            unsafe { _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_LT_OQ>(a, b), other, then) }
+        }
+    }
+
+    impl Doubles for __m256d {
+        const W: usize = 4;
+        #[inline(always)]
+        unsafe fn splat(x: f64) -> Self {
+            unsafe { _mm256_set1_pd(x) }
+        }
+        #[inline(always)]
+        unsafe fn load(p: *const f64) -> Self {
+            unsafe { _mm256_loadu_pd(p) }
+        }
+        #[inline(always)]
+        unsafe fn store(self, p: *mut f64) {
+            unsafe { _mm256_storeu_pd(p, self) }
+        }
+        #[inline(always)]
+        unsafe fn add(self, b: Self) -> Self {
+            unsafe { _mm256_add_pd(self, b) }
+        }
+        #[inline(always)]
+        unsafe fn min(self, b: Self) -> Self {
+            // As `vminpd` above.
+            unsafe { _mm256_min_pd(self, b) }
+        }
+        #[inline(always)]
+        unsafe fn shift_in(self, prev: Self) -> Self {
+            unsafe {
+                // [prev2, prev3, self0, self1], then every other lane from `self`.
+                let mid = _mm256_permute2f128_pd::<0x03>(self, prev);
+                _mm256_shuffle_pd::<0b0101>(mid, self)
+            }
+        }
+        #[inline(always)]
+        unsafe fn pick_less(a: Self, b: Self, then: Self, other: Self) -> Self {
+            unsafe { _mm256_blendv_pd(other, then, _mm256_cmp_pd::<_CMP_LT_OQ>(a, b)) }
+        }
+    }
 }
 
 /// Copies row `r` of a strip out of the skewed layout: `out[j] = cells[j + r][r]`.
