@@ -108,7 +108,7 @@ const STRIP: usize = 16;
 const INF: f64 = f64::INFINITY;
 
 /// Runs the DTW recurrence in strips of [`STRIP`] rows and hands every finished strip to
-/// `on_strip(i0, rows, cells, argmins)` (`cells` skewed, see [`wavefront`]; `argmins`
+/// `on_strip(i0, rows, cells, argmins)` (`cells` skewed, see [`Strip::run`]; `argmins`
 /// the first column of minimal cost per row). Returns `W[n-1][m-1]`.
 ///
 /// Within a strip the rows advance as a wavefront: at step `q`, row `r` computes column
@@ -121,6 +121,7 @@ fn sweep(
     a: Series,
     b: Series,
     window: Window,
+    level: crate::simd::Level,
     mut on_strip: impl FnMut(usize, usize, &[f64], &[usize]),
 ) -> f64 {
     assert_eq!(
@@ -143,32 +144,33 @@ fn sweep(
     // above[1 + j] = W[i0 - 1][j]; above[0] = W[i0 - 1][-1].
     let mut above = vec![INF; m + 1];
     above[0] = 0.0; // W[-1][-1]: the path starts at (0, 0).
-    let mut cost = vec![0.0; steps * STRIP];
     let mut cells = vec![INF; steps * STRIP];
     let mut strip_a = vec![0.0; d * STRIP];
+    // Per row of a strip the band's columns, as `f64` (`None` for the full matrix):
+    // cells outside cost INF and so stay INF. Outside the matrix the INF padding of
+    // `brev` does that.
+    let mut bounds = [[0.0; STRIP]; 2];
+    let band = matches!(window, Window::Band(_));
     for i0 in (0..n).step_by(STRIP) {
+        // Rows past `s` of the last strip compute finite garbage that nothing reads:
+        // the recurrence only flows downwards.
         let s = STRIP.min(n - i0);
         for r in 0..s {
             for (k, &v) in a.row(i0 + r).iter().enumerate() {
                 strip_a[k * STRIP + r] = v;
             }
+            let (lo, hi) = window.columns(i0 + r, n, m);
+            bounds[0][r] = lo as f64;
+            bounds[1][r] = hi as f64;
         }
-        strip_costs(&strip_a, &brev, lane_len, m, &mut cost);
-        // Cells outside the band cost INF and so stay INF (outside the matrix, the INF
-        // padding of `brev` does that). Rows past `s` of the last strip compute finite
-        // garbage that nothing reads: the recurrence only flows downwards.
-        if let Window::Band(_) = window {
-            for r in 0..s {
-                let (lo, hi) = window.columns(i0 + r, n, m);
-                for q in r..lo + r {
-                    cost[q * STRIP + r] = INF;
-                }
-                for q in hi + r..m + r {
-                    cost[q * STRIP + r] = INF;
-                }
-            }
-        }
-        let argmins = wavefront(&above, &cost, &mut cells);
+        let strip = Strip {
+            a: &strip_a,
+            brev: &brev,
+            lane_len,
+            above: &above,
+            bounds: band.then_some(&bounds),
+        };
+        let argmins = strip.run(level, &mut cells);
         on_strip(i0, s, &cells, &argmins[..s]);
         above[0] = INF;
         unskew(&cells, s - 1, &mut above[1..]);
@@ -176,159 +178,158 @@ fn sweep(
     above[m]
 }
 
-/// Local costs of one strip in skewed layout: `cost[q][r] = sum_k (a[r][k] - b[q-r][k])^2`,
-/// summed over `k` in order (as dtaidistance). `strip_a` is the strip's rows
-/// dimension-major; `brev` holds `b` reversed and padded per dimension. Common dimension
-/// counts get a specialised loop whose strip values stay in registers.
-fn strip_costs(strip_a: &[f64], brev: &[f64], lane_len: usize, m: usize, cost: &mut [f64]) {
-    match strip_a.len() / STRIP {
-        1 => strip_costs_d::<1>(strip_a, brev, lane_len, m, cost),
-        2 => strip_costs_d::<2>(strip_a, brev, lane_len, m, cost),
-        3 => strip_costs_d::<3>(strip_a, brev, lane_len, m, cost),
-        4 => strip_costs_d::<4>(strip_a, brev, lane_len, m, cost),
-        6 => strip_costs_d::<6>(strip_a, brev, lane_len, m, cost),
-        8 => strip_costs_d::<8>(strip_a, brev, lane_len, m, cost),
-        _ => strip_costs_any(strip_a, brev, lane_len, m, cost),
-    }
-}
-
-crate::simd::leveled! {
-    /// [`strip_costs`] for `D` dimensions, at the [`crate::simd::level`].
-    fn strip_costs_d<const D: usize>(
-        strip_a: &[f64],
-        brev: &[f64],
-        lane_len: usize,
-        m: usize,
-        cost: &mut [f64],
-    ) = strip_costs_d_body;
-}
-
-/// The body of [`strip_costs_d`].
-#[inline(always)]
-fn strip_costs_d_body<const D: usize>(
-    strip_a: &[f64],
-    brev: &[f64],
+/// What one strip of the recurrence reads (see [`sweep`]).
+struct Strip<'a> {
+    /// The strip's rows, dimension-major (`a[k * STRIP + r]`).
+    a: &'a [f64],
+    /// `b` reversed and INF-padded per dimension (lanes of `lane_len`).
+    brev: &'a [f64],
     lane_len: usize,
-    m: usize,
-    cost: &mut [f64],
-) {
-    let a: [[f64; STRIP]; D] =
-        std::array::from_fn(|k| std::array::from_fn(|r| strip_a[k * STRIP + r]));
-    let lanes: [&[f64]; D] = std::array::from_fn(|k| &brev[k * lane_len..(k + 1) * lane_len]);
-    for (q, out) in cost.chunks_exact_mut(STRIP).enumerate() {
-        let base = m + STRIP - 2 - q;
-        let mut acc = [0.0f64; STRIP];
-        for k in 0..D {
-            let bq: &[f64; STRIP] = lanes[k][base..base + STRIP]
-                .try_into()
-                .expect("padded lane");
-            for r in 0..STRIP {
-                let t = a[k][r] - bq[r];
-                acc[r] += t * t;
-            }
-        }
-        out.copy_from_slice(&acc);
-    }
+    /// `above[1 + j] = W[i0 - 1][j]`, `above[0] = W[i0 - 1][-1]`.
+    above: &'a [f64],
+    /// Per row the band's first and end column, or `None` for the full matrix.
+    bounds: Option<&'a [[f64; STRIP]; 2]>,
 }
 
-/// [`strip_costs`] for any number of dimensions.
-fn strip_costs_any(strip_a: &[f64], brev: &[f64], lane_len: usize, m: usize, cost: &mut [f64]) {
-    for (q, out) in cost.chunks_exact_mut(STRIP).enumerate() {
-        let base = m + STRIP - 2 - q;
-        let mut acc = [0.0f64; STRIP];
-        for (ak, bk) in strip_a.chunks_exact(STRIP).zip(brev.chunks_exact(lane_len)) {
-            for ((c, &x), &y) in acc.iter_mut().zip(ak).zip(&bk[base..base + STRIP]) {
-                let t = x - y;
-                *c += t * t;
-            }
+impl Strip<'_> {
+    /// The strip's cells in skewed layout, `cells[q][r] = W[i0 + r][q - r]`, and the
+    /// first column of minimal cost per row, with explicit vectors at the
+    /// [`crate::simd::level`] and a specialised loop for common dimension counts (the
+    /// strip's values stay in registers).
+    fn run(&self, level: crate::simd::Level, cells: &mut [f64]) -> [usize; STRIP] {
+        assert!(cells.len() == (self.above.len() - 1 + STRIP - 1) * STRIP);
+        assert!(self.brev.len() >= self.a.len() / STRIP * self.lane_len);
+        use crate::simd::Level;
+        assert!(level.available(), "{level} does not run here");
+        macro_rules! dims {
+            ($d:literal) => {
+                // SAFETY: the lengths are checked above, and that the CPU runs the level.
+                unsafe {
+                    match level {
+                        #[cfg(target_arch = "x86_64")]
+                        Level::Avx512 => strip_v4::<$d>(self, cells),
+                        #[cfg(target_arch = "x86_64")]
+                        Level::Avx2 => strip_v3::<$d>(self, cells),
+                        _ => strip_body::<f64, STRIP, $d>(self, cells),
+                    }
+                }
+            };
         }
-        out.copy_from_slice(&acc);
-    }
-}
-
-/// One strip of the recurrence in skewed layout: `cells[q][r] = W[i0 + r][q - r]`, from
-/// the row above the strip (`above`, see [`sweep`]) and the skewed local costs; returns
-/// the first column of minimal cost per row. Written with explicit vectors at each
-/// [`crate::simd::level`]: the compiler's own vectorisation of the scalar loop spent
-/// about twice the latency per step.
-fn wavefront(above: &[f64], cost: &[f64], cells: &mut [f64]) -> [usize; STRIP] {
-    assert!(cost.len() == cells.len() && cost.len().is_multiple_of(STRIP));
-    // SAFETY: the slices' lengths are checked above; a level runs only where the CPU has
-    // its features (`simd::level`).
-    unsafe {
-        match crate::simd::level() {
-            #[cfg(target_arch = "x86_64")]
-            crate::simd::Level::Avx512 => wavefront_v4(above, cost, cells),
-            #[cfg(target_arch = "x86_64")]
-            crate::simd::Level::Avx2 => wavefront_v3(above, cost, cells),
-            _ => wavefront_body::<f64, STRIP>(above, cost, cells),
+        match self.a.len() / STRIP {
+            1 => dims!(1),
+            2 => dims!(2),
+            3 => dims!(3),
+            4 => dims!(4),
+            6 => dims!(6),
+            8 => dims!(8),
+            _ => dims!(0),
         }
     }
 }
 
-/// [`wavefront`] with AVX-512 (two vectors of eight rows).
+/// [`Strip::run`] with AVX-512 (two vectors of eight rows).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
-unsafe fn wavefront_v4(above: &[f64], cost: &[f64], cells: &mut [f64]) -> [usize; STRIP] {
-    unsafe { wavefront_body::<std::arch::x86_64::__m512d, 2>(above, cost, cells) }
+unsafe fn strip_v4<const D: usize>(strip: &Strip, cells: &mut [f64]) -> [usize; STRIP] {
+    unsafe { strip_body::<std::arch::x86_64::__m512d, 2, D>(strip, cells) }
 }
 
-/// [`wavefront`] with AVX2 (four vectors of four rows).
+/// [`Strip::run`] with AVX2 (four vectors of four rows).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn wavefront_v3(above: &[f64], cost: &[f64], cells: &mut [f64]) -> [usize; STRIP] {
-    unsafe { wavefront_body::<std::arch::x86_64::__m256d, 4>(above, cost, cells) }
+unsafe fn strip_v3<const D: usize>(strip: &Strip, cells: &mut [f64]) -> [usize; STRIP] {
+    unsafe { strip_body::<std::arch::x86_64::__m256d, 4, D>(strip, cells) }
 }
 
-/// The body of [`wavefront`] for `V` vectors `S` of the strip's rows (`V * S::W ==
-/// STRIP`). Per step, with `cur` the cells of the last step (each row's left neighbour)
-/// and `old` the step before, every row's upper and diagonal neighbours are `cur` and
-/// `old` shifted down one row (row 0's come from the row above the strip):
-/// `new = c + min(min(diag, left), up)`. That is the textbook recurrence's value (a
-/// `min` is exact; no NaN or `-0` occurs), ordered so that only the shift, one `min` and
-/// the add wait for the last step.
+/// The body of [`Strip::run`] for `V` vectors `S` of the strip's rows (`V * S::W ==
+/// STRIP`) and `D` dimensions (0: any, read from memory).
+///
+/// Step `q` first computes its local costs, `c[r] = sum_k (a[r][k] - b[q-r][k])^2` over
+/// `k` in order (a multiply, then an add, as dtaidistance), INF outside the band. Then,
+/// with `cur` the cells of the last step (each row's left neighbour) and `old` the step
+/// before, every row's upper and diagonal neighbours are `cur` and `old` shifted down
+/// one row (row 0's come from the row above the strip): `new = c + min(min(diag, left),
+/// up)`. That is the textbook recurrence's value (a `min` is exact; no NaN or `-0`
+/// occurs), ordered so that only the shift, one `min` and the add wait for the last
+/// step. The costs do not depend on the recurrence at all: the CPU computes them while
+/// the recurrence's chain of dependent operations waits.
 ///
 /// # Safety
-/// `cost` and `cells` hold whole steps of [`STRIP`] values and are as long as each other;
-/// the CPU runs `S`'s instructions.
+/// The lengths [`Strip::run`] checks; the CPU runs `S`'s instructions.
 #[inline(always)]
-unsafe fn wavefront_body<S: Doubles, const V: usize>(
-    above: &[f64],
-    cost: &[f64],
+unsafe fn strip_body<S: Doubles, const V: usize, const D: usize>(
+    strip: &Strip,
     cells: &mut [f64],
 ) -> [usize; STRIP] {
     debug_assert_eq!(V * S::W, STRIP);
     unsafe {
         let inf = S::splat(INF);
-        let (mut cur, mut old) = ([inf; V], [inf; V]);
-        // Per row the smallest cell so far and the step it was met at: strict `<` keeps
-        // the first column on ties, since a row's column grows with the step; infinite
-        // cells outside the matrix never win.
-        let (mut best, mut at) = ([inf; V], [S::splat(0.0); V]);
-        let m = above.len() - 1;
-        let (c, w) = (cost.as_ptr(), cells.as_mut_ptr());
-        for q in 0..cost.len() / STRIP {
-            // Row 0 is at column q; its diagonal and upper neighbours are in the row above.
-            let (diag, up) = if q < m {
-                (above[q], above[q + 1])
+        let dims = if D > 0 { D } else { strip.a.len() / STRIP };
+        let a = strip.a.as_ptr();
+        let rows: [[S; V]; D] =
+            std::array::from_fn(|k| std::array::from_fn(|v| S::load(a.add(k * STRIP + v * S::W))));
+        let row = |k: usize, v: usize| {
+            if D > 0 && D * V <= S::REGS {
+                rows[k][v]
             } else {
-                (INF, INF)
-            };
-            let (mut diag_in, mut up_in) = (S::splat(diag), S::splat(up));
+                S::load(a.add(k * STRIP + v * S::W))
+            }
+        };
+        let lane = |k: usize| strip.brev.as_ptr().add(k * strip.lane_len);
+        // `cur`: the cells of the last step (each row's left neighbour now); `diag`: the
+        // last step's upper neighbours, which are this step's diagonal ones (`cur` and
+        // the step before shifted down one row are the same vectors; row 0's come from
+        // the row above the strip, `above[q]` either way).
+        let mut cur = [inf; V];
+        let mut diag = [inf; V];
+        diag[0] = inf.shift_in(S::splat(strip.above[0]));
+        // With registers to spare, per row the smallest cell so far and the step it was
+        // met at, as in `argmins`; else `argmins` after the strip.
+        let (mut best, mut at) = ([inf; V], [S::splat(0.0); V]);
+        let above = strip.above;
+        let m = above.len() - 1;
+        let offsets: [S; V] = std::array::from_fn(|v| S::iota(v * S::W));
+        let w = cells.as_mut_ptr();
+        for q in 0..m + STRIP - 1 {
+            let base = m + STRIP - 2 - q;
             let step = S::splat(q as f64);
+            let mut c = [S::splat(0.0); V];
+            for k in 0..dims {
+                for (v, c) in c.iter_mut().enumerate() {
+                    let t = row(k, v).sub(S::load(lane(k).add(base + v * S::W)));
+                    *c = c.add(t.mul(t));
+                }
+            }
+            if let Some([lo, hi]) = strip.bounds {
+                for (v, c) in c.iter_mut().enumerate() {
+                    let j = step.sub(offsets[v]);
+                    let (lo, hi) = (
+                        S::load(lo.as_ptr().add(v * S::W)),
+                        S::load(hi.as_ptr().add(v * S::W)),
+                    );
+                    *c = S::pick_less(j, lo, inf, *c);
+                    *c = S::pick_less(j, hi, *c, inf);
+                }
+            }
+            // Row 0 is at column q; its upper neighbour is in the row above. (Past the
+            // matrix, q >= m, row 0's cells cost INF whatever their neighbours.)
+            let mut up_in = S::splat(if q < m { above[q + 1] } else { INF });
             let mut new = [inf; V];
             for v in 0..V {
-                let diag = old[v].shift_in(diag_in);
                 let up = cur[v].shift_in(up_in);
-                (diag_in, up_in) = (old[v], cur[v]);
-                let at_c = c.add(q * STRIP + v * S::W);
-                new[v] = S::load(at_c).add(diag.min(cur[v]).min(up));
+                up_in = cur[v];
+                new[v] = c[v].add(diag[v].min(cur[v]).min(up));
                 new[v].store(w.add(q * STRIP + v * S::W));
-                at[v] = S::pick_less(new[v], best[v], step, at[v]);
-                best[v] = new[v].min(best[v]);
+                if S::TRACK_MINIMA {
+                    at[v] = S::pick_less(new[v], best[v], step, at[v]);
+                    best[v] = new[v].min(best[v]);
+                }
+                diag[v] = up;
             }
-            old = cur;
             cur = new;
+        }
+        if !S::TRACK_MINIMA {
+            return argmins(cells);
         }
         let mut steps = [0.0f64; STRIP];
         for v in 0..V {
@@ -338,13 +339,44 @@ unsafe fn wavefront_body<S: Doubles, const V: usize>(
     }
 }
 
-/// A vector of `f64` lanes (one per strip row) and what [`wavefront_body`] does with it.
+crate::simd::leveled! {
+    /// Per row of a strip's skewed `cells`, the first column of minimal cost.
+    fn argmins<>(cells: &[f64]) -> [usize; STRIP] = argmins_body;
+}
+
+/// The body of [`argmins`]: per row the smallest cell so far and the step it was met at.
+/// Strict `<` keeps the first column on ties, since a row's column grows with the step;
+/// infinite cells outside the matrix never win.
+#[inline(always)]
+fn argmins_body(cells: &[f64]) -> [usize; STRIP] {
+    let (mut best, mut at) = ([INF; STRIP], [0u64; STRIP]);
+    for (q, c) in cells.chunks_exact(STRIP).enumerate() {
+        for r in 0..STRIP {
+            let better = c[r] < best[r];
+            best[r] = if better { c[r] } else { best[r] };
+            at[r] = if better { q as u64 } else { at[r] };
+        }
+    }
+    std::array::from_fn(|r| (at[r] as usize).saturating_sub(r))
+}
+
+/// A vector of `f64` lanes (one per strip row) and what [`strip_body`] does with it.
 trait Doubles: Copy {
     const W: usize;
+    /// How many of the strip's row values (vectors) stay in registers; the others are
+    /// read from memory every step (AVX2 has sixteen vector registers, AVX-512 32).
+    const REGS: usize;
+    /// Whether the step loop tracks each row's minimum too (else a pass after the
+    /// strip does, which is faster where registers are short).
+    const TRACK_MINIMA: bool;
     unsafe fn splat(x: f64) -> Self;
     unsafe fn load(p: *const f64) -> Self;
     unsafe fn store(self, p: *mut f64);
     unsafe fn add(self, b: Self) -> Self;
+    unsafe fn sub(self, b: Self) -> Self;
+    unsafe fn mul(self, b: Self) -> Self;
+    /// `[first, first + 1, ..]`.
+    unsafe fn iota(first: usize) -> Self;
     /// `if self < b { self } else { b }` per lane (the scalar [`min`]).
     unsafe fn min(self, b: Self) -> Self;
     /// The lanes shifted up one place: `[prev[W - 1], self[0], .., self[W - 2]]`.
@@ -355,6 +387,8 @@ trait Doubles: Copy {
 
 impl Doubles for f64 {
     const W: usize = 1;
+    const REGS: usize = 0;
+    const TRACK_MINIMA: bool = true;
     unsafe fn splat(x: f64) -> Self {
         x
     }
@@ -366,6 +400,15 @@ impl Doubles for f64 {
     }
     unsafe fn add(self, b: Self) -> Self {
         self + b
+    }
+    unsafe fn sub(self, b: Self) -> Self {
+        self - b
+    }
+    unsafe fn mul(self, b: Self) -> Self {
+        self * b
+    }
+    unsafe fn iota(first: usize) -> Self {
+        first as f64
     }
     unsafe fn min(self, b: Self) -> Self {
         min(self, b)
@@ -389,6 +432,8 @@ mod x86 {
 
     impl Doubles for __m512d {
         const W: usize = 8;
+        const REGS: usize = 16;
+        const TRACK_MINIMA: bool = true;
         #[inline(always)]
         unsafe fn splat(x: f64) -> Self {
             unsafe { _mm512_set1_pd(x) }
@@ -404,6 +449,19 @@ mod x86 {
         #[inline(always)]
         unsafe fn add(self, b: Self) -> Self {
             unsafe { _mm512_add_pd(self, b) }
+        }
+        #[inline(always)]
+        unsafe fn sub(self, b: Self) -> Self {
+            unsafe { _mm512_sub_pd(self, b) }
+        }
+        #[inline(always)]
+        unsafe fn mul(self, b: Self) -> Self {
+            unsafe { _mm512_mul_pd(self, b) }
+        }
+        #[inline(always)]
+        unsafe fn iota(first: usize) -> Self {
+            let lanes: [f64; 8] = std::array::from_fn(|i| (first + i) as f64);
+            unsafe { _mm512_loadu_pd(lanes.as_ptr()) }
         }
         #[inline(always)]
         unsafe fn min(self, b: Self) -> Self {
@@ -425,6 +483,8 @@ mod x86 {
 
     impl Doubles for __m256d {
         const W: usize = 4;
+        const REGS: usize = 4;
+        const TRACK_MINIMA: bool = false;
         #[inline(always)]
         unsafe fn splat(x: f64) -> Self {
             unsafe { _mm256_set1_pd(x) }
@@ -440,6 +500,19 @@ mod x86 {
         #[inline(always)]
         unsafe fn add(self, b: Self) -> Self {
             unsafe { _mm256_add_pd(self, b) }
+        }
+        #[inline(always)]
+        unsafe fn sub(self, b: Self) -> Self {
+            unsafe { _mm256_sub_pd(self, b) }
+        }
+        #[inline(always)]
+        unsafe fn mul(self, b: Self) -> Self {
+            unsafe { _mm256_mul_pd(self, b) }
+        }
+        #[inline(always)]
+        unsafe fn iota(first: usize) -> Self {
+            let lanes: [f64; 4] = std::array::from_fn(|i| (first + i) as f64);
+            unsafe { _mm256_loadu_pd(lanes.as_ptr()) }
         }
         #[inline(always)]
         unsafe fn min(self, b: Self) -> Self {
@@ -484,7 +557,7 @@ fn min(a: f64, b: f64) -> f64 {
 /// # Panics
 /// If a series is empty or the dimensions differ.
 pub fn distance(a: Series, b: Series, window: Window) -> f64 {
-    sweep(a, b, window, |_, _, _, _| {}).sqrt()
+    sweep(a, b, window, crate::simd::level(), |_, _, _, _| {}).sqrt()
 }
 
 /// The accumulated squared-cost matrix `W` (`n x m`, `inf` outside the window).
@@ -493,7 +566,7 @@ pub fn distance(a: Series, b: Series, window: Window) -> f64 {
 pub fn accumulated_cost(a: Series, b: Series, window: Window) -> DMatrix<f64> {
     let mut w = DMatrix::from_element(a.len(), b.len(), f64::INFINITY);
     let mut row = vec![INF; b.len()];
-    sweep(a, b, window, |i0, rows, cells, _| {
+    sweep(a, b, window, crate::simd::level(), |i0, rows, cells, _| {
         for r in 0..rows {
             unskew(cells, r, &mut row);
             for (j, &v) in row.iter().enumerate() {
@@ -508,9 +581,15 @@ pub fn accumulated_cost(a: Series, b: Series, window: Window) -> DMatrix<f64> {
 /// cost, `t' = argmin_j W(rl, demo)[t, j]`, and returns the DTW distance too.
 pub fn align(rl: Series, demo: Series, window: Window) -> Alignment {
     let mut indices = Vec::with_capacity(rl.len());
-    let total = sweep(rl, demo, window, |_, _, _, argmins| {
-        indices.extend_from_slice(argmins);
-    });
+    let total = sweep(
+        rl,
+        demo,
+        window,
+        crate::simd::level(),
+        |_, _, _, argmins| {
+            indices.extend_from_slice(argmins);
+        },
+    );
     Alignment {
         distance: total.sqrt(),
         indices,
@@ -534,5 +613,41 @@ mod tests {
         let a = Series::new(&[1.0], 1);
         let b = Series::new(&[1.0, 1.0, 1.0], 1);
         assert_eq!(align(a, b, Window::Full).indices, vec![0]);
+    }
+
+    #[test]
+    fn every_level_gives_the_same_cells_and_alignment() {
+        use crate::simd::Level;
+        // Pseudo-random series with ties (values on a coarse grid), every specialised
+        // dimension count and two others, full and banded, more and fewer rows.
+        let values = |len: usize, seed: u64| -> Vec<f64> {
+            (0..len as u64)
+                .map(|i| ((i.wrapping_mul(2654435761) ^ seed.wrapping_mul(97)) % 7) as f64 * 0.5)
+                .collect()
+        };
+        for d in [1, 2, 3, 4, 5, 6, 8, 9] {
+            for (n, m) in [(37, 23), (16, 40), (50, 50), (3, 1)] {
+                for window in [Window::Full, Window::Band(3)] {
+                    let (av, bv) = (values(n * d, 1), values(m * d, 2));
+                    let (a, b) = (Series::new(&av, d), Series::new(&bv, d));
+                    let run = |level: Level| {
+                        let mut out = (Vec::new(), Vec::new());
+                        let total = sweep(a, b, window, level, |_, rows, cells, argmins| {
+                            out.0.extend_from_slice(cells);
+                            out.1.extend_from_slice(&argmins[..rows]);
+                        });
+                        (
+                            total.to_bits(),
+                            out.0.iter().map(|c| c.to_bits()).collect::<Vec<_>>(),
+                            out.1,
+                        )
+                    };
+                    let scalar = run(Level::Scalar);
+                    for level in Level::available_levels() {
+                        assert!(run(level) == scalar, "{level} d={d} {n}x{m} {window:?}");
+                    }
+                }
+            }
+        }
     }
 }
