@@ -328,36 +328,49 @@ unsafe fn strip_body<S: Doubles, const V: usize, const D: usize>(
             }
             cur = new;
         }
-        if !S::TRACK_MINIMA {
-            return argmins(cells);
+        if S::TRACK_MINIMA {
+            first_columns::<S, V>(&at)
+        } else {
+            argmins::<S, V>(cells)
         }
-        let mut steps = [0.0f64; STRIP];
-        for v in 0..V {
-            at[v].store(steps.as_mut_ptr().add(v * S::W));
-        }
-        std::array::from_fn(|r| (steps[r] as usize).saturating_sub(r))
     }
 }
 
-crate::simd::leveled! {
-    /// Per row of a strip's skewed `cells`, the first column of minimal cost.
-    fn argmins<>(cells: &[f64]) -> [usize; STRIP] = argmins_body;
-}
-
-/// The body of [`argmins`]: per row the smallest cell so far and the step it was met at.
+/// Per row of a strip's skewed `cells`, the first column of minimal cost, for `V`
+/// vectors `S` of rows: per row the smallest cell so far and the step it was met at.
 /// Strict `<` keeps the first column on ties, since a row's column grows with the step;
 /// infinite cells outside the matrix never win.
+///
+/// # Safety
+/// `cells` holds whole steps of [`STRIP`] values; the CPU runs `S`'s instructions.
 #[inline(always)]
-fn argmins_body(cells: &[f64]) -> [usize; STRIP] {
-    let (mut best, mut at) = ([INF; STRIP], [0u64; STRIP]);
-    for (q, c) in cells.chunks_exact(STRIP).enumerate() {
-        for r in 0..STRIP {
-            let better = c[r] < best[r];
-            best[r] = if better { c[r] } else { best[r] };
-            at[r] = if better { q as u64 } else { at[r] };
+unsafe fn argmins<S: Doubles, const V: usize>(cells: &[f64]) -> [usize; STRIP] {
+    unsafe {
+        let (mut best, mut at) = ([S::splat(INF); V], [S::splat(0.0); V]);
+        for (q, c) in cells.chunks_exact(STRIP).enumerate() {
+            let step = S::splat(q as f64);
+            for v in 0..V {
+                let cell = S::load(c.as_ptr().add(v * S::W));
+                at[v] = S::pick_less(cell, best[v], step, at[v]);
+                best[v] = cell.min(best[v]);
+            }
         }
+        first_columns::<S, V>(&at)
     }
-    std::array::from_fn(|r| (at[r] as usize).saturating_sub(r))
+}
+
+/// The columns of the steps `at` (per row of a strip) at which each row's minimum was met.
+///
+/// # Safety
+/// The CPU runs `S`'s instructions.
+#[inline(always)]
+unsafe fn first_columns<S: Doubles, const V: usize>(at: &[S; V]) -> [usize; STRIP] {
+    let mut steps = [0.0f64; STRIP];
+    for (v, at) in at.iter().enumerate() {
+        // SAFETY: `V * S::W == STRIP` values.
+        unsafe { at.store(steps.as_mut_ptr().add(v * S::W)) };
+    }
+    std::array::from_fn(|r| (steps[r] as usize).saturating_sub(r))
 }
 
 /// A vector of `f64` lanes (one per strip row) and what [`strip_body`] does with it.
