@@ -351,7 +351,7 @@ target_entry!(linear_fma, "fma", linear_body::<f32, 1, 16, 1, 16>,
 
 /// Whether the CPU fuses multiply-adds in hardware. The scalar level's code then runs
 /// with the `fma` target feature: without it every `f32::mul_add` is a call into libm's
-/// software `fmaf`, some fifty times slower, for the same bits.
+/// software `fmaf`, for the same bits (`tests/numerics.rs` took ten times as long).
 #[cfg(target_arch = "x86_64")]
 fn has_fma() -> bool {
     std::arch::is_x86_feature_detected!("fma")
