@@ -114,9 +114,9 @@ const INF: f64 = f64::INFINITY;
 /// Within a strip the rows advance as a wavefront: at step `q`, row `r` computes column
 /// `q - r`. The strip's rows are then independent dependency chains the CPU overlaps, and
 /// each new cell needs only values produced in the last two steps, kept in registers.
-/// Costs and cells are stored *skewed* (`[q][r]`), so every step reads and writes one
-/// contiguous chunk and local costs vectorise across the strip's rows. The arithmetic is
-/// the textbook recurrence in dtaidistance's order, so results are bit-identical.
+/// Cells are stored *skewed* (`[q][r]`), so every step writes one contiguous chunk, and a
+/// step's local costs vectorise across the strip's rows. The arithmetic is the textbook
+/// recurrence in dtaidistance's order, so results are bit-identical.
 fn sweep(
     a: Series,
     b: Series,
@@ -194,8 +194,8 @@ struct Strip<'a> {
 impl Strip<'_> {
     /// The strip's cells in skewed layout, `cells[q][r] = W[i0 + r][q - r]`, and the
     /// first column of minimal cost per row, with explicit vectors at the
-    /// [`crate::simd::level`] and a specialised loop for common dimension counts (the
-    /// strip's values stay in registers).
+    /// given level and a specialised loop for common dimension counts (the strip's
+    /// values stay in registers where there are enough).
     fn run(&self, level: crate::simd::Level, cells: &mut [f64]) -> [usize; STRIP] {
         assert!(cells.len() == (self.above.len() - 1 + STRIP - 1) * STRIP);
         assert!(self.brev.len() >= self.a.len() / STRIP * self.lane_len);
@@ -246,9 +246,9 @@ unsafe fn strip_v3<const D: usize>(strip: &Strip, cells: &mut [f64]) -> [usize; 
 ///
 /// Step `q` first computes its local costs, `c[r] = sum_k (a[r][k] - b[q-r][k])^2` over
 /// `k` in order (a multiply, then an add, as dtaidistance), INF outside the band. Then,
-/// with `cur` the cells of the last step (each row's left neighbour) and `old` the step
-/// before, every row's upper and diagonal neighbours are `cur` and `old` shifted down
-/// one row (row 0's come from the row above the strip): `new = c + min(min(diag, left),
+/// with `cur` the cells of the last step (each row's left neighbour), every row's upper
+/// neighbour is `cur` shifted down one row (row 0's from the row above the strip), and
+/// its diagonal neighbour the last step's upper one: `new = c + min(min(diag, left),
 /// up)`. That is the textbook recurrence's value (a `min` is exact; no NaN or `-0`
 /// occurs), ordered so that only the shift, one `min` and the add wait for the last
 /// step. The costs do not depend on the recurrence at all: the CPU computes them while
@@ -277,9 +277,8 @@ unsafe fn strip_body<S: Doubles, const V: usize, const D: usize>(
         };
         let lane = |k: usize| strip.brev.as_ptr().add(k * strip.lane_len);
         // `cur`: the cells of the last step (each row's left neighbour now); `diag`: the
-        // last step's upper neighbours, which are this step's diagonal ones (`cur` and
-        // the step before shifted down one row are the same vectors; row 0's come from
-        // the row above the strip, `above[q]` either way).
+        // last step's upper neighbours, which are this step's diagonal ones (row 0's is
+        // `above[q]` either way).
         let mut cur = [inf; V];
         let mut diag = [inf; V];
         diag[0] = inf.shift_in(S::splat(strip.above[0]));
@@ -443,108 +442,106 @@ mod x86 {
     use super::Doubles;
     use std::arch::x86_64::*;
 
-    impl Doubles for __m512d {
-        const W: usize = 8;
-        const REGS: usize = 16;
-        const TRACK_MINIMA: bool = true;
-        #[inline(always)]
-        unsafe fn splat(x: f64) -> Self {
-            unsafe { _mm512_set1_pd(x) }
-        }
-        #[inline(always)]
-        unsafe fn load(p: *const f64) -> Self {
-            unsafe { _mm512_loadu_pd(p) }
-        }
-        #[inline(always)]
-        unsafe fn store(self, p: *mut f64) {
-            unsafe { _mm512_storeu_pd(p, self) }
-        }
-        #[inline(always)]
-        unsafe fn add(self, b: Self) -> Self {
-            unsafe { _mm512_add_pd(self, b) }
-        }
-        #[inline(always)]
-        unsafe fn sub(self, b: Self) -> Self {
-            unsafe { _mm512_sub_pd(self, b) }
-        }
-        #[inline(always)]
-        unsafe fn mul(self, b: Self) -> Self {
-            unsafe { _mm512_mul_pd(self, b) }
-        }
-        #[inline(always)]
-        unsafe fn iota(first: usize) -> Self {
-            let lanes: [f64; 8] = std::array::from_fn(|i| (first + i) as f64);
-            unsafe { _mm512_loadu_pd(lanes.as_ptr()) }
-        }
-        #[inline(always)]
-        unsafe fn min(self, b: Self) -> Self {
-            // `vminpd` returns its second operand unless the first is smaller.
-            unsafe { _mm512_min_pd(self, b) }
-        }
-        #[inline(always)]
-        unsafe fn shift_in(self, prev: Self) -> Self {
-            unsafe {
-                let (a, b) = (_mm512_castpd_si512(self), _mm512_castpd_si512(prev));
-                _mm512_castsi512_pd(_mm512_alignr_epi64::<7>(a, b))
+    /// [`Doubles`] for one x86 vector type from its intrinsics; `shift` computes
+    /// `shift_in` from `s` (self) and `p` (prev), `pick` computes `pick_less`.
+    macro_rules! doubles {
+        ($t:ty, $w:expr, $regs:expr, $track:expr, $set1:ident, $load:ident, $store:ident,
+         $add:ident, $sub:ident, $mul:ident, $min:ident, |$s:ident, $p:ident| $shift:expr,
+         |$a:ident, $b:ident, $then:ident, $other:ident| $pick:expr) => {
+            impl Doubles for $t {
+                const W: usize = $w;
+                const REGS: usize = $regs;
+                const TRACK_MINIMA: bool = $track;
+                #[inline(always)]
+                unsafe fn splat(x: f64) -> Self {
+                    unsafe { $set1(x) }
+                }
+                #[inline(always)]
+                unsafe fn load(p: *const f64) -> Self {
+                    unsafe { $load(p) }
+                }
+                #[inline(always)]
+                unsafe fn store(self, p: *mut f64) {
+                    unsafe { $store(p, self) }
+                }
+                #[inline(always)]
+                unsafe fn add(self, b: Self) -> Self {
+                    unsafe { $add(self, b) }
+                }
+                #[inline(always)]
+                unsafe fn sub(self, b: Self) -> Self {
+                    unsafe { $sub(self, b) }
+                }
+                #[inline(always)]
+                unsafe fn mul(self, b: Self) -> Self {
+                    unsafe { $mul(self, b) }
+                }
+                #[inline(always)]
+                unsafe fn iota(first: usize) -> Self {
+                    let lanes: [f64; $w] = std::array::from_fn(|i| (first + i) as f64);
+                    unsafe { $load(lanes.as_ptr()) }
+                }
+                #[inline(always)]
+                unsafe fn min(self, b: Self) -> Self {
+                    // `vminpd` returns its second operand unless the first is smaller.
+                    unsafe { $min(self, b) }
+                }
+                #[inline(always)]
+                unsafe fn shift_in(self, prev: Self) -> Self {
+                    let ($s, $p) = (self, prev);
+                    unsafe { $shift }
+                }
+                #[inline(always)]
+                unsafe fn pick_less(a: Self, b: Self, then: Self, other: Self) -> Self {
+                    let ($a, $b, $then, $other) = (a, b, then, other);
+                    unsafe { $pick }
+                }
             }
-        }
-        #[inline(always)]
-        unsafe fn pick_less(a: Self, b: Self, then: Self, other: Self) -> Self {
-            unsafe { _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_LT_OQ>(a, b), other, then) }
-        }
+        };
     }
 
-    impl Doubles for __m256d {
-        const W: usize = 4;
-        const REGS: usize = 4;
-        const TRACK_MINIMA: bool = false;
-        #[inline(always)]
-        unsafe fn splat(x: f64) -> Self {
-            unsafe { _mm256_set1_pd(x) }
-        }
-        #[inline(always)]
-        unsafe fn load(p: *const f64) -> Self {
-            unsafe { _mm256_loadu_pd(p) }
-        }
-        #[inline(always)]
-        unsafe fn store(self, p: *mut f64) {
-            unsafe { _mm256_storeu_pd(p, self) }
-        }
-        #[inline(always)]
-        unsafe fn add(self, b: Self) -> Self {
-            unsafe { _mm256_add_pd(self, b) }
-        }
-        #[inline(always)]
-        unsafe fn sub(self, b: Self) -> Self {
-            unsafe { _mm256_sub_pd(self, b) }
-        }
-        #[inline(always)]
-        unsafe fn mul(self, b: Self) -> Self {
-            unsafe { _mm256_mul_pd(self, b) }
-        }
-        #[inline(always)]
-        unsafe fn iota(first: usize) -> Self {
-            let lanes: [f64; 4] = std::array::from_fn(|i| (first + i) as f64);
-            unsafe { _mm256_loadu_pd(lanes.as_ptr()) }
-        }
-        #[inline(always)]
-        unsafe fn min(self, b: Self) -> Self {
-            // As `vminpd` above.
-            unsafe { _mm256_min_pd(self, b) }
-        }
-        #[inline(always)]
-        unsafe fn shift_in(self, prev: Self) -> Self {
-            unsafe {
-                // [prev2, prev3, self0, self1], then every other lane from `self`.
-                let mid = _mm256_permute2f128_pd::<0x03>(self, prev);
-                _mm256_shuffle_pd::<0b0101>(mid, self)
-            }
-        }
-        #[inline(always)]
-        unsafe fn pick_less(a: Self, b: Self, then: Self, other: Self) -> Self {
-            unsafe { _mm256_blendv_pd(other, then, _mm256_cmp_pd::<_CMP_LT_OQ>(a, b)) }
-        }
-    }
+    // Two vectors of eight rows: the strip's values stay in registers, and the minima
+    // are tracked in the step loop.
+    doubles!(
+        __m512d,
+        8,
+        16,
+        true,
+        _mm512_set1_pd,
+        _mm512_loadu_pd,
+        _mm512_storeu_pd,
+        _mm512_add_pd,
+        _mm512_sub_pd,
+        _mm512_mul_pd,
+        _mm512_min_pd,
+        |s, p| _mm512_castsi512_pd(_mm512_alignr_epi64::<7>(
+            _mm512_castpd_si512(s),
+            _mm512_castpd_si512(p)
+        )),
+        |a, b, then, other| _mm512_mask_blend_pd(
+            _mm512_cmp_pd_mask::<_CMP_LT_OQ>(a, b),
+            other,
+            then
+        )
+    );
+    // Four vectors of four rows: sixteen registers hold the recurrence, not the strip's
+    // values nor the minima. The shift: [prev2, prev3, s0, s1], then every other lane
+    // from `s`.
+    doubles!(
+        __m256d,
+        4,
+        4,
+        false,
+        _mm256_set1_pd,
+        _mm256_loadu_pd,
+        _mm256_storeu_pd,
+        _mm256_add_pd,
+        _mm256_sub_pd,
+        _mm256_mul_pd,
+        _mm256_min_pd,
+        |s, p| _mm256_shuffle_pd::<0b0101>(_mm256_permute2f128_pd::<0x03>(s, p), s),
+        |a, b, then, other| _mm256_blendv_pd(other, then, _mm256_cmp_pd::<_CMP_LT_OQ>(a, b))
+    );
 }
 
 /// Copies row `r` of a strip out of the skewed layout: `out[j] = cells[j + r][r]`.
