@@ -335,27 +335,27 @@ pub const PARALLEL_ROUNDS: usize = 3;
 /// cores share more than their names say (a virtual machine's cores, a shared cache or
 /// memory bus).
 pub fn streaming_speedup(mib: usize) -> f64 {
-    let len = mib << 18;
     let passes = 600 / mib.max(1) + 1;
-    let stream = move || {
-        let mut x = vec![1.0f32; len];
+    let stream = |x: &mut Vec<f32>| {
         for _ in 0..passes {
             for v in x.iter_mut() {
                 *v = *v * 0.5 + 1.0;
             }
-            std::hint::black_box(&mut x);
+            std::hint::black_box(&mut *x);
         }
     };
+    // The buffers are allocated and touched before any timing.
+    let mut buffers = [vec![1.0f32; mib << 18], vec![1.0f32; mib << 18]];
     let (mut one, mut two) = (f64::INFINITY, f64::INFINITY);
     for _ in 0..PARALLEL_ROUNDS {
         let t = Instant::now();
-        stream();
-        stream();
+        buffers.iter_mut().for_each(stream);
         one = one.min(t.elapsed().as_secs_f64());
         let t = Instant::now();
         std::thread::scope(|s| {
-            s.spawn(stream);
-            s.spawn(stream);
+            for x in buffers.iter_mut() {
+                s.spawn(move || stream(x));
+            }
         });
         two = two.min(t.elapsed().as_secs_f64());
     }
@@ -493,7 +493,7 @@ fn median_ms(seconds: f64, mut f: impl FnMut() -> usize) -> f64 {
     let mut per_unit = Vec::new();
     while t.elapsed().as_secs_f64() < seconds || per_unit.len() < 5 {
         let call = Instant::now();
-        let units = f();
+        let units = f().max(1);
         per_unit.push(call.elapsed().as_secs_f64() * 1e3 / units as f64);
     }
     per_unit.sort_by(f64::total_cmp);

@@ -29,7 +29,9 @@ pub struct Series<'a> {
 }
 
 impl<'a> Series<'a> {
-    /// Wraps row-major `values` with `dim` values per time step.
+    /// Wraps row-major `values` with `dim` values per time step. The values should be
+    /// finite (the CSV reader rejects others): with a NaN the distance depends on the
+    /// order of the recurrence's `min`s.
     ///
     /// # Panics
     /// If `dim` is zero or does not divide `values.len()`.
@@ -198,6 +200,11 @@ impl Strip<'_> {
     /// values stay in registers where there are enough).
     fn run(&self, level: crate::simd::Level, cells: &mut [f64]) -> [usize; STRIP] {
         assert!(cells.len() == (self.above.len() - 1 + STRIP - 1) * STRIP);
+        let m = self.above.len() - 1;
+        assert!(
+            self.lane_len >= m + 2 * STRIP - 2,
+            "b's padded lanes are too short"
+        );
         assert!(self.brev.len() >= self.a.len() / STRIP * self.lane_len);
         use crate::simd::Level;
         assert!(level.available(), "{level} does not run here");
@@ -320,8 +327,7 @@ unsafe fn strip_body<S: Doubles, const V: usize, const D: usize>(
                 new[v] = c[v].add(diag[v].min(cur[v]).min(up));
                 new[v].store(w.add(q * STRIP + v * S::W));
                 if S::TRACK_MINIMA {
-                    at[v] = S::pick_less(new[v], best[v], step, at[v]);
-                    best[v] = new[v].min(best[v]);
+                    track_minimum(new[v], step, &mut best[v], &mut at[v]);
                 }
                 diag[v] = up;
             }
@@ -350,11 +356,22 @@ unsafe fn argmins<S: Doubles, const V: usize>(cells: &[f64]) -> [usize; STRIP] {
             let step = S::splat(q as f64);
             for v in 0..V {
                 let cell = S::load(c.as_ptr().add(v * S::W));
-                at[v] = S::pick_less(cell, best[v], step, at[v]);
-                best[v] = cell.min(best[v]);
+                track_minimum(cell, step, &mut best[v], &mut at[v]);
             }
         }
         first_columns::<S, V>(&at)
+    }
+}
+
+/// Keeps `best`, the smallest `cell` per lane so far, and `at`, the `step` it was met at.
+///
+/// # Safety
+/// The CPU runs `S`'s instructions.
+#[inline(always)]
+unsafe fn track_minimum<S: Doubles>(cell: S, step: S, best: &mut S, at: &mut S) {
+    unsafe {
+        *at = S::pick_less(cell, *best, step, *at);
+        *best = cell.min(*best);
     }
 }
 
@@ -635,7 +652,7 @@ mod tests {
                 .map(|i| ((i.wrapping_mul(2654435761) ^ seed.wrapping_mul(97)) % 7) as f64 * 0.5)
                 .collect()
         };
-        for d in [1, 2, 3, 4, 5, 6, 8, 9] {
+        for d in 1..=9 {
             for (n, m) in [(37, 23), (16, 40), (50, 50), (3, 1)] {
                 for window in [Window::Full, Window::Band(3)] {
                     let (av, bv) = (values(n * d, 1), values(m * d, 2));

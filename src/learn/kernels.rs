@@ -1,4 +1,5 @@
-//! The matrix kernels of the DQN update, with the sums `gemm` computes, at every SIMD level.
+//! Matrix kernels with the sums `gemm` computes, at every SIMD level: the DQN update's
+//! products and CDS's outside autodiff (through [`crate::learn::linalg`]).
 //!
 //! burn-flex multiplies through `gemm`, whose AVX2+FMA micro-kernel computes each output
 //! element as one chain of fused multiply-adds over the contraction, in order, starting

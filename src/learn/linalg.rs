@@ -51,8 +51,9 @@ pub fn rows_times<const D: usize>(x: Tensor<D>, w: Tensor<D>) -> Tensor<D> {
 }
 
 /// `x w`, plus `b` (`[1, n]`) when given, for `x` `[rows, k]` and `w` `[k, n]`: burn's
-/// [`rows_times`] on autodiff tensors, [`crate::learn::kernels`] (the same bits) on the
-/// others. [`Weights`] reads `w` and `b` once for many products.
+/// [`rows_times`] on autodiff tensors and for contractions longer than [`ROW_BLOCK`]
+/// (which `gemm` may block by cache size), [`crate::learn::kernels`] (the same bits) on
+/// the others. [`Weights`] reads `w` and `b` once for many products.
 pub fn times(x: &Tensor<2>, w: &Tensor<2>, b: Option<&Tensor<2>>) -> Tensor<2> {
     Weights::new(w, b).times(x)
 }
@@ -70,8 +71,11 @@ pub struct Weights {
 impl Weights {
     /// `w` and `b` for [`Weights::times`].
     pub fn new(w: &Tensor<2>, b: Option<&Tensor<2>>) -> Self {
-        let tracked = w.is_autodiff() || b.is_some_and(Tensor::is_autodiff);
-        let n = w.dims()[1];
+        let [k, n] = w.dims();
+        if let Some(b) = b {
+            assert_eq!(b.dims(), [1, n], "a bias is one row as wide as the weights");
+        }
+        let tracked = w.is_autodiff() || b.is_some_and(Tensor::is_autodiff) || k > ROW_BLOCK;
         let pad = |t: &Tensor<2>| padded_columns(values(t), n, kernels::padded(n));
         Self {
             w: w.clone(),
@@ -82,11 +86,16 @@ impl Weights {
 
     /// `x w (+ b)` (see [`times`]).
     pub fn times(&self, x: &Tensor<2>) -> Tensor<2> {
+        let [k, n] = self.w.dims();
+        assert_eq!(x.dims()[1], k, "x's columns are the weights' rows");
         match &self.host {
-            Some((w, b)) if !x.is_autodiff() => kernel_times(x, w, b.as_deref(), self.w.dims()[1]),
+            Some((w, b)) if !x.is_autodiff() => kernel_times(x, w, b.as_deref(), n),
             _ => {
                 let y = rows_times(x.clone(), self.w.clone());
-                self.b.as_ref().map_or(y.clone(), |b| y + b.clone())
+                match &self.b {
+                    Some(b) => y + b.clone(),
+                    None => y,
+                }
             }
         }
     }
@@ -128,12 +137,10 @@ fn kernel_times(x: &Tensor<2>, w: &[f32], b: Option<&[f32]>, n: usize) -> Tensor
     let mut out = vec![0.0; rows * p];
     let epi = b.map_or(Epilogue::Plain, Epilogue::Bias);
     kernels::linear(&xv, k, rows, k, w, p, epi, &mut out);
-    let out = if p == n {
-        out
-    } else {
-        out.chunks_exact(p).flat_map(|r| &r[..n]).copied().collect()
-    };
-    Tensor::from_data(TensorData::new(out, [rows, n]), &x.device())
+    Tensor::from_data(
+        TensorData::new(unpadded_columns(out, n, p), [rows, n]),
+        &x.device(),
+    )
 }
 
 /// [`transpose_times`] by [`kernels::transpose_times`], over blocks of [`ROW_BLOCK`] rows
@@ -141,6 +148,7 @@ fn kernel_times(x: &Tensor<2>, w: &[f32], b: Option<&[f32]>, n: usize) -> Tensor
 /// wide one).
 fn kernel_transpose_times(x: &Tensor<2>, d: &Tensor<2>) -> Tensor<2> {
     let ([rows, a], b) = (x.dims(), d.dims()[1]);
+    assert_eq!(d.dims()[0], rows, "x and d have the same rows");
     let p = kernels::padded(b);
     let (xv, dv) = (values(x), padded_columns(values(d), b, p));
     let blocks: Vec<_> = (0..rows)
@@ -149,12 +157,10 @@ fn kernel_transpose_times(x: &Tensor<2>, d: &Tensor<2>) -> Tensor<2> {
         .collect();
     let mut out = vec![0.0; a * p];
     kernels::transpose_times(&xv, a, a, &dv, p, &blocks, &mut out);
-    let out = if p == b {
-        out
-    } else {
-        out.chunks_exact(p).flat_map(|r| &r[..b]).copied().collect()
-    };
-    Tensor::from_data(TensorData::new(out, [a, b]), &x.device())
+    Tensor::from_data(
+        TensorData::new(unpadded_columns(out, b, p), [a, b]),
+        &x.device(),
+    )
 }
 
 /// A tensor's values, row-major.
@@ -163,6 +169,14 @@ fn values<const D: usize>(t: &Tensor<D>) -> Vec<f32> {
         .into_data()
         .try_into_vec::<f32>()
         .expect("f32 tensor")
+}
+
+/// `v` (rows of `p` columns) with each row cut to its first `n`.
+fn unpadded_columns(v: Vec<f32>, n: usize, p: usize) -> Vec<f32> {
+    if p == n {
+        return v;
+    }
+    v.chunks_exact(p).flat_map(|r| &r[..n]).copied().collect()
 }
 
 /// `v` (`n` columns) with each row widened to `p` columns by zeros.
@@ -210,10 +224,6 @@ mod tests {
         }
     }
 
-    fn host(t: Tensor<2>) -> Vec<f32> {
-        t.into_data().try_to_vec::<f32>().unwrap()
-    }
-
     #[test]
     fn host_products_give_burns_bits() {
         // CDS's shapes (4vs8 and 2vs2): fc1 and the GRU's input product over all steps,
@@ -227,13 +237,13 @@ mod tests {
             (600, 20, 13),
         ] {
             let (x, w, b) = (tensor(rows, k, 4), tensor(k, n, 5), tensor(1, n, 6));
-            let plain = host(x.clone().matmul(w.clone()));
-            assert_eq!(host(times(&x, &w, None)), plain, "{rows}x{k}x{n}");
-            let biased = host(x.clone().matmul(w.clone()) + b.clone());
-            assert_eq!(host(times(&x, &w, Some(&b))), biased);
+            let plain = values(&x.clone().matmul(w.clone()));
+            assert_eq!(values(&times(&x, &w, None)), plain, "{rows}x{k}x{n}");
+            let biased = values(&(x.clone().matmul(w.clone()) + b.clone()));
+            assert_eq!(values(&times(&x, &w, Some(&b))), biased);
             let wt = tensor(n, k, 7).transpose();
-            let want = host(x.clone().matmul(wt.clone()));
-            assert_eq!(host(times(&x, &wt, None)), want, "{rows}x{k}x{n} W^T");
+            let want = values(&x.clone().matmul(wt.clone()));
+            assert_eq!(values(&times(&x, &wt, None)), want, "{rows}x{k}x{n} W^T");
         }
         for (rows, a, b) in [
             (2752, 76, 64),
@@ -249,7 +259,7 @@ mod tests {
             let on_ad = |t: &Tensor<2>| Tensor::<2>::from_data(t.clone().into_data(), &ad);
             let want = transpose_times(on_ad(&x), on_ad(&d)).inner();
             let got = kernel_transpose_times(&x, &d);
-            assert_eq!(host(got), host(want), "{rows}x{a}x{b}");
+            assert_eq!(values(&got), values(&want), "{rows}x{a}x{b}");
         }
     }
 }
