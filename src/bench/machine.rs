@@ -101,7 +101,7 @@ impl std::fmt::Display for Cpu {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "CPU: {} ({}); DQN update: dqaas kernels at {}; other matmuls: {MATMUL_KERNELS}",
+            "CPU: {} ({}); dqaas kernels (DTW, DQN update, CDS outside autodiff) at {}; other matmuls: {MATMUL_KERNELS}",
             self.model,
             self.simd_flags(),
             crate::simd::level()

@@ -26,7 +26,9 @@ enum Target {
     /// The episode-batch update pass by pass: FLOP, time, GFLOP/s, share of the rate gemm
     /// attains on the same matrix products.
     Profile,
-    /// Two quickstart jobs one after the other, then on two threads: the speed-up.
+    /// Two quickstart jobs one after the other, then on two threads, best of three rounds
+    /// each: the speed-up, beside the machine's own on a loop streaming through 1 MiB and
+    /// 64 MiB.
     Parallel,
     /// Reading a whole SkillCorner match (`--match`) and exporting it as CSV, seconds.
     Football,
@@ -222,7 +224,7 @@ pub fn run(args: Args) -> CliResult {
                     row.as_ref().map(|r| r.predictor_ms).map_err(Clone::clone),
                 );
                 out.push(beside(
-                    &format!("CDS update {name} ({k} agents, obs {od}, state {sd}, 8 episodes x 86 steps)"),
+                    &format!("CDS update {name} ({k} agents, obs {od}, state {sd}, 8 episodes x 86 steps; medians)"),
                     update,
                     &tu,
                     "ms",
@@ -230,7 +232,7 @@ pub fn run(args: Args) -> CliResult {
                     false,
                 ));
                 out.push(beside(
-                    &format!("CDS predictor minibatch of 256, {name}"),
+                    &format!("CDS predictor minibatch of 256, {name} (median)"),
                     predictor,
                     &tp,
                     "ms",
@@ -343,6 +345,7 @@ pub fn run(args: Args) -> CliResult {
             fields.insert("serial_s".into(), json!(serial));
             fields.insert("parallel_s".into(), json!(parallel));
             fields.insert("speedup".into(), json!(speedup));
+            fields.insert("rounds".into(), json!(PARALLEL_ROUNDS));
             let (cached, memory) = (streaming_speedup(1), streaming_speedup(64));
             fields.insert("streaming_1mib_speedup".into(), json!(cached));
             fields.insert("streaming_64mib_speedup".into(), json!(memory));
