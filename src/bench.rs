@@ -305,24 +305,47 @@ pub fn parallel_jobs() -> anyhow::Result<(f64, f64)> {
     };
     // Generate the shared demonstrations before timing.
     crate::runner::job::demonstrations(&pick[0].settings, &paths(0).demo_cache, &mut |_| {})?;
-    let (mut serial, mut parallel) = (f64::INFINITY, f64::INFINITY);
-    for round in 0..PARALLEL_ROUNDS {
-        let first = 4 * round;
-        let t = Instant::now();
-        for (k, j) in pick.iter().enumerate() {
-            run_job(j, &paths(first + k), &mut |_| {});
-        }
-        serial = serial.min(t.elapsed().as_secs_f64());
-        let t = Instant::now();
-        std::thread::scope(|s| {
-            for (k, j) in pick.iter().enumerate() {
-                let p = paths(first + 2 + k);
-                s.spawn(move || run_job(j, &p, &mut |_| {}));
+    // Every run writes its checkpoints to a directory of its own.
+    let mut runs = 0;
+    let fresh = |runs: &mut usize| {
+        *runs += 1;
+        paths(*runs)
+    };
+    Ok(best_of_rounds(
+        &mut runs,
+        |runs| {
+            for j in &pick {
+                run_job(j, &fresh(runs), &mut |_| {});
             }
-        });
-        parallel = parallel.min(t.elapsed().as_secs_f64());
+        },
+        |runs| {
+            let p = [fresh(runs), fresh(runs)];
+            std::thread::scope(|s| {
+                for (j, p) in pick.iter().zip(&p) {
+                    s.spawn(move || run_job(j, p, &mut |_| {}));
+                }
+            });
+        },
+    ))
+}
+
+/// The best wall seconds of `serial` and of `parallel` (both given `state`) over
+/// [`PARALLEL_ROUNDS`] rounds, each round running one, then the other.
+fn best_of_rounds<T>(
+    state: &mut T,
+    mut serial: impl FnMut(&mut T),
+    mut parallel: impl FnMut(&mut T),
+) -> (f64, f64) {
+    let (mut one, mut two) = (f64::INFINITY, f64::INFINITY);
+    for _ in 0..PARALLEL_ROUNDS {
+        let t = Instant::now();
+        serial(state);
+        one = one.min(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        parallel(state);
+        two = two.min(t.elapsed().as_secs_f64());
     }
-    Ok((serial, parallel))
+    (one, two)
 }
 
 /// Rounds of [`parallel_jobs`] and [`streaming_speedup`].
@@ -346,19 +369,17 @@ pub fn streaming_speedup(mib: usize) -> f64 {
     };
     // The buffers are allocated and touched before any timing.
     let mut buffers = [vec![1.0f32; mib << 18], vec![1.0f32; mib << 18]];
-    let (mut one, mut two) = (f64::INFINITY, f64::INFINITY);
-    for _ in 0..PARALLEL_ROUNDS {
-        let t = Instant::now();
-        buffers.iter_mut().for_each(stream);
-        one = one.min(t.elapsed().as_secs_f64());
-        let t = Instant::now();
-        std::thread::scope(|s| {
-            for x in buffers.iter_mut() {
-                s.spawn(move || stream(x));
-            }
-        });
-        two = two.min(t.elapsed().as_secs_f64());
-    }
+    let (one, two) = best_of_rounds(
+        &mut buffers,
+        |b| b.iter_mut().for_each(stream),
+        |b| {
+            std::thread::scope(|s| {
+                for x in b.iter_mut() {
+                    s.spawn(move || stream(x));
+                }
+            });
+        },
+    );
     one / two
 }
 

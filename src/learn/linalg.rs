@@ -63,8 +63,9 @@ pub fn times(x: &Tensor<2>, w: &Tensor<2>, b: Option<&Tensor<2>>) -> Tensor<2> {
 pub struct Weights {
     w: Tensor<2>,
     b: Option<Tensor<2>>,
-    /// The values of `w` and `b`, rows padded to [`kernels::padded`] columns; `None` for
-    /// tracked tensors (burn's products keep the graph).
+    /// The values of `w` and `b`, rows padded to [`kernels::padded`] columns; `None`
+    /// where burn multiplies (tracked tensors, whose graph its products keep, and
+    /// contractions longer than [`ROW_BLOCK`]).
     host: Option<(Vec<f32>, Option<Vec<f32>>)>,
 }
 
@@ -75,12 +76,12 @@ impl Weights {
         if let Some(b) = b {
             assert_eq!(b.dims(), [1, n], "a bias is one row as wide as the weights");
         }
-        let tracked = w.is_autodiff() || b.is_some_and(Tensor::is_autodiff) || k > ROW_BLOCK;
+        let by_burn = w.is_autodiff() || b.is_some_and(Tensor::is_autodiff) || k > ROW_BLOCK;
         let pad = |t: &Tensor<2>| padded_columns(values(t), n, kernels::padded(n));
         Self {
             w: w.clone(),
             b: b.cloned(),
-            host: (!tracked).then(|| (pad(w), b.map(pad))),
+            host: (!by_burn).then(|| (pad(w), b.map(pad))),
         }
     }
 
