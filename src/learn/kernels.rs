@@ -202,7 +202,9 @@ unsafe fn linear_tile<S: Lanes, const R: usize, const V: usize>(
     }
 }
 
-/// [`linear`] over columns `cols` in groups of `V` vectors, rows in tiles of `R`.
+/// [`linear`] over columns `cols` in groups of `V` vectors, rows in tiles of `R`. Each row
+/// tile runs every column group before the next (its rows of `x` stay in the L1 cache),
+/// so `x` streams through the cache once, not once per group.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 unsafe fn linear_groups<S: Lanes, const R: usize, const V: usize>(
@@ -217,18 +219,33 @@ unsafe fn linear_groups<S: Lanes, const R: usize, const V: usize>(
     cols: Range<usize>,
 ) {
     let (x, w, o) = (x.as_ptr(), w.as_ptr(), out.as_mut_ptr());
-    let mut c0 = cols.start;
-    while c0 < cols.end {
-        let mut r0 = 0;
-        while r0 + R <= rows {
+    let groups = cols.step_by(V * S::W);
+    let mut r0 = 0;
+    while r0 + R <= rows {
+        for c0 in groups.clone() {
             unsafe { linear_tile::<S, R, V>(x, sx, k, w, p, epi, o, r0, c0) };
-            r0 += R;
         }
-        while r0 < rows {
+        r0 += R;
+    }
+    // The last rows in tiles of 4 and 2 before single ones, whose one or two chains per
+    // vector would wait on the fused multiply-add's latency.
+    if R > 4 && r0 + 4 <= rows {
+        for c0 in groups.clone() {
+            unsafe { linear_tile::<S, 4, V>(x, sx, k, w, p, epi, o, r0, c0) };
+        }
+        r0 += 4;
+    }
+    if R > 2 && r0 + 2 <= rows {
+        for c0 in groups.clone() {
+            unsafe { linear_tile::<S, 2, V>(x, sx, k, w, p, epi, o, r0, c0) };
+        }
+        r0 += 2;
+    }
+    while r0 < rows {
+        for c0 in groups.clone() {
             unsafe { linear_tile::<S, 1, V>(x, sx, k, w, p, epi, o, r0, c0) };
-            r0 += 1;
         }
-        c0 += V * S::W;
+        r0 += 1;
     }
 }
 
@@ -449,6 +466,15 @@ unsafe fn gram_groups<S: Lanes, const R: usize, const V: usize>(
         while i0 + R <= m {
             unsafe { gram_tile::<S, R, V>(a, sa, d, p, rows.clone(), o, first, i0, c0) };
             i0 += R;
+        }
+        // As in `linear_groups`.
+        if R > 4 && i0 + 4 <= m {
+            unsafe { gram_tile::<S, 4, V>(a, sa, d, p, rows.clone(), o, first, i0, c0) };
+            i0 += 4;
+        }
+        if R > 2 && i0 + 2 <= m {
+            unsafe { gram_tile::<S, 2, V>(a, sa, d, p, rows.clone(), o, first, i0, c0) };
+            i0 += 2;
         }
         while i0 < m {
             unsafe { gram_tile::<S, 1, V>(a, sa, d, p, rows.clone(), o, first, i0, c0) };
@@ -682,10 +708,11 @@ mod tests {
 
     #[test]
     fn every_level_gives_the_same_bits() {
-        let (rows, k, n) = (37, 20, 80);
+        // 41 rows and 23 columns of `x`: tiles of 6 or 4 rows, then of 4, 2 and 1.
+        let (rows, k, n) = (41, 23, 80);
         let (x, w, b) = (values(rows * k, 8), values(k * n, 9), values(n, 10));
         let d = values(rows * n, 12);
-        let blocks = [0..20, 20..37];
+        let blocks = [0..20, 20..41];
         // `None`: the plain code, compiled without target features (a CPU without FMA).
         let run = |level: Option<Level>| {
             let mut outs = Vec::new();

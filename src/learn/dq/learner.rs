@@ -1,15 +1,14 @@
 //! The learning agents: online and target Q-networks (stacked, see [`QNet`]), the
 //! optimiser and the update that applies a method's losses.
 
-use super::losses::{
-    action_supervision_loss, double_dqn_target, l2_regulariser, margin_loss, td_loss, total_loss,
-};
-use super::method::{L2Form, Method, Supervision};
+use super::host_losses;
+use super::losses::l2_regulariser;
+use super::method::{L2Form, Method};
 use super::optim::{clip_per_agent, Adam};
 use super::qnet::{HostNet, Passes, QNet, QNetConfig};
 use crate::learn::replay::{Batch, NO_TARGET};
 use burn::module::Module;
-use burn::tensor::{Device, Int, Tensor, TensorData};
+use burn::tensor::Device;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -52,10 +51,11 @@ pub enum UpdatePass {
     OnlineForward,
     /// The target networks' forward pass over the rows that are next states.
     TargetForward,
-    /// Double-DQN targets, the method's losses, the L2 term and their finiteness check.
+    /// Double-DQN targets, the method's losses and their gradient with respect to the
+    /// Q-values, the L2 term and the losses' finiteness check.
     Losses,
-    /// The losses' autodiff to the Q-values, the networks' backward pass by hand, the
-    /// output layer's gradient through the fold and the L2 term's added.
+    /// The networks' backward pass by hand from the losses' gradient, the output
+    /// layer's gradient through the fold and the L2 term's added.
     Backward,
     /// Each agent's gradient clipped to [`MAX_GRAD_NORM`].
     Clip,
@@ -211,7 +211,6 @@ pub struct Learner {
     n_actions: usize,
     input_dim: usize,
     updates: usize,
-    device: Device,
 }
 
 impl Learner {
@@ -224,10 +223,9 @@ impl Learner {
         lr: f64,
         rng: &mut R,
     ) -> Self {
-        let device = Device::flex();
         // Ids numbered in layer order: saved checkpoints of equal weights are equal bytes.
         let acting = cfg
-            .init(agents, input_dim, n_actions, rng, &device)
+            .init(agents, input_dim, n_actions, rng, &Device::flex())
             .with_stable_ids();
         Self {
             target_host: acting.host_net(),
@@ -241,7 +239,6 @@ impl Learner {
             n_actions,
             input_dim,
             updates: 0,
-            device,
         }
     }
 
@@ -348,36 +345,33 @@ impl Learner {
         mark: &mut dyn FnMut(UpdatePass),
     ) -> Result<UpdateOutcome, NumericError> {
         let (k, m, a) = (self.agents, batch.rows(), self.n_actions);
-        let ad = self.device.clone().autodiff();
         // One pass of the online network over all rows: Q(s_t) is row t, Q(s_{t+1}) row
         // t + 1. Rows without a transition have weight 0 and no expert action, so every
-        // loss runs over all rows. The networks run on host matrices (`HostNet`: burn's numbers,
-        // faster); the losses run in burn's autodiff on the Q-values as a leaf, and the
-        // gradient with respect to them goes back through the networks by hand.
+        // loss runs over all rows. The networks run on host matrices (`HostNet`), the
+        // losses and their gradient with respect to the Q-values on host rows
+        // ([`host_losses`]), and that gradient goes back through the networks by hand:
+        // burn's numbers, faster.
         let online_host = self.acting.host_net();
         let (mut passes, mut target_passes, mut grad_scratch) = std::mem::take(&mut self.scratch);
         online_host.forward_into(&batch.inputs, m, &mut passes);
-        let q_host = passes.q_values(a);
-        let q =
-            Tensor::<3>::from_data(TensorData::new(q_host.clone(), [k, m, a]), &ad).require_grad();
+        let q = passes.q_values(a);
         mark(UpdatePass::OnlineForward);
         // The target network's values enter only as next states of transitions.
         let next: Vec<usize> = (1..m).filter(|&r| batch.weights[r - 1] > 0.0).collect();
         let target = self
             .target_host
             .q_values_of(&batch.inputs, m, &next, &mut target_passes);
-        let target = Tensor::<3>::from_data(TensorData::new(target, [k, m, a]), &ad);
         mark(UpdatePass::TargetForward);
-        let host = |t: Tensor<3>| t.into_data().try_into_vec::<f32>().expect("f32");
-        let (y, td, td_err, sup) = self.losses(q.clone(), target, batch, method, gamma);
-        let diagnostics = count_diagnostics(&q_host, &host(y.unsqueeze_dim(2)), batch, a);
+        let losses = host_losses::losses(&q, &target, batch, a, method, gamma);
+        let diagnostics = count_diagnostics(&q, &losses.y, batch, a);
         let rows: Vec<usize> = self.acting.param_dims().iter().map(|d| d[1]).collect();
         let l2 = method.l2.then(|| {
             let w = &method.weights;
             l2_regulariser(&self.params, &rows, k, w.l2_form, w.l2)
         });
         self.updates += 1;
-        let stats = match self.check_finite(&td, sup.as_ref(), l2.as_ref().map(|(v, _)| v)) {
+        let l2_values = l2.as_ref().map(|(v, _)| v.as_slice());
+        let stats = match self.check_finite(&losses.td, losses.sup.as_deref(), l2_values) {
             Ok(stats) => stats,
             Err(e) => {
                 self.scratch = (passes, target_passes, grad_scratch);
@@ -385,16 +379,10 @@ impl Learner {
             }
         };
         mark(UpdatePass::Losses);
-
-        // The TD and supervised losses' gradient with respect to the Q-values by autodiff,
-        // then through the networks by hand (the folded output layer's through the fold),
-        // plus the L2 term's.
-        let loss = total_loss(td, sup, None, &method.weights).sum();
-        let dq = q
-            .grad(&loss.backward())
-            .map(host)
-            .unwrap_or_else(|| vec![0.0; k * m * a]);
-        let mut net_grads = online_host.backward(&batch.inputs, &passes, &dq, &mut grad_scratch);
+        // The losses' gradient with respect to the Q-values back through the networks
+        // by hand (the folded output layer's through the fold), plus the L2 term's.
+        let mut net_grads =
+            online_host.backward(&batch.inputs, &passes, &losses.dq, &mut grad_scratch);
         self.scratch = (passes, target_passes, grad_scratch);
         let out = std::mem::take(&mut net_grads[3]);
         net_grads[3] = self.acting.unfold_gradient(out);
@@ -413,12 +401,7 @@ impl Learner {
         self.optim.step(self.lr, &mut self.params, &grads);
         self.acting = self.acting.with_values(&self.params);
         mark(UpdatePass::Optimizer);
-        let abs_td = td_err
-            .abs()
-            .mean_dim(0)
-            .into_data()
-            .try_into_vec::<f32>()
-            .expect("f32");
+        let abs_td = losses.abs_td;
         mark(UpdatePass::Priorities);
         Ok(UpdateOutcome {
             stats,
@@ -427,92 +410,15 @@ impl Learner {
         })
     }
 
-    /// The method's losses on the online Q-values `q` and the target network's `target`
-    /// (both `[K, m, A]`): the Double-DQN targets, the TD loss and the TD errors, and the
-    /// supervised loss, each per agent.
-    #[allow(clippy::type_complexity)]
-    fn losses(
-        &self,
-        q: Tensor<3>,
-        target: Tensor<3>,
-        batch: &Batch,
-        method: &Method,
-        gamma: f32,
-    ) -> (Tensor<2>, Tensor<1>, Tensor<2>, Option<Tensor<1>>) {
-        let (k, m, a) = (self.agents, batch.rows(), self.n_actions);
-        let ad = self.device.clone().autodiff();
-        // Host vectors to `[K, m]` tensors: per agent, or one shared row for every agent.
-        let per_agent =
-            |v: &[Vec<f32>]| Tensor::<2>::from_data(TensorData::new(v.concat(), [k, m]), &ad);
-        let shared = |v: &[f32]| per_agent(&vec![v.to_vec(); k]);
-        let int_col =
-            |data: Vec<i64>| Tensor::<3, Int>::from_data(TensorData::new(data, [k, m, 1]), &ad);
-        let disallowed = (!batch.masks.iter().all(Vec::is_empty)).then(|| {
-            let penalty: Vec<f32> = batch
-                .masks
-                .iter()
-                .flatten()
-                .map(|&ok| if ok { 0.0 } else { -1e9 })
-                .collect();
-            Tensor::<3>::from_data(TensorData::new(penalty, [k, m, a]), &ad)
-        });
-        let y = double_dqn_target(
-            q.clone().detach(),
-            target,
-            per_agent(&batch.rewards),
-            shared(&batch.not_done),
-            gamma,
-            disallowed,
-        );
-        let n = batch.transitions as f32;
-        let (td, td_err) = td_loss(
-            q.clone(),
-            int_col(batch.actions.concat()),
-            y.clone(),
-            shared(&batch.weights),
-            n,
-        );
-        let sup = match method.supervision {
-            Supervision::None => None,
-            kind => {
-                let weight = per_agent(&expert_weights(&batch.targets));
-                let idx = expert_indices(&batch.targets);
-                Some(match kind {
-                    Supervision::Margin => {
-                        let onehot = Tensor::<3>::from_data(
-                            TensorData::new(one_hot(&idx, a), [k, m, a]),
-                            &ad,
-                        );
-                        margin_loss(
-                            q.clone(),
-                            int_col(idx),
-                            onehot,
-                            weight,
-                            method.weights.margin,
-                        )
-                    }
-                    _ => action_supervision_loss(q.clone(), int_col(idx), weight),
-                })
-            }
-        };
-        (y, td, td_err, sup)
-    }
-
     /// Each agent's loss terms, or the first one that is not finite.
     fn check_finite(
         &self,
-        td: &Tensor<1>,
-        sup: Option<&Tensor<1>>,
-        l2: Option<&Vec<f32>>,
+        td: &[f32],
+        sup: Option<&[f32]>,
+        l2: Option<&[f32]>,
     ) -> Result<Vec<UpdateStats>, NumericError> {
-        let host = |t: Option<&Tensor<1>>| -> Vec<f32> {
-            t.map_or_else(
-                || vec![0.0; self.agents],
-                |t| t.clone().into_data().try_into_vec::<f32>().expect("f32"),
-            )
-        };
-        let (td, sup) = (host(Some(td)), host(sup));
-        let l2 = l2.cloned().unwrap_or_else(|| vec![0.0; self.agents]);
+        let zeros = vec![0.0; self.agents];
+        let (sup, l2) = (sup.unwrap_or(&zeros), l2.unwrap_or(&zeros));
         let mut stats = Vec::with_capacity(self.agents);
         for agent in 0..self.agents {
             for (term, value) in [
@@ -539,39 +445,6 @@ impl Learner {
     }
 }
 
-/// The masked-mean weights of the supervised losses: per agent, `1 / n_E` on each of the
-/// `n_E` rows with an expert action, 0 on the others.
-fn expert_weights(targets: &[Vec<u8>]) -> Vec<Vec<f32>> {
-    targets
-        .iter()
-        .map(|t| {
-            let n_expert = t.iter().filter(|&&e| e != NO_TARGET).count().max(1);
-            t.iter()
-                .map(|&e| f32::from(u8::from(e != NO_TARGET)) / n_expert as f32)
-                .collect()
-        })
-        .collect()
-}
-
-/// The expert action of every row of every agent, flat; rows without one get action 0
-/// (their weight is 0, so any valid index does).
-fn expert_indices(targets: &[Vec<u8>]) -> Vec<i64> {
-    targets
-        .iter()
-        .flatten()
-        .map(|&e| if e == NO_TARGET { 0 } else { i64::from(e) })
-        .collect()
-}
-
-/// One-hot rows of `n_actions` values for the action indices `idx`.
-fn one_hot(idx: &[i64], n_actions: usize) -> Vec<f32> {
-    let mut out = vec![0.0f32; idx.len() * n_actions];
-    for (i, &e) in idx.iter().enumerate() {
-        out[i * n_actions + e as usize] = 1.0;
-    }
-    out
-}
-
 /// Adds the L2 term's gradient `c` to `g`, a parameter's gradient through the networks,
 /// in the order burn's autodiff adds them (its numbers, bit for bit): the square `w * w`
 /// (`twice`) gives two equal terms, which autodiff adds one at a time after the network's
@@ -590,10 +463,14 @@ fn add_l2(g: &mut [f32], c: &[f32], twice: bool, deep: bool) {
 
 #[cfg(test)]
 mod tests {
-    use super::super::method::{DqMethodName, LossWeights};
+    use super::super::losses::{
+        action_supervision_loss, double_dqn_target, margin_loss, td_loss, total_loss,
+    };
+    use super::super::method::{DqMethodName, LossWeights, Supervision};
     use super::*;
     use burn::module::ParamId;
     use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+    use burn::tensor::{Int, Tensor, TensorData};
     use rand::SeedableRng;
 
     /// burn's per-agent clip of the whole gradient (the reference of [`clip_per_agent`]).
@@ -658,6 +535,110 @@ mod tests {
         sum / count.max(1) as f32
     }
 
+    /// The method's losses as tensor functions on the online Q-values `q` and the target
+    /// network's `target` (both `[K, m, A]`): the Double-DQN targets, the TD loss and the
+    /// TD errors, and the supervised loss, each per agent.
+    #[allow(clippy::type_complexity)]
+    fn tensor_losses(
+        l: &Learner,
+        q: Tensor<3>,
+        target: Tensor<3>,
+        batch: &Batch,
+        method: &Method,
+        gamma: f32,
+    ) -> (Tensor<2>, Tensor<1>, Tensor<2>, Option<Tensor<1>>) {
+        let (k, m, a) = (l.agents, batch.rows(), l.n_actions);
+        let ad = Device::flex().autodiff();
+        // Host vectors to `[K, m]` tensors: per agent, or one shared row for every agent.
+        let per_agent =
+            |v: &[Vec<f32>]| Tensor::<2>::from_data(TensorData::new(v.concat(), [k, m]), &ad);
+        let shared = |v: &[f32]| per_agent(&vec![v.to_vec(); k]);
+        let int_col =
+            |data: Vec<i64>| Tensor::<3, Int>::from_data(TensorData::new(data, [k, m, 1]), &ad);
+        let disallowed = (!batch.masks.iter().all(Vec::is_empty)).then(|| {
+            let penalty: Vec<f32> = batch
+                .masks
+                .iter()
+                .flatten()
+                .map(|&ok| if ok { 0.0 } else { -1e9 })
+                .collect();
+            Tensor::<3>::from_data(TensorData::new(penalty, [k, m, a]), &ad)
+        });
+        let y = double_dqn_target(
+            q.clone().detach(),
+            target,
+            per_agent(&batch.rewards),
+            shared(&batch.not_done),
+            gamma,
+            disallowed,
+        );
+        let n = batch.transitions as f32;
+        let (td, td_err) = td_loss(
+            q.clone(),
+            int_col(batch.actions.concat()),
+            y.clone(),
+            shared(&batch.weights),
+            n,
+        );
+        let sup = match method.supervision {
+            Supervision::None => None,
+            kind => {
+                let weight = per_agent(&expert_weights(&batch.targets));
+                let idx = expert_indices(&batch.targets);
+                Some(match kind {
+                    Supervision::Margin => {
+                        let onehot = Tensor::<3>::from_data(
+                            TensorData::new(one_hot(&idx, a), [k, m, a]),
+                            &ad,
+                        );
+                        margin_loss(
+                            q.clone(),
+                            int_col(idx),
+                            onehot,
+                            weight,
+                            method.weights.margin,
+                        )
+                    }
+                    _ => action_supervision_loss(q.clone(), int_col(idx), weight),
+                })
+            }
+        };
+        (y, td, td_err, sup)
+    }
+
+    /// The masked-mean weights of the supervised losses: per agent, `1 / n_E` on each of the
+    /// `n_E` rows with an expert action, 0 on the others.
+    fn expert_weights(targets: &[Vec<u8>]) -> Vec<Vec<f32>> {
+        targets
+            .iter()
+            .map(|t| {
+                let n_expert = t.iter().filter(|&&e| e != NO_TARGET).count().max(1);
+                t.iter()
+                    .map(|&e| f32::from(u8::from(e != NO_TARGET)) / n_expert as f32)
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// The expert action of every row of every agent, flat; rows without one get action 0
+    /// (their weight is 0, so any valid index does).
+    fn expert_indices(targets: &[Vec<u8>]) -> Vec<i64> {
+        targets
+            .iter()
+            .flatten()
+            .map(|&e| if e == NO_TARGET { 0 } else { i64::from(e) })
+            .collect()
+    }
+
+    /// One-hot rows of `n_actions` values for the action indices `idx`.
+    fn one_hot(idx: &[i64], n_actions: usize) -> Vec<f32> {
+        let mut out = vec![0.0f32; idx.len() * n_actions];
+        for (i, &e) in idx.iter().enumerate() {
+            out[i * n_actions + e as usize] = 1.0;
+        }
+        out
+    }
+
     /// The update as burn's autodiff computes it over the whole graph (networks, L2
     /// term, clip and Adam included): what the learner must reproduce bit for bit.
     struct Reference {
@@ -666,13 +647,27 @@ mod tests {
     }
 
     impl Reference {
-        fn update(&mut self, l: &Learner, batch: &Batch, method: &Method, gamma: f32) {
+        /// Returns each agent's TD and supervised losses and each row's mean absolute TD
+        /// error.
+        fn update(
+            &mut self,
+            l: &Learner,
+            batch: &Batch,
+            method: &Method,
+            gamma: f32,
+        ) -> [Vec<f32>; 3] {
             let (k, m, d) = (l.agents, batch.rows(), l.input_dim);
-            let ad = l.device.clone().autodiff();
+            let ad = Device::flex().autodiff();
             let x = Tensor::<3>::from_data(TensorData::new(batch.inputs.concat(), [k, m, d]), &ad);
             let q = self.online.forward(x.clone());
             let target = Tensor::from_inner(l.target.forward(x.inner()));
-            let (_, td, _, sup) = l.losses(q, target, batch, method, gamma);
+            let (_, td, td_err, sup) = tensor_losses(l, q, target, batch, method, gamma);
+            let host = |t: Tensor<1>| t.into_data().try_into_vec::<f32>().unwrap();
+            let values = [
+                host(td.clone()),
+                sup.clone().map_or(vec![0.0; k], host),
+                host(td_err.abs().mean_dim(0).reshape([m])),
+            ];
             let layers = self.online.layer_params();
             let l2 = method.l2.then(|| match method.weights.l2_form {
                 L2Form::SumSquares => l2_loss(layers),
@@ -682,11 +677,13 @@ mod tests {
             let mut grads = GradientsParams::from_grads(loss.backward(), &self.online);
             clip_grad_norm_per_agent(&mut grads, &self.online.param_ids(), k, MAX_GRAD_NORM);
             self.online = self.optim.step(l.lr, self.online.clone(), grads);
+            values
         }
     }
 
     /// `episodes` episodes of `len` states for `k` agents, in row layout: every state but
-    /// an episode's last carries a transition, every third row an expert action.
+    /// an episode's last carries a transition, every third row an expert action; odd
+    /// seeds mask actions.
     fn batch(k: usize, d: usize, a: usize, episodes: usize, len: usize, seed: u64) -> Batch {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let rows = episodes * len;
@@ -719,6 +716,16 @@ mod tests {
             })
             .collect();
         b.transitions = b.weights.iter().filter(|&&w| w > 0.0).count();
+        // Odd seeds mask actions (each row keeps its first), as football does.
+        if seed % 2 == 1 {
+            b.masks = (0..k)
+                .map(|_| {
+                    (0..rows * a)
+                        .map(|i| i % a == 0 || rng.random_bool(0.6))
+                        .collect()
+                })
+                .collect();
+        }
         b
     }
 
@@ -768,8 +775,19 @@ mod tests {
                     };
                     for step in 0..3 {
                         let b = batch(k, d, a, episodes, len, step);
-                        theirs.update(&ours, &b, &method, 0.99);
-                        ours.update(&b, &method, 0.99).unwrap();
+                        let want = theirs.update(&ours, &b, &method, 0.99);
+                        let got = ours.update(&b, &method, 0.99).unwrap();
+                        let got = [
+                            got.stats.iter().map(|s| s.td).collect(),
+                            got.stats.iter().map(|s| s.sup).collect(),
+                            got.abs_td,
+                        ];
+                        let bits = |v: &[Vec<f32>]| -> Vec<Vec<u32>> {
+                            v.iter()
+                                .map(|v| v.iter().map(|x| x.to_bits()).collect())
+                                .collect()
+                        };
+                        assert_eq!(bits(&got), bits(&want), "{name:?} losses, step {step}");
                     }
                     assert!(
                         ours.networks().param_values() == theirs.online.param_values(),

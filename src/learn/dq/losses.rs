@@ -1,12 +1,17 @@
-//! The paper's losses, one function each. Every function takes the online Q-values of a
-//! batch of transitions of every learning agent and returns one loss per agent, so a
-//! method is a weighted sum of them (Eq. 7, [`total_loss`]).
+//! The paper's losses, one function each, as tensor functions that burn's autodiff
+//! differentiates. Every function takes the online Q-values of a batch of transitions of
+//! every learning agent and returns one loss per agent, so a method is a weighted sum of
+//! them (Eq. 7, `total_loss`). CDS trains with the supervised ones (Eq. 3, 4/6); the DQN
+//! learner runs all of them on host rows with their gradient ([`super::host_losses`]),
+//! tested bit for bit against these (Eq. 2's and Eq. 7's forms are built for that test
+//! only).
 //!
 //! Shapes: `q` is `[K, N, A]` (agents, rows, actions); actions are `[K, N, 1]` integer
 //! tensors; per-transition values are `[K, N]`; losses are `[K]`. Sums over time in the
 //! paper become means over the batch here (the scale is absorbed by the learning rate);
 //! masked means divide by the number of transitions that have an expert action.
 
+use super::host_losses::sign;
 use super::method::L2Form;
 use burn::tensor::activation::log_softmax;
 use burn::tensor::{Int, Tensor};
@@ -22,6 +27,7 @@ fn per_agent(t: Tensor<2>) -> Tensor<1> {
     t.sum_dim(1).reshape([k])
 }
 
+#[cfg(test)]
 /// Eq. 2 target: `y = r + gamma (1 - done) Q(s', argmax_a Q(s', a; theta); theta')`.
 /// `online` and `target` are the online and target networks' Q-values (both without
 /// gradient) of every row of a batch in row layout, where the next state of row `t` is
@@ -54,6 +60,7 @@ pub fn double_dqn_target(
     rewards + q_next * not_done * gamma
 }
 
+#[cfg(test)]
 /// Eq. 2: the importance-weighted squared TD error `w (y - Q(s, a))^2`, summed and
 /// divided by the `n` transitions (rows with `w = 0` carry no transition). Also returns
 /// the TD errors `y - Q(s, a)` (for replay priorities).
@@ -160,17 +167,7 @@ pub fn l2_regulariser(
     (value, grads)
 }
 
-/// burn's `sign`: -1, 0 or 1 (NaN kept).
-fn sign(x: f32) -> f32 {
-    if x > 0.0 {
-        1.0
-    } else if x < 0.0 {
-        -1.0
-    } else {
-        x
-    }
-}
-
+#[cfg(test)]
 /// Eq. 7: `J = lambda_td J_DQ + lambda_sup J_sup + lambda_l2 J_L2`, where `J_sup` is the
 /// margin (Eq. 3) or the action-supervision (Eq. 4/6) loss and `J_L2` the regulariser
 /// ([`l2_regulariser`]), per agent.

@@ -1,6 +1,7 @@
 //! The DQN family: stacked dueling Q-networks ([`qnet`]), the learner that applies a
-//! method's losses ([`learner`]), the paper's losses, one function per equation
-//! ([`losses`]), the optimiser step on host vectors ([`optim`]), the methods as data
+//! method's losses ([`learner`]), the paper's losses, one function per equation, as
+//! tensor functions ([`losses`]) and on host rows with their gradient ([`host_losses`]),
+//! the optimiser step on host vectors ([`optim`]), the methods as data
 //! ([`method`]) and the family's place in the training loop ([`family`]).
 
 /// The DQN family's version of [`crate::learn::NUMERICS_VERSION`] (of its jobs, the chase
@@ -11,6 +12,7 @@
 pub const NUMERICS_VERSION: u32 = 4;
 
 pub mod family;
+pub mod host_losses;
 pub mod learner;
 pub mod losses;
 pub mod method;

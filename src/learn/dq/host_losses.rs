@@ -1,0 +1,220 @@
+//! The losses one DQN update applies (Eq. 2, 3, 4/6 and 7) and their gradient with respect
+//! to the online Q-values, on the host rows in one pass: burn's numbers, bit for bit.
+//!
+//! [`super::losses`] holds the same losses as tensor functions, which burn's autodiff
+//! differentiates (CDS uses them so, and the tests check this module against them). Here
+//! each value and each gradient term is the f32 operation burn-flex and its autodiff
+//! perform, in their order: sums run left to right from `-0.0` (burn-flex's sum over a
+//! row), a mean over agents from `+0.0` and then a division, a division by a scalar is a
+//! multiplication by its reciprocal in the backward pass, `exp` and `ln` are std's (the
+//! libm burn-flex calls), a gather's gradient is `0.0 + g` at the index and `+0.0`
+//! elsewhere, and the gradient of a tensor used twice is the sum of its two terms. The
+//! tensor forms take about three milliseconds of an episode batch's update in burn's graph
+//! (an allocation per operation); this takes a fraction of one.
+
+use super::method::{LossWeights, Method, Supervision};
+use crate::learn::replay::{Batch, NO_TARGET};
+
+/// What [`losses`] computes for one update of `K` agents on `m` rows of `A` actions.
+pub struct HostLosses {
+    /// The Double-DQN target `y` of every agent's row (`[K, m]`, Eq. 2).
+    pub y: Vec<f32>,
+    /// Per agent the TD loss (Eq. 2).
+    pub td: Vec<f32>,
+    /// Per agent the supervised loss (Eq. 3 or 4/6); `None` without supervision.
+    pub sup: Option<Vec<f32>>,
+    /// Per row the agents' mean absolute TD error, 0 on rows without a transition (the
+    /// replay priorities).
+    pub abs_td: Vec<f32>,
+    /// The gradient of `sum_k (w_td J_DQ,k + w_sup J_sup,k)` (Eq. 7 without the L2 term)
+    /// with respect to the online Q-values (`[K, m, A]`).
+    pub dq: Vec<f32>,
+}
+
+/// The method's losses on `q` and `target`, the online and the target networks' Q-values
+/// of every row of `batch` (`[K, m, A]` row-major; `target` is read on the rows that are
+/// some transition's next state), and their gradient with respect to `q`.
+pub fn losses(
+    q: &[f32],
+    target: &[f32],
+    batch: &Batch,
+    a: usize,
+    method: &Method,
+    gamma: f32,
+) -> HostLosses {
+    let (k, m) = (batch.actions.len(), batch.rows());
+    assert!(
+        q.len() == k * m * a && target.len() == k * m * a,
+        "losses: bad shape"
+    );
+    let w = &method.weights;
+    let n = (batch.transitions as f32).max(1.0);
+    // Eq. 7's weights: the TD loss's gradient per weighted squared error (`sum` gives 1,
+    // `* w_td` and `/ n`, a multiplication by the reciprocal backwards, scale it); the
+    // supervised loss's per row, `w_sup` times the row's weight in the masked mean.
+    let g_td = (1.0 * w.td) * (1.0 / n);
+    let mut out = HostLosses {
+        y: vec![0.0; k * m],
+        td: vec![0.0; k],
+        sup: (method.supervision != Supervision::None).then(|| vec![0.0; k]),
+        abs_td: Vec::new(),
+        dq: vec![0.0; k * m * a],
+    };
+    let mut td_err = vec![0.0f32; k * m];
+    let mut exps = vec![0.0f32; a];
+    for agent in 0..k {
+        let rows = |r: usize| (agent * m + r) * a..(agent * m + r + 1) * a;
+        let mask = |r: usize| batch.masks[agent].get(r * a..(r + 1) * a);
+        let n_expert = batch.targets[agent]
+            .iter()
+            .filter(|&&e| e != NO_TARGET)
+            .count()
+            .max(1);
+        let (mut td_sum, mut sup_sum) = (-0.0f32, -0.0f32);
+        for r in 0..m {
+            // Eq. 2: the target of row r from row r + 1 (none after the last row).
+            let q_next = if r + 1 < m {
+                let next = rows(r + 1);
+                let best = greedy(&q[next.clone()], mask(r + 1));
+                target[next][best]
+            } else {
+                0.0
+            };
+            let y = double_dqn_target(batch.rewards[agent][r], q_next, batch.not_done[r], gamma);
+            out.y[agent * m + r] = y;
+            let qs = &q[rows(r)];
+            let grad = &mut out.dq[rows(r)];
+            let act = batch.actions[agent][r] as usize;
+            let weight = batch.weights[r];
+            let td = y - qs[act];
+            let (term, g) = td_term(td, weight, g_td);
+            td_sum += term;
+            grad[act] = g;
+            td_err[agent * m + r] = td * sign(weight);
+            // Rows without an expert action weigh 0 (their terms are zeros) and take
+            // action 0, as the tensor forms do.
+            let expert = batch.targets[agent][r];
+            let (e, ew) = if expert == NO_TARGET {
+                (0, 0.0)
+            } else {
+                (usize::from(expert), 1.0 / n_expert as f32)
+            };
+            match method.supervision {
+                Supervision::None => {}
+                Supervision::CrossEntropy => {
+                    sup_sum += cross_entropy(qs, e, (-(1.0 * w.sup)) * ew, grad, &mut exps) * ew;
+                }
+                Supervision::Margin => {
+                    sup_sum += margin(qs, e, w, (1.0 * w.sup) * ew, grad) * ew;
+                }
+            }
+        }
+        out.td[agent] = td_sum / n;
+        if let Some(sup) = &mut out.sup {
+            sup[agent] = match method.supervision {
+                Supervision::CrossEntropy => -sup_sum,
+                _ => sup_sum,
+            };
+        }
+    }
+    // The mean over agents: a sum from +0.0, then a division.
+    out.abs_td = (0..m)
+        .map(|r| (0..k).fold(0.0f32, |s, agent| s + td_err[agent * m + r].abs()) / k as f32)
+        .collect();
+    out
+}
+
+/// The online network's greedy action in a next state (Eq. 2's inner argmax), among the
+/// allowed ones when `mask` is given (the others get `-1e9` added, as the tensor form).
+fn greedy(qs: &[f32], mask: Option<&[bool]>) -> usize {
+    match mask {
+        Some(ok) => first_max(
+            qs.iter()
+                .zip(ok)
+                .map(|(&q, &ok)| q + if ok { 0.0 } else { -1e9 }),
+        ),
+        None => first_max(qs.iter().copied()),
+    }
+}
+
+/// burn-flex's argmax: the first of the largest values, or the first NaN.
+fn first_max(values: impl Iterator<Item = f32>) -> usize {
+    let (mut best, mut at) = (f32::NEG_INFINITY, 0);
+    for (i, v) in values.enumerate() {
+        if v.is_nan() {
+            return i;
+        }
+        if i == 0 || v > best {
+            (best, at) = (v, i);
+        }
+    }
+    at
+}
+
+/// Eq. 2's target `y = r + gamma (1 - done) Q(s', argmax_a Q(s', a; theta); theta')`, with
+/// `q_next` the target network's value of the online greedy action in the next state.
+fn double_dqn_target(reward: f32, q_next: f32, not_done: f32, gamma: f32) -> f32 {
+    reward + (q_next * not_done) * gamma
+}
+
+/// Eq. 2 for one row: the weighted squared TD error `w td^2`, and its gradient with
+/// respect to `Q(s, a)` for `g`, the loss's gradient per weighted squared error:
+/// `-2 g w td`, as autodiff forms it from `td * td`.
+fn td_term(td: f32, weight: f32, g: f32) -> (f32, f32) {
+    let t = (g * weight) * td;
+    ((td * td) * weight, 0.0 + -(t + t))
+}
+
+/// Eq. 4/6 for one row: returns `log softmax(qs)[e]`, and adds its gradient times `g`
+/// (the loss's gradient with respect to that value) to `grad`, through burn's
+/// `log_softmax(q) = (q - max q) - ln(sum exp(q - max q))` (`exps` holds the row's
+/// exponentials).
+fn cross_entropy(qs: &[f32], e: usize, g: f32, grad: &mut [f32], exps: &mut [f32]) -> f32 {
+    let top = qs[first_max(qs.iter().copied())];
+    let top = if qs.iter().any(|q| q.is_nan()) {
+        f32::NAN
+    } else {
+        top
+    };
+    for (x, &q) in exps.iter_mut().zip(qs) {
+        *x = (q - top).exp();
+    }
+    let sum = exps.iter().fold(-0.0f32, |s, &x| s + x);
+    let log_p = (qs[e] - top) - sum.ln();
+    // The gradient reaching the sum: its share of every output's, through `ln`.
+    let g_out = |i: usize| if i == e { 0.0 + g } else { 0.0 };
+    let g_sum = (0..qs.len()).fold(-0.0f32, |s, i| s + -g_out(i)) * (1.0 / sum);
+    for (i, (d, &x)) in grad.iter_mut().zip(exps.iter()).enumerate() {
+        *d += g_sum * x + g_out(i);
+    }
+    log_p
+}
+
+/// Eq. 3 for one row: returns `max_a [Q(s, a) + l(a_E, a)] - Q(s, a_E)`, and adds its
+/// gradient times `g` to `grad` in autodiff's order (the expert's term, then the max's).
+fn margin(qs: &[f32], e: usize, w: &LossWeights, g: f32, grad: &mut [f32]) -> f32 {
+    let lifted = |i: usize| qs[i] + ((-f32::from(u8::from(i == e))) + 1.0) * w.margin;
+    let best = first_max((0..qs.len()).map(lifted));
+    let top = if (0..qs.len()).any(|i| lifted(i).is_nan()) {
+        f32::NAN
+    } else {
+        lifted(best)
+    };
+    for (i, d) in grad.iter_mut().enumerate() {
+        let g_expert = if i == e { 0.0 + -g } else { 0.0 };
+        let g_max = if i == best { 0.0 + g } else { 0.0 };
+        *d += g_expert + g_max;
+    }
+    top - qs[e]
+}
+
+/// burn's `sign`: -1 or 1, and 0 for zeros and NaN.
+pub fn sign(x: f32) -> f32 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
