@@ -375,8 +375,26 @@ fn has_fma() -> bool {
     std::arch::is_x86_feature_detected!("fma")
 }
 
-/// `R` rows (`i0..`) by `V` vectors (from column `c0`) of `a^T d` over `rows`, added to
-/// `out` unless `first`.
+/// Rows of a weight gradient's block are summed this many at a time: a chunk's rows of
+/// `a` and `d` stay in the L1 cache while every tile of the output runs over them.
+const GRAM_CHUNK: usize = 128;
+
+/// One chunk of a block's rows in [`gram_tile`]: where each output element's chain of
+/// fused multiply-adds starts and where its value goes.
+#[derive(Clone, Copy)]
+struct Chunk {
+    /// The chain goes on from the value in `chain` (else it starts from zero).
+    resume: bool,
+    /// The block's last chunk: the block's sums go to `out` (stored for the first block,
+    /// added to it for the others); else they wait in `chain`.
+    last: bool,
+    /// The first block.
+    first: bool,
+}
+
+/// `R` rows (`i0..`) by `V` vectors (from column `c0`) of `a^T d` over `rows`, one chunk
+/// of a block (see [`Chunk`]); `chain` and `out` have `out`'s layout (they are the same
+/// buffer for the first block).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 unsafe fn gram_tile<S: Lanes, const R: usize, const V: usize>(
@@ -385,13 +403,22 @@ unsafe fn gram_tile<S: Lanes, const R: usize, const V: usize>(
     d: *const f32,
     p: usize,
     rows: Range<usize>,
+    chain: *mut f32,
     out: *mut f32,
-    first: bool,
+    chunk: Chunk,
     i0: usize,
     c0: usize,
 ) {
     unsafe {
+        let at = |i: usize, v: usize| (i0 + i) * p + c0 + v * S::W;
         let mut acc = [[S::zero(); V]; R];
+        if chunk.resume {
+            for (i, acc) in acc.iter_mut().enumerate() {
+                for (v, acc) in acc.iter_mut().enumerate() {
+                    *acc = S::load(chain.add(at(i, v)));
+                }
+            }
+        }
         for r in rows {
             let drow = d.add(r * p + c0);
             let dv: [S; V] = std::array::from_fn(|v| S::load(drow.add(v * S::W)));
@@ -404,19 +431,23 @@ unsafe fn gram_tile<S: Lanes, const R: usize, const V: usize>(
         }
         for i in 0..R {
             for v in 0..V {
-                let o = out.add((i0 + i) * p + c0 + v * S::W);
-                let y = if first {
-                    acc[i][v]
-                } else {
-                    S::load(o).add(acc[i][v])
+                let y = match (chunk.last, chunk.first) {
+                    (false, _) => {
+                        acc[i][v].store(chain.add(at(i, v)));
+                        continue;
+                    }
+                    (true, true) => acc[i][v],
+                    (true, false) => S::load(out.add(at(i, v))).add(acc[i][v]),
                 };
-                y.store(o);
+                y.store(out.add(at(i, v)));
             }
         }
     }
 }
 
-/// The body of [`transpose_times`] for vectors `S` (tiles as in [`linear_body`]).
+/// The body of [`transpose_times`] for vectors `S` (tiles as in [`linear_body`]): each
+/// block's rows in chunks of [`GRAM_CHUNK`], whose sums the next chunk's chains go on
+/// from (a chain's value is an `f32` between any two steps, so the sums are the same).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 unsafe fn gram_body<
@@ -435,16 +466,34 @@ unsafe fn gram_body<
     out: &mut [f32],
 ) {
     let wide = p / (V1 * S::W) * (V1 * S::W);
+    let mut later = if blocks.len() > 1 {
+        vec![0.0f32; m * p]
+    } else {
+        Vec::new()
+    };
+    let o = out.as_mut_ptr();
     for (b, rows) in blocks.iter().enumerate() {
         let first = b == 0;
-        unsafe {
-            gram_groups::<S, R1, V1>(a, sa, m, d, p, rows, out, first, 0..wide);
-            gram_groups::<S, R2, V2>(a, sa, m, d, p, rows, out, first, wide..p);
+        let chain = if first { o } else { later.as_mut_ptr() };
+        let mut start = rows.start;
+        while start < rows.end {
+            let end = (start + GRAM_CHUNK).min(rows.end);
+            let chunk = Chunk {
+                resume: start > rows.start,
+                last: end == rows.end,
+                first,
+            };
+            let part = start..end;
+            unsafe {
+                gram_groups::<S, R1, V1>(a, sa, m, d, p, &part, chain, o, chunk, 0..wide);
+                gram_groups::<S, R2, V2>(a, sa, m, d, p, &part, chain, o, chunk, wide..p);
+            }
+            start = end;
         }
     }
 }
 
-/// One block of [`gram_body`] over columns `cols` in groups of `V` vectors, the rows of
+/// One chunk of [`gram_body`] over columns `cols` in groups of `V` vectors, the rows of
 /// the output in tiles of `R`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
@@ -455,29 +504,30 @@ unsafe fn gram_groups<S: Lanes, const R: usize, const V: usize>(
     d: &[f32],
     p: usize,
     rows: &Range<usize>,
-    out: &mut [f32],
-    first: bool,
+    chain: *mut f32,
+    out: *mut f32,
+    chunk: Chunk,
     cols: Range<usize>,
 ) {
-    let (a, d, o) = (a.as_ptr(), d.as_ptr(), out.as_mut_ptr());
+    let (a, d) = (a.as_ptr(), d.as_ptr());
     let mut c0 = cols.start;
     while c0 < cols.end {
         let mut i0 = 0;
         while i0 + R <= m {
-            unsafe { gram_tile::<S, R, V>(a, sa, d, p, rows.clone(), o, first, i0, c0) };
+            unsafe { gram_tile::<S, R, V>(a, sa, d, p, rows.clone(), chain, out, chunk, i0, c0) };
             i0 += R;
         }
         // As in `linear_groups`.
         if R > 4 && i0 + 4 <= m {
-            unsafe { gram_tile::<S, 4, V>(a, sa, d, p, rows.clone(), o, first, i0, c0) };
+            unsafe { gram_tile::<S, 4, V>(a, sa, d, p, rows.clone(), chain, out, chunk, i0, c0) };
             i0 += 4;
         }
         if R > 2 && i0 + 2 <= m {
-            unsafe { gram_tile::<S, 2, V>(a, sa, d, p, rows.clone(), o, first, i0, c0) };
+            unsafe { gram_tile::<S, 2, V>(a, sa, d, p, rows.clone(), chain, out, chunk, i0, c0) };
             i0 += 2;
         }
         while i0 < m {
-            unsafe { gram_tile::<S, 1, V>(a, sa, d, p, rows.clone(), o, first, i0, c0) };
+            unsafe { gram_tile::<S, 1, V>(a, sa, d, p, rows.clone(), chain, out, chunk, i0, c0) };
             i0 += 1;
         }
         c0 += V * S::W;

@@ -71,14 +71,23 @@ pub fn losses(
             .count()
             .max(1);
         let (mut td_sum, mut sup_sum) = (-0.0f32, -0.0f32);
+        // Each row's first largest Q-value, found once: the softmax's shift of row r and
+        // the greedy action of row r - 1's next state (when no action is masked).
+        let first_max_of = |r: usize| first_max(q[rows(r)].iter().copied());
+        let mut here = first_max_of(0);
         for r in 0..m {
             // Eq. 2: the target of row r from row r + 1 (none after the last row).
-            let q_next = if r + 1 < m {
-                let next = rows(r + 1);
-                let best = greedy(&q[next.clone()], mask(r + 1));
-                target[next][best]
-            } else {
-                0.0
+            let next_max = (r + 1 < m).then(|| first_max_of(r + 1));
+            let q_next = match next_max {
+                Some(best) => {
+                    let next = rows(r + 1);
+                    let best = match mask(r + 1) {
+                        Some(ok) => greedy(&q[next.clone()], ok),
+                        None => best,
+                    };
+                    target[next][best]
+                }
+                None => 0.0,
             };
             let y = double_dqn_target(batch.rewards[agent][r], q_next, batch.not_done[r], gamma);
             out.y[agent * m + r] = y;
@@ -102,12 +111,14 @@ pub fn losses(
             match method.supervision {
                 Supervision::None => {}
                 Supervision::CrossEntropy => {
-                    sup_sum += cross_entropy(qs, e, (-(1.0 * w.sup)) * ew, grad, &mut exps) * ew;
+                    let g = (-(1.0 * w.sup)) * ew;
+                    sup_sum += cross_entropy(qs, qs[here], e, g, grad, &mut exps) * ew;
                 }
                 Supervision::Margin => {
                     sup_sum += margin(qs, e, w, (1.0 * w.sup) * ew, grad) * ew;
                 }
             }
+            here = next_max.unwrap_or(0);
         }
         out.td[agent] = td_sum / n;
         if let Some(sup) = &mut out.sup {
@@ -124,17 +135,14 @@ pub fn losses(
     out
 }
 
-/// The online network's greedy action in a next state (Eq. 2's inner argmax), among the
-/// allowed ones when `mask` is given (the others get `-1e9` added, as the tensor form).
-fn greedy(qs: &[f32], mask: Option<&[bool]>) -> usize {
-    match mask {
-        Some(ok) => first_max(
-            qs.iter()
-                .zip(ok)
-                .map(|(&q, &ok)| q + if ok { 0.0 } else { -1e9 }),
-        ),
-        None => first_max(qs.iter().copied()),
-    }
+/// The online network's greedy action in a next state (Eq. 2's inner argmax) among the
+/// actions `ok` allows (the others get `-1e9` added, as in the tensor form).
+fn greedy(qs: &[f32], ok: &[bool]) -> usize {
+    first_max(
+        qs.iter()
+            .zip(ok)
+            .map(|(&q, &ok)| q + if ok { 0.0 } else { -1e9 }),
+    )
 }
 
 /// burn-flex's argmax: the first of the largest values, or the first NaN.
@@ -167,26 +175,30 @@ fn td_term(td: f32, weight: f32, g: f32) -> (f32, f32) {
 
 /// Eq. 4/6 for one row: returns `log softmax(qs)[e]`, and adds its gradient times `g`
 /// (the loss's gradient with respect to that value) to `grad`, through burn's
-/// `log_softmax(q) = (q - max q) - ln(sum exp(q - max q))` (`exps` holds the row's
-/// exponentials).
-fn cross_entropy(qs: &[f32], e: usize, g: f32, grad: &mut [f32], exps: &mut [f32]) -> f32 {
-    let top = qs[first_max(qs.iter().copied())];
-    let top = if qs.iter().any(|q| q.is_nan()) {
-        f32::NAN
-    } else {
-        top
-    };
+/// `log_softmax(q) = (q - top) - ln(sum exp(q - top))` with `top` the row's largest value
+/// (NaN if the row has one). `exps` holds the row's exponentials.
+fn cross_entropy(
+    qs: &[f32],
+    top: f32,
+    e: usize,
+    g: f32,
+    grad: &mut [f32],
+    exps: &mut [f32],
+) -> f32 {
     for (x, &q) in exps.iter_mut().zip(qs) {
         *x = (q - top).exp();
     }
     let sum = exps.iter().fold(-0.0f32, |s, &x| s + x);
     let log_p = (qs[e] - top) - sum.ln();
-    // The gradient reaching the sum: its share of every output's, through `ln`.
-    let g_out = |i: usize| if i == e { 0.0 + g } else { 0.0 };
-    let g_sum = (0..qs.len()).fold(-0.0f32, |s, i| s + -g_out(i)) * (1.0 / sum);
-    for (i, (d, &x)) in grad.iter_mut().zip(exps.iter()).enumerate() {
-        *d += g_sum * x + g_out(i);
+    // The output's gradient is `0.0 + g` at `e` and `+0.0` elsewhere; the negated terms
+    // summed from -0.0 give `-(0.0 + g)`, which reaches the sum through `ln`.
+    let g_e = 0.0 + g;
+    let g_sum = -g_e * (1.0 / sum);
+    let at_e = grad[e];
+    for (d, &x) in grad.iter_mut().zip(exps.iter()) {
+        *d += g_sum * x + 0.0;
     }
+    grad[e] = at_e + (g_sum * exps[e] + g_e);
     log_p
 }
 
@@ -194,12 +206,9 @@ fn cross_entropy(qs: &[f32], e: usize, g: f32, grad: &mut [f32], exps: &mut [f32
 /// gradient times `g` to `grad` in autodiff's order (the expert's term, then the max's).
 fn margin(qs: &[f32], e: usize, w: &LossWeights, g: f32, grad: &mut [f32]) -> f32 {
     let lifted = |i: usize| qs[i] + ((-f32::from(u8::from(i == e))) + 1.0) * w.margin;
+    // The first largest value, or the first NaN (burn's max is NaN then too).
     let best = first_max((0..qs.len()).map(lifted));
-    let top = if (0..qs.len()).any(|i| lifted(i).is_nan()) {
-        f32::NAN
-    } else {
-        lifted(best)
-    };
+    let top = lifted(best);
     for (i, d) in grad.iter_mut().enumerate() {
         let g_expert = if i == e { 0.0 + -g } else { 0.0 };
         let g_max = if i == best { 0.0 + g } else { 0.0 };
