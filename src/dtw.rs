@@ -171,6 +171,7 @@ fn sweep(
             lane_len,
             above: &above,
             bounds: band.then_some(&bounds),
+            rows: s,
         };
         let argmins = strip.run(level, &mut cells);
         on_strip(i0, s, &cells, &argmins[..s]);
@@ -191,6 +192,8 @@ struct Strip<'a> {
     above: &'a [f64],
     /// Per row the band's first and end column, or `None` for the full matrix.
     bounds: Option<&'a [[f64; STRIP]; 2]>,
+    /// The strip's rows of the matrix (the last strip's may be fewer than [`STRIP`]).
+    rows: usize,
 }
 
 impl Strip<'_> {
@@ -208,15 +211,18 @@ impl Strip<'_> {
         assert!(self.brev.len() >= self.a.len() / STRIP * self.lane_len);
         use crate::simd::Level;
         assert!(level.available(), "{level} does not run here");
+        // A last strip of at most half the rows runs half as many lanes and steps.
+        let half = self.rows <= STRIP / 2;
         macro_rules! dims {
             ($d:literal) => {
                 // SAFETY: the lengths are checked above, and that the CPU runs the level.
                 unsafe {
                     match level {
                         #[cfg(target_arch = "x86_64")]
-                        Level::Avx512 => strip_v4::<$d>(self, cells),
+                        Level::Avx512 => strip_v4::<$d>(self, half, cells),
                         #[cfg(target_arch = "x86_64")]
-                        Level::Avx2 => strip_v3::<$d>(self, cells),
+                        Level::Avx2 => strip_v3::<$d>(self, half, cells),
+                        _ if half => strip_body::<f64, { STRIP / 2 }, $d>(self, cells),
                         _ => strip_body::<f64, STRIP, $d>(self, cells),
                     }
                 }
@@ -234,22 +240,37 @@ impl Strip<'_> {
     }
 }
 
-/// [`Strip::run`] with AVX-512 (two vectors of eight rows).
+/// [`Strip::run`] with AVX-512 (two vectors of eight rows, one for a `half` strip).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
-unsafe fn strip_v4<const D: usize>(strip: &Strip, cells: &mut [f64]) -> [usize; STRIP] {
-    unsafe { strip_body::<std::arch::x86_64::__m512d, 2, D>(strip, cells) }
+unsafe fn strip_v4<const D: usize>(strip: &Strip, half: bool, cells: &mut [f64]) -> [usize; STRIP] {
+    use std::arch::x86_64::__m512d;
+    unsafe {
+        if half {
+            strip_body::<__m512d, 1, D>(strip, cells)
+        } else {
+            strip_body::<__m512d, 2, D>(strip, cells)
+        }
+    }
 }
 
-/// [`Strip::run`] with AVX2 (four vectors of four rows).
+/// [`Strip::run`] with AVX2 (four vectors of four rows, two for a `half` strip).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn strip_v3<const D: usize>(strip: &Strip, cells: &mut [f64]) -> [usize; STRIP] {
-    unsafe { strip_body::<std::arch::x86_64::__m256d, 4, D>(strip, cells) }
+unsafe fn strip_v3<const D: usize>(strip: &Strip, half: bool, cells: &mut [f64]) -> [usize; STRIP] {
+    use std::arch::x86_64::__m256d;
+    unsafe {
+        if half {
+            strip_body::<__m256d, 2, D>(strip, cells)
+        } else {
+            strip_body::<__m256d, 4, D>(strip, cells)
+        }
+    }
 }
 
-/// The body of [`Strip::run`] for `V` vectors `S` of the strip's rows (`V * S::W ==
-/// STRIP`) and `D` dimensions (0: any, read from memory).
+/// The body of [`Strip::run`] for `V` vectors `S` of the strip's first rows (`V * S::W`:
+/// [`STRIP`], or half of it for a last strip of that many rows or fewer; the other rows'
+/// cells are left as they are) and `D` dimensions (0: any, read from memory).
 ///
 /// Step `q` first computes its local costs, `c[r] = sum_k (a[r][k] - b[q-r][k])^2` over
 /// `k` in order (a multiply, then an add, as dtaidistance), INF outside the band. Then,
@@ -268,7 +289,9 @@ unsafe fn strip_body<S: Doubles, const V: usize, const D: usize>(
     strip: &Strip,
     cells: &mut [f64],
 ) -> [usize; STRIP] {
-    debug_assert_eq!(V * S::W, STRIP);
+    let height = V * S::W;
+    debug_assert!(height <= STRIP && strip.rows <= height);
+    let steps = strip.above.len() - 1 + height - 1;
     unsafe {
         let inf = S::splat(INF);
         let dims = if D > 0 { D } else { strip.a.len() / STRIP };
@@ -296,7 +319,7 @@ unsafe fn strip_body<S: Doubles, const V: usize, const D: usize>(
         let m = above.len() - 1;
         let offsets: [S; V] = std::array::from_fn(|v| S::iota(v * S::W));
         let w = cells.as_mut_ptr();
-        for q in 0..m + STRIP - 1 {
+        for q in 0..steps {
             let base = m + STRIP - 2 - q;
             let step = S::splat(q as f64);
             let mut c = [S::splat(0.0); V];
@@ -336,7 +359,7 @@ unsafe fn strip_body<S: Doubles, const V: usize, const D: usize>(
         if S::TRACK_MINIMA {
             first_columns::<S, V>(&at)
         } else {
-            argmins::<S, V>(cells)
+            argmins::<S, V>(&cells[..steps * STRIP])
         }
     }
 }
@@ -383,7 +406,7 @@ unsafe fn track_minimum<S: Doubles>(cell: S, step: S, best: &mut S, at: &mut S) 
 unsafe fn first_columns<S: Doubles, const V: usize>(at: &[S; V]) -> [usize; STRIP] {
     let mut steps = [0.0f64; STRIP];
     for (v, at) in at.iter().enumerate() {
-        // SAFETY: `V * S::W == STRIP` values.
+        // SAFETY: `V * S::W <= STRIP` values.
         unsafe { at.store(steps.as_mut_ptr().add(v * S::W)) };
     }
     std::array::from_fn(|r| (steps[r] as usize).saturating_sub(r))
@@ -653,14 +676,18 @@ mod tests {
                 .collect()
         };
         for d in 1..=9 {
-            for (n, m) in [(37, 23), (16, 40), (50, 50), (3, 1)] {
+            for (n, m) in [(37, 23), (16, 40), (50, 50), (24, 30), (3, 1)] {
                 for window in [Window::Full, Window::Band(3)] {
                     let (av, bv) = (values(n * d, 1), values(m * d, 2));
                     let (a, b) = (Series::new(&av, d), Series::new(&bv, d));
                     let run = |level: Level| {
                         let mut out = (Vec::new(), Vec::new());
+                        let mut row = vec![0.0; m];
                         let total = sweep(a, b, window, level, |_, rows, cells, argmins| {
-                            out.0.extend_from_slice(cells);
+                            for r in 0..rows {
+                                unskew(cells, r, &mut row);
+                                out.0.extend_from_slice(&row);
+                            }
                             out.1.extend_from_slice(&argmins[..rows]);
                         });
                         (
