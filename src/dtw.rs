@@ -110,8 +110,9 @@ const STRIP: usize = 16;
 const INF: f64 = f64::INFINITY;
 
 /// Runs the DTW recurrence in strips of [`STRIP`] rows and hands every finished strip to
-/// `on_strip(i0, rows, cells, argmins)` (`cells` skewed, see [`Strip::run`]; `argmins`
-/// the first column of minimal cost per row). Returns `W[n-1][m-1]`.
+/// `on_strip(i0, rows, cells, argmins)` (`cells` skewed, see [`Strip::run`], of which only
+/// the first `rows` rows are the strip's; `argmins` the first column of minimal cost per
+/// row). Returns `W[n-1][m-1]`.
 ///
 /// Within a strip the rows advance as a wavefront: at step `q`, row `r` computes column
 /// `q - r`. The strip's rows are then independent dependency chains the CPU overlaps, and
@@ -154,8 +155,9 @@ fn sweep(
     let mut bounds = [[0.0; STRIP]; 2];
     let band = matches!(window, Window::Band(_));
     for i0 in (0..n).step_by(STRIP) {
-        // Rows past `s` of the last strip compute finite garbage that nothing reads:
-        // the recurrence only flows downwards.
+        // Rows past `s` of the last strip hold finite garbage, or, in a half strip (see
+        // `strip_body`), the last strip's values: `on_strip` reads only rows below `s`,
+        // and the recurrence only flows downwards.
         let s = STRIP.min(n - i0);
         for r in 0..s {
             for (k, &v) in a.row(i0 + r).iter().enumerate() {

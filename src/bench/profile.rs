@@ -162,10 +162,11 @@ pub fn products(s: &UpdateShapes) -> Vec<Product> {
 /// ReLU per output element and the output layer's fold (`2g (1 + A)` mask products and a
 /// `2g x (1 + A) x A` product per agent). Losses (approximate): Double-DQN argmax and
 /// gather, TD error, log-softmax and the weighted sums, about `6 A + 12` per row and agent,
-/// and their gradient with respect to the Q-values, about `4 A` more. Backward: the weight and input gradients, plus per output element the bias-gradient
-/// sum and the ReLU mask. Clip: a square, a
-/// sum and a scale per parameter. Adam: about 14 per parameter (two moments, bias
-/// corrections, square root, step). Priorities: `|td|` and the mean over agents per row.
+/// their gradient with respect to the Q-values, about `4 A` more, and the priorities, `|td|`
+/// and the mean over agents, 2 per row and agent. Backward: the weight and input
+/// gradients, plus per output element the bias-gradient sum and the ReLU mask. Clip: a
+/// square, a sum and a scale per parameter. Adam: about 14 per parameter (two moments,
+/// bias corrections, square root, step). Priorities: none left (a hand-over).
 pub fn pass_work(s: &UpdateShapes, pass: UpdatePass) -> (f64, f64) {
     let (k, r, a) = (s.agents as f64, s.rows as f64, s.actions as f64);
     let params = k * s.params_per_agent() as f64;
@@ -187,11 +188,11 @@ pub fn pass_work(s: &UpdateShapes, pass: UpdatePass) -> (f64, f64) {
         UpdatePass::OnlineForward | UpdatePass::TargetForward => {
             (matmul(UpdatePass::OnlineForward), elems + fold)
         }
-        UpdatePass::Losses => (0.0, k * r * (10.0 * a + 12.0)),
+        UpdatePass::Losses => (0.0, k * r * (10.0 * a + 14.0)),
         UpdatePass::Backward => (matmul(UpdatePass::Backward), elems + fold),
         UpdatePass::Clip => (0.0, 3.0 * params),
         UpdatePass::Optimizer => (0.0, 14.0 * params),
-        UpdatePass::Priorities => (0.0, 2.0 * k * r),
+        UpdatePass::Priorities => (0.0, 0.0),
     }
 }
 

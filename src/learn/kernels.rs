@@ -536,7 +536,7 @@ unsafe fn gram_groups<S: Lanes, const R: usize, const V: usize>(
 
 /// `out = a^T d` (a weight gradient) for `a` `rows x m` (row stride `sa`), `d`
 /// `rows x p` and `out` `m x p`, as `gemm` sums it: one chain of fused multiply-adds
-/// from zero per block of rows (`blocks`, disjoint, each at most [`ROW_BLOCK`] rows),
+/// from zero per block of rows (`blocks`, disjoint, not empty, each at most [`ROW_BLOCK`] rows),
 /// the blocks' sums added one after the other in the order given. Rows left out of every block are rows
 /// whose `d` is zero: their terms would add nothing (a chain from `+0` never holds `-0`),
 /// as long as their `a` is finite (`inf * 0` is NaN in the full product; only a run that
@@ -550,7 +550,7 @@ pub fn transpose_times(
     blocks: &[Range<usize>],
     out: &mut [f32],
 ) {
-    let rows = blocks.last().map_or(0, |b| b.end);
+    let rows = blocks.iter().map(|b| b.end).max().unwrap_or(0);
     assert!(
         p.is_multiple_of(LANES) && m <= sa,
         "transpose_times: bad shape"
@@ -565,6 +565,10 @@ pub fn transpose_times(
     assert!(
         sorted.windows(2).all(|w| w[0].end <= w[1].start),
         "transpose_times: blocks overlap"
+    );
+    assert!(
+        blocks.iter().all(|b| b.start < b.end),
+        "transpose_times: an empty block"
     );
     if blocks.is_empty() {
         out[..m * p].fill(0.0);
@@ -758,11 +762,22 @@ mod tests {
 
     #[test]
     fn every_level_gives_the_same_bits() {
-        // 41 rows and 23 columns of `x`: tiles of 6 or 4 rows, then of 4, 2 and 1.
-        let (rows, k, n) = (41, 23, 80);
+        // Tiles of 6 or 4 rows, then of 4, 2 and 1 (41, 39 rows; 23 columns of `x`), and
+        // weight gradients in chunks (341 rows) with their blocks in reverse order.
+        let cases: [(usize, &[Range<usize>]); 3] = [
+            (41, &[0..20, 20..41]),
+            (39, &[0..30, 30..39]),
+            (341, &[300..341, 0..300]),
+        ];
+        for (rows, blocks) in cases {
+            every_level_gives_the_same_bits_on(rows, blocks);
+        }
+    }
+
+    fn every_level_gives_the_same_bits_on(rows: usize, blocks: &[Range<usize>]) {
+        let (k, n) = (23, 80);
         let (x, w, b) = (values(rows * k, 8), values(k * n, 9), values(n, 10));
         let d = values(rows * n, 12);
-        let blocks = [0..20, 20..41];
         // `None`: the plain code, compiled without target features (a CPU without FMA).
         let run = |level: Option<Level>| {
             let mut outs = Vec::new();
@@ -788,8 +803,8 @@ mod tests {
             // SAFETY: the shapes pass `transpose_times`' checks.
             unsafe {
                 match level {
-                    Some(l) => gram_at(l, &x, k, k, &d, n, &blocks, &mut g),
-                    None => gram_body::<f32, 1, 16, 1, 16>(&x, k, k, &d, n, &blocks, &mut g),
+                    Some(l) => gram_at(l, &x, k, k, &d, n, blocks, &mut g),
+                    None => gram_body::<f32, 1, 16, 1, 16>(&x, k, k, &d, n, blocks, &mut g),
                 }
             };
             outs.push(g);
@@ -798,7 +813,7 @@ mod tests {
         let plain = run(None);
         assert!(plain[2].contains(&0.0) && plain[2].iter().any(|&v| v > 0.0));
         for level in Level::available_levels() {
-            assert_eq!(run(Some(level)), plain, "{level}");
+            assert_eq!(run(Some(level)), plain, "{level}, {rows} rows");
         }
     }
 

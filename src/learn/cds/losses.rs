@@ -12,7 +12,7 @@ use burn::tensor::Tensor;
 /// Double Q-learning's next-state values: the target network's Q-value `[agents, R]` of
 /// the online network's greedy action, both `[agents, R, A]` in the next states.
 /// `disallowed` (`[agents, R, A]`, a large negative value on the actions an agent could
-/// not take, as in [`crate::learn::dq::losses::double_dqn_target`]) keeps the argmax on
+/// not take, as in the DQN family's [`crate::learn::dq::host_losses`]) keeps the argmax on
 /// allowed actions.
 pub fn double_q_next(
     online_next: Tensor<3>,

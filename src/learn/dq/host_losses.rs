@@ -6,9 +6,11 @@
 //! each value and each gradient term is the f32 operation burn-flex and its autodiff
 //! perform, in their order: sums run left to right from `-0.0` (burn-flex's sum over a
 //! row), a mean over agents from `+0.0` and then a division, a division by a scalar is a
-//! multiplication by its reciprocal in the backward pass, `exp` and `ln` are std's (the
-//! libm burn-flex calls), a gather's gradient is `0.0 + g` at the index and `+0.0`
-//! elsewhere, and the gradient of a tensor used twice is the sum of its two terms. The
+//! multiplication by its reciprocal in the backward pass, `exp` and `ln` are std's
+//! `f32::exp` and `f32::ln`, which burn-flex's unary operations call too, a gather's gradient is `0.0 + g` at the index and `+0.0`
+//! elsewhere, and the gradient of a tensor used two or three times is the sum of its
+//! terms in autodiff's order. (A NaN anywhere makes the losses NaN either way, and the
+//! update fails; only the NaN's bits may differ from burn's canonical one.) The
 //! tensor forms take about three milliseconds of an episode batch's update in burn's graph
 //! (an allocation per operation); this takes a fraction of one.
 
@@ -64,7 +66,12 @@ pub fn losses(
     let mut exps = vec![0.0f32; a];
     for agent in 0..k {
         let rows = |r: usize| (agent * m + r) * a..(agent * m + r + 1) * a;
-        let mask = |r: usize| batch.masks[agent].get(r * a..(r + 1) * a);
+        let mask = |r: usize| {
+            batch
+                .masks
+                .get(agent)
+                .and_then(|m| m.get(r * a..(r + 1) * a))
+        };
         let n_expert = batch.targets[agent]
             .iter()
             .filter(|&&e| e != NO_TARGET)
@@ -218,7 +225,7 @@ fn margin(qs: &[f32], e: usize, w: &LossWeights, g: f32, grad: &mut [f32]) -> f3
 }
 
 /// burn's `sign`: -1 or 1, and 0 for zeros and NaN.
-pub fn sign(x: f32) -> f32 {
+pub(super) fn sign(x: f32) -> f32 {
     if x > 0.0 {
         1.0
     } else if x < 0.0 {

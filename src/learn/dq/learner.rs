@@ -46,13 +46,13 @@ pub struct UpdateStats {
 /// backend, so a pass's work is done when its mark is called).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum UpdatePass {
-    /// The online networks' forward pass over every row (host matrices taken, the
-    /// Q-values handed to autodiff as a leaf).
+    /// The online networks' forward pass over every row (host matrices taken).
     OnlineForward,
     /// The target networks' forward pass over the rows that are next states.
     TargetForward,
     /// Double-DQN targets, the method's losses and their gradient with respect to the
-    /// Q-values, the L2 term and the losses' finiteness check.
+    /// Q-values, the rows' mean absolute TD errors (for priorities), the L2 term and the
+    /// losses' finiteness check.
     Losses,
     /// The networks' backward pass by hand from the losses' gradient, the output
     /// layer's gradient through the fold and the L2 term's added.
@@ -61,7 +61,7 @@ pub enum UpdatePass {
     Clip,
     /// The Adam step and the acting copy of the networks.
     Optimizer,
-    /// The rows' mean absolute TD errors read back (for priorities).
+    /// The rows' mean absolute TD errors handed over (computed with the losses).
     Priorities,
 }
 
@@ -789,8 +789,13 @@ mod tests {
                         };
                         assert_eq!(bits(&got), bits(&want), "{name:?} losses, step {step}");
                     }
+                    let bits = |v: Vec<Vec<f32>>| -> Vec<Vec<u32>> {
+                        v.iter()
+                            .map(|v| v.iter().map(|x| x.to_bits()).collect())
+                            .collect()
+                    };
                     assert!(
-                        ours.networks().param_values() == theirs.online.param_values(),
+                        bits(ours.networks().param_values()) == bits(theirs.online.param_values()),
                         "{name:?}, {l2_form:?}, {episodes} episodes of {len}, {cfg:?}"
                     );
                 }

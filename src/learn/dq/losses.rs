@@ -27,7 +27,6 @@ fn per_agent(t: Tensor<2>) -> Tensor<1> {
     t.sum_dim(1).reshape([k])
 }
 
-#[cfg(test)]
 /// Eq. 2 target: `y = r + gamma (1 - done) Q(s', argmax_a Q(s', a; theta); theta')`.
 /// `online` and `target` are the online and target networks' Q-values (both without
 /// gradient) of every row of a batch in row layout, where the next state of row `t` is
@@ -36,6 +35,7 @@ fn per_agent(t: Tensor<2>) -> Tensor<1> {
 /// into a weighted loss (the learner computes only those). `disallowed`, when some actions are masked, is `[K, N, A]` with a large
 /// negative value on each row's unavailable actions, so the argmax only picks actions the
 /// agent could take (their values are never trained and would otherwise leak in).
+#[cfg(test)]
 pub fn double_dqn_target(
     online: Tensor<3>,
     target: Tensor<3>,
@@ -60,10 +60,10 @@ pub fn double_dqn_target(
     rewards + q_next * not_done * gamma
 }
 
-#[cfg(test)]
 /// Eq. 2: the importance-weighted squared TD error `w (y - Q(s, a))^2`, summed and
 /// divided by the `n` transitions (rows with `w = 0` carry no transition). Also returns
 /// the TD errors `y - Q(s, a)` (for replay priorities).
+#[cfg(test)]
 pub fn td_loss(
     q: Tensor<3>,
     actions: Tensor<3, Int>,
@@ -167,10 +167,10 @@ pub fn l2_regulariser(
     (value, grads)
 }
 
-#[cfg(test)]
 /// Eq. 7: `J = lambda_td J_DQ + lambda_sup J_sup + lambda_l2 J_L2`, where `J_sup` is the
 /// margin (Eq. 3) or the action-supervision (Eq. 4/6) loss and `J_L2` the regulariser
 /// ([`l2_regulariser`]), per agent.
+#[cfg(test)]
 pub fn total_loss(
     td: Tensor<1>,
     sup: Option<Tensor<1>>,
