@@ -536,11 +536,11 @@ unsafe fn gram_groups<S: Lanes, const R: usize, const V: usize>(
 
 /// `out = a^T d` (a weight gradient) for `a` `rows x m` (row stride `sa`), `d`
 /// `rows x p` and `out` `m x p`, as `gemm` sums it: one chain of fused multiply-adds
-/// from zero per block of rows (`blocks`, disjoint, not empty, each at most [`ROW_BLOCK`] rows),
-/// the blocks' sums added one after the other in the order given. Rows left out of every block are rows
-/// whose `d` is zero: their terms would add nothing (a chain from `+0` never holds `-0`),
-/// as long as their `a` is finite (`inf * 0` is NaN in the full product; only a run that
-/// has already diverged has infinite activations).
+/// from zero per block of rows (`blocks`, disjoint, not empty, each at most
+/// [`ROW_BLOCK`] rows), the blocks' sums added one after the other in the order given.
+/// Rows left out of every block are rows whose `d` is zero: their terms would add nothing
+/// (a chain from `+0` never holds `-0`), as long as their `a` is finite (`inf * 0` is NaN
+/// in the full product; only a run that has already diverged has infinite activations).
 pub fn transpose_times(
     a: &[f32],
     sa: usize,

@@ -7,12 +7,12 @@
 //! perform, in their order: sums run left to right from `-0.0` (burn-flex's sum over a
 //! row), a mean over agents from `+0.0` and then a division, a division by a scalar is a
 //! multiplication by its reciprocal in the backward pass, `exp` and `ln` are std's
-//! `f32::exp` and `f32::ln`, which burn-flex's unary operations call too, a gather's gradient is `0.0 + g` at the index and `+0.0`
-//! elsewhere, and the gradient of a tensor used two or three times is the sum of its
-//! terms in autodiff's order. (A NaN anywhere makes the losses NaN either way, and the
-//! update fails; only the NaN's bits may differ from burn's canonical one.) The
-//! tensor forms take about three milliseconds of an episode batch's update in burn's graph
-//! (an allocation per operation); this takes a fraction of one.
+//! `f32::exp` and `f32::ln`, which burn-flex's unary operations call too, a gather's
+//! gradient is `0.0 + g` at the index and `+0.0` elsewhere, and the gradient of a tensor
+//! used two or three times is the sum of its terms in autodiff's order. (A NaN anywhere
+//! makes the losses NaN either way, and the update fails; only the NaN's bits may differ
+//! from burn's canonical one.) In burn's graph the tensor forms took about 3 ms of an
+//! episode batch's update (an allocation per operation); this takes under 1 ms.
 
 use super::method::{LossWeights, Method, Supervision};
 use crate::learn::replay::{Batch, NO_TARGET};

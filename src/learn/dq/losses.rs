@@ -32,9 +32,10 @@ fn per_agent(t: Tensor<2>) -> Tensor<1> {
 /// gradient) of every row of a batch in row layout, where the next state of row `t` is
 /// row `t + 1` (see [`crate::learn::replay::Batch`]); the last row has no next state and
 /// gets `y = r`. Only the target's rows that are some transition's next state are read
-/// into a weighted loss (the learner computes only those). `disallowed`, when some actions are masked, is `[K, N, A]` with a large
-/// negative value on each row's unavailable actions, so the argmax only picks actions the
-/// agent could take (their values are never trained and would otherwise leak in).
+/// into a weighted loss (the learner computes only those). `disallowed`, when some
+/// actions are masked, is `[K, N, A]` with a large negative value on each row's
+/// unavailable actions, so the argmax only picks actions the agent could take (their
+/// values are never trained and would otherwise leak in).
 #[cfg(test)]
 pub fn double_dqn_target(
     online: Tensor<3>,
