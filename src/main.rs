@@ -49,7 +49,8 @@ enum Command {
     /// Real football tracking data: CSV export, pictures of demonstrations.
     #[command(subcommand)]
     Football(cli::football::Command),
-    /// Time the hot paths (environment, DTW).
+    /// Time the hot paths (environments, DTW, the updates and their profile, parallel jobs,
+    /// football data) beside the Python anchors with `--python`.
     Bench(cli::bench::Args),
 }
 

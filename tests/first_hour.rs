@@ -224,10 +224,12 @@ fn ignored_and_shadowed_inputs_are_warned_about() {
             "--set",
             "train.lr=0.2",
         ],
-        &[("DQAAS_JOBS", "4")],
+        &[("DQAAS_JOBS", "4"), ("DQAAS_SIMD", "scalar")],
     );
     let err = stderr(&out);
     assert!(out.status.success(), "{err}");
+    // dqaas's own variables (the kernels' level here) are not spec keys, and no typo.
+    assert!(!err.contains("DQAAS_SIMD"), "{err}");
     for expected in [
         "warning: ignoring the environment variable DQAAS_JOBS: not a spec key",
         "warning: [overrides.DQN] is ignored: DQN is not in `methods` (DQfD)",

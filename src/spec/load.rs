@@ -547,10 +547,19 @@ fn is_spec_key(var: &str, sections: &[String]) -> bool {
     sections.iter().any(|s| s.eq_ignore_ascii_case(first))
 }
 
-/// Warnings for the `DQAAS_*` environment variables that are not spec keys.
+/// The `DQAAS_*` environment variables dqaas reads itself: no spec key, no warning.
+const OWN_ENV_VARS: [&str; 3] = [
+    crate::simd::ENV_VAR,
+    crate::tasks::chase::training::DATA_ENV_VAR,
+    "DQAAS_BLESS",
+];
+
+/// Warnings for the `DQAAS_*` environment variables that are neither spec keys nor
+/// dqaas's own ([`OWN_ENV_VARS`]).
 fn ignored_env_vars(sections: &[String]) -> Vec<String> {
     std::env::vars_os()
         .filter_map(|(k, _)| k.into_string().ok())
+        .filter(|k| !OWN_ENV_VARS.contains(&k.as_str()))
         .filter(|k| {
             k.strip_prefix(ENV_PREFIX)
                 .is_some_and(|rest| !is_spec_key(rest, sections))

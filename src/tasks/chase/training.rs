@@ -34,11 +34,14 @@ pub fn expert_key(cfg: &ChaseConfig, steps: usize, seed: u64) -> String {
     blake3::hash(key.to_string().as_bytes()).to_hex()[..16].to_string()
 }
 
+/// The environment variable naming the data directory [`experts_dir`] reads.
+pub const DATA_ENV_VAR: &str = "DQAAS_DATA";
+
 /// Where committed experts live: `$DQAAS_DATA/experts/chase` when set, else
 /// `data/experts/chase` under the current directory when it exists, else the one in the
 /// source tree this binary was built from.
 pub fn experts_dir() -> PathBuf {
-    if let Some(d) = std::env::var_os("DQAAS_DATA") {
+    if let Some(d) = std::env::var_os(DATA_ENV_VAR) {
         return PathBuf::from(d).join("experts/chase");
     }
     let here = PathBuf::from("data/experts/chase");
