@@ -221,9 +221,13 @@ impl Strip<'_> {
                 unsafe {
                     match level {
                         #[cfg(target_arch = "x86_64")]
-                        Level::Avx512 => strip_v4::<$d>(self, half, cells),
+                        Level::Avx512 if half => strip_v4::<1, $d>(self, cells),
                         #[cfg(target_arch = "x86_64")]
-                        Level::Avx2 => strip_v3::<$d>(self, half, cells),
+                        Level::Avx512 => strip_v4::<2, $d>(self, cells),
+                        #[cfg(target_arch = "x86_64")]
+                        Level::Avx2 if half => strip_v3::<2, $d>(self, cells),
+                        #[cfg(target_arch = "x86_64")]
+                        Level::Avx2 => strip_v3::<4, $d>(self, cells),
                         _ if half => strip_body::<f64, { STRIP / 2 }, $d>(self, cells),
                         _ => strip_body::<f64, STRIP, $d>(self, cells),
                     }
@@ -242,32 +246,24 @@ impl Strip<'_> {
     }
 }
 
-/// [`Strip::run`] with AVX-512 (two vectors of eight rows, one for a `half` strip).
+/// [`Strip::run`] with AVX-512, `V` vectors of eight rows.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
-unsafe fn strip_v4<const D: usize>(strip: &Strip, half: bool, cells: &mut [f64]) -> [usize; STRIP] {
-    use std::arch::x86_64::__m512d;
-    unsafe {
-        if half {
-            strip_body::<__m512d, 1, D>(strip, cells)
-        } else {
-            strip_body::<__m512d, 2, D>(strip, cells)
-        }
-    }
+unsafe fn strip_v4<const V: usize, const D: usize>(
+    strip: &Strip,
+    cells: &mut [f64],
+) -> [usize; STRIP] {
+    unsafe { strip_body::<std::arch::x86_64::__m512d, V, D>(strip, cells) }
 }
 
-/// [`Strip::run`] with AVX2 (four vectors of four rows, two for a `half` strip).
+/// [`Strip::run`] with AVX2, `V` vectors of four rows.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn strip_v3<const D: usize>(strip: &Strip, half: bool, cells: &mut [f64]) -> [usize; STRIP] {
-    use std::arch::x86_64::__m256d;
-    unsafe {
-        if half {
-            strip_body::<__m256d, 2, D>(strip, cells)
-        } else {
-            strip_body::<__m256d, 4, D>(strip, cells)
-        }
-    }
+unsafe fn strip_v3<const V: usize, const D: usize>(
+    strip: &Strip,
+    cells: &mut [f64],
+) -> [usize; STRIP] {
+    unsafe { strip_body::<std::arch::x86_64::__m256d, V, D>(strip, cells) }
 }
 
 /// The body of [`Strip::run`] for `V` vectors `S` of the strip's first rows (`V * S::W`:

@@ -165,7 +165,7 @@ fn kernel_transpose_times(x: &Tensor<2>, d: &Tensor<2>) -> Tensor<2> {
 }
 
 /// A tensor's values, row-major.
-fn values<const D: usize>(t: &Tensor<D>) -> Vec<f32> {
+pub fn values<const D: usize>(t: &Tensor<D>) -> Vec<f32> {
     t.clone()
         .into_data()
         .try_into_vec::<f32>()

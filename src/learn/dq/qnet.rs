@@ -255,7 +255,7 @@ impl QNet {
         let layer = |w: Tensor<3>, b: Tensor<3>| {
             let [_, d_in, d_out] = w.dims();
             let p = padded(d_out);
-            let (w, b) = (to_host(w), to_host(b));
+            let (w, b) = (linalg::values(&w), linalg::values(&b));
             let mut hw = vec![0.0; k * d_in * p];
             let mut hb = vec![0.0; k * p];
             for (row, dst) in w.chunks_exact(d_out).zip(hw.chunks_exact_mut(p)) {
@@ -295,8 +295,8 @@ impl QNet {
         let gb = Tensor::<3>::from_data(TensorData::new(grads.1, [k, 1, cols - 1]), &device);
         let back = combine.transpose();
         (
-            to_host(gw.matmul(back.clone()) * mask),
-            to_host(gb.matmul(back)),
+            linalg::values(&(gw.matmul(back.clone()) * mask)),
+            linalg::values(&gb.matmul(back)),
         )
     }
 
@@ -304,7 +304,12 @@ impl QNet {
     pub fn param_values(&self) -> Vec<Vec<f32>> {
         self.layers()
             .iter()
-            .flat_map(|l| [to_host(l.weight.val()), to_host(l.bias.val())])
+            .flat_map(|l| {
+                [
+                    linalg::values(&l.weight.val()),
+                    linalg::values(&l.bias.val()),
+                ]
+            })
             .collect()
     }
 
@@ -361,11 +366,6 @@ impl QNet {
             .map(|l| (l.weight.val(), l.bias.val()))
             .collect()
     }
-}
-
-/// A tensor's values, row-major.
-fn to_host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-    t.into_data().try_into_vec::<f32>().expect("f32 tensor")
 }
 
 /// One layer of every agent as host matrices: weight `agents x d_in x p` and bias
