@@ -135,20 +135,33 @@ fn sweep(
     let (n, m, d) = (a.len(), b.len(), a.dim());
     assert!(n > 0 && m > 0, "DTW needs two non-empty series");
     let steps = m + STRIP - 1;
+    let lane_len = m + 2 * STRIP;
+    // The buffers of the last call on this thread, taken so that a nested call (none
+    // today) would get fresh ones: every alignment of a training run has the same shapes.
+    let mut scratch = SCRATCH.take();
+    let Scratch {
+        brev,
+        above,
+        cells,
+        strip_a,
+    } = &mut scratch;
     // b reversed and INF-padded per dimension, so the columns q - r of one step are
     // contiguous and columns outside the matrix cost INF.
-    let lane_len = m + 2 * STRIP;
-    let mut brev = vec![INF; d * lane_len];
-    for j in 0..m {
-        for (k, &v) in b.row(j).iter().enumerate() {
-            brev[k * lane_len + STRIP - 1 + (m - 1 - j)] = v;
+    brev.resize(d * lane_len, INF);
+    for (k, lane) in brev.chunks_exact_mut(lane_len).enumerate() {
+        lane[..STRIP - 1].fill(INF);
+        for (j, v) in lane[STRIP - 1..STRIP - 1 + m].iter_mut().rev().enumerate() {
+            *v = b.row(j)[k];
         }
+        lane[STRIP - 1 + m..].fill(INF);
     }
     // above[1 + j] = W[i0 - 1][j]; above[0] = W[i0 - 1][-1].
-    let mut above = vec![INF; m + 1];
+    above.clear();
+    above.resize(m + 1, INF);
     above[0] = 0.0; // W[-1][-1]: the path starts at (0, 0).
-    let mut cells = vec![INF; steps * STRIP];
-    let mut strip_a = vec![0.0; d * STRIP];
+                    // Every step writes the cells the strip's rows read, so old values need no reset.
+    cells.resize(steps * STRIP, INF);
+    strip_a.resize(d * STRIP, 0.0);
     // Per row of a strip the band's columns, as `f64` (`None` for the full matrix):
     // cells outside cost INF and so stay INF. Outside the matrix the INF padding of
     // `brev` does that.
@@ -163,24 +176,42 @@ fn sweep(
             for (k, &v) in a.row(i0 + r).iter().enumerate() {
                 strip_a[k * STRIP + r] = v;
             }
-            let (lo, hi) = window.columns(i0 + r, n, m);
-            bounds[0][r] = lo as f64;
-            bounds[1][r] = hi as f64;
+            if band {
+                let (lo, hi) = window.columns(i0 + r, n, m);
+                bounds[0][r] = lo as f64;
+                bounds[1][r] = hi as f64;
+            }
         }
         let strip = Strip {
-            a: &strip_a,
-            brev: &brev,
+            a: strip_a,
+            brev,
             lane_len,
-            above: &above,
+            above,
             bounds: band.then_some(&bounds),
             rows: s,
         };
-        let argmins = strip.run(level, &mut cells);
-        on_strip(i0, s, &cells, &argmins[..s]);
+        let cells = &mut cells[..steps * STRIP];
+        let argmins = strip.run(level, cells);
+        on_strip(i0, s, cells, &argmins[..s]);
         above[0] = INF;
-        unskew(&cells, s - 1, &mut above[1..]);
+        unskew(cells, s - 1, &mut above[1..]);
     }
-    above[m]
+    let total = above[m];
+    SCRATCH.set(scratch);
+    total
+}
+
+/// [`sweep`]'s buffers, kept per thread between calls.
+#[derive(Default)]
+struct Scratch {
+    brev: Vec<f64>,
+    above: Vec<f64>,
+    cells: Vec<f64>,
+    strip_a: Vec<f64>,
+}
+
+thread_local! {
+    static SCRATCH: std::cell::Cell<Scratch> = std::cell::Cell::new(Scratch::default());
 }
 
 /// What one strip of the recurrence reads (see [`sweep`]).
@@ -391,7 +422,7 @@ unsafe fn argmins<S: Doubles, const V: usize>(cells: &[f64]) -> [usize; STRIP] {
 #[inline(always)]
 unsafe fn track_minimum<S: Doubles>(cell: S, step: S, best: &mut S, at: &mut S) {
     unsafe {
-        *at = S::pick_less(cell, *best, step, *at);
+        *at = S::later_if_less(cell, *best, step, *at);
         *best = cell.min(*best);
     }
 }
@@ -433,6 +464,10 @@ trait Doubles: Copy {
     unsafe fn shift_in(self, prev: Self) -> Self;
     /// `if a < b { then } else { other }` per lane.
     unsafe fn pick_less(a: Self, b: Self, then: Self, other: Self) -> Self;
+    /// `pick_less(a, b, step, at)` for a `step` at least `at`, and `at` at least 0.
+    unsafe fn later_if_less(a: Self, b: Self, step: Self, at: Self) -> Self {
+        unsafe { Self::pick_less(a, b, step, at) }
+    }
 }
 
 impl Doubles for f64 {
@@ -485,7 +520,8 @@ mod x86 {
     macro_rules! doubles {
         ($t:ty, $w:expr, $regs:expr, $track:expr, $set1:ident, $load:ident, $store:ident,
          $add:ident, $sub:ident, $mul:ident, $min:ident, |$s:ident, $p:ident| $shift:expr,
-         |$a:ident, $b:ident, $then:ident, $other:ident| $pick:expr) => {
+         |$a:ident, $b:ident, $then:ident, $other:ident| $pick:expr,
+         |$la:ident, $lb:ident, $step:ident, $at:ident| $later:expr) => {
             impl Doubles for $t {
                 const W: usize = $w;
                 const REGS: usize = $regs;
@@ -534,6 +570,11 @@ mod x86 {
                     let ($a, $b, $then, $other) = (a, b, then, other);
                     unsafe { $pick }
                 }
+                #[inline(always)]
+                unsafe fn later_if_less(a: Self, b: Self, step: Self, at: Self) -> Self {
+                    let ($la, $lb, $step, $at) = (a, b, step, at);
+                    unsafe { $later }
+                }
             }
         };
     }
@@ -560,7 +601,8 @@ mod x86 {
             _mm512_cmp_pd_mask::<_CMP_LT_OQ>(a, b),
             other,
             then
-        )
+        ),
+        |a, b, step, at| Doubles::pick_less(a, b, step, at)
     );
     // Four vectors of four rows: sixteen registers hold the recurrence, not the strip's
     // values nor the minima. The shift: [prev2, prev3, s0, s1], then every other lane
@@ -578,7 +620,8 @@ mod x86 {
         _mm256_mul_pd,
         _mm256_min_pd,
         |s, p| _mm256_shuffle_pd::<0b0101>(_mm256_permute2f128_pd::<0x03>(s, p), s),
-        |a, b, then, other| _mm256_blendv_pd(other, then, _mm256_cmp_pd::<_CMP_LT_OQ>(a, b))
+        |a, b, then, other| _mm256_blendv_pd(other, then, _mm256_cmp_pd::<_CMP_LT_OQ>(a, b)),
+        |a, b, step, at| _mm256_max_pd(at, _mm256_and_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(a, b), step))
     );
 }
 

@@ -377,7 +377,7 @@ fn has_fma() -> bool {
 
 /// Rows of a weight gradient's block are summed this many at a time: a chunk's rows of
 /// `a` and `d` stay in the L1 cache while every tile of the output runs over them.
-const GRAM_CHUNK: usize = 128;
+const GRAM_CHUNK: usize = 64;
 
 /// One chunk of a block's rows in [`gram_tile`]: where each output element's chain of
 /// fused multiply-adds starts and where its value goes.
@@ -621,15 +621,52 @@ target_entry!(gram_fma, "fma", gram_body::<f32, 1, 16, 1, 16>,
 /// `out[c] = sum_r d[r][c]` over `rows` in order from zero (burn-flex's `sum_dim` over
 /// rows: a bias gradient), for `d` with row stride `p`.
 pub fn column_sums(d: &[f32], p: usize, rows: usize, out: &mut [f32]) {
-    let out = &mut out[..p];
-    out.fill(0.0);
-    // Element-wise adds in row order: every level gives these bits, and the compiler
-    // vectorises the inner loop on its own.
-    for row in d[..rows * p].chunks_exact(p) {
-        for (o, v) in out.iter_mut().zip(row) {
-            *o += v;
+    let (d, out) = (&d[..rows * p], &mut out[..p]);
+    // Element-wise adds in row order: every vector width gives these bits.
+    #[cfg(target_arch = "x86_64")]
+    if level() >= Level::Avx2 {
+        // SAFETY: the level runs on this CPU.
+        return unsafe { column_sums_v3(d, p, out) };
+    }
+    column_sums_body(d, p, out);
+}
+
+/// [`column_sums`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn column_sums_v3(d: &[f32], p: usize, out: &mut [f32]) {
+    column_sums_body(d, p, out);
+}
+
+/// The body of [`column_sums`]: 64 columns at a time where there are, so that eight
+/// vectors of sums are in flight rather than one waiting on its last add.
+#[inline(always)]
+fn column_sums_body(d: &[f32], p: usize, out: &mut [f32]) {
+    let mut c0 = 0;
+    while c0 + 64 <= p {
+        column_sums_of::<64>(d, p, c0, out);
+        c0 += 64;
+    }
+    while c0 + LANES <= p {
+        column_sums_of::<LANES>(d, p, c0, out);
+        c0 += LANES;
+    }
+    while c0 < p {
+        column_sums_of::<1>(d, p, c0, out);
+        c0 += 1;
+    }
+}
+
+/// [`column_sums`] of the `W` columns from `c0`.
+#[inline(always)]
+fn column_sums_of<const W: usize>(d: &[f32], p: usize, c0: usize, out: &mut [f32]) {
+    let mut acc = [0.0f32; W];
+    for row in d.chunks_exact(p) {
+        for (a, v) in acc.iter_mut().zip(&row[c0..c0 + W]) {
+            *a += v;
         }
     }
+    out[c0..c0 + W].copy_from_slice(&acc);
 }
 
 /// The blocks [`transpose_times`] sums for `active`, the sorted original indices of the
@@ -706,6 +743,26 @@ mod tests {
                 &mut out,
             );
             assert_eq!(unpad(&out, rows, n), want, "{rows}x{k}x{n}");
+        }
+    }
+
+    #[test]
+    fn column_sums_give_burns_bits_at_every_width() {
+        // 64-column groups, 16-column ones after them, and both kinds of build.
+        for (rows, p) in [(1, 16), (37, 64), (600, 80), (129, 144), (4832, 64)] {
+            let d = values(rows * p, 6);
+            let want = host(burn2(&d, rows, p).sum_dim(0));
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            let mut out = vec![f32::NAN; p];
+            column_sums_body(&d, p, &mut out);
+            assert_eq!(bits(&out), bits(&want), "{rows}x{p}");
+            #[cfg(target_arch = "x86_64")]
+            if Level::Avx2.available() {
+                let mut out = vec![f32::NAN; p];
+                // SAFETY: the CPU runs AVX2.
+                unsafe { column_sums_v3(&d, p, &mut out) };
+                assert_eq!(bits(&out), bits(&want), "{rows}x{p} at AVX2");
+            }
         }
     }
 

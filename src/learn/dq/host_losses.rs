@@ -17,7 +17,9 @@
 use super::method::{LossWeights, Method, Supervision};
 use crate::learn::replay::{Batch, NO_TARGET};
 
-/// What [`losses`] computes for one update of `K` agents on `m` rows of `A` actions.
+/// What [`losses`] computes for one update of `K` agents on `m` rows of `A` actions (its
+/// buffers reused by the next update).
+#[derive(Default)]
 pub struct HostLosses {
     /// The Double-DQN target `y` of every agent's row (`[K, m]`, Eq. 2).
     pub y: Vec<f32>,
@@ -31,11 +33,13 @@ pub struct HostLosses {
     /// The gradient of `sum_k (w_td J_DQ,k + w_sup J_sup,k)` (Eq. 7 without the L2 term)
     /// with respect to the online Q-values (`[K, m, A]`).
     pub dq: Vec<f32>,
+    /// Per agent and row the TD error where the row has a transition, else 0.
+    td_err: Vec<f32>,
 }
 
 /// The method's losses on `q` and `target`, the online and the target networks' Q-values
 /// of every row of `batch` (`[K, m, A]` row-major; `target` is read on the rows that are
-/// some transition's next state), and their gradient with respect to `q`.
+/// some transition's next state), and their gradient with respect to `q`, into `out`.
 pub fn losses(
     q: &[f32],
     target: &[f32],
@@ -43,7 +47,8 @@ pub fn losses(
     a: usize,
     method: &Method,
     gamma: f32,
-) -> HostLosses {
+    out: &mut HostLosses,
+) {
     let (k, m) = (batch.actions.len(), batch.rows());
     assert!(
         q.len() == k * m * a && target.len() == k * m * a,
@@ -55,14 +60,17 @@ pub fn losses(
     // `* w_td` and `/ n`, a multiplication by the reciprocal backwards, scale it); the
     // supervised loss's per row, `w_sup` times the row's weight in the masked mean.
     let g_td = (1.0 * w.td) * (1.0 / n);
-    let mut out = HostLosses {
-        y: vec![0.0; k * m],
-        td: vec![0.0; k],
-        sup: (method.supervision != Supervision::None).then(|| vec![0.0; k]),
-        abs_td: Vec::new(),
-        dq: vec![0.0; k * m * a],
+    // Every element of `y` and `td_err` is written below; `dq` is summed into.
+    let refill = |v: &mut Vec<f32>, n: usize| {
+        v.clear();
+        v.resize(n, 0.0);
     };
-    let mut td_err = vec![0.0f32; k * m];
+    refill(&mut out.y, k * m);
+    refill(&mut out.td, k);
+    refill(&mut out.dq, k * m * a);
+    refill(&mut out.td_err, k * m);
+    out.sup = (method.supervision != Supervision::None).then(|| vec![0.0; k]);
+    let td_err = &mut out.td_err;
     let mut exps = vec![0.0f32; a];
     for agent in 0..k {
         let rows = |r: usize| (agent * m + r) * a..(agent * m + r + 1) * a;
@@ -139,7 +147,6 @@ pub fn losses(
     out.abs_td = (0..m)
         .map(|r| (0..k).fold(0.0f32, |s, agent| s + td_err[agent * m + r].abs()) / k as f32)
         .collect();
-    out
 }
 
 /// The online network's greedy action in a next state (Eq. 2's inner argmax) among the

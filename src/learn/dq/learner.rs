@@ -161,14 +161,17 @@ fn count_diagnostics(q: &[f32], y: &[f32], batch: &Batch, a: usize) -> Diagnosti
     for (agent, targets) in batch.targets.iter().enumerate() {
         for row in (0..m).filter(|&r| batch.weights[r] > 0.0) {
             let qs = &q[(agent * m + row) * a..(agent * m + row + 1) * a];
-            let (mut best, mut second, mut greedy) = (f32::NEG_INFINITY, f32::NEG_INFINITY, 0);
-            for (i, &v) in qs.iter().enumerate() {
-                if v > best {
-                    (second, best, greedy) = (best, v, i);
-                } else if v > second {
-                    second = v;
+            // The largest value and the first action with it, and the largest of the
+            // others (NaNs skipped), without a branch per value.
+            let best = qs.iter().fold(f32::NEG_INFINITY, |b, &v| b.max(v));
+            let greedy = qs.iter().position(|&v| v == best).unwrap_or(0);
+            let second = qs.iter().enumerate().fold(f32::NEG_INFINITY, |s, (i, &v)| {
+                if i == greedy {
+                    s
+                } else {
+                    s.max(v)
                 }
-            }
+            });
             c.transitions += 1;
             c.td_outside += u64::from(y[agent * m + row].abs() > 1.0);
             c.gap_sum += f64::from(best - second);
@@ -192,6 +195,16 @@ pub struct UpdateOutcome {
     pub diagnostics: DiagnosticCounts,
 }
 
+/// Buffers of an update's passes, kept between updates: the online and target networks'
+/// activations, the losses' values and gradient, and the backward pass's gradients.
+#[derive(Default)]
+struct Scratch {
+    passes: Passes,
+    target_passes: Passes,
+    losses: host_losses::HostLosses,
+    grads: [Vec<f32>; 2],
+}
+
 /// The learning agents of one job, updated together.
 pub struct Learner {
     /// The online networks as of the last update (acting, saving); their parameters are
@@ -202,9 +215,8 @@ pub struct Learner {
     target_host: HostNet,
     /// The online networks' parameters as host vectors ([`QNet::param_ids`]' order).
     params: Vec<Vec<f32>>,
-    /// Buffers of the passes, kept between updates: the online and target networks'
-    /// activations and the backward pass's gradients.
-    scratch: (Passes, Passes, [Vec<f32>; 2]),
+    /// Buffers of the passes, kept between updates.
+    scratch: Scratch,
     optim: Adam,
     lr: f64,
     agents: usize,
@@ -352,9 +364,14 @@ impl Learner {
         // ([`host_losses`]), and that gradient goes back through the networks by hand:
         // burn's numbers, faster.
         let online_host = self.acting.host_net();
-        let (mut passes, mut target_passes, mut grad_scratch) = std::mem::take(&mut self.scratch);
+        let Scratch {
+            mut passes,
+            mut target_passes,
+            mut losses,
+            grads: mut grad_scratch,
+        } = std::mem::take(&mut self.scratch);
         online_host.forward_into(&batch.inputs, m, &mut passes);
-        let q = passes.q_values(a);
+        let q = passes.q_values();
         mark(UpdatePass::OnlineForward);
         // The target network's values enter only as next states of transitions.
         let next: Vec<usize> = (1..m).filter(|&r| batch.weights[r - 1] > 0.0).collect();
@@ -362,8 +379,8 @@ impl Learner {
             .target_host
             .q_values_of(&batch.inputs, m, &next, &mut target_passes);
         mark(UpdatePass::TargetForward);
-        let losses = host_losses::losses(&q, &target, batch, a, method, gamma);
-        let diagnostics = count_diagnostics(&q, &losses.y, batch, a);
+        host_losses::losses(q, target, batch, a, method, gamma, &mut losses);
+        let diagnostics = count_diagnostics(q, &losses.y, batch, a);
         let rows: Vec<usize> = self.acting.param_dims().iter().map(|d| d[1]).collect();
         let l2 = method.l2.then(|| {
             let w = &method.weights;
@@ -374,7 +391,12 @@ impl Learner {
         let stats = match self.check_finite(&losses.td, losses.sup.as_deref(), l2_values) {
             Ok(stats) => stats,
             Err(e) => {
-                self.scratch = (passes, target_passes, grad_scratch);
+                self.scratch = Scratch {
+                    passes,
+                    target_passes,
+                    losses,
+                    grads: grad_scratch,
+                };
                 return Err(e);
             }
         };
@@ -383,7 +405,13 @@ impl Learner {
         // by hand (the folded output layer's through the fold), plus the L2 term's.
         let mut net_grads =
             online_host.backward(&batch.inputs, &passes, &losses.dq, &mut grad_scratch);
-        self.scratch = (passes, target_passes, grad_scratch);
+        let abs_td = std::mem::take(&mut losses.abs_td);
+        self.scratch = Scratch {
+            passes,
+            target_passes,
+            losses,
+            grads: grad_scratch,
+        };
         let out = std::mem::take(&mut net_grads[3]);
         net_grads[3] = self.acting.unfold_gradient(out);
         let mut grads: Vec<Vec<f32>> = net_grads.into_iter().flat_map(|(w, b)| [w, b]).collect();
@@ -401,7 +429,6 @@ impl Learner {
         self.optim.step(self.lr, &mut self.params, &grads);
         self.acting = self.acting.with_values(&self.params);
         mark(UpdatePass::Optimizer);
-        let abs_td = losses.abs_td;
         mark(UpdatePass::Priorities);
         Ok(UpdateOutcome {
             stats,

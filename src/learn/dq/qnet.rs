@@ -417,23 +417,24 @@ pub struct HostNet {
 
 /// What [`HostNet::forward_into`] keeps for the backward pass: per agent, the outputs of the
 /// three hidden layers (row stride their padded width) and the Q-values (row stride
-/// `padded(actions)`).
+/// `padded(actions)`), and the Q-values compacted, agent-major `agents x rows x actions`.
+/// Every buffer is reused by the next pass.
 #[derive(Default)]
 pub struct Passes {
     rows: usize,
     hidden: [Vec<Vec<f32>>; 3],
     q: Vec<Vec<f32>>,
+    values: Vec<f32>,
+    /// [`HostNet::q_values_of`]'s picked input rows per agent.
+    picked: Vec<Vec<f32>>,
+    /// [`HostNet::q_values_of`]'s values spread back to every row.
+    spread: Vec<f32>,
 }
 
 impl Passes {
-    /// The Q-values, agent-major `agents x rows x actions`.
-    pub fn q_values(&self, actions: usize) -> Vec<f32> {
-        let p = padded(actions);
-        let mut out = Vec::with_capacity(self.q.len() * self.rows * actions);
-        for row in self.q.iter().flat_map(|q| q.chunks_exact(p)) {
-            out.extend_from_slice(&row[..actions]);
-        }
-        out
+    /// The Q-values of the last pass, agent-major `agents x rows x actions`.
+    pub fn q_values(&self) -> &[f32] {
+        &self.values
     }
 }
 
@@ -473,31 +474,56 @@ impl HostNet {
                 kernels::linear(input, stride, rows, layer.d_in, w, p, epi, out);
             }
         }
+        let a = self.layers[3].d_out;
+        let pa = padded(a);
+        passes.values.clear();
+        for row in passes
+            .q
+            .iter()
+            .take(k)
+            .flat_map(|q| q[..rows * pa].chunks_exact(pa))
+        {
+            passes.values.extend_from_slice(&row[..a]);
+        }
     }
 
     /// The Q-values (agent-major `agents x rows x actions`) of the rows in `keep` (sorted)
     /// only, zero on the others: each row's values are those of [`HostNet::forward_into`].
-    pub fn q_values_of(
+    pub fn q_values_of<'p>(
         &self,
         inputs: &[Vec<f32>],
         rows: usize,
         keep: &[usize],
-        passes: &mut Passes,
-    ) -> Vec<f32> {
+        passes: &'p mut Passes,
+    ) -> &'p [f32] {
         let (d, a) = (self.layers[0].d_in, self.layers[3].d_out);
-        let picked: Vec<Vec<f32>> = inputs
-            .iter()
-            .map(|x| {
-                let mut rows = Vec::with_capacity(keep.len() * d);
-                for &r in keep {
-                    rows.extend_from_slice(&x[r * d..(r + 1) * d]);
+        // Rows are independent in every layer: with most rows kept, all of them run and
+        // the others are zeroed, which spares copying the inputs twice.
+        if keep.len() * 4 >= rows * 3 {
+            self.forward_into(inputs, rows, passes);
+            let mut kept = keep.iter().peekable();
+            for r in 0..rows {
+                if kept.next_if_eq(&&r).is_none() {
+                    for k in 0..self.agents {
+                        passes.values[(k * rows + r) * a..(k * rows + r + 1) * a].fill(0.0);
+                    }
                 }
-                rows
-            })
-            .collect();
+            }
+            return &passes.values;
+        }
+        let mut picked = std::mem::take(&mut passes.picked);
+        picked.resize_with(self.agents, Vec::new);
+        for (x, rows) in inputs.iter().zip(picked.iter_mut()) {
+            rows.clear();
+            for &r in keep {
+                rows.extend_from_slice(&x[r * d..(r + 1) * d]);
+            }
+        }
         self.forward_into(&picked, keep.len(), passes);
-        let q = passes.q_values(a);
-        let mut out = vec![0.0; self.agents * rows * a];
+        passes.picked = picked;
+        let (q, out) = (&passes.values, &mut passes.spread);
+        out.clear();
+        out.resize(self.agents * rows * a, 0.0);
         for k in 0..self.agents {
             for (i, &r) in keep.iter().enumerate() {
                 let src = (k * keep.len() + i) * a;
