@@ -161,17 +161,14 @@ fn count_diagnostics(q: &[f32], y: &[f32], batch: &Batch, a: usize) -> Diagnosti
     for (agent, targets) in batch.targets.iter().enumerate() {
         for row in (0..m).filter(|&r| batch.weights[r] > 0.0) {
             let qs = &q[(agent * m + row) * a..(agent * m + row + 1) * a];
-            // The largest value and the first action with it, and the largest of the
-            // others (NaNs skipped), without a branch per value.
-            let best = qs.iter().fold(f32::NEG_INFINITY, |b, &v| b.max(v));
-            let greedy = qs.iter().position(|&v| v == best).unwrap_or(0);
-            let second = qs.iter().enumerate().fold(f32::NEG_INFINITY, |s, (i, &v)| {
-                if i == greedy {
-                    s
-                } else {
-                    s.max(v)
+            let (mut best, mut second, mut greedy) = (f32::NEG_INFINITY, f32::NEG_INFINITY, 0);
+            for (i, &v) in qs.iter().enumerate() {
+                if v > best {
+                    (second, best, greedy) = (best, v, i);
+                } else if v > second {
+                    second = v;
                 }
-            });
+            }
             c.transitions += 1;
             c.td_outside += u64::from(y[agent * m + row].abs() > 1.0);
             c.gap_sum += f64::from(best - second);
