@@ -376,7 +376,8 @@ fn has_fma() -> bool {
 }
 
 /// Rows of a weight gradient's block are summed this many at a time: a chunk's rows of
-/// `a` and `d` stay in the L1 cache while every tile of the output runs over them.
+/// `a` and `d` (64-wide: 16 KB each) stay in the L1 cache together while every tile of
+/// the output runs over them (128 rows measured slower at AVX2).
 const GRAM_CHUNK: usize = 64;
 
 /// One chunk of a block's rows in [`gram_tile`]: where each output element's chain of
