@@ -136,8 +136,9 @@ fn sweep(
     assert!(n > 0 && m > 0, "DTW needs two non-empty series");
     let steps = m + STRIP - 1;
     let lane_len = m + 2 * STRIP;
-    // The buffers of the last call on this thread, taken so that a nested call (none
-    // today) would get fresh ones: every alignment of a training run has the same shapes.
+    // The buffers of the last call on this thread (their sizes depend on `m` and `d`
+    // only, the same for every alignment of a training run), taken so that a nested
+    // call (none today) would get fresh ones.
     let mut scratch = SCRATCH.take();
     let Scratch {
         brev,
@@ -158,8 +159,9 @@ fn sweep(
     // above[1 + j] = W[i0 - 1][j]; above[0] = W[i0 - 1][-1].
     above.clear();
     above.resize(m + 1, INF);
-    above[0] = 0.0; // W[-1][-1]: the path starts at (0, 0).
-                    // Every step writes the cells the strip's rows read, so old values need no reset.
+    // W[-1][-1]: the path starts at (0, 0).
+    above[0] = 0.0;
+    // Every step writes the cells the strip's rows read, so old values need no reset.
     cells.resize(steps * STRIP, INF);
     strip_a.resize(d * STRIP, 0.0);
     // Per row of a strip the band's columns, as `f64` (`None` for the full matrix):
@@ -168,9 +170,9 @@ fn sweep(
     let mut bounds = [[0.0; STRIP]; 2];
     let band = matches!(window, Window::Band(_));
     for i0 in (0..n).step_by(STRIP) {
-        // Rows past `s` of the last strip hold finite garbage, or, in a half strip (see
-        // `strip_body`), the last strip's values: `on_strip` reads only rows below `s`,
-        // and the recurrence only flows downwards.
+        // Rows past `s` of the last strip hold the values of an earlier strip or call
+        // (whatever they are: `on_strip` reads only rows below `s`, and the recurrence
+        // only flows downwards, lane by lane).
         let s = STRIP.min(n - i0);
         for r in 0..s {
             for (k, &v) in a.row(i0 + r).iter().enumerate() {
@@ -190,7 +192,6 @@ fn sweep(
             bounds: band.then_some(&bounds),
             rows: s,
         };
-        let cells = &mut cells[..steps * STRIP];
         let argmins = strip.run(level, cells);
         on_strip(i0, s, cells, &argmins[..s]);
         above[0] = INF;
@@ -464,7 +465,7 @@ trait Doubles: Copy {
     unsafe fn shift_in(self, prev: Self) -> Self;
     /// `if a < b { then } else { other }` per lane.
     unsafe fn pick_less(a: Self, b: Self, then: Self, other: Self) -> Self;
-    /// `pick_less(a, b, step, at)` for a `step` at least `at`, and `at` at least 0.
+    /// `pick_less(a, b, step, at)` for a `step` at least `at`, and `at` `+0.0` or more.
     unsafe fn later_if_less(a: Self, b: Self, step: Self, at: Self) -> Self {
         unsafe { Self::pick_less(a, b, step, at) }
     }
@@ -602,6 +603,7 @@ mod x86 {
             other,
             then
         ),
+        // A masked blend is one instruction already.
         |a, b, step, at| Doubles::pick_less(a, b, step, at)
     );
     // Four vectors of four rows: sixteen registers hold the recurrence, not the strip's

@@ -620,27 +620,20 @@ target_entry!(gram_fma, "fma", gram_body::<f32, 1, 16, 1, 16>,
      out: &mut [f32]));
 
 /// `out[c] = sum_r d[r][c]` over `rows` in order from zero (burn-flex's `sum_dim` over
-/// rows: a bias gradient), for `d` with row stride `p`.
+/// rows: a bias gradient), for `d` with row stride `p`, a multiple of [`LANES`].
 pub fn column_sums(d: &[f32], p: usize, rows: usize, out: &mut [f32]) {
-    let (d, out) = (&d[..rows * p], &mut out[..p]);
-    // Element-wise adds in row order: every vector width gives these bits.
-    #[cfg(target_arch = "x86_64")]
-    if level() >= Level::Avx2 {
-        // SAFETY: the level runs on this CPU.
-        return unsafe { column_sums_v3(d, p, out) };
-    }
-    column_sums_body(d, p, out);
+    assert!(p.is_multiple_of(LANES), "column_sums: bad shape");
+    column_sums_at(&d[..rows * p], p, &mut out[..p]);
 }
 
-/// [`column_sums`] compiled for AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn column_sums_v3(d: &[f32], p: usize, out: &mut [f32]) {
-    column_sums_body(d, p, out);
+crate::simd::leveled! {
+    /// [`column_sums_body`] at the [`crate::simd::level`] (element-wise adds in row order:
+    /// the same bits at every level).
+    fn column_sums_at<>(d: &[f32], p: usize, out: &mut [f32]) = column_sums_body;
 }
 
-/// The body of [`column_sums`]: 64 columns at a time where there are, so that eight
-/// vectors of sums are in flight rather than one waiting on its last add.
+/// The body of [`column_sums`]: 64 columns at a time where there are (at AVX2 eight
+/// vectors of sums in flight rather than one waiting on its last add), then 16.
 #[inline(always)]
 fn column_sums_body(d: &[f32], p: usize, out: &mut [f32]) {
     let mut c0 = 0;
@@ -648,13 +641,9 @@ fn column_sums_body(d: &[f32], p: usize, out: &mut [f32]) {
         column_sums_of::<64>(d, p, c0, out);
         c0 += 64;
     }
-    while c0 + LANES <= p {
+    while c0 < p {
         column_sums_of::<LANES>(d, p, c0, out);
         c0 += LANES;
-    }
-    while c0 < p {
-        column_sums_of::<1>(d, p, c0, out);
-        c0 += 1;
     }
 }
 
@@ -744,26 +733,6 @@ mod tests {
                 &mut out,
             );
             assert_eq!(unpad(&out, rows, n), want, "{rows}x{k}x{n}");
-        }
-    }
-
-    #[test]
-    fn column_sums_give_burns_bits_at_every_width() {
-        // 64-column groups, 16-column ones after them, and both kinds of build.
-        for (rows, p) in [(1, 16), (37, 64), (600, 80), (129, 144), (4832, 64)] {
-            let d = values(rows * p, 6);
-            let want = host(burn2(&d, rows, p).sum_dim(0));
-            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-            let mut out = vec![f32::NAN; p];
-            column_sums_body(&d, p, &mut out);
-            assert_eq!(bits(&out), bits(&want), "{rows}x{p}");
-            #[cfg(target_arch = "x86_64")]
-            if Level::Avx2.available() {
-                let mut out = vec![f32::NAN; p];
-                // SAFETY: the CPU runs AVX2.
-                unsafe { column_sums_v3(&d, p, &mut out) };
-                assert_eq!(bits(&out), bits(&want), "{rows}x{p} at AVX2");
-            }
         }
     }
 
@@ -877,12 +846,18 @@ mod tests {
 
     #[test]
     fn column_sums_are_burns_sum_over_rows() {
-        let (rows, n) = (900, 16);
-        let d = values(rows * n, 11);
-        let want = host(burn2(&d, rows, n).sum_dim(0));
-        let mut out = vec![0.0; n];
-        column_sums(&d, n, rows, &mut out);
-        assert_eq!(out, want);
+        // 64-column groups, 16-column ones after them; the baseline build and the level's.
+        for (rows, n) in [(900, 16), (37, 64), (600, 80), (4832, 144)] {
+            let d = values(rows * n, 11);
+            let want = host(burn2(&d, rows, n).sum_dim(0));
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            let mut out = vec![f32::NAN; n];
+            column_sums(&d, n, rows, &mut out);
+            assert_eq!(bits(&out), bits(&want), "{rows}x{n}");
+            let mut out = vec![f32::NAN; n];
+            column_sums_body(&d, n, &mut out);
+            assert_eq!(bits(&out), bits(&want), "{rows}x{n}, baseline");
+        }
     }
 
     #[test]

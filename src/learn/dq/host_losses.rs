@@ -17,8 +17,8 @@
 use super::method::{LossWeights, Method, Supervision};
 use crate::learn::replay::{Batch, NO_TARGET};
 
-/// What [`losses`] computes for one update of `K` agents on `m` rows of `A` actions (its
-/// buffers reused by the next update).
+/// What [`losses`] computes for one update of `K` agents on `m` rows of `A` actions (the
+/// row-sized buffers `y`, `dq` and the TD errors are reused by the next update).
 #[derive(Default)]
 pub struct HostLosses {
     /// The Double-DQN target `y` of every agent's row (`[K, m]`, Eq. 2).
@@ -38,8 +38,10 @@ pub struct HostLosses {
 }
 
 /// The method's losses on `q` and `target`, the online and the target networks' Q-values
-/// of every row of `batch` (`[K, m, A]` row-major; `target` is read on the rows that are
-/// some transition's next state), and their gradient with respect to `q`, into `out`.
+/// of every row of `batch` (`[K, m, A]` row-major; `target` matters on the rows that are
+/// some transition's next state, but is read on every row after the first: the others
+/// must be finite, e.g. zero, since their weight 0 multiplies them), and their gradient
+/// with respect to `q`, into `out`.
 pub fn losses(
     q: &[f32],
     target: &[f32],

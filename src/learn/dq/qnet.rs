@@ -500,6 +500,10 @@ impl HostNet {
         // Rows are independent in every layer: with most rows kept, all of them run and
         // the others are zeroed, which spares copying the inputs twice.
         if keep.len() * 4 >= rows * 3 {
+            debug_assert!(
+                keep.windows(2).all(|w| w[0] < w[1]) && keep.last().is_none_or(|&r| r < rows),
+                "q_values_of: keep must be increasing rows"
+            );
             self.forward_into(inputs, rows, passes);
             let mut kept = keep.iter().peekable();
             for r in 0..rows {
