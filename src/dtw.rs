@@ -142,7 +142,6 @@ fn sweep(
     let mut scratch = SCRATCH.take();
     let Scratch {
         brev,
-        above,
         cells,
         strip_a,
     } = &mut scratch;
@@ -151,18 +150,21 @@ fn sweep(
     brev.resize(d * lane_len, INF);
     for (k, lane) in brev.chunks_exact_mut(lane_len).enumerate() {
         lane[..STRIP - 1].fill(INF);
-        for (j, v) in lane[STRIP - 1..STRIP - 1 + m].iter_mut().rev().enumerate() {
-            *v = b.row(j)[k];
+        let column = b.values[k..].iter().step_by(d);
+        for (v, &x) in lane[STRIP - 1..STRIP - 1 + m].iter_mut().rev().zip(column) {
+            *v = x;
         }
         lane[STRIP - 1 + m..].fill(INF);
     }
-    // above[1 + j] = W[i0 - 1][j]; above[0] = W[i0 - 1][-1].
-    above.clear();
-    above.resize(m + 1, INF);
-    // W[-1][-1]: the path starts at (0, 0).
-    above[0] = 0.0;
     // Every step writes the cells the strip's rows read, so old values need no reset.
     cells.resize(steps * STRIP, INF);
+    // A strip reads the row above it where the last strip left it (its last row, see
+    // `Strip::run`); above the first strip that row is W[-1][..] = INF.
+    for q in 0..m {
+        cells[(q + STRIP - 1) * STRIP + STRIP - 1] = INF;
+    }
+    // W[-1][-1]: the path starts at (0, 0).
+    let mut corner = 0.0;
     strip_a.resize(d * STRIP, 0.0);
     // Per row of a strip the band's columns, as `f64` (`None` for the full matrix):
     // cells outside cost INF and so stay INF. Outside the matrix the INF padding of
@@ -188,16 +190,17 @@ fn sweep(
             a: strip_a,
             brev,
             lane_len,
-            above,
+            columns: m,
+            corner,
             bounds: band.then_some(&bounds),
             rows: s,
         };
         let argmins = strip.run(level, cells);
         on_strip(i0, s, cells, &argmins[..s]);
-        above[0] = INF;
-        unskew(cells, s - 1, &mut above[1..]);
+        corner = INF;
     }
-    let total = above[m];
+    let last = (n - 1) % STRIP;
+    let total = cells[(m - 1 + last) * STRIP + last];
     SCRATCH.set(scratch);
     total
 }
@@ -206,7 +209,6 @@ fn sweep(
 #[derive(Default)]
 struct Scratch {
     brev: Vec<f64>,
-    above: Vec<f64>,
     cells: Vec<f64>,
     strip_a: Vec<f64>,
 }
@@ -222,8 +224,10 @@ struct Strip<'a> {
     /// `b` reversed and INF-padded per dimension (lanes of `lane_len`).
     brev: &'a [f64],
     lane_len: usize,
-    /// `above[1 + j] = W[i0 - 1][j]`, `above[0] = W[i0 - 1][-1]`.
-    above: &'a [f64],
+    /// Columns of the matrix (`b`'s length).
+    columns: usize,
+    /// `W[i0 - 1][-1]`: 0 for the first strip, where the path starts, INF after.
+    corner: f64,
     /// Per row the band's first and end column, or `None` for the full matrix.
     bounds: Option<&'a [[f64; STRIP]; 2]>,
     /// The strip's rows of the matrix (the last strip's may be fewer than [`STRIP`]).
@@ -231,13 +235,14 @@ struct Strip<'a> {
 }
 
 impl Strip<'_> {
-    /// The strip's cells in skewed layout, `cells[q][r] = W[i0 + r][q - r]`, and the
-    /// first column of minimal cost per row, with explicit vectors at the
+    /// The strip's cells in skewed layout, `cells[q][r] = W[i0 + r][q - r]`, written over
+    /// the last strip's (whose last row, [`STRIP`] - 1, is the row above this one; INF
+    /// above the first strip), and the first column of minimal cost per row, with explicit vectors at the
     /// given level and a specialised loop for common dimension counts (the strip's
     /// values stay in registers where there are enough).
     fn run(&self, level: crate::simd::Level, cells: &mut [f64]) -> [usize; STRIP] {
-        assert!(cells.len() == (self.above.len() - 1 + STRIP - 1) * STRIP);
-        let m = self.above.len() - 1;
+        let m = self.columns;
+        assert!(cells.len() == (m + STRIP - 1) * STRIP);
         assert!(
             self.lane_len >= m + 2 * STRIP - 2,
             "b's padded lanes are too short"
@@ -321,7 +326,8 @@ unsafe fn strip_body<S: Doubles, const V: usize, const D: usize>(
 ) -> [usize; STRIP] {
     let height = V * S::W;
     debug_assert!(height <= STRIP && strip.rows <= height);
-    let steps = strip.above.len() - 1 + height - 1;
+    let m = strip.columns;
+    let steps = m + height - 1;
     unsafe {
         let inf = S::splat(INF);
         let dims = if D > 0 { D } else { strip.a.len() / STRIP };
@@ -338,25 +344,28 @@ unsafe fn strip_body<S: Doubles, const V: usize, const D: usize>(
         let lane = |k: usize| strip.brev.as_ptr().add(k * strip.lane_len);
         // `cur`: the cells of the last step (each row's left neighbour now); `diag`: the
         // last step's upper neighbours, which are this step's diagonal ones (row 0's is
-        // `above[q]` either way).
+        // `W[i0 - 1][q - 1]` either way).
         let mut cur = [inf; V];
         let mut diag = [inf; V];
-        diag[0] = inf.shift_in(S::splat(strip.above[0]));
+        diag[0] = inf.shift_in(S::splat(strip.corner));
         // With registers to spare, per row the smallest cell so far and the step it was
         // met at, as in `argmins`; else `argmins` after the strip.
         let (mut best, mut at) = ([inf; V], [S::splat(0.0); V]);
-        let above = strip.above;
-        let m = above.len() - 1;
         let offsets: [S; V] = std::array::from_fn(|v| S::iota(v * S::W));
         let w = cells.as_mut_ptr();
         for q in 0..steps {
             let base = m + STRIP - 2 - q;
             let step = S::splat(q as f64);
-            let mut c = [S::splat(0.0); V];
-            for k in 0..dims {
+            let diff = |k: usize, v: usize| {
+                let t = row(k, v).sub(S::load(lane(k).add(base + v * S::W)));
+                t.mul(t)
+            };
+            // dtaidistance starts its sum at 0.0; `0.0 + t * t` is `t * t` exactly (a
+            // square is never -0.0), so the first add is left out.
+            let mut c: [S; V] = std::array::from_fn(|v| diff(0, v));
+            for k in 1..dims {
                 for (v, c) in c.iter_mut().enumerate() {
-                    let t = row(k, v).sub(S::load(lane(k).add(base + v * S::W)));
-                    *c = c.add(t.mul(t));
+                    *c = c.add(diff(k, v));
                 }
             }
             if let Some([lo, hi]) = strip.bounds {
@@ -370,9 +379,12 @@ unsafe fn strip_body<S: Doubles, const V: usize, const D: usize>(
                     *c = S::pick_less(j, hi, *c, inf);
                 }
             }
-            // Row 0 is at column q; its upper neighbour is in the row above. (Past the
-            // matrix, q >= m, row 0's cells cost INF whatever their neighbours.)
-            let mut up_in = S::splat(if q < m { above[q + 1] } else { INF });
+            // Row 0 is at column q; its upper neighbour is the last strip's last row,
+            // still in `cells` at step q + STRIP - 1, which this strip writes only
+            // later. (Past the matrix, q >= m, row 0's cells cost INF whatever their
+            // neighbours.)
+            let above = (q + STRIP - 1) * STRIP + STRIP - 1;
+            let mut up_in = S::splat(if q < m { *w.add(above) } else { INF });
             let mut new = [inf; V];
             for v in 0..V {
                 let up = cur[v].shift_in(up_in);
@@ -395,25 +407,41 @@ unsafe fn strip_body<S: Doubles, const V: usize, const D: usize>(
 }
 
 /// Per row of a strip's skewed `cells`, the first column of minimal cost, for `V`
-/// vectors `S` of rows: per row the smallest cell so far and the step it was met at.
-/// Strict `<` keeps the first column on ties, since a row's column grows with the step;
-/// infinite cells outside the matrix never win.
+/// vectors `S` of rows. Per row the smallest cell so far and the block of [`BLOCK`]
+/// steps it was met in (strict `<` keeps the first block on ties, since a row's column
+/// grows with the step; infinite cells outside the matrix never win), then the first
+/// step of that block holding the minimum. A minimum over a block is one `min` per step
+/// where tracking every step takes four operations.
 ///
 /// # Safety
 /// `cells` holds whole steps of [`STRIP`] values; the CPU runs `S`'s instructions.
 #[inline(always)]
 unsafe fn argmins<S: Doubles, const V: usize>(cells: &[f64]) -> [usize; STRIP] {
-    unsafe {
-        let (mut best, mut at) = ([S::splat(INF); V], [S::splat(0.0); V]);
-        for (q, c) in cells.chunks_exact(STRIP).enumerate() {
-            let step = S::splat(q as f64);
-            for v in 0..V {
-                let cell = S::load(c.as_ptr().add(v * S::W));
-                track_minimum(cell, step, &mut best[v], &mut at[v]);
+    const BLOCK: usize = 4;
+    let steps = cells.len() / STRIP;
+    let (mut best, mut at) = ([S::splat(INF); V], [S::splat(0.0); V]);
+    for b in 0..steps.div_ceil(BLOCK) {
+        let len = BLOCK.min(steps - b * BLOCK);
+        let step = unsafe { S::splat(b as f64) };
+        for v in 0..V {
+            // SAFETY: `cells` holds the block's `len` whole steps.
+            unsafe {
+                let cell =
+                    |q: usize| S::load(cells.as_ptr().add((b * BLOCK + q) * STRIP + v * S::W));
+                let low = (1..len).fold(cell(0), |low, q| low.min(cell(q)));
+                track_minimum(low, step, &mut best[v], &mut at[v]);
             }
         }
-        first_columns::<S, V>(&at)
     }
+    let (lowest, blocks) = unsafe { (lanes(&best), lanes(&at)) };
+    std::array::from_fn(|r| {
+        // The minimum is in the block (not found only for a NaN, which is unsupported).
+        let start = blocks[r] as usize * BLOCK;
+        let q = (start..(start + BLOCK).min(steps))
+            .find(|&q| cells[q * STRIP + r] == lowest[r])
+            .unwrap_or(start);
+        q.saturating_sub(r)
+    })
 }
 
 /// Keeps `best`, the smallest `cell` per lane so far, and `at`, the `step` it was met at.
@@ -434,12 +462,22 @@ unsafe fn track_minimum<S: Doubles>(cell: S, step: S, best: &mut S, at: &mut S) 
 /// The CPU runs `S`'s instructions.
 #[inline(always)]
 unsafe fn first_columns<S: Doubles, const V: usize>(at: &[S; V]) -> [usize; STRIP] {
-    let mut steps = [0.0f64; STRIP];
-    for (v, at) in at.iter().enumerate() {
-        // SAFETY: `V * S::W <= STRIP` values.
-        unsafe { at.store(steps.as_mut_ptr().add(v * S::W)) };
-    }
+    let steps = unsafe { lanes(at) };
     std::array::from_fn(|r| (steps[r] as usize).saturating_sub(r))
+}
+
+/// The lanes of `V` vectors of a strip's rows, one value per row (0 past `V * S::W`).
+///
+/// # Safety
+/// The CPU runs `S`'s instructions.
+#[inline(always)]
+unsafe fn lanes<S: Doubles, const V: usize>(x: &[S; V]) -> [f64; STRIP] {
+    let mut out = [0.0f64; STRIP];
+    for (v, x) in x.iter().enumerate() {
+        // SAFETY: `V * S::W <= STRIP` values.
+        unsafe { x.store(out.as_mut_ptr().add(v * S::W)) };
+    }
+    out
 }
 
 /// A vector of `f64` lanes (one per strip row) and what [`strip_body`] does with it.
@@ -629,8 +667,11 @@ mod x86 {
 
 /// Copies row `r` of a strip out of the skewed layout: `out[j] = cells[j + r][r]`.
 fn unskew(cells: &[f64], r: usize, out: &mut [f64]) {
-    for (j, o) in out.iter_mut().enumerate() {
-        *o = cells[(j + r) * STRIP + r];
+    // `(j + r) * STRIP + r`, as a stride (no bounds check per cell).
+    let row = cells[r * (STRIP + 1)..].iter().step_by(STRIP);
+    assert!(row.len() >= out.len(), "the strip has fewer columns");
+    for (o, &c) in out.iter_mut().zip(row) {
+        *o = c;
     }
 }
 
