@@ -20,6 +20,7 @@
 //! ```
 
 use nalgebra::DMatrix;
+use std::ops::Range;
 
 /// A borrowed trajectory: `len` rows of `dim` values, stored row-major.
 #[derive(Clone, Copy, Debug)]
@@ -307,15 +308,11 @@ unsafe fn strip_v3<const V: usize, const D: usize>(
 /// [`STRIP`], or half of it for a last strip of that many rows or fewer; the other rows'
 /// cells are left as they are) and `D` dimensions (0: any, read from memory).
 ///
-/// Step `q` first computes its local costs, `c[r] = sum_k (a[r][k] - b[q-r][k])^2` over
-/// `k` in order (a multiply, then an add, as dtaidistance), INF outside the band. Then,
-/// with `cur` the cells of the last step (each row's left neighbour), every row's upper
-/// neighbour is `cur` shifted down one row (row 0's from the row above the strip), and
-/// its diagonal neighbour the last step's upper one: `new = c + min(min(diag, left),
-/// up)`. That is the textbook recurrence's value (a `min` is exact; no NaN or `-0`
-/// occurs), ordered so that only the shift, one `min` and the add wait for the last
-/// step. The costs do not depend on the recurrence at all: the CPU computes them while
-/// the recurrence's chain of dependent operations waits.
+/// Vector `v` (rows `v W ..`, `W = S::W`) meets the matrix from step `v W` on and leaves
+/// it after step `m + v W + W - 2`. Outside those steps its cells would all be INF: it is
+/// skipped and INF stored. The steps run in phases of `W` steps with a fixed set of
+/// vectors, so that the loops over vectors stay unrolled (a branch per vector and step
+/// broke the schedule: slower).
 ///
 /// # Safety
 /// The lengths [`Strip::run`] checks; the CPU runs `S`'s instructions.
@@ -326,82 +323,167 @@ unsafe fn strip_body<S: Doubles, const V: usize, const D: usize>(
 ) -> [usize; STRIP] {
     let height = V * S::W;
     debug_assert!(height <= STRIP && strip.rows <= height);
-    let m = strip.columns;
+    let (m, w) = (strip.columns, S::W);
     let steps = m + height - 1;
     unsafe {
         let inf = S::splat(INF);
-        let dims = if D > 0 { D } else { strip.a.len() / STRIP };
         let a = strip.a.as_ptr();
-        let rows: [[S; V]; D] =
-            std::array::from_fn(|k| std::array::from_fn(|v| S::load(a.add(k * STRIP + v * S::W))));
-        let row = |k: usize, v: usize| {
-            if D > 0 && D * V <= S::REGS {
-                rows[k][v]
-            } else {
-                S::load(a.add(k * STRIP + v * S::W))
-            }
+        let mut wave = Wave::<S, V, D> {
+            strip,
+            rows: std::array::from_fn(|k| {
+                std::array::from_fn(|v| S::load(a.add(k * STRIP + v * S::W)))
+            }),
+            cells: cells.as_mut_ptr(),
+            cur: [inf; V],
+            diag: [inf; V],
+            best: [inf; V],
+            at: [S::splat(0.0); V],
         };
-        let lane = |k: usize| strip.brev.as_ptr().add(k * strip.lane_len);
-        // `cur`: the cells of the last step (each row's left neighbour now); `diag`: the
-        // last step's upper neighbours, which are this step's diagonal ones (row 0's is
-        // `W[i0 - 1][q - 1]` either way).
-        let mut cur = [inf; V];
-        let mut diag = [inf; V];
-        diag[0] = inf.shift_in(S::splat(strip.corner));
-        // With registers to spare, per row the smallest cell so far and the step it was
-        // met at, as in `argmins`; else `argmins` after the strip.
-        let (mut best, mut at) = ([inf; V], [S::splat(0.0); V]);
-        let offsets: [S; V] = std::array::from_fn(|v| S::iota(v * S::W));
-        let w = cells.as_mut_ptr();
-        for q in 0..steps {
+        // Row 0's diagonal neighbour at column 0.
+        wave.diag[0] = inf.shift_in(S::splat(strip.corner));
+        // The step vector p joins the matrix at, and the first step after it left (with
+        // too few columns for the phases to follow each other, every step runs all).
+        let joins = |p: usize| p * w;
+        let leaves = |p: usize| m + p * w + w - 1;
+        match V {
+            2 => {
+                wave.run::<0, 1>(0..joins(1));
+                wave.run::<0, 2>(joins(1)..leaves(0));
+                wave.run::<1, 2>(leaves(0)..steps);
+            }
+            4 if leaves(0) >= joins(3) => {
+                wave.run::<0, 1>(0..joins(1));
+                wave.run::<0, 2>(joins(1)..joins(2));
+                wave.run::<0, 3>(joins(2)..joins(3));
+                wave.run::<0, 4>(joins(3)..leaves(0));
+                wave.run::<1, 4>(leaves(0)..leaves(1));
+                wave.run::<2, 4>(leaves(1)..leaves(2));
+                wave.run::<3, 4>(leaves(2)..steps);
+            }
+            _ => wave.run::<0, V>(0..steps),
+        }
+        if S::TRACK_MINIMA {
+            first_columns::<S, V>(&wave.at)
+        } else {
+            argmins::<S, V>(&cells[..steps * STRIP])
+        }
+    }
+}
+
+/// [`strip_body`]'s inputs and the wavefront's state between steps.
+struct Wave<'a, S, const V: usize, const D: usize> {
+    strip: &'a Strip<'a>,
+    /// The strip's row values, per dimension and vector (read from here where they fit
+    /// in registers, else from the strip).
+    rows: [[S; V]; D],
+    /// The strip's skewed cells.
+    cells: *mut f64,
+    /// The cells of the last step (each row's left neighbour now).
+    cur: [S; V],
+    /// The last step's upper neighbours, which are this step's diagonal ones.
+    diag: [S; V],
+    /// With registers to spare, per row the smallest cell so far and the step it was met
+    /// at, as in [`argmins`]; else `argmins` after the strip.
+    best: [S; V],
+    at: [S; V],
+}
+
+impl<S: Doubles, const V: usize, const D: usize> Wave<'_, S, V, D> {
+    /// Steps `qs` of the wavefront with the vectors `LO..HI` in the matrix.
+    ///
+    /// # Safety
+    /// As [`strip_body`]; the other vectors' cells are INF at these steps.
+    #[inline(always)]
+    unsafe fn run<const LO: usize, const HI: usize>(&mut self, qs: Range<usize>) {
+        for q in qs {
+            unsafe { self.step::<LO, HI>(q) };
+        }
+    }
+
+    /// Step `q` first computes its local costs, `c[r] = sum_k (a[r][k] - b[q-r][k])^2`
+    /// over `k` in order (a multiply, then an add, as dtaidistance), INF outside the
+    /// band. Then, with `cur` the cells of the last step (each row's left neighbour),
+    /// every row's upper neighbour is `cur` shifted down one row (row 0's from the row
+    /// above the strip), and its diagonal neighbour the last step's upper one: `new = c +
+    /// min(min(diag, left), up)`. That is the textbook recurrence's value (a `min` is
+    /// exact; no NaN or `-0` occurs), ordered so that only the shift, one `min` and the
+    /// add wait for the last step. The costs do not depend on the recurrence at all: the
+    /// CPU computes them while the recurrence's chain of dependent operations waits.
+    ///
+    /// # Safety
+    /// As [`Wave::run`].
+    #[inline(always)]
+    unsafe fn step<const LO: usize, const HI: usize>(&mut self, q: usize) {
+        let strip = self.strip;
+        let m = strip.columns;
+        let hi = HI.min(V);
+        unsafe {
+            let inf = S::splat(INF);
             let base = m + STRIP - 2 - q;
             let step = S::splat(q as f64);
+            let dims = if D > 0 { D } else { strip.a.len() / STRIP };
+            let a = strip.a.as_ptr();
+            let row = |k: usize, v: usize| {
+                if D > 0 && D * V <= S::REGS {
+                    self.rows[k][v]
+                } else {
+                    S::load(a.add(k * STRIP + v * S::W))
+                }
+            };
+            let lane = |k: usize| strip.brev.as_ptr().add(k * strip.lane_len);
             let diff = |k: usize, v: usize| {
                 let t = row(k, v).sub(S::load(lane(k).add(base + v * S::W)));
                 t.mul(t)
             };
             // dtaidistance starts its sum at 0.0; `0.0 + t * t` is `t * t` exactly (a
             // square is never -0.0), so the first add is left out.
-            let mut c: [S; V] = std::array::from_fn(|v| diff(0, v));
+            let mut c = [inf; V];
+            for (v, c) in c.iter_mut().enumerate().take(hi).skip(LO) {
+                *c = diff(0, v);
+            }
             for k in 1..dims {
-                for (v, c) in c.iter_mut().enumerate() {
+                for (v, c) in c.iter_mut().enumerate().take(hi).skip(LO) {
                     *c = c.add(diff(k, v));
                 }
             }
-            if let Some([lo, hi]) = strip.bounds {
-                for (v, c) in c.iter_mut().enumerate() {
-                    let j = step.sub(offsets[v]);
-                    let (lo, hi) = (
+            if let Some([lo, hi_col]) = strip.bounds {
+                for (v, c) in c.iter_mut().enumerate().take(hi).skip(LO) {
+                    let j = step.sub(S::iota(v * S::W));
+                    let (lo, hi_col) = (
                         S::load(lo.as_ptr().add(v * S::W)),
-                        S::load(hi.as_ptr().add(v * S::W)),
+                        S::load(hi_col.as_ptr().add(v * S::W)),
                     );
                     *c = S::pick_less(j, lo, inf, *c);
-                    *c = S::pick_less(j, hi, *c, inf);
+                    *c = S::pick_less(j, hi_col, *c, inf);
                 }
             }
+            let w = self.cells;
             // Row 0 is at column q; its upper neighbour is the last strip's last row,
             // still in `cells` at step q + STRIP - 1, which this strip writes only
             // later. (Past the matrix, q >= m, row 0's cells cost INF whatever their
-            // neighbours.)
-            let above = (q + STRIP - 1) * STRIP + STRIP - 1;
-            let mut up_in = S::splat(if q < m { *w.add(above) } else { INF });
-            let mut new = [inf; V];
-            for v in 0..V {
-                let up = cur[v].shift_in(up_in);
-                up_in = cur[v];
-                new[v] = c[v].add(diag[v].min(cur[v]).min(up));
-                new[v].store(w.add(q * STRIP + v * S::W));
-                if S::TRACK_MINIMA {
-                    track_minimum(new[v], step, &mut best[v], &mut at[v]);
-                }
-                diag[v] = up;
+            // neighbours.) A vector's upper neighbours past the first active one's are
+            // the (finished) vector before it.
+            let mut up_in = if LO == 0 {
+                let above = (q + STRIP - 1) * STRIP + STRIP - 1;
+                S::splat(if q < m { *w.add(above) } else { INF })
+            } else {
+                self.cur[LO - 1]
+            };
+            for v in (0..LO).chain(hi..V) {
+                inf.store(w.add(q * STRIP + v * S::W));
             }
-            cur = new;
-        }
-        if S::TRACK_MINIMA {
-            first_columns::<S, V>(&at)
-        } else {
-            argmins::<S, V>(&cells[..steps * STRIP])
+            for v in LO..hi {
+                let left = self.cur[v];
+                let up = left.shift_in(up_in);
+                up_in = left;
+                let new = c[v].add(self.diag[v].min(left).min(up));
+                new.store(w.add(q * STRIP + v * S::W));
+                if S::TRACK_MINIMA {
+                    track_minimum(new, step, &mut self.best[v], &mut self.at[v]);
+                }
+                self.cur[v] = new;
+                self.diag[v] = up;
+            }
         }
     }
 }
