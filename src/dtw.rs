@@ -502,28 +502,53 @@ unsafe fn argmins<S: Doubles, const V: usize>(cells: &[f64]) -> [usize; STRIP] {
     const BLOCK: usize = 4;
     let steps = cells.len() / STRIP;
     let (mut best, mut at) = ([S::splat(INF); V], [S::splat(0.0); V]);
+    // Whole blocks in a loop of constant length (unrolled), then the rest.
+    let whole = steps / BLOCK;
     for b in 0..steps.div_ceil(BLOCK) {
-        let len = BLOCK.min(steps - b * BLOCK);
         let step = unsafe { S::splat(b as f64) };
         for v in 0..V {
-            // SAFETY: `cells` holds the block's `len` whole steps.
+            // SAFETY: `cells` holds the block's steps.
             unsafe {
-                let cell =
-                    |q: usize| S::load(cells.as_ptr().add((b * BLOCK + q) * STRIP + v * S::W));
-                let low = (1..len).fold(cell(0), |low, q| low.min(cell(q)));
+                let first = cells.as_ptr().add(b * BLOCK * STRIP + v * S::W);
+                let low = if b < whole {
+                    lowest_of::<S>(first, BLOCK)
+                } else {
+                    lowest_of::<S>(first, steps - b * BLOCK)
+                };
                 track_minimum(low, step, &mut best[v], &mut at[v]);
             }
         }
     }
     let (lowest, blocks) = unsafe { (lanes(&best), lanes(&at)) };
-    std::array::from_fn(|r| {
-        // The minimum is in the block (not found only for a NaN, which is unsupported).
+    let mut columns = [0; STRIP];
+    for (r, column) in columns.iter_mut().enumerate().take(V * S::W) {
+        // The block's steps holding the minimum, without a branch (where in the block it
+        // lies is unpredictable); none only for a NaN, which is unsupported.
         let start = blocks[r] as usize * BLOCK;
-        let q = (start..(start + BLOCK).min(steps))
-            .find(|&q| cells[q * STRIP + r] == lowest[r])
-            .unwrap_or(start);
-        q.saturating_sub(r)
-    })
+        let mut hits = 0u32;
+        for i in 0..BLOCK {
+            let cell = cells.get((start + i) * STRIP + r);
+            hits |= u32::from(cell == Some(&lowest[r])) << i;
+        }
+        let first = if hits == 0 { 0 } else { hits.trailing_zeros() };
+        *column = (start + first as usize).saturating_sub(r);
+    }
+    columns
+}
+
+/// The lane-wise minimum of `steps` steps of a strip's cells from `first`.
+///
+/// # Safety
+/// `first` points at that many steps; the CPU runs `S`'s instructions.
+#[inline(always)]
+unsafe fn lowest_of<S: Doubles>(first: *const f64, steps: usize) -> S {
+    unsafe {
+        let mut low = S::load(first);
+        for q in 1..steps {
+            low = low.min(S::load(first.add(q * STRIP)));
+        }
+        low
+    }
 }
 
 /// Keeps `best`, the smallest `cell` per lane so far, and `at`, the `step` it was met at.
