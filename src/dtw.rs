@@ -177,11 +177,14 @@ fn sweep(
         // (whatever they are: `on_strip` reads only rows below `s`, and the recurrence
         // only flows downwards, lane by lane).
         let s = STRIP.min(n - i0);
-        for r in 0..s {
-            for (k, &v) in a.row(i0 + r).iter().enumerate() {
-                strip_a[k * STRIP + r] = v;
+        for (k, lane) in strip_a.chunks_exact_mut(STRIP).enumerate() {
+            let column = a.values[i0 * d + k..].iter().step_by(d);
+            for (x, &v) in lane[..s].iter_mut().zip(column) {
+                *x = v;
             }
-            if band {
+        }
+        if band {
+            for r in 0..s {
                 let (lo, hi) = window.columns(i0 + r, n, m);
                 bounds[0][r] = lo as f64;
                 bounds[1][r] = hi as f64;
