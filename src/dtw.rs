@@ -241,9 +241,9 @@ struct Strip<'a> {
 impl Strip<'_> {
     /// The strip's cells in skewed layout, `cells[q][r] = W[i0 + r][q - r]`, written over
     /// the last strip's (whose last row, [`STRIP`] - 1, is the row above this one; INF
-    /// above the first strip), and the first column of minimal cost per row, with explicit vectors at the
-    /// given level and a specialised loop for common dimension counts (the strip's
-    /// values stay in registers where there are enough).
+    /// above the first strip), and the first column of minimal cost per row, with
+    /// explicit vectors at the given level and a specialised loop for common dimension
+    /// counts (the strip's values stay in registers where there are enough).
     fn run(&self, level: crate::simd::Level, cells: &mut [f64]) -> [usize; STRIP] {
         let m = self.columns;
         assert!(cells.len() == (m + STRIP - 1) * STRIP);
@@ -312,10 +312,11 @@ unsafe fn strip_v3<const V: usize, const D: usize>(
 /// cells are left as they are) and `D` dimensions (0: any, read from memory).
 ///
 /// Vector `v` (rows `v W ..`, `W = S::W`) meets the matrix from step `v W` on and leaves
-/// it after step `m + v W + W - 2`. Outside those steps its cells would all be INF: it is
-/// skipped and INF stored. The steps run in phases of `W` steps with a fixed set of
-/// vectors, so that the loops over vectors stay unrolled (a branch per vector and step
-/// broke the schedule: slower).
+/// it after step `m + v W + W - 2`. Outside those steps its cells would all be INF: with
+/// two or four vectors (and enough columns) it is skipped and INF stored. The steps run
+/// in phases with a fixed set of vectors (the ramps' phases `W` steps long), so that the
+/// loops over vectors stay unrolled (a branch per vector and step broke the schedule:
+/// slower); otherwise every step runs all vectors.
 ///
 /// # Safety
 /// The lengths [`Strip::run`] checks; the CPU runs `S`'s instructions.
@@ -505,7 +506,8 @@ unsafe fn argmins<S: Doubles, const V: usize>(cells: &[f64]) -> [usize; STRIP] {
     const BLOCK: usize = 4;
     let steps = cells.len() / STRIP;
     let (mut best, mut at) = ([S::splat(INF); V], [S::splat(0.0); V]);
-    // Whole blocks in a loop of constant length (unrolled), then the rest.
+    // Whole blocks' minima over a constant length (an unrolled loop), the last one's over
+    // the steps left.
     let whole = steps / BLOCK;
     for b in 0..steps.div_ceil(BLOCK) {
         let step = unsafe { S::splat(b as f64) };
@@ -539,16 +541,18 @@ unsafe fn argmins<S: Doubles, const V: usize>(cells: &[f64]) -> [usize; STRIP] {
     columns
 }
 
-/// The lane-wise minimum of `steps` steps of a strip's cells from `first`.
+/// The lane-wise minimum of `steps` steps of a strip's cells from `first`, from INF
+/// with each cell first in the `min`, so that NaN cells are passed over, as
+/// [`track_minimum`] passes them over at the other levels.
 ///
 /// # Safety
 /// `first` points at that many steps; the CPU runs `S`'s instructions.
 #[inline(always)]
 unsafe fn lowest_of<S: Doubles>(first: *const f64, steps: usize) -> S {
     unsafe {
-        let mut low = S::load(first);
-        for q in 1..steps {
-            low = low.min(S::load(first.add(q * STRIP)));
+        let mut low = S::splat(INF);
+        for q in 0..steps {
+            low = S::load(first.add(q * STRIP)).min(low);
         }
         low
     }
@@ -870,7 +874,20 @@ mod tests {
                 .collect()
         };
         for d in 1..=9 {
-            for (n, m) in [(37, 23), (16, 40), (50, 50), (24, 30), (3, 1)] {
+            // Also: AVX2's fallback without phases (m < 9), its first phased width, last
+            // strips of 9 to 15 rows and of 8 (half the lanes), a single strip of 12.
+            for (n, m) in [
+                (37, 23),
+                (16, 40),
+                (50, 50),
+                (24, 30),
+                (3, 1),
+                (28, 5),
+                (28, 8),
+                (28, 9),
+                (12, 3),
+                (40, 12),
+            ] {
                 for window in [Window::Full, Window::Band(3)] {
                     let (av, bv) = (values(n * d, 1), values(m * d, 2));
                     let (a, b) = (Series::new(&av, d), Series::new(&bv, d));
