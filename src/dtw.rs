@@ -759,8 +759,9 @@ mod x86 {
         |a, b, step, at| Doubles::pick_less(a, b, step, at)
     );
     // Four vectors of four rows: sixteen registers hold the recurrence, not the strip's
-    // values nor the minima. The shift: [prev2, prev3, s0, s1], then every other lane
-    // from `s`.
+    // values nor the minima. The shift: both vectors rotated up one lane, then lane 0
+    // from `prev`'s; a vector's rotation serves its own shift and the next vector's (one
+    // lane-crossing permute per vector, where a 128-bit permute and a shuffle took two).
     doubles!(
         __m256d,
         4,
@@ -773,7 +774,10 @@ mod x86 {
         _mm256_sub_pd,
         _mm256_mul_pd,
         _mm256_min_pd,
-        |s, p| _mm256_shuffle_pd::<0b0101>(_mm256_permute2f128_pd::<0x03>(s, p), s),
+        |s, p| _mm256_blend_pd::<0b0001>(
+            _mm256_permute4x64_pd::<0b10_01_00_11>(s),
+            _mm256_permute4x64_pd::<0b10_01_00_11>(p)
+        ),
         |a, b, then, other| _mm256_blendv_pd(other, then, _mm256_cmp_pd::<_CMP_LT_OQ>(a, b)),
         |a, b, step, at| _mm256_max_pd(at, _mm256_and_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(a, b), step))
     );
