@@ -338,6 +338,7 @@ unsafe fn strip_body<S: Doubles, const V: usize, const D: usize>(
                 std::array::from_fn(|v| S::load(a.add(k * STRIP + v * S::W)))
             }),
             cells: cells.as_mut_ptr(),
+            offsets: std::array::from_fn(|v| S::iota(v * S::W)),
             cur: [inf; V],
             diag: [inf; V],
             best: [inf; V],
@@ -382,6 +383,8 @@ struct Wave<'a, S, const V: usize, const D: usize> {
     rows: [[S; V]; D],
     /// The strip's skewed cells.
     cells: *mut f64,
+    /// Per vector its rows' offsets in the strip (a band's columns are `step - offset`).
+    offsets: [S; V],
     /// The cells of the last step (each row's left neighbour now).
     cur: [S; V],
     /// The last step's upper neighbours, which are this step's diagonal ones.
@@ -452,7 +455,7 @@ impl<S: Doubles, const V: usize, const D: usize> Wave<'_, S, V, D> {
             }
             if let Some([lo, hi_col]) = strip.bounds {
                 for (v, c) in c.iter_mut().enumerate().take(hi).skip(LO) {
-                    let j = step.sub(S::iota(v * S::W));
+                    let j = step.sub(self.offsets[v]);
                     let (lo, hi_col) = (
                         S::load(lo.as_ptr().add(v * S::W)),
                         S::load(hi_col.as_ptr().add(v * S::W)),
