@@ -166,7 +166,7 @@ pub fn products(s: &UpdateShapes) -> Vec<Product> {
 /// and the mean over agents, 2 per row and agent. Backward: the weight and input
 /// gradients, plus per output element the bias-gradient sum and the ReLU mask. Clip: a
 /// square, a sum and a scale per parameter. Adam: about 14 per parameter (two moments,
-/// bias corrections, square root, step). Priorities: none left (a hand-over).
+/// bias corrections, square root, step).
 pub fn pass_work(s: &UpdateShapes, pass: UpdatePass) -> (f64, f64) {
     let (k, r, a) = (s.agents as f64, s.rows as f64, s.actions as f64);
     let params = k * s.params_per_agent() as f64;
@@ -192,7 +192,6 @@ pub fn pass_work(s: &UpdateShapes, pass: UpdatePass) -> (f64, f64) {
         UpdatePass::Backward => (matmul(UpdatePass::Backward), elems + fold),
         UpdatePass::Clip => (0.0, 3.0 * params),
         UpdatePass::Optimizer => (0.0, 14.0 * params),
-        UpdatePass::Priorities => (0.0, 0.0),
     }
 }
 

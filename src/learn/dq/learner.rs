@@ -61,20 +61,17 @@ pub enum UpdatePass {
     Clip,
     /// The Adam step and the acting copy of the networks.
     Optimizer,
-    /// The rows' mean absolute TD errors handed over (computed with the losses).
-    Priorities,
 }
 
 impl UpdatePass {
     /// Every pass, in the order they run.
-    pub const ALL: [Self; 7] = [
+    pub const ALL: [Self; 6] = [
         Self::OnlineForward,
         Self::TargetForward,
         Self::Losses,
         Self::Backward,
         Self::Clip,
         Self::Optimizer,
-        Self::Priorities,
     ];
 
     /// Short lower-case name (`online forward`, ...).
@@ -86,7 +83,6 @@ impl UpdatePass {
             Self::Backward => "backward",
             Self::Clip => "gradient clip",
             Self::Optimizer => "optimizer step",
-            Self::Priorities => "priorities",
         }
     }
 }
@@ -426,7 +422,6 @@ impl Learner {
         self.optim.step(self.lr, &mut self.params, &grads);
         self.acting = self.acting.with_values(&self.params);
         mark(UpdatePass::Optimizer);
-        mark(UpdatePass::Priorities);
         Ok(UpdateOutcome {
             stats,
             abs_td,
