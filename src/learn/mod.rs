@@ -1,7 +1,8 @@
 //! Q-learning from demonstrations. The generic part, shared by every learner family:
 //! what is learned where ([`task`]), acting in many episodes at once ([`acting`]), the
 //! training loop ([`train`]) and what it asks of a family ([`family`]), evaluation
-//! ([`eval`]), episode replay ([`replay`]), the expert action targets ([`targets`]) and
+//! ([`eval`]), episode replay ([`replay`]), the expert action targets ([`targets`]), the
+//! products' kernels ([`kernels`], [`linalg`]) and glibc's `expf` in our own code ([`expf`]), and
 //! the methods of every family by name ([`method`]). Families: [`dq`] (DQN, DQN+TD,
 //! DQfD, DQfAD, DQAS, DQAAS) and [`cds`] (CDS and its four demonstration variants).
 
@@ -19,6 +20,7 @@ pub mod acting;
 pub mod cds;
 pub mod dq;
 pub mod eval;
+pub mod expf;
 pub mod family;
 pub mod kernels;
 pub mod linalg;

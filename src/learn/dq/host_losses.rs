@@ -6,8 +6,9 @@
 //! each value and each gradient term is the f32 operation burn-flex and its autodiff
 //! perform, in their order: sums run left to right from `-0.0` (burn-flex's sum over a
 //! row), a mean over agents from `+0.0` and then a division, a division by a scalar is a
-//! multiplication by its reciprocal in the backward pass, `exp` and `ln` are std's
-//! `f32::exp` and `f32::ln`, which burn-flex's unary operations call too, a gather's
+//! multiplication by its reciprocal in the backward pass, `exp` and `ln` are those of
+//! `f32::exp` and `f32::ln`, which burn-flex's unary operations call (`exp` from
+//! [`expf`], with the bits of glibc's FMA variant, vectorized), a gather's
 //! gradient is `0.0 + g` at the index and `+0.0` elsewhere, and the gradient of a tensor
 //! used two or three times is the sum of its terms in autodiff's order. (A NaN anywhere
 //! makes the losses NaN either way, and the update fails; only the NaN's bits may differ
@@ -15,6 +16,7 @@
 //! episode batch's update (an allocation per operation); this takes under 1 ms.
 
 use super::method::{LossWeights, Method, Supervision};
+use crate::learn::expf;
 use crate::learn::replay::{Batch, NO_TARGET};
 
 /// What [`losses`] computes for one update of `K` agents on `m` rows of `A` actions (the
@@ -168,9 +170,10 @@ fn first_max(values: impl Iterator<Item = f32>) -> usize {
         if v.is_nan() {
             return i;
         }
-        if i == 0 || v > best {
-            (best, at) = (v, i);
-        }
+        // Selects, not a branch, which a row's random order would mispredict.
+        let up = i == 0 || v > best;
+        at = if up { i } else { at };
+        best = if up { v } else { best };
     }
     at
 }
@@ -201,9 +204,7 @@ fn cross_entropy(
     grad: &mut [f32],
     exps: &mut [f32],
 ) -> f32 {
-    for (x, &q) in exps.iter_mut().zip(qs) {
-        *x = (q - top).exp();
-    }
+    expf::exp_shifted(qs, top, exps);
     let sum = exps.iter().fold(-0.0f32, |s, &x| s + x);
     let log_p = (qs[e] - top) - sum.ln();
     // The output's gradient is `0.0 + g` at `e` and `+0.0` elsewhere; the negated terms

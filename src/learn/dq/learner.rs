@@ -157,13 +157,15 @@ fn count_diagnostics(q: &[f32], y: &[f32], batch: &Batch, a: usize) -> Diagnosti
     for (agent, targets) in batch.targets.iter().enumerate() {
         for row in (0..m).filter(|&r| batch.weights[r] > 0.0) {
             let qs = &q[(agent * m + row) * a..(agent * m + row + 1) * a];
+            // Selects, not branches: a row's order is random, so branches on it would
+            // mispredict at every few values (this loop was 2% of an update). A NaN is
+            // passed over (`max` ignores it), as the comparisons pass over it.
             let (mut best, mut second, mut greedy) = (f32::NEG_INFINITY, f32::NEG_INFINITY, 0);
             for (i, &v) in qs.iter().enumerate() {
-                if v > best {
-                    (second, best, greedy) = (best, v, i);
-                } else if v > second {
-                    second = v;
-                }
+                let above = v > best;
+                second = second.max(if above { best } else { v });
+                greedy = if above { i } else { greedy };
+                best = if above { v } else { best };
             }
             c.transitions += 1;
             c.td_outside += u64::from(y[agent * m + row].abs() > 1.0);

@@ -583,10 +583,11 @@ impl HostNet {
             };
             let pa = padded(a);
             let [mut d, mut dx] = std::mem::take(scratch);
-            d.clear();
+            // Every element is written: the values, then the padding's zeros.
             d.resize(n * pa, 0.0);
-            for (i, &r) in active.iter().enumerate() {
-                d[i * pa..i * pa + a].copy_from_slice(&dq[r * a..(r + 1) * a]);
+            for (row, &r) in d.chunks_exact_mut(pa).zip(&active) {
+                row[..a].copy_from_slice(&dq[r * a..(r + 1) * a]);
+                row[a..].fill(0.0);
             }
             for l in (0..4).rev() {
                 let layer = &self.layers[l];
