@@ -2,9 +2,10 @@
 //! what is learned where ([`task`]), acting in many episodes at once ([`acting`]), the
 //! training loop ([`train`]) and what it asks of a family ([`family`]), evaluation
 //! ([`eval`]), episode replay ([`replay`]), the expert action targets ([`targets`]), the
-//! products' kernels ([`kernels`], [`linalg`]) and glibc's `expf` in our own code ([`expf`]), and
-//! the methods of every family by name ([`method`]). Families: [`dq`] (DQN, DQN+TD,
-//! DQfD, DQfAD, DQAS, DQAAS) and [`cds`] (CDS and its four demonstration variants).
+//! products' kernels ([`kernels`], [`linalg`]), glibc's `expf` in our own code
+//! ([`expf`]) and the methods of every family by name ([`method`]). Families: [`dq`]
+//! (DQN, DQN+TD, DQfD, DQfAD, DQAS, DQAAS) and [`cds`] (CDS and its four demonstration
+//! variants).
 
 /// Version of the numbers training produces: bumped whenever a change gives other results
 /// for the same spec and seed (learner, network, expert), so that job results and cached
