@@ -349,7 +349,7 @@ fn best_of_rounds<T>(
 }
 
 /// Rounds of [`parallel_jobs`] and [`streaming_speedup`].
-pub const PARALLEL_ROUNDS: usize = 3;
+pub const PARALLEL_ROUNDS: usize = 5;
 
 /// The machine's own two-thread speed-up on a loop that streams through a buffer of
 /// `mib` MiB (1: cache-resident, as a job's networks and batches are; 64: memory, as a
