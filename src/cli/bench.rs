@@ -26,7 +26,7 @@ enum Target {
     /// The episode-batch update pass by pass: FLOP, time, GFLOP/s, share of the rate gemm
     /// attains on the same matrix products.
     Profile,
-    /// Two quickstart jobs one after the other, then on two threads, best of three rounds
+    /// Two quickstart jobs one after the other, then on two threads, best of five rounds
     /// each: the speed-up, beside the machine's own on a loop streaming through 1 MiB and
     /// 64 MiB.
     Parallel,

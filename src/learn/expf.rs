@@ -1,19 +1,21 @@
-//! `expf` from our own code, with the bits of glibc's on x86-64 with FMA (`__expf_fma`,
-//! which `f32::exp`, and so burn-flex's `exp`, calls on such a CPU): the exponentials of the
-//! DQN losses' softmax, four at a time, and no longer at the mercy of the C library's
-//! choice of variant (its plain variant rounds differently, and a CPU without FMA gets it).
+//! `expf` from our own code, with the bits of glibc's `__expf_fma`, the variant glibc picks
+//! for `f32::exp` (and so for burn-flex's `exp`) on an x86-64 CPU with FMA and AVX2: the
+//! exponentials of the DQN losses' softmax, four at a time, and no longer at the mercy of
+//! the C library's choice of variant (its plain one rounds some inputs differently, and a
+//! CPU without FMA or AVX2 gets it).
 //!
 //! The algorithm is glibc's (from Arm's optimized-routines): `x N / ln 2 = k + r` with
 //! `N = 32`, then `exp(x) = 2^(k/N) 2^(r/N)`, the first from a table, the second a cubic in
 //! `r`, all in `f64` with the fused multiply-adds its FMA build contracts (read from its
-//! disassembly), then rounded to `f32` once. The tests check it against `f32::exp`.
+//! disassembly), then rounded to `f32` once. The tests check it against `f32::exp`, and
+//! against [`ORDER_SENSITIVE`] on any CPU.
 
 /// Table size `N`: `k mod N` picks the entry.
 const N: u64 = 32;
 
 /// `2^(i/N)` rounded to the nearest `f64`, as bits, minus `i << 47` (`i / N` in the
 /// exponent field, which `k << 47` adds back with the integer part of `k / N`).
-const TABLE: [u64; N as usize] = [
+static TABLE: [u64; N as usize] = [
     0x3ff0000000000000,
     0x3fefd9b0d3158574,
     0x3fefb5586cf9890f,
@@ -65,6 +67,11 @@ const UNDERFLOW: u32 = 0xc2cff1b4;
 /// Below `ln(2^-149)` (and above [`UNDERFLOW`]) glibc returns the smallest subnormal.
 const MAY_UNDERFLOW: u32 = 0xc2ce8ecf;
 
+/// The only inputs (of every `f32`, found by trying each of the five multiply-adds unfused
+/// in turn) whose result depends on the operation order: unfusing `r = x N / ln 2 - kd`
+/// changes these two, as bits `(x, exp(x))` (glibc's `__expf_fma` on them, and ours).
+pub const ORDER_SENSITIVE: [(u32, u32); 2] = [(0x4202422f, 0x56fc9f1c), (0xc27c65d9, 0x11fa2993)];
+
 /// `exp(x)`, the bits of glibc's `__expf_fma`.
 pub fn exp(x: f32) -> f32 {
     match special(x) {
@@ -94,7 +101,7 @@ pub fn exp_shifted(qs: &[f32], shift: f32, out: &mut [f32]) {
 }
 
 /// [`exp_shifted`] with hardware fused multiply-adds (else `f64::mul_add` calls libm's
-/// software `fma`, for the same bits).
+/// `fma`, for the same bits, slower).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "fma")]
 fn exp_shifted_fma(qs: &[f32], shift: f32, out: &mut [f32]) {
@@ -205,21 +212,35 @@ mod avx2 {
     }
 }
 
+/// Whether this process's `f32::exp` is glibc's FMA variant (the tests' reference for
+/// burn's `exp`): it gives [`ORDER_SENSITIVE`]'s bits.
+#[cfg(test)]
+pub(crate) fn libm_is_ours() -> bool {
+    ORDER_SENSITIVE
+        .iter()
+        .all(|&(x, y)| f32::from_bits(x).exp().to_bits() == y)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// Every level this CPU runs gives `f32::exp`'s bits on `xs` (NaN for NaN). Where
-    /// glibc does not pick its FMA variant (no FMA), only our levels are compared.
+    /// Every level this CPU runs gives `f32::exp`'s bits on `xs` (NaN for NaN), and the
+    /// vector lanes the scalar code's on `xs` shifted. Where the C library's `expf` is not
+    /// glibc's FMA variant, only our levels are compared.
     fn check(xs: &[f32]) {
-        let glibc = std::arch::is_x86_feature_detected!("fma")
-            && std::arch::is_x86_feature_detected!("avx2");
+        let glibc = libm_is_ours();
         let same = |a: f32, b: f32| a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan());
-        let mut simd = vec![0.0f32; xs.len()];
+        let shift = 0.75;
+        let (mut simd, mut shifted) = (vec![0.0f32; xs.len()], vec![0.0f32; xs.len()]);
+        let vector = crate::simd::Level::Avx2.available();
         #[cfg(target_arch = "x86_64")]
-        if crate::simd::Level::Avx2.available() {
+        if vector {
             // SAFETY: the CPU runs AVX2 and FMA.
-            unsafe { avx2::exp_shifted(xs, 0.0, &mut simd) };
+            unsafe {
+                avx2::exp_shifted(xs, 0.0, &mut simd);
+                avx2::exp_shifted(xs, shift, &mut shifted);
+            }
         }
         for (i, &x) in xs.iter().enumerate() {
             let ours = exp(x);
@@ -230,14 +251,45 @@ mod tests {
                     x.exp()
                 );
             }
-            if crate::simd::Level::Avx2.available() {
+            if vector {
                 assert!(
                     same(simd[i], ours),
                     "avx2 exp({x:e}) = {:e}, scalar {ours:e}",
                     simd[i]
                 );
+                let want = exp(x - shift);
+                assert!(
+                    same(shifted[i], want),
+                    "avx2 exp({x:e} - {shift}) = {:e}, scalar {want:e}",
+                    shifted[i]
+                );
             }
         }
+    }
+
+    #[test]
+    fn gives_the_fma_variants_bits_where_the_order_matters() {
+        let xs: Vec<f32> = ORDER_SENSITIVE
+            .iter()
+            .map(|&(x, _)| f32::from_bits(x))
+            .collect();
+        for (&x, &(_, y)) in xs.iter().zip(&ORDER_SENSITIVE) {
+            assert_eq!(exp(x).to_bits(), y, "exp({x:e})");
+        }
+        // In a vector's every lane, beside values of the losses' range.
+        for lane in 0..4 {
+            for &(x, y) in &ORDER_SENSITIVE {
+                let mut qs = [-1.5f32, -0.25, -3.0, -0.5, -2.0];
+                qs[lane] = f32::from_bits(x);
+                let mut out = [0.0; 5];
+                exp_shifted(&qs, 0.0, &mut out);
+                assert_eq!(out[lane].to_bits(), y, "lane {lane}");
+                for (o, q) in out.iter().zip(&qs) {
+                    assert_eq!(o.to_bits(), exp(*q).to_bits());
+                }
+            }
+        }
+        check(&xs);
     }
 
     #[test]
@@ -279,7 +331,7 @@ mod tests {
         for b in [SPECIAL_TOP << 20, OVERFLOW, UNDERFLOW, MAY_UNDERFLOW] {
             for d in -3i32..=3 {
                 let at = b.wrapping_add_signed(d);
-                xs.extend([f32::from_bits(at), -f32::from_bits(at & 0x7fff_ffff)]);
+                xs.extend([f32::from_bits(at), f32::from_bits(at ^ 0x8000_0000)]);
             }
         }
         check(&xs);
@@ -287,7 +339,20 @@ mod tests {
 
     #[test]
     fn exp_shifted_covers_short_tails() {
-        let qs = [0.5f32, -1.0, 3.0, -200.0, 2.0, 1.0, f32::NAN];
+        // Whole vectors of ordinary values first (the vector path with a shift), then a
+        // vector with a special value and a tail.
+        let qs = [
+            0.5f32,
+            -1.0,
+            3.0,
+            2.5,
+            2.0,
+            1.0,
+            -200.0,
+            f32::NAN,
+            0.25,
+            -4.0,
+        ];
         for n in 0..=qs.len() {
             let mut out = vec![0.0; n];
             exp_shifted(&qs[..n], 3.0, &mut out);

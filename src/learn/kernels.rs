@@ -29,6 +29,39 @@ pub fn padded(n: usize) -> usize {
     n.div_ceil(LANES) * LANES
 }
 
+/// Writes the first `a` values of each `padded(a)`-wide row of `src` into `dst`, packed,
+/// a row at a time in whole vectors of [`LANES`] (a C library call per short row cost
+/// more than the copy): a row's last vector spills into the next row's place, which that
+/// row writes, so `dst` needs `LANES - 1` values of room past the last row (overwritten).
+pub fn compact_rows(src: &[f32], a: usize, dst: &mut [f32]) {
+    let p = padded(a);
+    for (r, row) in src.chunks_exact(p).enumerate() {
+        let o = r * a;
+        for c in (0..a).step_by(LANES) {
+            let v: &[f32; LANES] = row[c..c + LANES].try_into().expect("a whole vector");
+            dst[o + c..o + c + LANES].copy_from_slice(v);
+        }
+    }
+}
+
+/// Writes row `r` of `src` (rows of `a` values, packed) for each `r` of `rows` into the
+/// rows of `dst` (stride `padded(a)`, one per entry of `rows`), the padding zero, in whole
+/// vectors of [`LANES`] as [`compact_rows`] does.
+pub fn pad_rows(src: &[f32], a: usize, rows: &[usize], dst: &mut [f32]) {
+    let p = padded(a);
+    for (out, &r) in dst.chunks_exact_mut(p).zip(rows) {
+        for (c, out) in (0..p).step_by(LANES).zip(out.chunks_exact_mut(LANES)) {
+            let (at, valid) = (r * a + c, a.saturating_sub(c).min(LANES));
+            let v: [f32; LANES] = match src.get(at..at + LANES) {
+                Some(s) => std::array::from_fn(|l| if l < valid { s[l] } else { 0.0 }),
+                // The last rows: no whole vector to read.
+                None => std::array::from_fn(|l| if l < valid { src[at + l] } else { 0.0 }),
+            };
+            out.copy_from_slice(&v);
+        }
+    }
+}
+
 /// What [`linear`] does to each sum before storing it.
 #[derive(Clone, Copy, Debug)]
 pub enum Epilogue<'a> {
@@ -864,5 +897,40 @@ mod tests {
     fn row_blocks_follow_the_full_batch() {
         let active = [0, 5, 511, 512, 1000, 1024, 2000];
         assert_eq!(row_blocks(&active), vec![0..3, 3..5, 5..6, 6..7]);
+    }
+
+    #[test]
+    fn rows_are_padded_and_compacted_back() {
+        for a in [1, 13, 16, 17, 40] {
+            let p = padded(a);
+            for rows in [0, 1, 2, 5] {
+                // Distinct values, -0.0 and a NaN among them, whose bits must survive.
+                let mut src: Vec<f32> = (0..rows * a).map(|i| i as f32 - 3.0).collect();
+                if let Some(x) = src.get_mut(1) {
+                    *x = -0.0;
+                }
+                if let Some(x) = src.last_mut() {
+                    *x = f32::from_bits(0x7fc0_1234);
+                }
+                let keep: Vec<usize> = (0..rows).rev().step_by(2).collect();
+                let mut padded_rows = vec![f32::NAN; keep.len() * p];
+                pad_rows(&src, a, &keep, &mut padded_rows);
+                for (out, &r) in padded_rows.chunks_exact(p).zip(&keep) {
+                    let want: Vec<u32> = src[r * a..(r + 1) * a]
+                        .iter()
+                        .map(|x| x.to_bits())
+                        .chain(std::iter::repeat_n(0, p - a))
+                        .collect();
+                    assert_eq!(out.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), want);
+                }
+                let all: Vec<usize> = (0..rows).collect();
+                let mut full = vec![0.0; rows * p];
+                pad_rows(&src, a, &all, &mut full);
+                let mut back = vec![7.0; rows * a + LANES - 1];
+                compact_rows(&full, a, &mut back);
+                let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&back[..rows * a]), bits(&src));
+            }
+        }
     }
 }

@@ -6,9 +6,10 @@
 //! each value and each gradient term is the f32 operation burn-flex and its autodiff
 //! perform, in their order: sums run left to right from `-0.0` (burn-flex's sum over a
 //! row), a mean over agents from `+0.0` and then a division, a division by a scalar is a
-//! multiplication by its reciprocal in the backward pass, `exp` and `ln` are those of
-//! `f32::exp` and `f32::ln`, which burn-flex's unary operations call (`exp` from
-//! [`expf`], with the bits of glibc's FMA variant, vectorized), a gather's
+//! multiplication by its reciprocal in the backward pass, `ln` is `f32::ln`, which
+//! burn-flex's unary operations call, and `exp` is [`expf`]'s, vectorized, the bits of
+//! `f32::exp` where glibc picks its FMA variant (x86-64 with FMA and AVX2; elsewhere
+//! burn's `exp` may differ in a last bit, ours does not), a gather's
 //! gradient is `0.0 + g` at the index and `+0.0` elsewhere, and the gradient of a tensor
 //! used two or three times is the sum of its terms in autodiff's order. (A NaN anywhere
 //! makes the losses NaN either way, and the update fails; only the NaN's bits may differ
@@ -37,6 +38,84 @@ pub struct HostLosses {
     pub dq: Vec<f32>,
     /// Per agent and row the TD error where the row has a transition, else 0.
     td_err: Vec<f32>,
+    /// The maxima of every agent's online Q-values per row (`[K, m]`).
+    pub maxima: RowMaxima,
+}
+
+/// A row's first NaN in [`RowMaxima::nan_at`] when it has none.
+const NO_NAN: u32 = u32::MAX;
+
+/// Per row of a matrix, its maxima: the values of one chain of comparisons over the row,
+/// from the first value to the last (NaN passed over), found once per update for the
+/// losses and the training diagnostics.
+#[derive(Default)]
+pub struct RowMaxima {
+    /// The largest value (`-inf` when none is larger).
+    pub best: Vec<f32>,
+    /// The first index of `best` (0 when no value is larger than `-inf`).
+    pub at: Vec<u32>,
+    /// The largest of the other values: the first `best` is left out.
+    pub second: Vec<f32>,
+    /// The first NaN's index, [`NO_NAN`] when there is none.
+    nan_at: Vec<u32>,
+}
+
+impl RowMaxima {
+    /// The maxima of the `a`-wide rows of `q` (`a > 0`), eight rows side by side: one row's
+    /// comparisons are a chain of `a` dependent steps, eight rows' chains run in step.
+    pub fn of(q: &[f32], a: usize) -> RowMaxima {
+        let rows = q.len() / a;
+        let mut out = RowMaxima {
+            best: Vec::with_capacity(rows),
+            at: Vec::with_capacity(rows),
+            second: Vec::with_capacity(rows),
+            nan_at: Vec::with_capacity(rows),
+        };
+        let mut blocks = q.chunks_exact(8 * a);
+        for block in &mut blocks {
+            out.push::<8>(block, a);
+        }
+        for row in blocks.remainder().chunks_exact(a) {
+            out.push::<1>(row, a);
+        }
+        out
+    }
+
+    /// Appends the maxima of the `L` rows of `rows`.
+    #[inline(always)]
+    fn push<const L: usize>(&mut self, rows: &[f32], a: usize) {
+        let row: [&[f32]; L] = std::array::from_fn(|j| &rows[j * a..(j + 1) * a]);
+        let (mut best, mut second) = ([f32::NEG_INFINITY; L], [f32::NEG_INFINITY; L]);
+        let (mut at, mut nan_at) = ([0u32; L], [NO_NAN; L]);
+        for i in 0..a {
+            for j in 0..L {
+                let v = row[j][i];
+                // Selects, not branches: a row's order is random, so branches would
+                // mispredict. A NaN is passed over, as the comparisons pass over it.
+                let above = v > best[j];
+                second[j] = second[j].max(if above { best[j] } else { v });
+                at[j] = if above { i as u32 } else { at[j] };
+                best[j] = if above { v } else { best[j] };
+                nan_at[j] = if v.is_nan() {
+                    nan_at[j].min(i as u32)
+                } else {
+                    nan_at[j]
+                };
+            }
+        }
+        self.best.extend_from_slice(&best);
+        self.at.extend_from_slice(&at);
+        self.second.extend_from_slice(&second);
+        self.nan_at.extend_from_slice(&nan_at);
+    }
+
+    /// burn-flex's argmax of row `r`: the first of the largest values, or the first NaN.
+    fn first_max(&self, r: usize) -> usize {
+        match self.nan_at[r] {
+            NO_NAN => self.at[r] as usize,
+            nan => nan as usize,
+        }
+    }
 }
 
 /// The method's losses on `q` and `target`, the online and the target networks' Q-values
@@ -76,6 +155,8 @@ pub fn losses(
     out.sup = (method.supervision != Supervision::None).then(|| vec![0.0; k]);
     let td_err = &mut out.td_err;
     let mut exps = vec![0.0f32; a];
+    out.maxima = RowMaxima::of(q, a);
+    let maxima = &out.maxima;
     for agent in 0..k {
         let rows = |r: usize| (agent * m + r) * a..(agent * m + r + 1) * a;
         let mask = |r: usize| {
@@ -90,9 +171,9 @@ pub fn losses(
             .count()
             .max(1);
         let (mut td_sum, mut sup_sum) = (-0.0f32, -0.0f32);
-        // Each row's first largest Q-value, found once: the softmax's shift of row r and
-        // the greedy action of row r - 1's next state (when no action is masked).
-        let first_max_of = |r: usize| first_max(q[rows(r)].iter().copied());
+        // Each row's first largest Q-value: the softmax's shift of row r and the greedy
+        // action of row r - 1's next state (when no action is masked).
+        let first_max_of = |r: usize| maxima.first_max(agent * m + r);
         let mut here = first_max_of(0);
         for r in 0..m {
             // Eq. 2: the target of row r from row r + 1 (none after the last row).
@@ -242,5 +323,75 @@ pub(super) fn sign(x: f32) -> f32 {
         -1.0
     } else {
         0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One row's maxima the plain way: the first largest value and its index, the largest
+    /// of the others, the first NaN, all with NaN passed over.
+    fn plain(row: &[f32]) -> (f32, u32, f32, u32) {
+        let finite: Vec<(usize, f32)> = row
+            .iter()
+            .copied()
+            .enumerate()
+            .filter(|(_, v)| !v.is_nan())
+            .collect();
+        let best = finite.iter().fold(f32::NEG_INFINITY, |b, &(_, v)| b.max(v));
+        let at = finite
+            .iter()
+            .find(|&&(_, v)| v == best && v > f32::NEG_INFINITY)
+            .map_or(0, |&(i, _)| i);
+        let second = finite
+            .iter()
+            .filter(|&&(i, _)| i != at || best == f32::NEG_INFINITY)
+            .fold(f32::NEG_INFINITY, |s, &(_, v)| s.max(v));
+        let nan = row
+            .iter()
+            .position(|v| v.is_nan())
+            .map_or(NO_NAN, |i| i as u32);
+        (best, at as u32, second, nan)
+    }
+
+    #[test]
+    fn row_maxima_are_each_rows_first_largest_and_the_largest_of_the_rest() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        // Ties, NaN, infinities and zeros of both signs, few distinct values so ties are
+        // common; rows of every count around the blocks of eight.
+        let pool = [
+            -1.0,
+            0.5,
+            2.0,
+            2.0,
+            0.0,
+            -0.0,
+            f32::NAN,
+            f32::NEG_INFINITY,
+            f32::INFINITY,
+        ];
+        for a in [1, 2, 5, 13] {
+            for rows in [0, 1, 7, 8, 9, 17, 40] {
+                let q: Vec<f32> = (0..rows * a)
+                    .map(|_| pool[rng.random_range(0..pool.len())])
+                    .collect();
+                let got = RowMaxima::of(&q, a);
+                assert_eq!(got.best.len(), rows);
+                for (r, row) in q.chunks_exact(a).enumerate() {
+                    let (best, at, second, nan) = plain(row);
+                    let same = |x: f32, y: f32| x == y || (x.is_nan() && y.is_nan());
+                    assert!(same(got.best[r], best), "{row:?}: best {}", got.best[r]);
+                    assert_eq!(got.at[r], at, "{row:?}");
+                    // `max` may give either zero: compared as values.
+                    assert!(same(got.second[r], second), "{row:?}: {}", got.second[r]);
+                    assert_eq!(got.nan_at[r], nan, "{row:?}");
+                    let argmax = if nan == NO_NAN { at } else { nan };
+                    assert_eq!(got.first_max(r), argmax as usize);
+                    assert_eq!(first_max(row.iter().copied()), argmax as usize);
+                }
+            }
+        }
     }
 }

@@ -1,7 +1,7 @@
 //! The learning agents: online and target Q-networks (stacked, see [`QNet`]), the
 //! optimiser and the update that applies a method's losses.
 
-use super::host_losses;
+use super::host_losses::{self, RowMaxima};
 use super::losses::l2_regulariser;
 use super::method::{L2Form, Method};
 use super::optim::{clip_per_agent, Adam};
@@ -146,9 +146,9 @@ impl DiagnosticCounts {
     }
 }
 
-/// The diagnostic counts of one update: `q` (`k x m x a`, row-major) and `y` (`k x m`)
-/// on the host, the batch's weights and labels.
-fn count_diagnostics(q: &[f32], y: &[f32], batch: &Batch, a: usize) -> DiagnosticCounts {
+/// The diagnostic counts of one update: `maxima`, the online Q-values' per row
+/// (`k x m`), `y` (`k x m`), the batch's weights and labels.
+fn count_diagnostics(maxima: &RowMaxima, y: &[f32], batch: &Batch) -> DiagnosticCounts {
     let m = batch.rows();
     let mut c = DiagnosticCounts {
         updates: 1,
@@ -156,23 +156,13 @@ fn count_diagnostics(q: &[f32], y: &[f32], batch: &Batch, a: usize) -> Diagnosti
     };
     for (agent, targets) in batch.targets.iter().enumerate() {
         for row in (0..m).filter(|&r| batch.weights[r] > 0.0) {
-            let qs = &q[(agent * m + row) * a..(agent * m + row + 1) * a];
-            // Selects, not branches: a row's order is random, so branches on it would
-            // mispredict at every few values (this loop was 2% of an update). A NaN is
-            // passed over (`max` ignores it), as the comparisons pass over it.
-            let (mut best, mut second, mut greedy) = (f32::NEG_INFINITY, f32::NEG_INFINITY, 0);
-            for (i, &v) in qs.iter().enumerate() {
-                let above = v > best;
-                second = second.max(if above { best } else { v });
-                greedy = if above { i } else { greedy };
-                best = if above { v } else { best };
-            }
+            let at = agent * m + row;
             c.transitions += 1;
-            c.td_outside += u64::from(y[agent * m + row].abs() > 1.0);
-            c.gap_sum += f64::from(best - second);
+            c.td_outside += u64::from(y[at].abs() > 1.0);
+            c.gap_sum += f64::from(maxima.best[at] - maxima.second[at]);
             if targets[row] != NO_TARGET {
                 c.labelled += 1;
-                c.agree += u64::from(usize::from(targets[row]) == greedy);
+                c.agree += u64::from(u32::from(targets[row]) == maxima.at[at]);
             }
         }
     }
@@ -375,7 +365,7 @@ impl Learner {
             .q_values_of(&batch.inputs, m, &next, &mut target_passes);
         mark(UpdatePass::TargetForward);
         host_losses::losses(q, target, batch, a, method, gamma, &mut losses);
-        let diagnostics = count_diagnostics(q, &losses.y, batch, a);
+        let diagnostics = count_diagnostics(&losses.maxima, &losses.y, batch);
         let rows: Vec<usize> = self.acting.param_dims().iter().map(|d| d[1]).collect();
         let l2 = method.l2.then(|| {
             let w = &method.weights;
@@ -767,6 +757,12 @@ mod tests {
             (wide, 6, 151),
         ] {
             for name in [DqMethodName::Dqn, DqMethodName::Dqfd, DqMethodName::Dqas] {
+                // The cross-entropy's exponentials are glibc's FMA variant's bits (`expf`),
+                // burn's those of this process's `f32::exp`.
+                if name == DqMethodName::Dqas && !crate::learn::expf::libm_is_ours() {
+                    eprintln!("{name:?} not compared: f32::exp is not glibc's FMA variant here");
+                    continue;
+                }
                 // Known gap: with a trunk wider than 64 and the squared L2 form, autodiff
                 // interleaves the square's two terms with the 512-row parts' in an order
                 // `add_l2` does not model (last bits differ); no committed spec has one.

@@ -7,7 +7,7 @@
 //! every tensor; agents share no parameters. Stacking halves the number of tensor
 //! operations (and their overhead) for two agents compared with one network each.
 
-use crate::learn::kernels::{self, padded, Epilogue};
+use crate::learn::kernels::{self, padded, Epilogue, LANES};
 use crate::learn::linalg::{self, rows_times};
 use burn::module::{Module, Param, ParamId};
 use burn::tensor::activation::relu;
@@ -476,15 +476,13 @@ impl HostNet {
         }
         let a = self.layers[3].d_out;
         let pa = padded(a);
-        passes.values.clear();
-        for row in passes
-            .q
-            .iter()
-            .take(k)
-            .flat_map(|q| q[..rows * pa].chunks_exact(pa))
-        {
-            passes.values.extend_from_slice(&row[..a]);
+        // Room for the last row's spill, then cut (only a longer batch zeroes values).
+        passes.values.resize(k * rows * a + LANES, 0.0);
+        for (agent, q) in passes.q.iter().take(k).enumerate() {
+            let out = &mut passes.values[agent * rows * a..];
+            kernels::compact_rows(&q[..rows * pa], a, out);
         }
+        passes.values.truncate(k * rows * a);
     }
 
     /// The Q-values (agent-major `agents x rows x actions`) of the rows in `keep` (sorted)
@@ -585,10 +583,7 @@ impl HostNet {
             let [mut d, mut dx] = std::mem::take(scratch);
             // Every element is written: the values, then the padding's zeros.
             d.resize(n * pa, 0.0);
-            for (row, &r) in d.chunks_exact_mut(pa).zip(&active) {
-                row[..a].copy_from_slice(&dq[r * a..(r + 1) * a]);
-                row[a..].fill(0.0);
-            }
+            kernels::pad_rows(dq, a, &active, &mut d);
             for l in (0..4).rev() {
                 let layer = &self.layers[l];
                 let p = layer.p();
