@@ -59,9 +59,9 @@ fn submissions(out: &Path) -> Vec<serde_json::Value> {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
-/// Cancels a running task of `array` (retrying while tasks finish under our feet);
-/// returns `ARRAY_TASK`.
-fn cancel_a_running_task(array: &str) -> String {
+/// Cancels a running task of `array` whose job is not `finished` after the signal
+/// (retrying while tasks finish under our feet); returns `ARRAY_TASK`.
+fn cancel_a_running_task(array: &str, finished: impl Fn(&str) -> bool) -> String {
     let start = Instant::now();
     loop {
         assert!(
@@ -81,7 +81,9 @@ fn cancel_a_running_task(array: &str) -> String {
                 .output()
                 .unwrap();
             let state = String::from_utf8_lossy(&state.stdout);
-            if cancelled.success() && state.contains("JobState=CANCELLED") {
+            // A task whose job wrote its result just before the signal is done, not
+            // cancelled (nothing finished is lost): the next task is tried then.
+            if cancelled.success() && state.contains("JobState=CANCELLED") && !finished(task) {
                 return task.to_string();
             }
         }
@@ -146,12 +148,19 @@ fn slurm_executor_gives_the_local_table_and_resumes_a_cancelled_task() {
     ));
     let array = stdout.trim().to_string();
     assert!(array.chars().all(|c| c.is_ascii_digit()), "{stdout}");
-    let task = cancel_a_running_task(&array);
-    let index: usize = task.split('_').nth(1).unwrap().parse().unwrap();
-    let cancelled_job = submissions(&path("cancel"))[0]["ids"][index]
-        .as_str()
-        .unwrap()
-        .to_string();
+    let ids = submissions(&path("cancel"))[0]["ids"].clone();
+    let job_of = |task: &str| -> String {
+        let index: usize = task.split('_').nth(1).unwrap().parse().unwrap();
+        ids[index].as_str().unwrap().to_string()
+    };
+    let task = cancel_a_running_task(&array, |task| {
+        path(&format!(
+            "cancel/chase_2vs1_quick/jobs/{}.json",
+            job_of(task)
+        ))
+        .exists()
+    });
+    let cancelled_job = job_of(&task);
     let (status, _) = ok(dqaas(dir.path(), &["status", "cancel/chase_2vs1_quick"]));
     let line = status
         .lines()
