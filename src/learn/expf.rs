@@ -67,9 +67,10 @@ const UNDERFLOW: u32 = 0xc2cff1b4;
 /// Below `ln(2^-149)` (and above [`UNDERFLOW`]) glibc returns the smallest subnormal.
 const MAY_UNDERFLOW: u32 = 0xc2ce8ecf;
 
-/// The only inputs (of every `f32`, found by trying each of the five multiply-adds unfused
-/// in turn) whose result depends on the operation order: unfusing `r = x N / ln 2 - kd`
-/// changes these two, as bits `(x, exp(x))` (glibc's `__expf_fma` on them, and ours).
+/// The inputs whose result changes when any one of the five multiply-adds is unfused (of
+/// every `f32`, each tried unfused in turn): only unfusing `r = x N / ln 2 - kd` changes
+/// anything, these two, as bits `(x, exp(x))` (glibc's `__expf_fma` on them, and ours;
+/// its plain variant gives the float below on both).
 pub const ORDER_SENSITIVE: [(u32, u32); 2] = [(0x4202422f, 0x56fc9f1c), (0xc27c65d9, 0x11fa2993)];
 
 /// `exp(x)`, the bits of glibc's `__expf_fma`.

@@ -1,5 +1,6 @@
 //! Matrix kernels with the sums `gemm` computes, at every SIMD level: the DQN update's
-//! products and CDS's outside autodiff (through [`crate::learn::linalg`]).
+//! products and CDS's outside autodiff (through [`crate::learn::linalg`]), and the copies
+//! between packed rows and rows padded to [`LANES`].
 //!
 //! burn-flex multiplies through `gemm`, whose AVX2+FMA micro-kernel computes each output
 //! element as one chain of fused multiply-adds over the contraction, in order, starting

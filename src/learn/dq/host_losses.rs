@@ -61,24 +61,21 @@ pub struct RowMaxima {
 }
 
 impl RowMaxima {
-    /// The maxima of the `a`-wide rows of `q` (`a > 0`), eight rows side by side: one row's
-    /// comparisons are a chain of `a` dependent steps, eight rows' chains run in step.
-    pub fn of(q: &[f32], a: usize) -> RowMaxima {
-        let rows = q.len() / a;
-        let mut out = RowMaxima {
-            best: Vec::with_capacity(rows),
-            at: Vec::with_capacity(rows),
-            second: Vec::with_capacity(rows),
-            nan_at: Vec::with_capacity(rows),
-        };
+    /// Sets these to the maxima of the `a`-wide rows of `q` (`a > 0`; the buffers are
+    /// reused), eight rows side by side: one row's comparisons are a chain of `a`
+    /// dependent steps, eight rows' chains run in step.
+    pub fn fill(&mut self, q: &[f32], a: usize) {
+        self.best.clear();
+        self.at.clear();
+        self.second.clear();
+        self.nan_at.clear();
         let mut blocks = q.chunks_exact(8 * a);
         for block in &mut blocks {
-            out.push::<8>(block, a);
+            self.push::<8>(block, a);
         }
         for row in blocks.remainder().chunks_exact(a) {
-            out.push::<1>(row, a);
+            self.push::<1>(row, a);
         }
-        out
     }
 
     /// Appends the maxima of the `L` rows of `rows`.
@@ -109,7 +106,8 @@ impl RowMaxima {
         self.nan_at.extend_from_slice(&nan_at);
     }
 
-    /// burn-flex's argmax of row `r`: the first of the largest values, or the first NaN.
+    /// burn-flex's argmax of row `r`: the first of the largest values, or the first NaN
+    /// (what [`first_max`] gives on the row; the tests check both).
     fn first_max(&self, r: usize) -> usize {
         match self.nan_at[r] {
             NO_NAN => self.at[r] as usize,
@@ -155,7 +153,7 @@ pub fn losses(
     out.sup = (method.supervision != Supervision::None).then(|| vec![0.0; k]);
     let td_err = &mut out.td_err;
     let mut exps = vec![0.0f32; a];
-    out.maxima = RowMaxima::of(q, a);
+    out.maxima.fill(q, a);
     let maxima = &out.maxima;
     for agent in 0..k {
         let rows = |r: usize| (agent * m + r) * a..(agent * m + r + 1) * a;
@@ -377,7 +375,10 @@ mod tests {
                 let q: Vec<f32> = (0..rows * a)
                     .map(|_| pool[rng.random_range(0..pool.len())])
                     .collect();
-                let got = RowMaxima::of(&q, a);
+                let mut got = RowMaxima::default();
+                // Over a longer matrix's maxima: the buffers are reused.
+                got.fill(&vec![1.0; (rows + 9) * a], a);
+                got.fill(&q, a);
                 assert_eq!(got.best.len(), rows);
                 for (r, row) in q.chunks_exact(a).enumerate() {
                     let (best, at, second, nan) = plain(row);

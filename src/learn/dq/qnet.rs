@@ -476,7 +476,8 @@ impl HostNet {
         }
         let a = self.layers[3].d_out;
         let pa = padded(a);
-        // Room for the last row's spill, then cut (only a longer batch zeroes values).
+        // Room for the last row's spill, then cut (each call zeroes the slack only, a
+        // longer batch its new rows too).
         passes.values.resize(k * rows * a + LANES, 0.0);
         for (agent, q) in passes.q.iter().take(k).enumerate() {
             let out = &mut passes.values[agent * rows * a..];
