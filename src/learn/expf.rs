@@ -304,7 +304,8 @@ mod tests {
         check(&xs);
     }
 
-    /// Every `f32` (about 40 s on two cores, the vector path checked twice): `cargo test --release -- --ignored every_float`.
+    /// Every `f32` (about 40 s on two cores, the vector path checked twice):
+    /// `cargo test --release -- --ignored every_float`.
     #[test]
     #[ignore]
     fn gives_glibcs_bits_on_every_float() {
