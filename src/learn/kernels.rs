@@ -48,9 +48,9 @@ pub fn compact_rows(src: &[f32], a: usize, dst: &mut [f32]) {
 /// Writes row `r` of `src` (rows of `a` values, packed) for each `r` of `rows` into the
 /// rows of `dst` (stride `padded(a)`, one per entry of `rows`), the padding zero, in whole
 /// vectors of [`LANES`] as [`compact_rows`] does.
-pub fn pad_rows(src: &[f32], a: usize, rows: &[usize], dst: &mut [f32]) {
+pub fn pad_rows(src: &[f32], a: usize, rows: impl IntoIterator<Item = usize>, dst: &mut [f32]) {
     let p = padded(a);
-    for (out, &r) in dst.chunks_exact_mut(p).zip(rows) {
+    for (out, r) in dst.chunks_exact_mut(p).zip(rows) {
         for (c, out) in (0..p).step_by(LANES).zip(out.chunks_exact_mut(LANES)) {
             let (at, valid) = (r * a + c, a.saturating_sub(c).min(LANES));
             let v: [f32; LANES] = match src.get(at..at + LANES) {
@@ -915,7 +915,7 @@ mod tests {
                 }
                 let keep: Vec<usize> = (0..rows).rev().step_by(2).collect();
                 let mut padded_rows = vec![f32::NAN; keep.len() * p];
-                pad_rows(&src, a, &keep, &mut padded_rows);
+                pad_rows(&src, a, keep.iter().copied(), &mut padded_rows);
                 for (out, &r) in padded_rows.chunks_exact(p).zip(&keep) {
                     let want: Vec<u32> = src[r * a..(r + 1) * a]
                         .iter()
@@ -924,9 +924,8 @@ mod tests {
                         .collect();
                     assert_eq!(out.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), want);
                 }
-                let all: Vec<usize> = (0..rows).collect();
                 let mut full = vec![0.0; rows * p];
-                pad_rows(&src, a, &all, &mut full);
+                pad_rows(&src, a, 0..rows, &mut full);
                 let mut back = vec![7.0; rows * a + LANES - 1];
                 compact_rows(&full, a, &mut back);
                 let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();

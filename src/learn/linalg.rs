@@ -172,22 +172,29 @@ pub fn values<const D: usize>(t: &Tensor<D>) -> Vec<f32> {
         .expect("f32 tensor")
 }
 
-/// `v` (rows of `p` columns) with each row cut to its first `n`.
+/// `v` (rows of `p = padded(n)` columns) with each row cut to its first `n`.
 fn unpadded_columns(v: Vec<f32>, n: usize, p: usize) -> Vec<f32> {
+    debug_assert_eq!(p, kernels::padded(n));
     if p == n {
         return v;
     }
-    v.chunks_exact(p).flat_map(|r| &r[..n]).copied().collect()
+    let rows = v.len() / p;
+    let mut out = vec![0.0; rows * n + kernels::LANES - 1];
+    kernels::compact_rows(&v, n, &mut out);
+    out.truncate(rows * n);
+    out
 }
 
-/// `v` (`n` columns) with each row widened to `p` columns by zeros.
+/// `v` (`n` columns) with each row widened to `p = padded(n)` columns by zeros.
 fn padded_columns(v: Vec<f32>, n: usize, p: usize) -> Vec<f32> {
+    debug_assert_eq!(p, kernels::padded(n));
     if p == n {
         return v;
     }
-    v.chunks_exact(n)
-        .flat_map(|r| r.iter().copied().chain(std::iter::repeat_n(0.0, p - n)))
-        .collect()
+    let rows = v.len() / n;
+    let mut out = vec![0.0; rows * p];
+    kernels::pad_rows(&v, n, 0..rows, &mut out);
+    out
 }
 
 #[cfg(test)]

@@ -584,7 +584,7 @@ impl HostNet {
             let [mut d, mut dx] = std::mem::take(scratch);
             // Every element is written: the values, then the padding's zeros.
             d.resize(n * pa, 0.0);
-            kernels::pad_rows(dq, a, &active, &mut d);
+            kernels::pad_rows(dq, a, active.iter().copied(), &mut d);
             for l in (0..4).rev() {
                 let layer = &self.layers[l];
                 let p = layer.p();
