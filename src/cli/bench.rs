@@ -54,7 +54,8 @@ pub struct Args {
     /// Learner family of `update`.
     #[arg(long, value_enum, default_value = "dq")]
     family: Family,
-    /// Seconds to measure for.
+    /// Seconds to measure each figure of `env`, `dtw`, `update`, `profile` and
+    /// `football-env` for (`parallel` times two fixed jobs, `football` one read).
     #[arg(long, default_value_t = 2.0)]
     seconds: f64,
     /// Print one JSON object only.
@@ -65,8 +66,8 @@ pub struct Args {
     match_dir: std::path::PathBuf,
     /// A Python interpreter that imports numpy, torch and dtaidistance: runs the matching
     /// anchor script (`ref_env.py`, `ref_dtw.py`, `ref_update.py`, `ref_cds_update.py`) on
-    /// one thread after our measurement and prints ours, theirs and the ratio. Without it
-    /// no anchor runs.
+    /// one thread after our measurement and prints ours, theirs and the ratio (`parallel`,
+    /// `football` and `football-env` have none). Without it no anchor runs.
     #[arg(long, value_name = "PATH")]
     python: Option<std::path::PathBuf>,
     /// Folder of the anchor scripts.
