@@ -284,6 +284,63 @@ fn a_closed_pipe_ends_quietly() {
 }
 
 #[test]
+fn a_bench_anchor_that_cannot_run_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path().to_str().unwrap();
+    // A bad --python or --anchors is refused before anything is timed.
+    let cases = [
+        (
+            vec!["bench", "env", "--python", "/nonexistent/python"],
+            "--python /nonexistent/python: cannot import numpy",
+        ),
+        (
+            vec!["bench", "dtw", "--python", "/bin/true", "--anchors", d],
+            "no anchor script",
+        ),
+    ];
+    for (args, expected) in cases {
+        let out = dqaas(dir.path(), &args, &[]);
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains(expected),
+            "{args:?}: expected {expected:?} in:\n{err}"
+        );
+        assert!(out.stdout.is_empty(), "{args:?} timed something");
+    }
+    // An anchor that fails while running: our figure is printed, the exit status is 1.
+    let python = dir.path().join("python");
+    std::fs::write(
+        &python,
+        "#!/bin/sh\n[ \"$1\" = -c ] && exit 0\necho 'RuntimeError: boom' >&2\nexit 1\n",
+    )
+    .unwrap();
+    let mut perms = std::fs::metadata(&python).unwrap().permissions();
+    std::os::unix::fs::PermissionsExt::set_mode(&mut perms, 0o755);
+    std::fs::set_permissions(&python, perms).unwrap();
+    std::fs::write(dir.path().join("ref_env.py"), "").unwrap();
+    let py = python.to_str().unwrap();
+    let args = [
+        "bench",
+        "env",
+        "--seconds",
+        "0.05",
+        "--python",
+        py,
+        "--anchors",
+        d,
+    ];
+    let out = dqaas(dir.path(), &args, &[]);
+    let (text, err) = (String::from_utf8_lossy(&out.stdout), stderr(&out));
+    assert_eq!(out.status.code(), Some(1), "{text}{err}");
+    assert!(
+        text.contains("steps/s | anchor failed: RuntimeError: boom"),
+        "{text}"
+    );
+    assert!(err.contains("the anchor failed"), "{err}");
+}
+
+#[test]
 fn ctrl_c_says_what_is_saved_and_how_to_resume() {
     let dir = tempfile::tempdir().unwrap();
     spec(

@@ -197,7 +197,8 @@ impl Anchors {
         Ok(rows)
     }
 
-    fn script(&self, name: &str) -> Result<PathBuf, String> {
+    /// The path of the anchor script `name`, or an error naming the path when it is missing.
+    pub fn script(&self, name: &str) -> Result<PathBuf, String> {
         let path = self.dir.join(name);
         if path.is_file() {
             Ok(path)

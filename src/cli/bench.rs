@@ -67,7 +67,10 @@ pub struct Args {
     /// A Python interpreter that imports numpy, torch and dtaidistance: runs the matching
     /// anchor script (`ref_env.py`, `ref_dtw.py`, `ref_update.py`, `ref_cds_update.py`) on
     /// one thread after our measurement and prints ours, theirs and the ratio (`parallel`,
-    /// `football` and `football-env` have none). Without it no anchor runs.
+    /// `football` and `football-env` have none). Without it no anchor runs. An interpreter
+    /// that cannot import the anchor's modules, or an `--anchors` folder without its
+    /// script, is an error before anything is timed (exit status 2); an anchor that fails
+    /// while running exits with status 1 after our figures are printed.
     #[arg(long, value_name = "PATH")]
     python: Option<std::path::PathBuf>,
     /// Folder of the anchor scripts.
@@ -75,33 +78,70 @@ pub struct Args {
     anchors: std::path::PathBuf,
 }
 
-/// The anchors to run, or why none run (a note printed instead of their figures).
+/// The anchor of `target`: the modules its interpreter must import and its script.
+fn anchor_of(target: Target, family: Family) -> Option<(&'static [&'static str], &'static str)> {
+    match (target, family) {
+        (Target::Env, _) => Some((&["numpy"], "ref_env.py")),
+        (Target::Dtw, _) => Some((&["numpy", "dtaidistance"], "ref_dtw.py")),
+        (Target::Update, Family::Cds) => Some((&["numpy", "torch"], "ref_cds_update.py")),
+        (Target::Update | Target::Profile, _) => Some((&["torch"], "ref_update.py")),
+        (Target::Parallel | Target::Football | Target::FootballEnv, _) => None,
+    }
+}
+
+/// The anchors to run, or why none run (a note printed instead of their figures), and
+/// whether one that was asked for failed while running.
 struct AnchorRun {
     anchors: Result<Anchors, String>,
+    failed: std::cell::RefCell<Option<String>>,
 }
 
 impl AnchorRun {
-    fn new(args: &Args, modules: &[&str]) -> Self {
-        let anchors = match &args.python {
-            None => Err(
+    /// Checked before anything is timed: with `--python`, an interpreter that cannot
+    /// import the anchor's modules or an anchor folder without its script is a bad flag.
+    fn new(args: &Args) -> Result<Self, super::CliError> {
+        let anchors = match (&args.python, anchor_of(args.target, args.family)) {
+            (None, _) => Err(
                 "not run (pass --python PATH, an interpreter that imports numpy, torch and dtaidistance, e.g. /tmp/anchors/bin/python)"
                     .to_string(),
             ),
-            Some(py) => {
+            (Some(_), None) => Err("none for this target".to_string()),
+            (Some(py), Some((modules, script))) => {
                 let a = Anchors::new(py, &args.anchors);
                 a.check(modules)
-                    .map(|()| a)
-                    .map_err(|e| format!("not run: {}: {e}", py.display()))
+                    .map_err(|e| format!("--python {}: {e}", py.display()))
+                    .and_then(|()| {
+                        a.script(script)
+                            .map_err(|e| format!("--anchors {}: {e}", args.anchors.display()))
+                    })
+                    .map_err(super::CliError::Input)?;
+                Ok(a)
             }
         };
-        Self { anchors }
+        Ok(Self {
+            anchors,
+            failed: Default::default(),
+        })
     }
 
-    /// `f` on the anchors, or the note.
+    /// `f` on the anchors, or the note; a failure is also kept for [`AnchorRun::outcome`].
     fn run<T>(&self, f: impl FnOnce(&Anchors) -> Result<T, String>) -> Result<T, String> {
         match &self.anchors {
-            Ok(a) => f(a).map_err(|e| format!("failed: {e}")),
+            Ok(a) => f(a).map_err(|e| {
+                self.failed.replace(Some(e.clone()));
+                format!("failed: {e}")
+            }),
             Err(note) => Err(note.clone()),
+        }
+    }
+
+    /// An error (exit status 1) when an anchor that was asked for failed while running.
+    fn outcome(&self) -> CliResult {
+        match self.failed.take() {
+            Some(e) => Err(super::CliError::Failed(anyhow::anyhow!(
+                "the anchor failed (our figures are printed above): {e}"
+            ))),
+            None => Ok(()),
         }
     }
 }
@@ -140,12 +180,13 @@ fn pair(ours: f64, theirs: &Result<f64, String>, higher_is_better: bool) -> Valu
 /// Runs the chosen measurement and prints it.
 pub fn run(args: Args) -> CliResult {
     let cpu = Cpu::detect();
+    let anchors = AnchorRun::new(&args)?;
     let mut out: Vec<String> = Vec::new();
     let mut fields = serde_json::Map::new();
     match args.target {
         Target::Env => {
             let sps = env_steps_per_s(args.seconds);
-            let theirs = AnchorRun::new(&args, &["numpy"]).run(Anchors::env);
+            let theirs = anchors.run(Anchors::env);
             out.push(beside(
                 "chase 2vs1 steps/s, one thread",
                 sps,
@@ -163,7 +204,7 @@ pub fn run(args: Args) -> CliResult {
                 .iter()
                 .map(|&(n, m, d)| dtw_us_per_call(n, m, d, args.seconds))
                 .collect();
-            let theirs = AnchorRun::new(&args, &["numpy", "dtaidistance"]).run(Anchors::dtw);
+            let theirs = anchors.run(Anchors::dtw);
             let mut rows = Vec::new();
             for (&(n, m, d), &us) in shapes.iter().zip(&ours) {
                 let row = theirs.as_ref().map_err(Clone::clone).and_then(|rows| {
@@ -210,7 +251,7 @@ pub fn run(args: Args) -> CliResult {
                 .iter()
                 .map(|&(_, s)| cds_update_ms(s, args.seconds))
                 .collect();
-            let theirs = AnchorRun::new(&args, &["numpy", "torch"]).run(|a| a.cds(20));
+            let theirs = anchors.run(|a| a.cds(20));
             let mut rows = Vec::new();
             for (&(name, shapes), &(update, predictor)) in presets.iter().zip(&ours) {
                 let (k, od, sd) = shapes.dims();
@@ -262,7 +303,7 @@ pub fn run(args: Args) -> CliResult {
                 actions,
                 reps,
             };
-            let theirs = AnchorRun::new(&args, &["torch"]).run(|a| {
+            let theirs = anchors.run(|a| {
                 a.update(&[
                     shape(32, 150, 2, 18, 13, 20),
                     shape(32, 1, 2, 18, 13, 200),
@@ -310,7 +351,7 @@ pub fn run(args: Args) -> CliResult {
         }
         Target::Profile => {
             let p = profile(args.seconds);
-            let theirs = AnchorRun::new(&args, &["torch"]).run(|a| {
+            let theirs = anchors.run(|a| {
                 a.update(&[UpdateShape {
                     episodes: 32,
                     steps: 150,
@@ -380,7 +421,7 @@ pub fn run(args: Args) -> CliResult {
             outln!("{line}")?;
         }
     }
-    Ok(())
+    anchors.outcome()
 }
 
 /// The profile as text: shapes, the pass table, the products' rates.
