@@ -414,22 +414,9 @@ fn has_fma() -> bool {
 /// the output runs over them (128 rows measured slower at AVX2).
 const GRAM_CHUNK: usize = 64;
 
-/// One chunk of a block's rows in [`gram_tile`]: where each output element's chain of
-/// fused multiply-adds starts and where its value goes.
-#[derive(Clone, Copy)]
-struct Chunk {
-    /// The chain goes on from the value in `chain` (else it starts from zero).
-    resume: bool,
-    /// The block's last chunk: the block's sums go to `out` (stored for the first block,
-    /// added to it for the others); else they wait in `chain`.
-    last: bool,
-    /// The first block.
-    first: bool,
-}
-
-/// `R` rows (`i0..`) by `V` vectors (from column `c0`) of `a^T d` over `rows`, one chunk
-/// of a block (see [`Chunk`]); `chain` and `out` have `out`'s layout (they are the same
-/// buffer for the first block).
+/// `R` rows (`i0..`) by `V` vectors (from column `c0`) of `a^T d` over the first `rows`
+/// rows of `a` and `d`, added to the chains in `chain` (`m x p`, the output's layout) when
+/// `resume`, else from zero, and stored back there.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 unsafe fn gram_tile<S: Lanes, const R: usize, const V: usize>(
@@ -437,24 +424,23 @@ unsafe fn gram_tile<S: Lanes, const R: usize, const V: usize>(
     sa: usize,
     d: *const f32,
     p: usize,
-    rows: Range<usize>,
+    rows: usize,
     chain: *mut f32,
-    out: *mut f32,
-    chunk: Chunk,
+    resume: bool,
     i0: usize,
     c0: usize,
 ) {
     unsafe {
         let at = |i: usize, v: usize| (i0 + i) * p + c0 + v * S::W;
         let mut acc = [[S::zero(); V]; R];
-        if chunk.resume {
+        if resume {
             for (i, acc) in acc.iter_mut().enumerate() {
                 for (v, acc) in acc.iter_mut().enumerate() {
                     *acc = S::load(chain.add(at(i, v)));
                 }
             }
         }
-        for r in rows {
+        for r in 0..rows {
             let drow = d.add(r * p + c0);
             let dv: [S; V] = std::array::from_fn(|v| S::load(drow.add(v * S::W)));
             for i in 0..R {
@@ -464,25 +450,17 @@ unsafe fn gram_tile<S: Lanes, const R: usize, const V: usize>(
                 }
             }
         }
-        for i in 0..R {
-            for v in 0..V {
-                let y = match (chunk.last, chunk.first) {
-                    (false, _) => {
-                        acc[i][v].store(chain.add(at(i, v)));
-                        continue;
-                    }
-                    (true, true) => acc[i][v],
-                    (true, false) => S::load(out.add(at(i, v))).add(acc[i][v]),
-                };
-                y.store(out.add(at(i, v)));
+        for (i, acc) in acc.iter().enumerate() {
+            for (v, acc) in acc.iter().enumerate() {
+                acc.store(chain.add(at(i, v)));
             }
         }
     }
 }
 
-/// The body of [`transpose_times`] for vectors `S` (tiles as in [`linear_body`]): each
-/// block's rows in chunks of [`GRAM_CHUNK`], whose sums the next chunk's chains go on
-/// from (a chain's value is an `f32` between any two steps, so the sums are the same).
+/// The body of [`WeightGradient::add`] for vectors `S` (tiles as in [`linear_body`]): the
+/// rows in chunks of [`GRAM_CHUNK`], whose sums the next chunk's chains go on from (a
+/// chain's value is an `f32` between any two steps, so the sums are the same).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 unsafe fn gram_body<
@@ -497,33 +475,18 @@ unsafe fn gram_body<
     m: usize,
     d: &[f32],
     p: usize,
-    blocks: &[Range<usize>],
-    out: &mut [f32],
+    rows: usize,
+    chain: &mut [f32],
+    resume: bool,
 ) {
     let wide = p / (V1 * S::W) * (V1 * S::W);
-    let mut later = if blocks.len() > 1 {
-        vec![0.0f32; m * p]
-    } else {
-        Vec::new()
-    };
-    let o = out.as_mut_ptr();
-    for (b, rows) in blocks.iter().enumerate() {
-        let first = b == 0;
-        let chain = if first { o } else { later.as_mut_ptr() };
-        let mut start = rows.start;
-        while start < rows.end {
-            let end = (start + GRAM_CHUNK).min(rows.end);
-            let chunk = Chunk {
-                resume: start > rows.start,
-                last: end == rows.end,
-                first,
-            };
-            let part = start..end;
-            unsafe {
-                gram_groups::<S, R1, V1>(a, sa, m, d, p, &part, chain, o, chunk, 0..wide);
-                gram_groups::<S, R2, V2>(a, sa, m, d, p, &part, chain, o, chunk, wide..p);
-            }
-            start = end;
+    let (a, d, chain) = (a.as_ptr(), d.as_ptr(), chain.as_mut_ptr());
+    for start in (0..rows).step_by(GRAM_CHUNK) {
+        let n = GRAM_CHUNK.min(rows - start);
+        let (a, d, resume) = unsafe { (a.add(start * sa), d.add(start * p), resume || start > 0) };
+        unsafe {
+            gram_groups::<S, R1, V1>(a, sa, m, d, p, n, chain, resume, 0..wide);
+            gram_groups::<S, R2, V2>(a, sa, m, d, p, n, chain, resume, wide..p);
         }
     }
 }
@@ -533,49 +496,192 @@ unsafe fn gram_body<
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 unsafe fn gram_groups<S: Lanes, const R: usize, const V: usize>(
-    a: &[f32],
+    a: *const f32,
     sa: usize,
     m: usize,
-    d: &[f32],
+    d: *const f32,
     p: usize,
-    rows: &Range<usize>,
+    rows: usize,
     chain: *mut f32,
-    out: *mut f32,
-    chunk: Chunk,
+    resume: bool,
     cols: Range<usize>,
 ) {
-    let (a, d) = (a.as_ptr(), d.as_ptr());
-    let mut c0 = cols.start;
-    while c0 < cols.end {
+    for c0 in cols.step_by(V * S::W) {
         let mut i0 = 0;
         while i0 + R <= m {
-            unsafe { gram_tile::<S, R, V>(a, sa, d, p, rows.clone(), chain, out, chunk, i0, c0) };
+            unsafe { gram_tile::<S, R, V>(a, sa, d, p, rows, chain, resume, i0, c0) };
             i0 += R;
         }
         // As in `linear_groups`.
         if R > 4 && i0 + 4 <= m {
-            unsafe { gram_tile::<S, 4, V>(a, sa, d, p, rows.clone(), chain, out, chunk, i0, c0) };
+            unsafe { gram_tile::<S, 4, V>(a, sa, d, p, rows, chain, resume, i0, c0) };
             i0 += 4;
         }
         if R > 2 && i0 + 2 <= m {
-            unsafe { gram_tile::<S, 2, V>(a, sa, d, p, rows.clone(), chain, out, chunk, i0, c0) };
+            unsafe { gram_tile::<S, 2, V>(a, sa, d, p, rows, chain, resume, i0, c0) };
             i0 += 2;
         }
         while i0 < m {
-            unsafe { gram_tile::<S, 1, V>(a, sa, d, p, rows.clone(), chain, out, chunk, i0, c0) };
+            unsafe { gram_tile::<S, 1, V>(a, sa, d, p, rows, chain, resume, i0, c0) };
             i0 += 1;
         }
-        c0 += V * S::W;
+    }
+}
+
+/// A weight gradient `a^T d` (`m x p`) summed as `gemm` sums it: one chain of fused
+/// multiply-adds from zero per block of rows (disjoint, not empty, each at most
+/// [`ROW_BLOCK`] rows), the blocks' sums added one after the other in the order given.
+/// Its rows come in order, a few at a time ([`WeightGradient::add`]), so that a caller
+/// can hand each part over while it is still in the cache (the backward pass computes
+/// `d` part by part).
+/// Rows left out of every block are rows whose `d` is zero: their terms would add nothing
+/// (a chain from `+0` never holds `-0`), as long as their `a` is finite (`inf * 0` is NaN
+/// in the full product; only a run that has already diverged has infinite activations).
+pub struct WeightGradient {
+    m: usize,
+    p: usize,
+    /// The blocks, first row first.
+    sorted: Vec<Range<usize>>,
+    /// Each block's place (of `sorted`) in the order its sums are added.
+    place: Vec<usize>,
+    /// The chains of the block being added.
+    chain: Vec<f32>,
+    /// The sums of the first `folded` blocks (in the order given) added.
+    sum: Vec<f32>,
+    folded: usize,
+    /// Finished blocks whose turn has not come, with their places (none when the blocks
+    /// come in row order).
+    waiting: Vec<(usize, Vec<f32>)>,
+    /// The rows added so far end here.
+    next: usize,
+}
+
+impl WeightGradient {
+    /// An empty gradient of `m x p` (`p` a multiple of [`LANES`]) over `blocks`, whose
+    /// sums are added in the order given.
+    pub fn new(m: usize, p: usize, blocks: &[Range<usize>]) -> Self {
+        assert!(p.is_multiple_of(LANES), "WeightGradient: bad shape");
+        let mut by_start: Vec<usize> = (0..blocks.len()).collect();
+        by_start.sort_by_key(|&b| blocks[b].start);
+        let sorted: Vec<Range<usize>> = by_start.iter().map(|&b| blocks[b].clone()).collect();
+        assert!(
+            sorted.windows(2).all(|w| w[0].end <= w[1].start),
+            "WeightGradient: blocks overlap"
+        );
+        assert!(
+            blocks.iter().all(|b| b.start < b.end),
+            "WeightGradient: an empty block"
+        );
+        Self {
+            m,
+            p,
+            sorted,
+            place: by_start,
+            chain: vec![0.0; m * p],
+            sum: vec![0.0; m * p],
+            folded: 0,
+            waiting: Vec::new(),
+            next: 0,
+        }
+    }
+
+    /// The parts of the blocks' rows that [`WeightGradient::add`] takes, in order: at
+    /// most `len` rows each, none across a block's end.
+    pub fn parts(&self, len: usize) -> Vec<Range<usize>> {
+        self.sorted
+            .iter()
+            .flat_map(|b| {
+                (b.start..b.end)
+                    .step_by(len)
+                    .map(move |s| s..(s + len).min(b.end))
+            })
+            .collect()
+    }
+
+    /// Adds the terms of rows `rows`, the next rows of one block: `a` holds their rows of
+    /// `a` (row stride `sa`, `m` used), `d` theirs of `d` (row stride `p`).
+    pub fn add(&mut self, a: &[f32], sa: usize, d: &[f32], rows: Range<usize>) {
+        self.add_at(Some(level()), a, sa, d, rows);
+    }
+
+    /// [`WeightGradient::add`] at `level` (`None`: the plain code, compiled without target
+    /// features, which the tests compare every level with).
+    fn add_at(
+        &mut self,
+        level: Option<Level>,
+        a: &[f32],
+        sa: usize,
+        d: &[f32],
+        rows: Range<usize>,
+    ) {
+        let (m, p, n) = (self.m, self.p, rows.len());
+        let b = self
+            .sorted
+            .iter()
+            .position(|b| b.contains(&rows.start))
+            .expect("WeightGradient::add: rows outside every block");
+        let block = self.sorted[b].clone();
+        assert!(
+            rows.start == self.next.max(block.start) && rows.end <= block.end,
+            "WeightGradient::add: rows out of order or across a block"
+        );
+        assert!(
+            n == 0 || (m <= sa && a.len() >= (n - 1) * sa + m && d.len() >= n * p),
+            "WeightGradient::add: a or d too short"
+        );
+        let resume = rows.start > block.start;
+        let chain = &mut self.chain;
+        // SAFETY: the shapes are checked above.
+        unsafe {
+            match level {
+                Some(l) => gram_at(l, a, sa, m, d, p, n, chain, resume),
+                None => gram_body::<f32, 1, 16, 1, 16>(a, sa, m, d, p, n, chain, resume),
+            }
+        };
+        self.next = rows.end;
+        if rows.end == block.end {
+            let place = self.place[b];
+            if place == self.folded {
+                // Its turn (always, when the blocks come in row order): no copy.
+                Self::fold(&mut self.sum, &self.chain, self.folded);
+                self.folded += 1;
+            } else {
+                let sums = std::mem::replace(&mut self.chain, vec![0.0; m * p]);
+                self.waiting.push((place, sums));
+            }
+            while let Some(i) = self.waiting.iter().position(|w| w.0 == self.folded) {
+                let (_, sums) = self.waiting.swap_remove(i);
+                Self::fold(&mut self.sum, &sums, self.folded);
+                self.folded += 1;
+            }
+        }
+    }
+
+    /// Adds a finished block's `sums` to `sum`, the sums of the `folded` blocks before it
+    /// (the first block's are copied).
+    fn fold(sum: &mut [f32], sums: &[f32], folded: usize) {
+        if folded == 0 {
+            sum.copy_from_slice(sums);
+        } else {
+            for (o, s) in sum.iter_mut().zip(sums) {
+                *o += s;
+            }
+        }
+    }
+
+    /// The gradient (`m x p`) into `out`: the blocks' sums added in the order given.
+    pub fn finish(self, out: &mut [f32]) {
+        assert_eq!(
+            self.folded,
+            self.sorted.len(),
+            "WeightGradient::finish: rows not added"
+        );
+        out[..self.m * self.p].copy_from_slice(&self.sum);
     }
 }
 
 /// `out = a^T d` (a weight gradient) for `a` `rows x m` (row stride `sa`), `d`
-/// `rows x p` and `out` `m x p`, as `gemm` sums it: one chain of fused multiply-adds
-/// from zero per block of rows (`blocks`, disjoint, not empty, each at most
-/// [`ROW_BLOCK`] rows), the blocks' sums added one after the other in the order given.
-/// Rows left out of every block are rows whose `d` is zero: their terms would add nothing
-/// (a chain from `+0` never holds `-0`), as long as their `a` is finite (`inf * 0` is NaN
-/// in the full product; only a run that has already diverged has infinite activations).
+/// `rows x p` and `out` `m x p`, summed over `blocks` as [`WeightGradient`] sums it.
 pub fn transpose_times(
     a: &[f32],
     sa: usize,
@@ -585,38 +691,25 @@ pub fn transpose_times(
     blocks: &[Range<usize>],
     out: &mut [f32],
 ) {
-    let rows = blocks.iter().map(|b| b.end).max().unwrap_or(0);
-    assert!(
-        p.is_multiple_of(LANES) && m <= sa,
-        "transpose_times: bad shape"
-    );
-    assert!(
-        rows == 0 || (a.len() >= (rows - 1) * sa + m && d.len() >= rows * p),
-        "transpose_times: a or d too short"
-    );
+    assert!(m <= sa, "transpose_times: bad shape");
     assert!(out.len() >= m * p, "transpose_times: out too short");
-    let mut sorted: Vec<&Range<usize>> = blocks.iter().collect();
-    sorted.sort_by_key(|b| b.start);
-    assert!(
-        sorted.windows(2).all(|w| w[0].end <= w[1].start),
-        "transpose_times: blocks overlap"
-    );
-    assert!(
-        blocks.iter().all(|b| b.start < b.end),
-        "transpose_times: an empty block"
-    );
-    if blocks.is_empty() {
-        out[..m * p].fill(0.0);
-        return;
+    let mut g = WeightGradient::new(m, p, blocks);
+    for rows in g.parts(ROW_BLOCK) {
+        let (a, d) = (a.get(rows.start * sa..), d.get(rows.start * p..));
+        g.add(
+            a.expect("transpose_times: a too short"),
+            sa,
+            d.expect("transpose_times: d too short"),
+            rows,
+        );
     }
-    // SAFETY: the shapes are checked above.
-    unsafe { gram_at(level(), a, sa, m, d, p, blocks, out) }
+    g.finish(out);
 }
 
-/// [`transpose_times`] at `level`.
+/// [`WeightGradient::add`]'s sums at `level`.
 ///
 /// # Safety
-/// The shapes must pass [`transpose_times`]' checks.
+/// The shapes must pass [`WeightGradient::add`]'s checks.
 #[allow(clippy::too_many_arguments)]
 unsafe fn gram_at(
     level: Level,
@@ -625,72 +718,75 @@ unsafe fn gram_at(
     m: usize,
     d: &[f32],
     p: usize,
-    blocks: &[Range<usize>],
-    out: &mut [f32],
+    rows: usize,
+    chain: &mut [f32],
+    resume: bool,
 ) {
     assert!(level.available(), "{level} does not run here");
     // SAFETY: as in `linear_at`.
     unsafe {
         match level {
             #[cfg(target_arch = "x86_64")]
-            Level::Avx512 => gram_v4(a, sa, m, d, p, blocks, out),
+            Level::Avx512 => gram_v4(a, sa, m, d, p, rows, chain, resume),
             #[cfg(target_arch = "x86_64")]
-            Level::Avx2 => gram_v3(a, sa, m, d, p, blocks, out),
+            Level::Avx2 => gram_v3(a, sa, m, d, p, rows, chain, resume),
             #[cfg(target_arch = "x86_64")]
-            _ if has_fma() => gram_fma(a, sa, m, d, p, blocks, out),
-            _ => gram_body::<f32, 1, 16, 1, 16>(a, sa, m, d, p, blocks, out),
+            _ if has_fma() => gram_fma(a, sa, m, d, p, rows, chain, resume),
+            _ => gram_body::<f32, 1, 16, 1, 16>(a, sa, m, d, p, rows, chain, resume),
         }
     }
 }
 
 target_entry!(gram_v4, "avx2,fma,avx512f,avx512vl", gram_body::<__m512, 4, 4, 8, 1>,
-    (a: &[f32], sa: usize, m: usize, d: &[f32], p: usize, blocks: &[Range<usize>],
-     out: &mut [f32]));
+    (a: &[f32], sa: usize, m: usize, d: &[f32], p: usize, rows: usize, chain: &mut [f32],
+     resume: bool));
 target_entry!(gram_v3, "avx2,fma", gram_body::<__m256, 6, 2, 6, 2>,
-    (a: &[f32], sa: usize, m: usize, d: &[f32], p: usize, blocks: &[Range<usize>],
-     out: &mut [f32]));
+    (a: &[f32], sa: usize, m: usize, d: &[f32], p: usize, rows: usize, chain: &mut [f32],
+     resume: bool));
 target_entry!(gram_fma, "fma", gram_body::<f32, 1, 16, 1, 16>,
-    (a: &[f32], sa: usize, m: usize, d: &[f32], p: usize, blocks: &[Range<usize>],
-     out: &mut [f32]));
+    (a: &[f32], sa: usize, m: usize, d: &[f32], p: usize, rows: usize, chain: &mut [f32],
+     resume: bool));
 
-/// `out[c] = sum_r d[r][c]` over `rows` in order from zero (burn-flex's `sum_dim` over
-/// rows: a bias gradient), for `d` with row stride `p`, a multiple of [`LANES`].
-pub fn column_sums(d: &[f32], p: usize, rows: usize, out: &mut [f32]) {
-    assert!(p.is_multiple_of(LANES), "column_sums: bad shape");
-    column_sums_at(&d[..rows * p], p, &mut out[..p]);
+/// `sums[c] += d[r][c]` for each of `rows` rows in order (from zero: burn-flex's
+/// `sum_dim` over rows, a bias gradient; a running sum is an `f32` between rows, so adding
+/// the rows part by part gives the same bits), for `d` with row stride `p`, a multiple of
+/// [`LANES`].
+pub fn add_column_sums(d: &[f32], p: usize, rows: usize, sums: &mut [f32]) {
+    assert!(p.is_multiple_of(LANES), "add_column_sums: bad shape");
+    column_sums_at(&d[..rows * p], p, &mut sums[..p]);
 }
 
 crate::simd::leveled! {
     /// [`column_sums_body`] at the [`crate::simd::level`] (element-wise adds in row order:
     /// the same bits at every level).
-    fn column_sums_at<>(d: &[f32], p: usize, out: &mut [f32]) = column_sums_body;
+    fn column_sums_at<>(d: &[f32], p: usize, sums: &mut [f32]) = column_sums_body;
 }
 
-/// The body of [`column_sums`]: 64 columns at a time where there are (at AVX2 eight
+/// The body of [`add_column_sums`]: 64 columns at a time where there are (at AVX2 eight
 /// vectors of sums in flight rather than one waiting on its last add), then 16.
 #[inline(always)]
-fn column_sums_body(d: &[f32], p: usize, out: &mut [f32]) {
+fn column_sums_body(d: &[f32], p: usize, sums: &mut [f32]) {
     let mut c0 = 0;
     while c0 + 64 <= p {
-        column_sums_of::<64>(d, p, c0, out);
+        column_sums_of::<64>(d, p, c0, sums);
         c0 += 64;
     }
     while c0 < p {
-        column_sums_of::<LANES>(d, p, c0, out);
+        column_sums_of::<LANES>(d, p, c0, sums);
         c0 += LANES;
     }
 }
 
-/// [`column_sums`] of the `W` columns from `c0`.
+/// [`add_column_sums`] of the `W` columns from `c0`.
 #[inline(always)]
-fn column_sums_of<const W: usize>(d: &[f32], p: usize, c0: usize, out: &mut [f32]) {
-    let mut acc = [0.0f32; W];
+fn column_sums_of<const W: usize>(d: &[f32], p: usize, c0: usize, sums: &mut [f32]) {
+    let mut acc: [f32; W] = sums[c0..c0 + W].try_into().expect("W sums");
     for row in d.chunks_exact(p) {
         for (a, v) in acc.iter_mut().zip(&row[c0..c0 + W]) {
             *a += v;
         }
     }
-    out[c0..c0 + W].copy_from_slice(&acc);
+    sums[c0..c0 + W].copy_from_slice(&acc);
 }
 
 /// The blocks [`transpose_times`] sums for `active`, the sorted original indices of the
@@ -860,15 +956,17 @@ mod tests {
                 };
                 outs.push(y);
             }
-            let mut g = vec![0.0; k * n];
-            // SAFETY: the shapes pass `transpose_times`' checks.
-            unsafe {
-                match level {
-                    Some(l) => gram_at(l, &x, k, k, &d, n, blocks, &mut g),
-                    None => gram_body::<f32, 1, 16, 1, 16>(&x, k, k, &d, n, blocks, &mut g),
+            // Whole blocks, and parts of 7 rows (chains resumed within a chunk).
+            for len in [ROW_BLOCK, 7] {
+                let mut g = WeightGradient::new(k, n, blocks);
+                for rows in g.parts(len) {
+                    let (a, dd) = (&x[rows.start * k..], &d[rows.start * n..]);
+                    g.add_at(level, a, k, dd, rows);
                 }
-            };
-            outs.push(g);
+                let mut out = vec![f32::NAN; k * n];
+                g.finish(&mut out);
+                outs.push(out);
+            }
             outs
         };
         let plain = run(None);
@@ -885,12 +983,18 @@ mod tests {
             let d = values(rows * n, 11);
             let want = host(burn2(&d, rows, n).sum_dim(0));
             let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-            let mut out = vec![f32::NAN; n];
-            column_sums(&d, n, rows, &mut out);
+            let mut out = vec![0.0; n];
+            add_column_sums(&d, n, rows, &mut out);
             assert_eq!(bits(&out), bits(&want), "{rows}x{n}");
-            let mut out = vec![f32::NAN; n];
+            let mut out = vec![0.0; n];
             column_sums_body(&d, n, &mut out);
             assert_eq!(bits(&out), bits(&want), "{rows}x{n}, baseline");
+            // Part by part: the same running sums.
+            let mut out = vec![0.0; n];
+            for part in d.chunks(13 * n) {
+                add_column_sums(part, n, part.len() / n, &mut out);
+            }
+            assert_eq!(bits(&out), bits(&want), "{rows}x{n}, in parts");
         }
     }
 

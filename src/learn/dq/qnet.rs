@@ -543,6 +543,13 @@ impl HostNet {
     /// `dq` is zero add nothing to any gradient: when they are a quarter of the rows or
     /// more they are left out of the products. `scratch` holds the two gradient buffers
     /// between updates.
+    ///
+    /// The rows run [`BACKWARD_PART`] at a time through every layer, so that a part's
+    /// gradients stay in the L1 cache from the product that makes them to the weight
+    /// gradient and bias sums that take them (a layer at a time, the batch's gradient and
+    /// activation matrices streamed through the cache twice each). Rows are independent in
+    /// the input gradients, and the weight gradients and bias sums take their rows in
+    /// order, so the sums are those of a layer at a time.
     pub fn backward<'a>(
         &self,
         inputs: &'a [Vec<f32>],
@@ -564,68 +571,102 @@ impl HostNet {
                 active = (0..rows).collect();
             }
             let blocks = kernels::row_blocks(&active);
-            let n = active.len();
             // The active rows of a `rows x width` matrix (borrowed when all are).
-            let pick = |m: &'_ [f32], width: usize| -> Vec<f32> {
-                let mut out = Vec::with_capacity(n * width);
-                for &r in &active {
-                    out.extend_from_slice(&m[r * width..(r + 1) * width]);
-                }
-                out
-            };
             let rows_of = |m: &'a [f32], width: usize| -> Cow<'a, [f32]> {
                 if compact {
-                    Cow::Owned(pick(m, width))
+                    Cow::Owned(
+                        active
+                            .iter()
+                            .flat_map(|&r| &m[r * width..(r + 1) * width])
+                            .copied()
+                            .collect(),
+                    )
                 } else {
                     Cow::Borrowed(&m[..rows * width])
                 }
             };
-            let pa = padded(a);
-            let [mut d, mut dx] = std::mem::take(scratch);
-            // Every element is written: the values, then the padding's zeros.
-            d.resize(n * pa, 0.0);
-            kernels::pad_rows(dq, a, active.iter().copied(), &mut d);
-            for l in (0..4).rev() {
-                let layer = &self.layers[l];
-                let p = layer.p();
-                let (below, width) = if l == 0 {
-                    (rows_of(&inputs[k], layer.d_in), layer.d_in)
-                } else {
-                    let prev = &self.layers[l - 1];
-                    (rows_of(&passes.hidden[l - 1][k], prev.p()), prev.p())
-                };
-                let mut gw = vec![0.0; layer.d_in * p];
-                // burn's forward cuts a product whose weight gradient gemm would block by
-                // cache size into 512-row parts (`linalg::rows_times`); autodiff then adds
-                // the parts' gradients from the last part to the first.
-                let order: Cow<'_, [Range<usize>]> =
-                    if linalg::cache_blocked(layer.d_in, layer.d_out, rows) {
-                        Cow::Owned(blocks.iter().rev().cloned().collect())
-                    } else {
-                        Cow::Borrowed(&blocks)
+            // Per layer: its input's rows and their width, the transposed weight of its
+            // input gradient, the weight gradient and bias sums.
+            let mut layers: Vec<_> = self
+                .layers
+                .iter()
+                .enumerate()
+                .map(|(l, layer)| {
+                    let (below, width) = match l {
+                        0 => (rows_of(&inputs[k], layer.d_in), layer.d_in),
+                        _ => (
+                            rows_of(&passes.hidden[l - 1][k], self.layers[l - 1].p()),
+                            self.layers[l - 1].p(),
+                        ),
                     };
-                kernels::transpose_times(&below, width, layer.d_in, &d, p, &order, &mut gw);
-                let mut gb = vec![0.0; p];
-                kernels::column_sums(&d, p, n, &mut gb);
-                for row in gw.chunks_exact(p) {
+                    let wt = if l > 0 {
+                        layer.transposed(k)
+                    } else {
+                        Vec::new()
+                    };
+                    // burn's forward cuts a product whose weight gradient gemm would block
+                    // by cache size into 512-row parts (`linalg::rows_times`); autodiff then
+                    // adds the parts' gradients from the last part to the first.
+                    let order: Cow<'_, [Range<usize>]> =
+                        if linalg::cache_blocked(layer.d_in, layer.d_out, rows) {
+                            Cow::Owned(blocks.iter().rev().cloned().collect())
+                        } else {
+                            Cow::Borrowed(&blocks)
+                        };
+                    let gw = kernels::WeightGradient::new(layer.d_in, layer.p(), &order);
+                    (below, width, wt, gw, vec![0.0; layer.p()])
+                })
+                .collect();
+            let widest = self.layers.iter().map(|l| l.p()).max().unwrap_or(0);
+            let [mut d, mut dx] = std::mem::take(scratch);
+            // Every element used is written first: the values and the padding's zeros.
+            d.resize(BACKWARD_PART * widest, 0.0);
+            dx.resize(BACKWARD_PART * widest, 0.0);
+            let parts = layers
+                .first()
+                .map_or(Vec::new(), |l| l.3.parts(BACKWARD_PART));
+            for part in parts {
+                let n = part.len();
+                let pa = padded(a);
+                kernels::pad_rows(
+                    dq,
+                    a,
+                    active[part.clone()].iter().copied(),
+                    &mut d[..n * pa],
+                );
+                for (l, (below, width, wt, gw, gb)) in layers.iter_mut().enumerate().rev() {
+                    let layer = &self.layers[l];
+                    let p = layer.p();
+                    let below = &below[part.start * *width..part.end * *width];
+                    gw.add(below, *width, &d[..n * p], part.clone());
+                    kernels::add_column_sums(&d, p, n, gb);
+                    if l > 0 {
+                        // The input gradient through the ReLU of the layer below.
+                        let epi = Epilogue::ReluMask(below);
+                        let out = &mut dx[..n * *width];
+                        kernels::linear(&d, p, n, layer.d_out, wt, *width, epi, out);
+                        std::mem::swap(&mut d, &mut dx);
+                    }
+                }
+            }
+            for (l, (_, _, _, gw, gb)) in layers.into_iter().enumerate() {
+                let layer = &self.layers[l];
+                let mut w = vec![0.0; layer.d_in * layer.p()];
+                gw.finish(&mut w);
+                for row in w.chunks_exact(layer.p()) {
                     grads[l].0.extend_from_slice(&row[..layer.d_out]);
                 }
                 grads[l].1.extend_from_slice(&gb[..layer.d_out]);
-                if l > 0 {
-                    // The input gradient through the ReLU of the layer below (every
-                    // element written by the kernel).
-                    dx.resize(n * width, 0.0);
-                    let wt = layer.transposed(k);
-                    let epi = Epilogue::ReluMask(&below);
-                    kernels::linear(&d, p, n, layer.d_out, &wt, width, epi, &mut dx[..n * width]);
-                    std::mem::swap(&mut d, &mut dx);
-                }
             }
             *scratch = [d, dx];
         }
         grads
     }
 }
+
+/// Rows per part of [`HostNet::backward`]: a part's gradient rows (64-wide: 16 KB) and
+/// the activations they meet stay in the L1 cache.
+const BACKWARD_PART: usize = 64;
 
 impl crate::learn::acting::QValues for QNet {
     type Memory = ();
