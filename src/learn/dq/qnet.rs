@@ -574,20 +574,16 @@ impl HostNet {
             // The active rows of a `rows x width` matrix (borrowed when all are).
             let rows_of = |m: &'a [f32], width: usize| -> Cow<'a, [f32]> {
                 if compact {
-                    Cow::Owned(
-                        active
-                            .iter()
-                            .flat_map(|&r| &m[r * width..(r + 1) * width])
-                            .copied()
-                            .collect(),
-                    )
+                    let mut out = Vec::with_capacity(active.len() * width);
+                    for &r in &active {
+                        out.extend_from_slice(&m[r * width..(r + 1) * width]);
+                    }
+                    Cow::Owned(out)
                 } else {
                     Cow::Borrowed(&m[..rows * width])
                 }
             };
-            // Per layer: its input's rows and their width, the transposed weight of its
-            // input gradient, the weight gradient and bias sums.
-            let mut layers: Vec<_> = self
+            let mut layers: Vec<LayerGradient> = self
                 .layers
                 .iter()
                 .enumerate()
@@ -613,8 +609,13 @@ impl HostNet {
                         } else {
                             Cow::Borrowed(&blocks)
                         };
-                    let gw = kernels::WeightGradient::new(layer.d_in, layer.p(), &order);
-                    (below, width, wt, gw, vec![0.0; layer.p()])
+                    LayerGradient {
+                        below,
+                        width,
+                        wt,
+                        weight: kernels::WeightGradient::new(layer.d_in, layer.p(), &order),
+                        bias: vec![0.0; layer.p()],
+                    }
                 })
                 .collect();
             let widest = self.layers.iter().map(|l| l.p()).max().unwrap_or(0);
@@ -624,44 +625,56 @@ impl HostNet {
             dx.resize(BACKWARD_PART * widest, 0.0);
             let parts = layers
                 .first()
-                .map_or(Vec::new(), |l| l.3.parts(BACKWARD_PART));
+                .map_or(Vec::new(), |l| l.weight.parts(BACKWARD_PART));
+            let pa = padded(a);
             for part in parts {
                 let n = part.len();
-                let pa = padded(a);
                 kernels::pad_rows(
                     dq,
                     a,
                     active[part.clone()].iter().copied(),
                     &mut d[..n * pa],
                 );
-                for (l, (below, width, wt, gw, gb)) in layers.iter_mut().enumerate().rev() {
-                    let layer = &self.layers[l];
+                for (l, g) in layers.iter_mut().enumerate().rev() {
+                    let (layer, width) = (&self.layers[l], g.width);
                     let p = layer.p();
-                    let below = &below[part.start * *width..part.end * *width];
-                    gw.add(below, *width, &d[..n * p], part.clone());
-                    kernels::add_column_sums(&d, p, n, gb);
+                    let below = &g.below[part.start * width..part.end * width];
+                    g.weight.add(below, width, &d[..n * p], part.clone());
+                    kernels::add_column_sums(&d, p, n, &mut g.bias);
                     if l > 0 {
                         // The input gradient through the ReLU of the layer below.
                         let epi = Epilogue::ReluMask(below);
-                        let out = &mut dx[..n * *width];
-                        kernels::linear(&d, p, n, layer.d_out, wt, *width, epi, out);
+                        let out = &mut dx[..n * width];
+                        kernels::linear(&d, p, n, layer.d_out, &g.wt, width, epi, out);
                         std::mem::swap(&mut d, &mut dx);
                     }
                 }
             }
-            for (l, (_, _, _, gw, gb)) in layers.into_iter().enumerate() {
+            for (l, g) in layers.into_iter().enumerate() {
                 let layer = &self.layers[l];
                 let mut w = vec![0.0; layer.d_in * layer.p()];
-                gw.finish(&mut w);
+                g.weight.finish(&mut w);
                 for row in w.chunks_exact(layer.p()) {
                     grads[l].0.extend_from_slice(&row[..layer.d_out]);
                 }
-                grads[l].1.extend_from_slice(&gb[..layer.d_out]);
+                grads[l].1.extend_from_slice(&g.bias[..layer.d_out]);
             }
             *scratch = [d, dx];
         }
         grads
     }
+}
+
+/// One layer's share of [`HostNet::backward`] for one agent.
+struct LayerGradient<'a> {
+    /// The layer's input on the rows with a gradient, row stride `width`.
+    below: Cow<'a, [f32]>,
+    width: usize,
+    /// The layer's weight transposed, for its input gradient (empty for the first layer).
+    wt: Vec<f32>,
+    /// The weight gradient and the bias gradient's sums, added to part by part.
+    weight: kernels::WeightGradient,
+    bias: Vec<f32>,
 }
 
 /// Rows per part of [`HostNet::backward`]: a part's gradient rows (64-wide: 16 KB) and
