@@ -291,7 +291,7 @@ fn a_bench_anchor_that_cannot_run_is_an_error() {
     let cases = [
         (
             vec!["bench", "env", "--python", "/nonexistent/python"],
-            "--python /nonexistent/python: cannot import numpy",
+            "--python: cannot import numpy: /nonexistent/python:",
         ),
         (
             vec!["bench", "dtw", "--python", "/bin/true", "--anchors", d],

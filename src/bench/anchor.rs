@@ -5,6 +5,15 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+/// The anchor script of the chase environment in numpy.
+pub const ENV_SCRIPT: &str = "ref_env.py";
+/// The anchor script of DTW in dtaidistance.
+pub const DTW_SCRIPT: &str = "ref_dtw.py";
+/// The anchor script of the DQN update in PyTorch.
+pub const UPDATE_SCRIPT: &str = "ref_update.py";
+/// The anchor script of the CDS update in PyTorch.
+pub const CDS_SCRIPT: &str = "ref_cds_update.py";
+
 /// A Python interpreter and the folder of the anchor scripts.
 #[derive(Clone, Debug)]
 pub struct Anchors {
@@ -78,7 +87,7 @@ impl Anchors {
     }
 
     /// `Ok` when the interpreter runs and imports every module of `modules`, else why not
-    /// (one line, for a note beside our figures).
+    /// (one line).
     pub fn check(&self, modules: &[&str]) -> Result<(), String> {
         let code = format!("import {}", modules.join(", "));
         self.output(Command::new(&self.python).args(["-c", &code]))
@@ -89,7 +98,7 @@ impl Anchors {
     /// Milliseconds per PyTorch update (1 thread) of each shape, with `ref_update.py`'s
     /// network, losses and optimiser.
     pub fn update(&self, shapes: &[UpdateShape]) -> Result<Vec<f64>, String> {
-        let script = self.script("ref_update.py")?;
+        let script = self.script(UPDATE_SCRIPT)?;
         let arg: Vec<[usize; 6]> = shapes
             .iter()
             .map(|s| [s.episodes, s.steps, s.agents, s.obs, s.actions, s.reps])
@@ -118,7 +127,7 @@ impl Anchors {
 
     /// Every row `ref_dtw.py` prints (85 x 85 x 4, 150 x 150 x 6, 300 and 1000 steps).
     pub fn dtw(&self) -> Result<Vec<DtwAnchor>, String> {
-        let script = self.script("ref_dtw.py")?;
+        let script = self.script(DTW_SCRIPT)?;
         let out = self.output(Command::new(&self.python).arg(&script))?;
         let rows: Vec<DtwAnchor> = out
             .lines()
@@ -140,7 +149,7 @@ impl Anchors {
 
     /// numpy chase steps per second (`ref_env.py`).
     pub fn env(&self) -> Result<f64, String> {
-        let script = self.script("ref_env.py")?;
+        let script = self.script(ENV_SCRIPT)?;
         let out = self.output(Command::new(&self.python).arg(&script))?;
         out.lines()
             .find_map(|l| value(l, "python_numpy_env_steps_per_s"))
@@ -150,7 +159,7 @@ impl Anchors {
     /// `ref_cds_update.py` on the 4v8 and 2v2 presets, 1 thread, without waiting for a
     /// quiet machine.
     pub fn cds(&self, reps: usize) -> Result<Vec<CdsAnchor>, String> {
-        let script = self.script("ref_cds_update.py")?;
+        let script = self.script(CDS_SCRIPT)?;
         let reps = reps.to_string();
         let out = self.output(Command::new(&self.python).arg(&script).args([
             "--presets",

@@ -81,10 +81,10 @@ pub struct Args {
 /// The anchor of `target`: the modules its interpreter must import and its script.
 fn anchor_of(target: Target, family: Family) -> Option<(&'static [&'static str], &'static str)> {
     match (target, family) {
-        (Target::Env, _) => Some((&["numpy"], "ref_env.py")),
-        (Target::Dtw, _) => Some((&["numpy", "dtaidistance"], "ref_dtw.py")),
-        (Target::Update, Family::Cds) => Some((&["numpy", "torch"], "ref_cds_update.py")),
-        (Target::Update | Target::Profile, _) => Some((&["torch"], "ref_update.py")),
+        (Target::Env, _) => Some((&["numpy"], anchor::ENV_SCRIPT)),
+        (Target::Dtw, _) => Some((&["numpy", "dtaidistance"], anchor::DTW_SCRIPT)),
+        (Target::Update, Family::Cds) => Some((&["numpy", "torch"], anchor::CDS_SCRIPT)),
+        (Target::Update | Target::Profile, _) => Some((&["torch"], anchor::UPDATE_SCRIPT)),
         (Target::Parallel | Target::Football | Target::FootballEnv, _) => None,
     }
 }
@@ -105,11 +105,12 @@ impl AnchorRun {
                 "not run (pass --python PATH, an interpreter that imports numpy, torch and dtaidistance, e.g. /tmp/anchors/bin/python)"
                     .to_string(),
             ),
-            (Some(_), None) => Err("none for this target".to_string()),
+            // `parallel`, `football` and `football-env`: nothing to run (and to show).
+            (Some(_), None) => Err(String::new()),
             (Some(py), Some((modules, script))) => {
                 let a = Anchors::new(py, &args.anchors);
                 a.check(modules)
-                    .map_err(|e| format!("--python {}: {e}", py.display()))
+                    .map_err(|e| format!("--python: {e}"))
                     .and_then(|()| {
                         a.script(script)
                             .map_err(|e| format!("--anchors {}: {e}", args.anchors.display()))

@@ -544,7 +544,10 @@ pub struct WeightGradient {
     sorted: Vec<Range<usize>>,
     /// Each block's place (of `sorted`) in the order its sums are added.
     place: Vec<usize>,
-    /// The chains of the block being added.
+    /// The block being added (of `sorted`) and the row its next part starts at.
+    current: usize,
+    next: usize,
+    /// The chains of the block being added (empty until needed).
     chain: Vec<f32>,
     /// The sums of the first `folded` blocks (in the order given) added.
     sum: Vec<f32>,
@@ -552,8 +555,6 @@ pub struct WeightGradient {
     /// Finished blocks whose turn has not come, with their places (none when the blocks
     /// come in row order).
     waiting: Vec<(usize, Vec<f32>)>,
-    /// The rows added so far end here.
-    next: usize,
 }
 
 impl WeightGradient {
@@ -575,31 +576,20 @@ impl WeightGradient {
         Self {
             m,
             p,
+            next: sorted.first().map_or(0, |b| b.start),
+            current: 0,
             sorted,
             place: by_start,
-            chain: vec![0.0; m * p],
-            sum: vec![0.0; m * p],
+            chain: Vec::new(),
+            sum: Vec::new(),
             folded: 0,
             waiting: Vec::new(),
-            next: 0,
         }
     }
 
-    /// The parts of the blocks' rows that [`WeightGradient::add`] takes, in order: at
-    /// most `len` rows each, none across a block's end.
-    pub fn parts(&self, len: usize) -> Vec<Range<usize>> {
-        self.sorted
-            .iter()
-            .flat_map(|b| {
-                (b.start..b.end)
-                    .step_by(len)
-                    .map(move |s| s..(s + len).min(b.end))
-            })
-            .collect()
-    }
-
-    /// Adds the terms of rows `rows`, the next rows of one block: `a` holds their rows of
-    /// `a` (row stride `sa`, `m` used), `d` theirs of `d` (row stride `p`).
+    /// Adds the terms of rows `rows`, the next rows of the blocks in row order (a part of
+    /// one block): `a` holds their rows of `a` (row stride `sa`, `m` used), `d` theirs of
+    /// `d` (row stride `p`). [`row_parts`] cuts the blocks into such parts.
     pub fn add(&mut self, a: &[f32], sa: usize, d: &[f32], rows: Range<usize>) {
         self.add_at(Some(level()), a, sa, d, rows);
     }
@@ -615,21 +605,24 @@ impl WeightGradient {
         rows: Range<usize>,
     ) {
         let (m, p, n) = (self.m, self.p, rows.len());
-        let b = self
+        let block = self
             .sorted
-            .iter()
-            .position(|b| b.contains(&rows.start))
-            .expect("WeightGradient::add: rows outside every block");
-        let block = self.sorted[b].clone();
+            .get(self.current)
+            .cloned()
+            .expect("WeightGradient::add: every block's rows are added");
         assert!(
-            rows.start == self.next.max(block.start) && rows.end <= block.end,
-            "WeightGradient::add: rows out of order or across a block"
+            rows.start == self.next && rows.start < rows.end && rows.end <= block.end,
+            "WeightGradient::add: rows {rows:?} are not the next part of block {block:?} (at {})",
+            self.next
         );
         assert!(
-            n == 0 || (m <= sa && a.len() >= (n - 1) * sa + m && d.len() >= n * p),
+            m <= sa && a.len() >= (n - 1) * sa + m && d.len() >= n * p,
             "WeightGradient::add: a or d too short"
         );
         let resume = rows.start > block.start;
+        if self.chain.is_empty() {
+            self.chain = vec![0.0; m * p];
+        }
         let chain = &mut self.chain;
         // SAFETY: the shapes are checked above.
         unsafe {
@@ -640,44 +633,57 @@ impl WeightGradient {
         };
         self.next = rows.end;
         if rows.end == block.end {
-            let place = self.place[b];
-            if place == self.folded {
-                // Its turn (always, when the blocks come in row order): no copy.
-                Self::fold(&mut self.sum, &self.chain, self.folded);
-                self.folded += 1;
-            } else {
-                let sums = std::mem::replace(&mut self.chain, vec![0.0; m * p]);
-                self.waiting.push((place, sums));
-            }
+            let place = self.place[self.current];
+            let sums = std::mem::take(&mut self.chain);
+            self.waiting.push((place, sums));
+            // Add every finished block whose turn has come (at once, when the blocks come
+            // in row order).
             while let Some(i) = self.waiting.iter().position(|w| w.0 == self.folded) {
                 let (_, sums) = self.waiting.swap_remove(i);
-                Self::fold(&mut self.sum, &sums, self.folded);
+                if self.folded == 0 {
+                    self.sum = sums;
+                } else {
+                    for (o, s) in self.sum.iter_mut().zip(&sums) {
+                        *o += s;
+                    }
+                    // Its buffer holds the next block's chains.
+                    self.chain = sums;
+                }
                 self.folded += 1;
             }
+            self.current += 1;
+            self.next = self.sorted.get(self.current).map_or(block.end, |b| b.start);
         }
     }
 
-    /// Adds a finished block's `sums` to `sum`, the sums of the `folded` blocks before it
-    /// (the first block's are copied).
-    fn fold(sum: &mut [f32], sums: &[f32], folded: usize) {
-        if folded == 0 {
-            sum.copy_from_slice(sums);
-        } else {
-            for (o, s) in sum.iter_mut().zip(sums) {
-                *o += s;
-            }
-        }
-    }
-
-    /// The gradient (`m x p`) into `out`: the blocks' sums added in the order given.
-    pub fn finish(self, out: &mut [f32]) {
+    /// The gradient, `m x p`: the blocks' sums added in the order given.
+    pub fn finish(self) -> Vec<f32> {
         assert_eq!(
             self.folded,
             self.sorted.len(),
             "WeightGradient::finish: rows not added"
         );
-        out[..self.m * self.p].copy_from_slice(&self.sum);
+        if self.sorted.is_empty() {
+            vec![0.0; self.m * self.p]
+        } else {
+            self.sum
+        }
     }
+}
+
+/// `blocks` (disjoint) cut into parts of at most `len` rows, first row first, none across
+/// a block's end: the parts [`WeightGradient::add`] takes.
+pub fn row_parts(blocks: &[Range<usize>], len: usize) -> Vec<Range<usize>> {
+    let mut sorted = blocks.to_vec();
+    sorted.sort_by_key(|b| b.start);
+    sorted
+        .iter()
+        .flat_map(|b| {
+            (b.start..b.end)
+                .step_by(len)
+                .map(move |s| s..(s + len).min(b.end))
+        })
+        .collect()
 }
 
 /// `out = a^T d` (a weight gradient) for `a` `rows x m` (row stride `sa`), `d`
@@ -691,10 +697,9 @@ pub fn transpose_times(
     blocks: &[Range<usize>],
     out: &mut [f32],
 ) {
-    assert!(m <= sa, "transpose_times: bad shape");
     assert!(out.len() >= m * p, "transpose_times: out too short");
     let mut g = WeightGradient::new(m, p, blocks);
-    for rows in g.parts(ROW_BLOCK) {
+    for rows in row_parts(blocks, ROW_BLOCK) {
         let (a, d) = (a.get(rows.start * sa..), d.get(rows.start * p..));
         g.add(
             a.expect("transpose_times: a too short"),
@@ -703,7 +708,7 @@ pub fn transpose_times(
             rows,
         );
     }
-    g.finish(out);
+    out[..m * p].copy_from_slice(&g.finish());
 }
 
 /// [`WeightGradient::add`]'s sums at `level`.
@@ -959,20 +964,52 @@ mod tests {
             // Whole blocks, and parts of 7 rows (chains resumed within a chunk).
             for len in [ROW_BLOCK, 7] {
                 let mut g = WeightGradient::new(k, n, blocks);
-                for rows in g.parts(len) {
+                for rows in row_parts(blocks, len) {
                     let (a, dd) = (&x[rows.start * k..], &d[rows.start * n..]);
                     g.add_at(level, a, k, dd, rows);
                 }
-                let mut out = vec![f32::NAN; k * n];
-                g.finish(&mut out);
-                outs.push(out);
+                outs.push(g.finish());
             }
             outs
         };
         let plain = run(None);
         assert!(plain[2].contains(&0.0) && plain[2].iter().any(|&v| v > 0.0));
+        assert_eq!(plain[4], plain[5], "whole blocks and parts, {rows} rows");
         for level in Level::available_levels() {
             assert_eq!(run(Some(level)), plain, "{level}, {rows} rows");
+        }
+    }
+
+    #[test]
+    fn weight_gradients_add_the_blocks_in_the_order_given() {
+        // Reversed and shuffled blocks (three wait for their turn in the first, one in the
+        // second), parts that do not divide them.
+        let (rows, m, p) = (1100, 23, 32);
+        let (a, d) = (values(rows * m, 13), values(rows * p, 14));
+        let orders: [&[Range<usize>]; 2] = [
+            &[1024..1100, 512..1024, 200..512, 0..200],
+            &[512..1024, 0..512, 1024..1100],
+        ];
+        for blocks in orders {
+            // The sums written out: one chain from zero per block, the blocks in turn.
+            let mut want = vec![0.0f32; m * p];
+            for (j, b) in blocks.iter().enumerate() {
+                for i in 0..m {
+                    for c in 0..p {
+                        let s = b
+                            .clone()
+                            .fold(0.0f32, |acc, r| a[r * m + i].mul_add(d[r * p + c], acc));
+                        want[i * p + c] = if j == 0 { s } else { want[i * p + c] + s };
+                    }
+                }
+            }
+            for len in [ROW_BLOCK, 100, 33] {
+                let mut g = WeightGradient::new(m, p, blocks);
+                for part in row_parts(blocks, len) {
+                    g.add(&a[part.start * m..], m, &d[part.start * p..], part);
+                }
+                assert_eq!(g.finish(), want, "{blocks:?} in parts of {len}");
+            }
         }
     }
 

@@ -546,10 +546,10 @@ impl HostNet {
     ///
     /// The rows run [`BACKWARD_PART`] at a time through every layer, so that a part's
     /// gradients stay in the L1 cache from the product that makes them to the weight
-    /// gradient and bias sums that take them (a layer at a time, the batch's gradient and
-    /// activation matrices streamed through the cache twice each). Rows are independent in
-    /// the input gradients, and the weight gradients and bias sums take their rows in
-    /// order, so the sums are those of a layer at a time.
+    /// gradient and bias sums that take them, rather than a layer at a time, which
+    /// streamed the batch's gradient and activation matrices through the cache twice
+    /// each. Rows are independent in the input gradients, and the weight gradients and
+    /// bias sums take their rows in order, so the sums are those of a layer at a time.
     pub fn backward<'a>(
         &self,
         inputs: &'a [Vec<f32>],
@@ -618,16 +618,13 @@ impl HostNet {
                     }
                 })
                 .collect();
-            let widest = self.layers.iter().map(|l| l.p()).max().unwrap_or(0);
+            let widest = self.layers.iter().map(HostLayer::p).fold(0, usize::max);
             let [mut d, mut dx] = std::mem::take(scratch);
             // Every element used is written first: the values and the padding's zeros.
             d.resize(BACKWARD_PART * widest, 0.0);
             dx.resize(BACKWARD_PART * widest, 0.0);
-            let parts = layers
-                .first()
-                .map_or(Vec::new(), |l| l.weight.parts(BACKWARD_PART));
             let pa = padded(a);
-            for part in parts {
+            for part in kernels::row_parts(&blocks, BACKWARD_PART) {
                 let n = part.len();
                 kernels::pad_rows(
                     dq,
@@ -652,9 +649,7 @@ impl HostNet {
             }
             for (l, g) in layers.into_iter().enumerate() {
                 let layer = &self.layers[l];
-                let mut w = vec![0.0; layer.d_in * layer.p()];
-                g.weight.finish(&mut w);
-                for row in w.chunks_exact(layer.p()) {
+                for row in g.weight.finish().chunks_exact(layer.p()) {
                     grads[l].0.extend_from_slice(&row[..layer.d_out]);
                 }
                 grads[l].1.extend_from_slice(&g.bias[..layer.d_out]);
