@@ -291,7 +291,7 @@ fn a_bench_anchor_that_cannot_run_is_an_error() {
     let cases = [
         (
             vec!["bench", "env", "--python", "/nonexistent/python"],
-            "--python: cannot import numpy: /nonexistent/python:",
+            "--python: cannot run /nonexistent/python: No such file",
         ),
         (
             vec!["bench", "dtw", "--python", "/bin/true", "--anchors", d],
@@ -392,7 +392,7 @@ fn generating_a_dqn_experts_demonstrations_shows_progress() {
     let err = stderr(&out);
     assert!(out.status.success(), "{err}");
     for expected in [
-        "generating demonstrations: 40 chase episodes at ratio 1.2 by a DQN expert trained for 2000 steps first",
+        "generating demonstrations: 40 chase episodes at ratio 1.2 by a DQN expert of 2000 steps (the committed one when its key matches, else trained first)",
         "DQN expert: 200/2000 training steps (10%)",
         "DQN expert: 2000/2000 training steps (100%)",
         "recording 40 episodes with the trained expert",

@@ -90,9 +90,17 @@ impl Anchors {
     /// (one line).
     pub fn check(&self, modules: &[&str]) -> Result<(), String> {
         let code = format!("import {}", modules.join(", "));
-        self.output(Command::new(&self.python).args(["-c", &code]))
-            .map(|_| ())
-            .map_err(|e| format!("cannot import {}: {e}", modules.join(", ")))
+        let out = self.run(Command::new(&self.python).args(["-c", &code]))?;
+        if out.status.success() {
+            Ok(())
+        } else {
+            Err(format!(
+                "{} cannot import {}: {}",
+                self.python.display(),
+                modules.join(", "),
+                last_line(&out.stderr)
+            ))
+        }
     }
 
     /// Milliseconds per PyTorch update (1 thread) of each shape, with `ref_update.py`'s
@@ -216,21 +224,30 @@ impl Anchors {
         }
     }
 
-    /// Standard output of `cmd` run on one thread, or its error.
-    fn output(&self, cmd: &mut Command) -> Result<String, String> {
+    /// `cmd` run on one thread, or why the interpreter could not be started.
+    fn run(&self, cmd: &mut Command) -> Result<std::process::Output, String> {
         for var in ["OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"] {
             cmd.env(var, "1");
         }
-        let out = cmd
-            .output()
-            .map_err(|e| format!("{}: {e}", self.python.display()))?;
+        cmd.output()
+            .map_err(|e| format!("cannot run {}: {e}", self.python.display()))
+    }
+
+    /// Standard output of `cmd` run on one thread, or its error.
+    fn output(&self, cmd: &mut Command) -> Result<String, String> {
+        let out = self.run(cmd)?;
         if out.status.success() {
             Ok(String::from_utf8_lossy(&out.stdout).into_owned())
         } else {
-            let err = String::from_utf8_lossy(&out.stderr);
-            Err(err.lines().last().unwrap_or("failed").to_string())
+            Err(last_line(&out.stderr))
         }
     }
+}
+
+/// The last line of a process's standard error (a Python traceback's message).
+fn last_line(stderr: &[u8]) -> String {
+    let err = String::from_utf8_lossy(stderr);
+    err.lines().last().unwrap_or("failed").to_string()
 }
 
 /// The number after `key=` in a line of `key=value` fields.

@@ -112,8 +112,15 @@ impl AnchorRun {
                 a.check(modules)
                     .map_err(|e| format!("--python: {e}"))
                     .and_then(|()| {
-                        a.script(script)
-                            .map_err(|e| format!("--anchors {}: {e}", args.anchors.display()))
+                        a.script(script).map_err(|e| {
+                            let default = args.anchors == anchor::default_dir();
+                            let hint = if default {
+                                " (the default --anchors, relative to the current directory: pass --anchors DIR)"
+                            } else {
+                                ""
+                            };
+                            format!("--anchors {}: {e}{hint}", args.anchors.display())
+                        })
                     })
                     .map_err(super::CliError::Input)?;
                 Ok(a)

@@ -545,7 +545,7 @@ impl HostNet {
     /// between updates.
     ///
     /// The rows run [`BACKWARD_PART`] at a time through every layer, so that a part's
-    /// gradients stay in the L1 cache from the product that makes them to the weight
+    /// gradients stay in the cache from the product that makes them to the weight
     /// gradient and bias sums that take them, rather than a layer at a time, which
     /// streamed the batch's gradient and activation matrices through the cache twice
     /// each. Rows are independent in the input gradients, and the weight gradients and
@@ -672,8 +672,9 @@ struct LayerGradient<'a> {
     bias: Vec<f32>,
 }
 
-/// Rows per part of [`HostNet::backward`]: a part's gradient rows (64-wide: 16 KB) and
-/// the activations they meet stay in the L1 cache.
+/// Rows per part of [`HostNet::backward`]: a part's gradient rows (64-wide: 16 KB), the
+/// activations they meet and the weights are read from the L1 and L2 caches, not from
+/// L3 (32 and 48 rows measured slower, up to 192 the same).
 const BACKWARD_PART: usize = 64;
 
 impl crate::learn::acting::QValues for QNet {

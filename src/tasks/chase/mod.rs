@@ -272,7 +272,10 @@ impl TaskDef for ChaseTask {
         let s = &self.spec;
         let expert = match s.expert {
             ExpertKind::Scripted => "the scripted expert".to_string(),
-            ExpertKind::Dqn => format!("a DQN expert trained for {} steps first", s.expert_steps),
+            ExpertKind::Dqn => format!(
+                "a DQN expert of {} steps (the committed one when its key matches, else trained first)",
+                s.expert_steps
+            ),
         };
         note(&format!(
             "generating demonstrations: {} chase episodes at ratio {} by {expert} (once; cached as {})",
