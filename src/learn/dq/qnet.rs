@@ -636,13 +636,16 @@ impl HostNet {
                     let (layer, width) = (&self.layers[l], g.width);
                     let p = layer.p();
                     let below = &g.below[part.start * width..part.end * width];
-                    g.weight.add(below, width, &d[..n * p], part.clone());
-                    kernels::add_column_sums(&d, p, n, &mut g.bias);
                     if l > 0 {
-                        // The input gradient through the ReLU of the layer below.
+                        // The input gradient through the ReLU of the layer below (first: its
+                        // mask brings `below` into the L1 cache for the weight gradient).
                         let epi = Epilogue::ReluMask(below);
                         let out = &mut dx[..n * width];
                         kernels::linear(&d, p, n, layer.d_out, &g.wt, width, epi, out);
+                    }
+                    g.weight.add(below, width, &d[..n * p], part.clone());
+                    kernels::add_column_sums(&d, p, n, &mut g.bias);
+                    if l > 0 {
                         std::mem::swap(&mut d, &mut dx);
                     }
                 }
