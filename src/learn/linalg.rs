@@ -77,7 +77,7 @@ impl Weights {
             assert_eq!(b.dims(), [1, n], "a bias is one row as wide as the weights");
         }
         let by_burn = w.is_autodiff() || b.is_some_and(Tensor::is_autodiff) || k > ROW_BLOCK;
-        let pad = |t: &Tensor<2>| padded_columns(values(t), n, kernels::padded(n));
+        let pad = |t: &Tensor<2>| padded_columns(values(t), n);
         Self {
             w: w.clone(),
             b: b.cloned(),
@@ -139,7 +139,7 @@ fn kernel_times(x: &Tensor<2>, w: &[f32], b: Option<&[f32]>, n: usize) -> Tensor
     let epi = b.map_or(Epilogue::Plain, Epilogue::Bias);
     kernels::linear(&xv, k, rows, k, w, p, epi, &mut out);
     Tensor::from_data(
-        TensorData::new(unpadded_columns(out, n, p), [rows, n]),
+        TensorData::new(unpadded_columns(out, n), [rows, n]),
         &x.device(),
     )
 }
@@ -151,7 +151,7 @@ fn kernel_transpose_times(x: &Tensor<2>, d: &Tensor<2>) -> Tensor<2> {
     let ([rows, a], b) = (x.dims(), d.dims()[1]);
     assert_eq!(d.dims()[0], rows, "x and d have the same rows");
     let p = kernels::padded(b);
-    let (xv, dv) = (values(x), padded_columns(values(d), b, p));
+    let (xv, dv) = (values(x), padded_columns(values(d), b));
     let blocks: Vec<_> = (0..rows)
         .step_by(ROW_BLOCK)
         .map(|r| r..(r + ROW_BLOCK).min(rows))
@@ -159,7 +159,7 @@ fn kernel_transpose_times(x: &Tensor<2>, d: &Tensor<2>) -> Tensor<2> {
     let mut out = vec![0.0; a * p];
     kernels::transpose_times(&xv, a, a, &dv, p, &blocks, &mut out);
     Tensor::from_data(
-        TensorData::new(unpadded_columns(out, b, p), [a, b]),
+        TensorData::new(unpadded_columns(out, b), [a, b]),
         &x.device(),
     )
 }
@@ -172,9 +172,9 @@ pub fn values<const D: usize>(t: &Tensor<D>) -> Vec<f32> {
         .expect("f32 tensor")
 }
 
-/// `v` (rows of `p = padded(n)` columns) with each row cut to its first `n`.
-fn unpadded_columns(v: Vec<f32>, n: usize, p: usize) -> Vec<f32> {
-    debug_assert_eq!(p, kernels::padded(n));
+/// `v` (rows of `padded(n)` columns) with each row cut to its first `n`.
+fn unpadded_columns(v: Vec<f32>, n: usize) -> Vec<f32> {
+    let p = kernels::padded(n);
     if p == n {
         return v;
     }
@@ -185,9 +185,9 @@ fn unpadded_columns(v: Vec<f32>, n: usize, p: usize) -> Vec<f32> {
     out
 }
 
-/// `v` (`n` columns) with each row widened to `p = padded(n)` columns by zeros.
-fn padded_columns(v: Vec<f32>, n: usize, p: usize) -> Vec<f32> {
-    debug_assert_eq!(p, kernels::padded(n));
+/// `v` (`n` columns) with each row widened to `padded(n)` columns by zeros.
+fn padded_columns(v: Vec<f32>, n: usize) -> Vec<f32> {
+    let p = kernels::padded(n);
     if p == n {
         return v;
     }
