@@ -9,7 +9,9 @@
 //! *across output columns* rather than along the contraction, so the lane count never
 //! enters a sum: AVX-512 (16 lanes), AVX2 (8) and the scalar code (`f32::mul_add`) give
 //! the same bits as each other and as burn's products, only faster (register tiles, no
-//! per-operation allocation, rows without a gradient skipped).
+//! per-operation allocation, rows without a gradient skipped). The AVX2 tile's inner loop
+//! is written in assembly ([`x86::linear_6x2`]), the same chains with fewer integer
+//! operations than the compiler's.
 //!
 //! Matrices are row-major `f32` slices; an output's row stride (`p`) is its width rounded
 //! up to [`LANES`], and padding columns are computed like the others (callers keep them
@@ -78,7 +80,7 @@ pub enum Epilogue<'a> {
 }
 
 /// One SIMD vector of `f32` lanes and the operations the kernels use.
-trait Lanes: Copy {
+trait Lanes: Copy + 'static {
     const W: usize;
     unsafe fn zero() -> Self;
     unsafe fn splat(x: f32) -> Self;
@@ -124,6 +126,119 @@ impl Lanes for f32 {
 mod x86 {
     use super::Lanes;
     use std::arch::x86_64::*;
+
+    /// One step of [`linear_6x2`]: the two vectors of `w`'s row at `[{wp}$w]` times each
+    /// of the six values at `[$b..]`, broadcast, added to the twelve accumulators with one
+    /// rounding each.
+    macro_rules! step_6x2 {
+        ($w:literal, $b0:literal, $b1:literal, $b2:literal, $b3:literal, $b4:literal,
+         $b5:literal) => {
+            concat! {
+                "vmovups {w0}, [{wp}", $w, "]\n",
+                "vmovups {w1}, [{wp}", $w, " + 32]\n",
+                "vbroadcastss {b}, [", $b0, "]\n",
+                "vfmadd231ps {a00}, {b}, {w0}\n", "vfmadd231ps {a01}, {b}, {w1}\n",
+                "vbroadcastss {b}, [", $b1, "]\n",
+                "vfmadd231ps {a10}, {b}, {w0}\n", "vfmadd231ps {a11}, {b}, {w1}\n",
+                "vbroadcastss {b}, [", $b2, "]\n",
+                "vfmadd231ps {a20}, {b}, {w0}\n", "vfmadd231ps {a21}, {b}, {w1}\n",
+                "vbroadcastss {b}, [", $b3, "]\n",
+                "vfmadd231ps {a30}, {b}, {w0}\n", "vfmadd231ps {a31}, {b}, {w1}\n",
+                "vbroadcastss {b}, [", $b4, "]\n",
+                "vfmadd231ps {a40}, {b}, {w0}\n", "vfmadd231ps {a41}, {b}, {w1}\n",
+                "vbroadcastss {b}, [", $b5, "]\n",
+                "vfmadd231ps {a50}, {b}, {w0}\n", "vfmadd231ps {a51}, {b}, {w1}\n",
+            }
+        };
+    }
+
+    /// `acc[r][v] = fma(x[r][kk], w[kk][v], acc[r][v])` for `kk` in `0..k`, in order:
+    /// the loop of [`super::linear_tile`] for 6 rows by 2 AVX2 vectors. `x[r]` points to
+    /// row `r`'s first value, `w` to the tile's first column (row stride `p`).
+    ///
+    /// In assembly because the compiler derived the six row addresses anew at each step,
+    /// nine integer operations beside the twelve multiply-adds, some of them on the
+    /// multiply-add ports; here the rows share one index, and four steps run per
+    /// iteration (the episode-batch update about 4% faster at AVX2).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA; `x[r][..k]` and `w`'s `k` rows of 16 values must
+    /// be readable.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn linear_6x2(
+        x: [*const f32; 6],
+        k: usize,
+        w: *const f32,
+        p: usize,
+        acc: &mut [[__m256; 2]; 6],
+    ) {
+        let [[a00, a01], [a10, a11], [a20, a21], [a30, a31], [a40, a41], [a50, a51]] = acc;
+        // SAFETY: the caller guarantees the CPU features and the reads; nothing is
+        // written but the accumulators.
+        unsafe {
+            std::arch::asm!(
+                "test {n4}, {n4}",
+                "jz 3f",
+                "2:",
+                step_6x2!("", "{x0} + {kk}*4", "{x1} + {kk}*4", "{x2} + {kk}*4",
+                    "{x3} + {kk}*4", "{x4} + {kk}*4", "{x5} + {kk}*4"),
+                step_6x2!(" + {ps}", "{x0} + {kk}*4 + 4", "{x1} + {kk}*4 + 4",
+                    "{x2} + {kk}*4 + 4", "{x3} + {kk}*4 + 4", "{x4} + {kk}*4 + 4",
+                    "{x5} + {kk}*4 + 4"),
+                step_6x2!(" + {ps}*2", "{x0} + {kk}*4 + 8", "{x1} + {kk}*4 + 8",
+                    "{x2} + {kk}*4 + 8", "{x3} + {kk}*4 + 8", "{x4} + {kk}*4 + 8",
+                    "{x5} + {kk}*4 + 8"),
+                step_6x2!(" + {p3}", "{x0} + {kk}*4 + 12", "{x1} + {kk}*4 + 12",
+                    "{x2} + {kk}*4 + 12", "{x3} + {kk}*4 + 12", "{x4} + {kk}*4 + 12",
+                    "{x5} + {kk}*4 + 12"),
+                "lea {wp}, [{wp} + {ps}*4]",
+                "add {kk}, 4",
+                "dec {n4}",
+                "jnz 2b",
+                // The last `k % 4` steps one at a time.
+                "3:",
+                "test {n1}, {n1}",
+                "jz 4f",
+                "5:",
+                step_6x2!("", "{x0} + {kk}*4", "{x1} + {kk}*4", "{x2} + {kk}*4",
+                    "{x3} + {kk}*4", "{x4} + {kk}*4", "{x5} + {kk}*4"),
+                "add {wp}, {ps}",
+                "inc {kk}",
+                "dec {n1}",
+                "jnz 5b",
+                "4:",
+                kk = inout(reg) 0usize => _,
+                n4 = inout(reg) k / 4 => _,
+                n1 = inout(reg) k % 4 => _,
+                x0 = in(reg) x[0],
+                x1 = in(reg) x[1],
+                x2 = in(reg) x[2],
+                x3 = in(reg) x[3],
+                x4 = in(reg) x[4],
+                x5 = in(reg) x[5],
+                wp = inout(reg) w => _,
+                ps = in(reg) p * 4,
+                p3 = in(reg) p * 12,
+                w0 = out(ymm_reg) _,
+                w1 = out(ymm_reg) _,
+                b = out(ymm_reg) _,
+                a00 = inout(ymm_reg) *a00,
+                a01 = inout(ymm_reg) *a01,
+                a10 = inout(ymm_reg) *a10,
+                a11 = inout(ymm_reg) *a11,
+                a20 = inout(ymm_reg) *a20,
+                a21 = inout(ymm_reg) *a21,
+                a30 = inout(ymm_reg) *a30,
+                a31 = inout(ymm_reg) *a31,
+                a40 = inout(ymm_reg) *a40,
+                a41 = inout(ymm_reg) *a41,
+                a50 = inout(ymm_reg) *a50,
+                a51 = inout(ymm_reg) *a51,
+                options(nostack, readonly),
+            );
+        }
+    }
 
     /// [`Lanes`] for one x86 vector type from its intrinsics; `keep` computes
     /// `keep_positive` from `s` (the value) and `g` (the gate).
@@ -206,11 +321,23 @@ unsafe fn linear_tile<S: Lanes, const R: usize, const V: usize>(
 ) {
     unsafe {
         let mut acc = [[S::zero(); V]; R];
-        for kk in 0..k {
-            let row = w.add(kk * p + c0);
-            let wv: [S; V] = std::array::from_fn(|v| S::load(row.add(v * S::W)));
+        let row = |r: usize| x.add((r0 + r) * sx);
+        // The AVX2 tile's chains in assembly ([`x86::linear_6x2`]), the others here.
+        #[cfg(target_arch = "x86_64")]
+        let done = match (&mut acc as &mut dyn std::any::Any).downcast_mut() {
+            Some(acc) => {
+                x86::linear_6x2(std::array::from_fn(row), k, w.add(c0), p, acc);
+                true
+            }
+            None => false,
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let done = false;
+        for kk in 0..if done { 0 } else { k } {
+            let wrow = w.add(kk * p + c0);
+            let wv: [S; V] = std::array::from_fn(|v| S::load(wrow.add(v * S::W)));
             for r in 0..R {
-                let xb = S::splat(*x.add((r0 + r) * sx + kk));
+                let xb = S::splat(*row(r).add(kk));
                 for v in 0..V {
                     acc[r][v] = acc[r][v].fma(xb, wv[v]);
                 }
@@ -977,6 +1104,29 @@ mod tests {
         assert_eq!(plain[4], plain[5], "whole blocks and parts, {rows} rows");
         for level in Level::available_levels() {
             assert_eq!(run(Some(level)), plain, "{level}, {rows} rows");
+        }
+    }
+
+    #[test]
+    fn every_contraction_length_gives_the_chains_written_out() {
+        // Lengths below, at and between the AVX2 tile's four steps per iteration; 13 rows:
+        // two tiles of 6 and a single row.
+        let (rows, n) = (13, 32);
+        for k in 0..=9 {
+            let (x, w) = (values(rows * k, 15), values(k * n, 16));
+            let want: Vec<f32> = (0..rows * n)
+                .map(|e| {
+                    (0..k).fold(0.0f32, |s, kk| {
+                        x[e / n * k + kk].mul_add(w[kk * n + e % n], s)
+                    })
+                })
+                .collect();
+            for level in Level::available_levels() {
+                let mut y = vec![f32::NAN; rows * n];
+                // SAFETY: the shapes pass `linear`'s checks.
+                unsafe { linear_at(level, &x, k, rows, k, &w, n, Epilogue::Plain, &mut y) };
+                assert_eq!(y, want, "{level}, k = {k}");
+            }
         }
     }
 
