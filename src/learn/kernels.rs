@@ -9,9 +9,10 @@
 //! *across output columns* rather than along the contraction, so the lane count never
 //! enters a sum: AVX-512 (16 lanes), AVX2 (8) and the scalar code (`f32::mul_add`) give
 //! the same bits as each other and as burn's products, only faster (register tiles, no
-//! per-operation allocation, rows without a gradient skipped). The AVX2 tile's inner loop
-//! is written in assembly ([`x86::linear_6x2`]), the same chains with fewer integer
-//! operations than the compiler's.
+//! per-operation allocation, rows without a gradient skipped). The inner loops of the
+//! forward and input-gradient products' main tiles (6 rows by 16 columns at AVX2, by 64
+//! at AVX-512) are written in assembly, the same chains with fewer integer operations
+//! than the compiler's.
 //!
 //! Matrices are row-major `f32` slices; an output's row stride (`p`) is its width rounded
 //! up to [`LANES`], and padding columns are computed like the others (callers keep them
@@ -152,6 +153,94 @@ mod x86 {
         };
     }
 
+    /// One step of [`linear_6x4`], as [`step_6x2`] with four AVX-512 vectors, in fixed
+    /// registers: the sums of row `r` in `zmm(4r)..zmm(4r + 3)`, `w`'s row in
+    /// `zmm24..zmm27`, the broadcast in `zmm28` (LLVM misprints allocated registers past
+    /// `zmm15` in templates).
+    macro_rules! step_6x4 {
+        ($w:literal, $b0:literal, $b1:literal, $b2:literal, $b3:literal, $b4:literal,
+         $b5:literal) => {
+            concat! {
+                "vmovups zmm24, [{wp}", $w, "]\n",
+                "vmovups zmm25, [{wp}", $w, " + 64]\n",
+                "vmovups zmm26, [{wp}", $w, " + 128]\n",
+                "vmovups zmm27, [{wp}", $w, " + 192]\n",
+                "vbroadcastss zmm28, [", $b0, "]\n",
+                "vfmadd231ps zmm0, zmm28, zmm24\n", "vfmadd231ps zmm1, zmm28, zmm25\n",
+                "vfmadd231ps zmm2, zmm28, zmm26\n", "vfmadd231ps zmm3, zmm28, zmm27\n",
+                "vbroadcastss zmm28, [", $b1, "]\n",
+                "vfmadd231ps zmm4, zmm28, zmm24\n", "vfmadd231ps zmm5, zmm28, zmm25\n",
+                "vfmadd231ps zmm6, zmm28, zmm26\n", "vfmadd231ps zmm7, zmm28, zmm27\n",
+                "vbroadcastss zmm28, [", $b2, "]\n",
+                "vfmadd231ps zmm8, zmm28, zmm24\n", "vfmadd231ps zmm9, zmm28, zmm25\n",
+                "vfmadd231ps zmm10, zmm28, zmm26\n", "vfmadd231ps zmm11, zmm28, zmm27\n",
+                "vbroadcastss zmm28, [", $b3, "]\n",
+                "vfmadd231ps zmm12, zmm28, zmm24\n", "vfmadd231ps zmm13, zmm28, zmm25\n",
+                "vfmadd231ps zmm14, zmm28, zmm26\n", "vfmadd231ps zmm15, zmm28, zmm27\n",
+                "vbroadcastss zmm28, [", $b4, "]\n",
+                "vfmadd231ps zmm16, zmm28, zmm24\n", "vfmadd231ps zmm17, zmm28, zmm25\n",
+                "vfmadd231ps zmm18, zmm28, zmm26\n", "vfmadd231ps zmm19, zmm28, zmm27\n",
+                "vbroadcastss zmm28, [", $b5, "]\n",
+                "vfmadd231ps zmm20, zmm28, zmm24\n", "vfmadd231ps zmm21, zmm28, zmm25\n",
+                "vfmadd231ps zmm22, zmm28, zmm26\n", "vfmadd231ps zmm23, zmm28, zmm27\n",
+            }
+        };
+    }
+
+    /// The loop of a 6-row tile over `k` steps, each step `$step`: four steps per
+    /// iteration, then the last `k % 4` one at a time. The rows' values are read at
+    /// `[{xr} + {kk}*4]` (one index for all six), `w`'s rows at `{wp}` (stride `{ps}`
+    /// bytes); `$operands` are the tile's vector registers.
+    macro_rules! tile_loop {
+        ($step:ident, $x:expr, $k:expr, $w:expr, $p:expr, $($operands:tt)*) => {
+            std::arch::asm!(
+                "test {n4}, {n4}",
+                "jz 3f",
+                "2:",
+                $step!("", "{x0} + {kk}*4", "{x1} + {kk}*4", "{x2} + {kk}*4",
+                    "{x3} + {kk}*4", "{x4} + {kk}*4", "{x5} + {kk}*4"),
+                $step!(" + {ps}", "{x0} + {kk}*4 + 4", "{x1} + {kk}*4 + 4",
+                    "{x2} + {kk}*4 + 4", "{x3} + {kk}*4 + 4", "{x4} + {kk}*4 + 4",
+                    "{x5} + {kk}*4 + 4"),
+                $step!(" + {ps}*2", "{x0} + {kk}*4 + 8", "{x1} + {kk}*4 + 8",
+                    "{x2} + {kk}*4 + 8", "{x3} + {kk}*4 + 8", "{x4} + {kk}*4 + 8",
+                    "{x5} + {kk}*4 + 8"),
+                $step!(" + {p3}", "{x0} + {kk}*4 + 12", "{x1} + {kk}*4 + 12",
+                    "{x2} + {kk}*4 + 12", "{x3} + {kk}*4 + 12", "{x4} + {kk}*4 + 12",
+                    "{x5} + {kk}*4 + 12"),
+                "lea {wp}, [{wp} + {ps}*4]",
+                "add {kk}, 4",
+                "dec {n4}",
+                "jnz 2b",
+                "3:",
+                "test {n1}, {n1}",
+                "jz 4f",
+                "5:",
+                $step!("", "{x0} + {kk}*4", "{x1} + {kk}*4", "{x2} + {kk}*4",
+                    "{x3} + {kk}*4", "{x4} + {kk}*4", "{x5} + {kk}*4"),
+                "add {wp}, {ps}",
+                "inc {kk}",
+                "dec {n1}",
+                "jnz 5b",
+                "4:",
+                kk = inout(reg) 0usize => _,
+                n4 = inout(reg) $k / 4 => _,
+                n1 = inout(reg) $k % 4 => _,
+                x0 = in(reg) $x[0],
+                x1 = in(reg) $x[1],
+                x2 = in(reg) $x[2],
+                x3 = in(reg) $x[3],
+                x4 = in(reg) $x[4],
+                x5 = in(reg) $x[5],
+                wp = inout(reg) $w => _,
+                ps = in(reg) $p * 4,
+                p3 = in(reg) $p * 12,
+                $($operands)*
+                options(nostack, readonly),
+            )
+        };
+    }
+
     /// `acc[r][v] = fma(x[r][kk], w[kk][v], acc[r][v])` for `kk` in `0..k`, in order:
     /// the loop of [`super::linear_tile`] for 6 rows by 2 AVX2 vectors. `x[r]` points to
     /// row `r`'s first value, `w` to the tile's first column (row stride `p`).
@@ -159,7 +248,7 @@ mod x86 {
     /// In assembly because the compiler derived the six row addresses anew at each step,
     /// nine integer operations beside the twelve multiply-adds, some of them on the
     /// multiply-add ports; here the rows share one index, and four steps run per
-    /// iteration (the episode-batch update about 4% faster at AVX2).
+    /// iteration (the episode-batch update about 5% faster at AVX2).
     ///
     /// # Safety
     /// The CPU must have AVX2 and FMA; `x[r][..k]` and `w`'s `k` rows of 16 values must
@@ -173,69 +262,76 @@ mod x86 {
         p: usize,
         acc: &mut [[__m256; 2]; 6],
     ) {
-        let [[a00, a01], [a10, a11], [a20, a21], [a30, a31], [a40, a41], [a50, a51]] = acc;
         // SAFETY: the caller guarantees the CPU features and the reads; nothing is
         // written but the accumulators.
         unsafe {
-            std::arch::asm!(
-                "test {n4}, {n4}",
-                "jz 3f",
-                "2:",
-                step_6x2!("", "{x0} + {kk}*4", "{x1} + {kk}*4", "{x2} + {kk}*4",
-                    "{x3} + {kk}*4", "{x4} + {kk}*4", "{x5} + {kk}*4"),
-                step_6x2!(" + {ps}", "{x0} + {kk}*4 + 4", "{x1} + {kk}*4 + 4",
-                    "{x2} + {kk}*4 + 4", "{x3} + {kk}*4 + 4", "{x4} + {kk}*4 + 4",
-                    "{x5} + {kk}*4 + 4"),
-                step_6x2!(" + {ps}*2", "{x0} + {kk}*4 + 8", "{x1} + {kk}*4 + 8",
-                    "{x2} + {kk}*4 + 8", "{x3} + {kk}*4 + 8", "{x4} + {kk}*4 + 8",
-                    "{x5} + {kk}*4 + 8"),
-                step_6x2!(" + {p3}", "{x0} + {kk}*4 + 12", "{x1} + {kk}*4 + 12",
-                    "{x2} + {kk}*4 + 12", "{x3} + {kk}*4 + 12", "{x4} + {kk}*4 + 12",
-                    "{x5} + {kk}*4 + 12"),
-                "lea {wp}, [{wp} + {ps}*4]",
-                "add {kk}, 4",
-                "dec {n4}",
-                "jnz 2b",
-                // The last `k % 4` steps one at a time.
-                "3:",
-                "test {n1}, {n1}",
-                "jz 4f",
-                "5:",
-                step_6x2!("", "{x0} + {kk}*4", "{x1} + {kk}*4", "{x2} + {kk}*4",
-                    "{x3} + {kk}*4", "{x4} + {kk}*4", "{x5} + {kk}*4"),
-                "add {wp}, {ps}",
-                "inc {kk}",
-                "dec {n1}",
-                "jnz 5b",
-                "4:",
-                kk = inout(reg) 0usize => _,
-                n4 = inout(reg) k / 4 => _,
-                n1 = inout(reg) k % 4 => _,
-                x0 = in(reg) x[0],
-                x1 = in(reg) x[1],
-                x2 = in(reg) x[2],
-                x3 = in(reg) x[3],
-                x4 = in(reg) x[4],
-                x5 = in(reg) x[5],
-                wp = inout(reg) w => _,
-                ps = in(reg) p * 4,
-                p3 = in(reg) p * 12,
+            tile_loop!(step_6x2, x, k, w, p,
                 w0 = out(ymm_reg) _,
                 w1 = out(ymm_reg) _,
                 b = out(ymm_reg) _,
-                a00 = inout(ymm_reg) *a00,
-                a01 = inout(ymm_reg) *a01,
-                a10 = inout(ymm_reg) *a10,
-                a11 = inout(ymm_reg) *a11,
-                a20 = inout(ymm_reg) *a20,
-                a21 = inout(ymm_reg) *a21,
-                a30 = inout(ymm_reg) *a30,
-                a31 = inout(ymm_reg) *a31,
-                a40 = inout(ymm_reg) *a40,
-                a41 = inout(ymm_reg) *a41,
-                a50 = inout(ymm_reg) *a50,
-                a51 = inout(ymm_reg) *a51,
-                options(nostack, readonly),
+                a00 = inout(ymm_reg) acc[0][0],
+                a01 = inout(ymm_reg) acc[0][1],
+                a10 = inout(ymm_reg) acc[1][0],
+                a11 = inout(ymm_reg) acc[1][1],
+                a20 = inout(ymm_reg) acc[2][0],
+                a21 = inout(ymm_reg) acc[2][1],
+                a30 = inout(ymm_reg) acc[3][0],
+                a31 = inout(ymm_reg) acc[3][1],
+                a40 = inout(ymm_reg) acc[4][0],
+                a41 = inout(ymm_reg) acc[4][1],
+                a50 = inout(ymm_reg) acc[5][0],
+                a51 = inout(ymm_reg) acc[5][1],
+            );
+        }
+    }
+
+    /// [`linear_6x2`] for 6 rows by 4 AVX-512 vectors (the episode-batch update 2-3%
+    /// faster at AVX-512).
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512F; `x[r][..k]` and `w`'s `k` rows of 64 values must be
+    /// readable.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn linear_6x4(
+        x: [*const f32; 6],
+        k: usize,
+        w: *const f32,
+        p: usize,
+        acc: &mut [[__m512; 4]; 6],
+    ) {
+        // SAFETY: as in `linear_6x2`.
+        unsafe {
+            tile_loop!(step_6x4, x, k, w, p,
+                out("zmm24") _,
+                out("zmm25") _,
+                out("zmm26") _,
+                out("zmm27") _,
+                out("zmm28") _,
+                inout("zmm0") acc[0][0],
+                inout("zmm1") acc[0][1],
+                inout("zmm2") acc[0][2],
+                inout("zmm3") acc[0][3],
+                inout("zmm4") acc[1][0],
+                inout("zmm5") acc[1][1],
+                inout("zmm6") acc[1][2],
+                inout("zmm7") acc[1][3],
+                inout("zmm8") acc[2][0],
+                inout("zmm9") acc[2][1],
+                inout("zmm10") acc[2][2],
+                inout("zmm11") acc[2][3],
+                inout("zmm12") acc[3][0],
+                inout("zmm13") acc[3][1],
+                inout("zmm14") acc[3][2],
+                inout("zmm15") acc[3][3],
+                inout("zmm16") acc[4][0],
+                inout("zmm17") acc[4][1],
+                inout("zmm18") acc[4][2],
+                inout("zmm19") acc[4][3],
+                inout("zmm20") acc[5][0],
+                inout("zmm21") acc[5][1],
+                inout("zmm22") acc[5][2],
+                inout("zmm23") acc[5][3],
             );
         }
     }
@@ -322,14 +418,20 @@ unsafe fn linear_tile<S: Lanes, const R: usize, const V: usize>(
     unsafe {
         let mut acc = [[S::zero(); V]; R];
         let row = |r: usize| x.add((r0 + r) * sx);
-        // The AVX2 tile's chains in assembly ([`x86::linear_6x2`]), the others here.
+        // The main tiles' chains in assembly ([`x86::linear_6x2`], [`x86::linear_6x4`]),
+        // the others here.
         #[cfg(target_arch = "x86_64")]
-        let done = match (&mut acc as &mut dyn std::any::Any).downcast_mut() {
-            Some(acc) => {
+        let done = {
+            let any = &mut acc as &mut dyn std::any::Any;
+            if let Some(acc) = any.downcast_mut() {
                 x86::linear_6x2(std::array::from_fn(row), k, w.add(c0), p, acc);
                 true
+            } else if let Some(acc) = any.downcast_mut() {
+                x86::linear_6x4(std::array::from_fn(row), k, w.add(c0), p, acc);
+                true
+            } else {
+                false
             }
-            None => false,
         };
         #[cfg(not(target_arch = "x86_64"))]
         let done = false;
@@ -1109,9 +1211,9 @@ mod tests {
 
     #[test]
     fn every_contraction_length_gives_the_chains_written_out() {
-        // Lengths below, at and between the AVX2 tile's four steps per iteration; 13 rows:
-        // two tiles of 6 and a single row.
-        let (rows, n) = (13, 32);
+        // Lengths below, at and between the main tiles' four steps per iteration; 13 rows:
+        // two tiles of 6 and a single row; 80 columns: 64 in AVX-512's main tile.
+        let (rows, n) = (13, 80);
         for k in 0..=9 {
             let (x, w) = (values(rows * k, 15), values(k * n, 16));
             let want: Vec<f32> = (0..rows * n)
