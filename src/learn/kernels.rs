@@ -245,10 +245,11 @@ mod x86 {
     /// the loop of [`super::linear_tile`] for 6 rows by 2 AVX2 vectors. `x[r]` points to
     /// row `r`'s first value, `w` to the tile's first column (row stride `p`).
     ///
-    /// In assembly because the compiler derived the six row addresses anew at each step,
-    /// nine integer operations beside the twelve multiply-adds, some of them on the
-    /// multiply-add ports; here the rows share one index, and four steps run per
-    /// iteration (the episode-batch update about 5% faster at AVX2).
+    /// In assembly because the compiler's loop spent eight integer operations per step
+    /// beside the twelve multiply-adds (five deriving the six rows' addresses anew),
+    /// some of them on the multiply-add ports; here the rows share one index and four
+    /// steps run per iteration, three integer operations for the four (the episode-batch
+    /// update about 5% faster at AVX2).
     ///
     /// # Safety
     /// The CPU must have AVX2 and FMA; `x[r][..k]` and `w`'s `k` rows of 16 values must
