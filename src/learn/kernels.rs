@@ -155,8 +155,9 @@ mod x86 {
 
     /// One step of [`linear_6x4`], as [`step_6x2`] with four AVX-512 vectors, in fixed
     /// registers: the sums of row `r` in `zmm(4r)..zmm(4r + 3)`, `w`'s row in
-    /// `zmm24..zmm27`, the broadcast in `zmm28` (LLVM misprints allocated registers past
-    /// `zmm15` in templates).
+    /// `zmm24..zmm27`, the broadcast in `zmm28` (with `zmm_reg` operands, the registers
+    /// LLVM allocated past `zmm15` came out in the template as general registers' names,
+    /// `R28BH`, `r16d`, and did not assemble).
     macro_rules! step_6x4 {
         ($w:literal, $b0:literal, $b1:literal, $b2:literal, $b3:literal, $b4:literal,
          $b5:literal) => {
@@ -248,8 +249,7 @@ mod x86 {
     /// In assembly because the compiler's loop spent eight integer operations per step
     /// beside the twelve multiply-adds (five deriving the six rows' addresses anew),
     /// some of them on the multiply-add ports; here the rows share one index and four
-    /// steps run per iteration, three integer operations for the four (the episode-batch
-    /// update about 5% faster at AVX2).
+    /// steps run per iteration, three micro-operations of loop control for the four.
     ///
     /// # Safety
     /// The CPU must have AVX2 and FMA; `x[r][..k]` and `w`'s `k` rows of 16 values must
@@ -286,8 +286,7 @@ mod x86 {
         }
     }
 
-    /// [`linear_6x2`] for 6 rows by 4 AVX-512 vectors (the episode-batch update 2-3%
-    /// faster at AVX-512).
+    /// [`linear_6x2`] for 6 rows by 4 AVX-512 vectors.
     ///
     /// # Safety
     /// The CPU must have AVX-512F; `x[r][..k]` and `w`'s `k` rows of 64 values must be
@@ -436,13 +435,15 @@ unsafe fn linear_tile<S: Lanes, const R: usize, const V: usize>(
         };
         #[cfg(not(target_arch = "x86_64"))]
         let done = false;
-        for kk in 0..if done { 0 } else { k } {
-            let wrow = w.add(kk * p + c0);
-            let wv: [S; V] = std::array::from_fn(|v| S::load(wrow.add(v * S::W)));
-            for r in 0..R {
-                let xb = S::splat(*row(r).add(kk));
-                for v in 0..V {
-                    acc[r][v] = acc[r][v].fma(xb, wv[v]);
+        if !done {
+            for kk in 0..k {
+                let wrow = w.add(kk * p + c0);
+                let wv: [S; V] = std::array::from_fn(|v| S::load(wrow.add(v * S::W)));
+                for r in 0..R {
+                    let xb = S::splat(*row(r).add(kk));
+                    for v in 0..V {
+                        acc[r][v] = acc[r][v].fma(xb, wv[v]);
+                    }
                 }
             }
         }
@@ -1228,7 +1229,8 @@ mod tests {
                 let mut y = vec![f32::NAN; rows * n];
                 // SAFETY: the shapes pass `linear`'s checks.
                 unsafe { linear_at(level, &x, k, rows, k, &w, n, Epilogue::Plain, &mut y) };
-                assert_eq!(y, want, "{level}, k = {k}");
+                let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&y), bits(&want), "{level}, k = {k}");
             }
         }
     }
