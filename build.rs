@@ -11,8 +11,12 @@ fn main() {
     // A build of uncommitted changes to what is compiled says so, so a job file never
     // names code it did not run; results, specs and docs do not make a build dirty.
     const COMPILED: [&str; 4] = ["src", "build.rs", "Cargo.toml", "Cargo.lock"];
+    // `--no-optional-locks`: `git status` would otherwise refresh `.git/index`, which
+    // this script watches, and the next build would run it again (a fresh clone built
+    // twice).
     let dirty = std::process::Command::new("git")
-        .args(["status", "--porcelain", "--untracked-files=all", "--"])
+        .args(["--no-optional-locks", "status", "--porcelain"])
+        .args(["--untracked-files=all", "--"])
         .args(COMPILED)
         .output()
         .ok()
