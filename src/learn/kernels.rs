@@ -189,9 +189,9 @@ mod x86 {
     }
 
     /// The loop of a 6-row tile over `k` steps, each step `$step`: four steps per
-    /// iteration, then the last `k % 4` one at a time. The rows' values are read at
-    /// `[{xr} + {kk}*4]` (one index for all six), `w`'s rows at `{wp}` (stride `{ps}`
-    /// bytes); `$operands` are the tile's vector registers.
+    /// iteration, then the last `k % 4` one at a time. Row `r`'s values are read at
+    /// `[{x<r>} + {kk}*4]` for `r` in `0..6` (one index for all six), `w`'s rows at `{wp}`
+    /// (stride `{ps}` bytes); `$operands` are the tile's vector registers.
     macro_rules! tile_loop {
         ($step:ident, $x:expr, $k:expr, $w:expr, $p:expr, $($operands:tt)*) => {
             std::arch::asm!(
