@@ -49,6 +49,8 @@ enum Command {
     /// Real football tracking data: CSV export, pictures of demonstrations.
     #[command(subcommand)]
     Football(cli::football::Command),
+    /// Rerun the first checkpoint of committed jobs and compare it with their job files.
+    Verify(cli::verify::Args),
     /// Time the hot paths (environments, DTW, the updates and their profile, parallel jobs,
     /// football data) beside the Python anchors with `--python`.
     Bench(cli::bench::Args),
@@ -77,6 +79,7 @@ fn main() -> ExitCode {
         Command::Expert(cmd) => cli::expert::run(cmd),
         Command::Football(cmd) => cli::football::run(cmd),
         Command::Bench(args) => cli::bench::run(args),
+        Command::Verify(args) => cli::verify::run(args),
     };
     match result {
         Ok(()) | Err(cli::CliError::Closed) => ExitCode::SUCCESS,

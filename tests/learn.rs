@@ -1,9 +1,10 @@
 //! The learners on small budgets of the real code paths.
 
 use dqaas::learn::acting::greedy_by_episode;
+use dqaas::learn::dq::family::{DqConfig, DqFamily};
 use dqaas::learn::dq::method::{DqMethodName, LossWeights, Method};
 use dqaas::learn::task::{Score, Task};
-use dqaas::learn::train::{LearnerConfig, TrainConfig, Trainer};
+use dqaas::learn::train::TrainConfig;
 use dqaas::tasks::chase::env::{Chase, ChaseConfig};
 use dqaas::tasks::chase::expert::ScriptedChase;
 use dqaas::tasks::chase::{record_demos, ChaseSpec};
@@ -27,10 +28,10 @@ fn scripted_demos(episodes: usize, seed: u64) -> dqaas::demo::Dataset {
 }
 
 /// Default learner settings with these training budgets.
-fn learner(train: TrainConfig) -> LearnerConfig {
-    LearnerConfig {
+fn learner(train: TrainConfig) -> DqConfig {
+    DqConfig {
         train,
-        ..LearnerConfig::default()
+        ..DqConfig::default()
     }
 }
 
@@ -45,7 +46,7 @@ fn every_method_runs_both_phases_with_finite_metrics() {
     });
     for name in DqMethodName::ALL {
         let method = Method::new(name, LossWeights::default());
-        let mut t = Trainer::new(cfg.clone(), method, chase_task(&data), 1);
+        let mut t = DqFamily::trainer(cfg.clone(), method, chase_task(&data), 1);
         let out = t.run(&mut |_, _| {}).unwrap();
         assert_eq!(
             out.checkpoints.iter().map(|c| c.step).collect::<Vec<_>>(),
@@ -73,7 +74,7 @@ fn same_seed_same_numbers() {
     });
     let method = Method::new(DqMethodName::Dqaas, LossWeights::default());
     let run = |seed| {
-        Trainer::new(cfg.clone(), method, chase_task(&data), seed)
+        DqFamily::trainer(cfg.clone(), method, chase_task(&data), seed)
             .run(&mut |_, _| {})
             .unwrap()
             .checkpoints
@@ -174,7 +175,7 @@ fn dqn_converges_to_the_optimal_q_values_of_a_chain() {
         epsilon_decay_steps: 6000,
         ..TrainConfig::default()
     });
-    let mut t = Trainer::new(
+    let mut t = DqFamily::trainer(
         cfg,
         Method::new(
             DqMethodName::Dqn,
@@ -212,7 +213,7 @@ fn dqn_converges_to_the_optimal_q_values_of_a_chain() {
 #[test]
 fn dqas_pretraining_reproduces_the_demonstrated_actions() {
     let data = scripted_demos(300, 2);
-    let cfg = LearnerConfig {
+    let cfg = DqConfig {
         train: TrainConfig {
             pretrain_updates: 3000,
             target_steps: 0,
@@ -223,10 +224,10 @@ fn dqas_pretraining_reproduces_the_demonstrated_actions() {
             batch_size: 128,
             ..Default::default()
         },
-        ..LearnerConfig::default()
+        ..DqConfig::default()
     };
     let method = Method::new(DqMethodName::Dqas, LossWeights::default());
-    let mut t = Trainer::new(cfg, method, chase_task(&data), 0);
+    let mut t = DqFamily::trainer(cfg, method, chase_task(&data), 0);
     t.run(&mut |_, _| {}).unwrap();
     let spec = data.meta.spec;
     let (mut agree, mut total) = (0usize, 0usize);
@@ -266,7 +267,7 @@ fn a_diverging_loss_stops_the_job_naming_phase_step_and_term() {
         lr: 1e38,
         ..TrainConfig::default()
     });
-    let mut t = Trainer::new(
+    let mut t = DqFamily::trainer(
         cfg,
         Method::new(DqMethodName::Dqfd, LossWeights::default()),
         chase_task(&data),
@@ -311,7 +312,7 @@ fn the_papers_dqn_starts_untrained_and_dqn_td_pretrains() {
     });
     let first_q = |name| {
         let method = Method::new(name, LossWeights::default());
-        let mut t = Trainer::new(cfg.clone(), method, chase_task(&data), 2);
+        let mut t = DqFamily::trainer(cfg.clone(), method, chase_task(&data), 2);
         let mut q = Vec::new();
         let out = t
             .run(&mut |m, nets| {
@@ -327,7 +328,7 @@ fn the_papers_dqn_starts_untrained_and_dqn_td_pretrains() {
     // The untrained network of seed 2 (no update before the first checkpoint).
     let untrained = {
         let method = Method::new(DqMethodName::Dqn, LossWeights::default());
-        let t = Trainer::new(cfg.clone(), method, chase_task(&data), 2);
+        let t = DqFamily::trainer(cfg.clone(), method, chase_task(&data), 2);
         t.networks().q_values(&vec![0.1; 2 * 31])
     };
     assert_eq!(
@@ -348,7 +349,7 @@ fn the_papers_dqn_starts_untrained_and_dqn_td_pretrains() {
 
 #[test]
 fn supervision_keys_change_which_rows_are_labelled() {
-    use dqaas::learn::dq::method::{Coverage, SupervisedRows};
+    use dqaas::learn::supervision::{Coverage, SupervisedRows};
     let data = scripted_demos(60, 4);
     let cfg = learner(TrainConfig {
         pretrain_updates: 20,
@@ -358,7 +359,7 @@ fn supervision_keys_change_which_rows_are_labelled() {
     });
     let agreement = |weights: LossWeights| {
         let method = Method::new(DqMethodName::Dqaas, weights);
-        let mut t = Trainer::new(cfg.clone(), method, chase_task(&data), 5);
+        let mut t = DqFamily::trainer(cfg.clone(), method, chase_task(&data), 5);
         let out = t.run(&mut |_, _| {}).unwrap();
         let pre = out.checkpoints[0].diagnostics.unwrap();
         let post = out.checkpoints[1].diagnostics.unwrap();
@@ -395,7 +396,7 @@ fn fine_tuning_takes_its_own_learning_rate_and_weight() {
             finetune_sup: Some(10.0),
             ..LossWeights::default()
         };
-        let mut t = Trainer::new(
+        let mut t = DqFamily::trainer(
             cfg,
             Method::new(DqMethodName::Dqas, weights),
             chase_task(&data),

@@ -136,7 +136,8 @@ fn layers_apply_in_order_defaults_extends_file_env_set() {
     assert!(out.status.success(), "{}", stderr(&out));
     let text = String::from_utf8(out.stdout).unwrap();
     for want in [
-        "name = \"child\"",
+        // Overrides make their own experiment (the file's name stays the stem).
+        "name = \"child+train.gamma=0.8,train.target_steps=300,train.update_every=7\"",
         "lr = 0.01",
         "target_steps = 300",
         "gamma = 0.8",
@@ -219,7 +220,8 @@ fn sweeps_expand_to_stable_jobs() {
     // Fine-tuning values equal to the ones they override are hashed as unset.
     spec(dir.path(), "ft.toml", TINY);
     let ids_of = |set: &[&str]| {
-        let mut args = vec!["plan", "ft.toml", "--json"];
+        // An explicit name keeps every variant in one experiment, so ids compare.
+        let mut args = vec!["plan", "ft.toml", "--json", "--set", "name=ft"];
         for s in set {
             args.extend(["--set", s]);
         }
@@ -541,4 +543,56 @@ fn plan_output_goes_straight_into_job_and_jobs_never_share_files() {
     let out = dqaas(dir.path(), &["run", "tiny.toml", "--out", "res"], &[]);
     assert!(out.status.success(), "{}", stderr(&out));
     assert!(stderr(&out).contains("2 skipped"), "{}", stderr(&out));
+}
+
+#[test]
+fn runs_of_other_settings_never_mix_in_one_table() {
+    let dir = tempfile::tempdir().unwrap();
+    spec(dir.path(), "tiny.toml", TINY);
+    let run = |args: &[&str]| {
+        let out = dqaas(dir.path(), args, &[]);
+        assert!(out.status.success(), "{}", stderr(&out));
+        out
+    };
+    let jobs_in = |exp: &str| -> usize {
+        std::fs::read_dir(dir.path().join("out").join(exp).join("jobs")).map_or(0, |d| d.count())
+    };
+    run(&["run", "tiny.toml", "--out", "out"]);
+    let table = std::fs::read_to_string(dir.path().join("out/tiny/table.md")).unwrap();
+    assert!(
+        !dir.path().join("out/tiny/configs").exists(),
+        "no empty configs/ is left after a run"
+    );
+    // An overridden run is its own experiment: the spec's table is untouched.
+    let out = run(&[
+        "run",
+        "tiny.toml",
+        "--out",
+        "out",
+        "--set",
+        "train.target_steps=200",
+        "--set",
+        "seeds=1",
+    ]);
+    let name = "tiny+train.target_steps=200,seeds=1";
+    assert!(stderr(&out).contains(name), "{}", stderr(&out));
+    assert_eq!(jobs_in(name), 2);
+    assert_eq!(jobs_in("tiny"), 4);
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join("out/tiny/table.md")).unwrap(),
+        table
+    );
+    // The spec edited in place: the earlier jobs are set aside, not pooled or deleted.
+    spec(
+        dir.path(),
+        "tiny.toml",
+        &TINY.replace("target_steps = 300", "target_steps = 200"),
+    );
+    let out = run(&["run", "tiny.toml", "--out", "out"]);
+    assert!(stderr(&out).contains("set aside"), "{}", stderr(&out));
+    assert_eq!(jobs_in("tiny"), 4);
+    assert_eq!(jobs_in("tiny/stale"), 4);
+    let status = dqaas(dir.path(), &["status", "out/tiny"], &[]);
+    let text = String::from_utf8(status.stdout).unwrap();
+    assert!(text.contains("4 jobs: 4 done"), "{text}");
 }

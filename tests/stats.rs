@@ -63,6 +63,9 @@ fn sign_flip_test_is_exact() {
     assert_eq!(sign_flip_p(&[0.1, 0.2, 0.3, 0.4, 0.5]), Some(0.0625));
     assert_eq!(sign_flip_p(&[0.0; 5]), Some(1.0));
     assert_eq!(sign_flip_p(&[]), None);
+    // The limit is inclusive: 20 pairs are tested exactly (only the all-positive and the
+    // all-negative sign vectors are as extreme), 21 are not.
+    assert_eq!(sign_flip_p(&[1.0; 20]), Some(2.0 / f64::from(1u32 << 20)));
     assert_eq!(sign_flip_p(&[1.0; 21]), None);
 }
 
@@ -183,6 +186,14 @@ fn compare_pairs_by_seed_and_corrects_across_methods() {
         md.contains("Reward (pre-trained):") && md.contains("Reward (1k steps):"),
         "{md}"
     );
+    // Each row is labelled with its method (the rows of one table: DQN, DQfD, DQAAS).
+    for label in ["| DQN ", "| DQfD ", "| DQAAS "] {
+        assert_eq!(
+            md.lines().filter(|l| l.starts_with(label)).count(),
+            2,
+            "{label}: one row per checkpoint:\n{md}"
+        );
+    }
     let csv = std::fs::read_to_string(dir.path().join("compare_DQAS_reward.csv")).unwrap();
     let rows = csv_rows(&csv);
     assert_eq!(rows.len(), 6, "3 methods x 2 checkpoints:\n{csv}");

@@ -28,6 +28,7 @@ pub mod slurm;
 pub mod spec_args;
 pub mod status;
 pub mod table;
+pub mod verify;
 
 pub mod interrupt;
 

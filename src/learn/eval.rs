@@ -4,7 +4,7 @@
 use super::acting::{
     greedy_by_episode, inputs_by_agent, joint_actions, masks_by_agent, Memory, QValues,
 };
-use super::dq::learner::Diagnostics;
+use super::diagnostics::Diagnostics;
 use super::task::{Score, Task};
 use crate::dtw::{distance, Series, Window};
 use crate::env::MultiAgentEnv;

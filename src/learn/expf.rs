@@ -214,12 +214,14 @@ mod avx2 {
 }
 
 /// Whether this process's `f32::exp` is glibc's FMA variant (the tests' reference for
-/// burn's `exp`): it gives [`ORDER_SENSITIVE`]'s bits.
+/// burn's `exp`): it gives [`ORDER_SENSITIVE`]'s bits. The inputs pass through
+/// `black_box`: on constants the optimiser would evaluate `exp` at compile time, with
+/// its own correctly rounded routine instead of the C library's.
 #[cfg(test)]
 pub(crate) fn libm_is_ours() -> bool {
     ORDER_SENSITIVE
         .iter()
-        .all(|&(x, y)| f32::from_bits(x).exp().to_bits() == y)
+        .all(|&(x, y)| std::hint::black_box(f32::from_bits(x)).exp().to_bits() == y)
 }
 
 #[cfg(test)]

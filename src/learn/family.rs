@@ -6,10 +6,21 @@
 //! when it updates.
 
 use super::acting::QValues;
-use super::dq::learner::{Diagnostics, NumericError};
-use super::dq::method::{ActionTarget, Coverage, SupervisedRows, Supervision};
+use super::diagnostics::{Diagnostics, NumericError};
 use super::replay::StoredEpisode;
+use super::supervision::{ActionTarget, Coverage, SupervisedRows, Supervision};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use serde::{de::DeserializeOwned, Serialize};
+use std::path::Path;
+
+/// The RNG of a job's initial networks, whatever the family (stream 1 of `seed`; the
+/// loop explores with stream 2).
+pub fn init_rng(seed: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(1);
+    rng
+}
 
 /// Which expert actions the loop attaches to a finished episode.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -71,4 +82,23 @@ pub trait Family {
         steps: usize,
         progress: f64,
     ) -> Result<usize, NumericError>;
+}
+
+/// A family whose training can stop and continue exactly where it stopped (the loop's
+/// snapshots, [`crate::learn::train::Trainer::snapshot`]).
+pub trait Resumable: Family {
+    /// What the family keeps besides the files it writes into a snapshot's folder.
+    type State: Serialize + DeserializeOwned;
+
+    /// Saves the networks and the optimiser into `dir` and returns the rest of the state.
+    fn snapshot(&self, dir: &Path) -> anyhow::Result<Self::State>;
+
+    /// Continues from a [`Resumable::snapshot`] (`dir` and its state), target training
+    /// begun or not.
+    fn restore(
+        &mut self,
+        dir: &Path,
+        state: Self::State,
+        target_started: bool,
+    ) -> anyhow::Result<()>;
 }

@@ -30,6 +30,16 @@ pub fn cache_blocked(m: usize, n: usize, k: usize) -> bool {
     k > ROW_BLOCK && (m > NARROW || n > NARROW)
 }
 
+/// Whether `gemm` sums an `m x n` product over `k` terms with its packed micro-kernel
+/// (one chain of fused multiply-adds per output element, which [`crate::learn::kernels`]
+/// reproduces). It does not for its special shapes, whose sums split each chain into
+/// vector lanes: `k <= 2` (`gevv`), a vector operand (`n <= 1` or `m <= 1`: `gemv`)
+/// and, with a transposed operand, at most 256 outputs (its horizontal kernel). Products
+/// of those shapes stay with burn, whose bits the committed results are.
+pub fn packed_by_gemm(m: usize, n: usize, k: usize) -> bool {
+    k > 2 && m > 1 && n > 1 && m * n > 256
+}
+
 /// `x w` for `x` `[.., rows, d_in]` and `w` `[.., d_in, d_out]`, computed in blocks of at
 /// most [`ROW_BLOCK`] rows when its weight gradient `x^T dy` (a contraction over rows)
 /// would otherwise be blocked by cache size. The forward values are the same either way.
@@ -52,8 +62,8 @@ pub fn rows_times<const D: usize>(x: Tensor<D>, w: Tensor<D>) -> Tensor<D> {
 
 /// `x w`, plus `b` (`[1, n]`) when given, for `x` `[rows, k]` and `w` `[k, n]`: burn's
 /// [`rows_times`] on autodiff tensors and for contractions longer than [`ROW_BLOCK`]
-/// (which `gemm` may block by cache size), [`crate::learn::kernels`] (the same bits) on
-/// the others. [`Weights`] reads `w` and `b` once for many products.
+/// (which `gemm` may block by cache size) or of the shapes `gemm` does not sum in one
+/// chain ([`packed_by_gemm`]), [`crate::learn::kernels`] (the same bits) on the others. [`Weights`] reads `w` and `b` once for many products.
 pub fn times(x: &Tensor<2>, w: &Tensor<2>, b: Option<&Tensor<2>>) -> Tensor<2> {
     Weights::new(w, b).times(x)
 }
@@ -90,7 +100,9 @@ impl Weights {
         let [k, n] = self.w.dims();
         assert_eq!(x.dims()[1], k, "x's columns are the weights' rows");
         match &self.host {
-            Some((w, b)) if !x.is_autodiff() => kernel_times(x, w, b.as_deref(), n),
+            Some((w, b)) if !x.is_autodiff() && packed_by_gemm(x.dims()[0], n, k) => {
+                kernel_times(x, w, b.as_deref(), n)
+            }
             _ => {
                 let y = rows_times(x.clone(), self.w.clone());
                 match &self.b {
@@ -107,11 +119,11 @@ impl Weights {
 /// would otherwise block it by cache size; by [`crate::learn::kernels`] (the same bits)
 /// outside autodiff.
 pub fn transpose_times(x: Tensor<2>, d: Tensor<2>) -> Tensor<2> {
-    if !x.is_autodiff() && !d.is_autodiff() {
-        return kernel_transpose_times(&x, &d);
-    }
     let [rows, a] = x.dims();
     let b = d.dims()[1];
+    if !x.is_autodiff() && !d.is_autodiff() && packed_by_gemm(a, b, rows) {
+        return kernel_transpose_times(&x, &d);
+    }
     if !cache_blocked(a, b, rows) {
         return x.transpose().matmul(d);
     }
@@ -243,6 +255,16 @@ mod tests {
             (16, 64, 192),
             (1376, 36, 64),
             (600, 20, 13),
+            // The mixer's V(s) output layer (one column; `gemm`'s vector paths on either
+            // side of its 256-output limit), a contraction of two terms, one row, and a
+            // product of at most 256 outputs (the horizontal kernel with W^T).
+            (2752, 32, 1),
+            (680, 32, 1),
+            (256, 32, 1),
+            (200, 32, 1),
+            (600, 2, 13),
+            (1, 64, 192),
+            (3, 64, 64),
         ] {
             let (x, w, b) = (tensor(rows, k, 4), tensor(k, n, 5), tensor(1, n, 6));
             let plain = values(&x.clone().matmul(w.clone()));
@@ -260,13 +282,17 @@ mod tests {
             (1376, 64, 192),
             (300, 64, 192),
             (700, 13, 20),
+            (680, 32, 1),
+            (680, 1, 32),
+            (2, 64, 64),
+            (700, 12, 16),
         ] {
             let (x, d) = (tensor(rows, a, 8), tensor(rows, b, 9));
             // On an autodiff device `transpose_times` takes burn's products.
             let ad = Device::flex().autodiff();
             let on_ad = |t: &Tensor<2>| Tensor::<2>::from_data(t.clone().into_data(), &ad);
             let want = transpose_times(on_ad(&x), on_ad(&d)).inner();
-            let got = kernel_transpose_times(&x, &d);
+            let got = transpose_times(x.clone(), d.clone());
             assert_eq!(values(&got), values(&want), "{rows}x{a}x{b}");
         }
     }

@@ -1,4 +1,5 @@
-//! Q-learning from demonstrations. The generic part, shared by every learner family:
+//! Q-learning from demonstrations; the paper's equations and where they run: [`paper`].
+//! The generic part, shared by every learner family:
 //! what is learned where ([`task`]), acting in many episodes at once ([`acting`]), the
 //! training loop ([`train`]) and what it asks of a family ([`family`]), evaluation
 //! ([`eval`]), episode replay ([`replay`]), the expert action targets ([`targets`]), the
@@ -19,6 +20,7 @@ pub const NUMERICS_VERSION: u32 = 3;
 
 pub mod acting;
 pub mod cds;
+pub mod diagnostics;
 pub mod dq;
 pub mod eval;
 pub mod expf;
@@ -26,7 +28,9 @@ pub mod family;
 pub mod kernels;
 pub mod linalg;
 pub mod method;
+pub mod paper;
 pub mod replay;
+pub mod supervision;
 pub mod targets;
 pub mod task;
 pub mod train;

@@ -64,6 +64,17 @@ mod tests {
     }
 
     #[test]
+    fn adapted_targets_past_the_demonstration_take_its_last_action() {
+        // The RL agent reaches the demonstration's final state (which has no action) and
+        // stays there: those steps align with it and are clamped to the last action.
+        let demo: Vec<f64> = (0..4).map(|t| t as f64).collect();
+        let rl = [0.0, 1.0, 2.0, 3.0, 3.0, 3.0, 3.0];
+        let demo_actions = [7u8, 8, 9];
+        let got = adapted_targets(&rl, &demo, 1, &demo_actions, 1);
+        assert_eq!(got, vec![7, 8, 9, 9, 9, 9]);
+    }
+
+    #[test]
     fn adapted_targets_follow_a_slower_rl_episode() {
         // The RL agent covers the demonstration's path at half speed: step t matches
         // demonstration step t / 2.

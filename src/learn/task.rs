@@ -140,3 +140,11 @@ pub fn demo_states<E: MultiAgentEnv>(env: &E, ep: &Episode) -> Vec<f32> {
     }
     out
 }
+
+/// The dataset episodes a family's replay holds: pre-training's, then target training's.
+pub fn demo_indices<'t, E>(task: &'t Task<E>) -> impl Iterator<Item = usize> + 't {
+    task.demos
+        .into_iter()
+        .flat_map(|d| d.split.pretrain_train.iter().chain(&d.split.target_train))
+        .copied()
+}

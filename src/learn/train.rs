@@ -1,26 +1,20 @@
 //! The one training loop of every learner family ([`Family`]): pre-training on
 //! demonstrations, then target training with epsilon-greedy episodes, both phases
-//! updating every learning agent with its method's losses. Methods differ only by data
-//! (within the DQN family [`Method`]): which supervised loss and which action target the
-//! stored episodes carry.
+//! updating every learning agent with its method's losses. The loop names no family: a
+//! family ([`Family`]) builds itself in its own folder and is handed to
+//! [`Trainer::with_family`]. Methods differ only by data: which supervised loss and which
+//! action target the stored episodes carry ([`Labelling`]).
 
 use super::acting::{
     greedy_by_episode, joint_actions, masks_by_agent, random_allowed, Memory, QValues,
 };
-use super::cds::config::CdsConfig;
-use super::cds::family::CdsFamily;
-use super::cds::learner::CdsLearner;
-use super::cds::method::CdsMethod;
-use super::dq::family::DqState;
-use super::dq::family::{DqFamily, DqSchedule};
-use super::dq::learner::{DiagnosticCounts, Learner, NumericError};
-use super::dq::method::{ActionTarget, Coverage, Method, SupervisedRows, Supervision};
-use super::dq::qnet::QNetConfig;
+use super::diagnostics::NumericError;
 use super::eval::{evaluate, EvalMetrics};
-use super::family::{Family, Labelling};
-use super::replay::{Replay, ReplayConfig, StoredEpisode, TargetDemos, NO_TARGET};
+use super::family::{Family, Labelling, Resumable};
+use super::replay::{StoredEpisode, NO_TARGET};
+use super::supervision::{ActionTarget, Coverage, SupervisedRows, Supervision};
 use super::targets::{adapted_targets, same_time_targets};
-use super::task::{demo_states, input_of, stored_demo, Task};
+use super::task::{input_of, Task};
 use crate::demo::Episode;
 use crate::env::{EnvSpec, MultiAgentEnv, Status};
 use rand::{Rng, SeedableRng};
@@ -81,17 +75,6 @@ impl Default for TrainConfig {
             epsilon_decay_steps: 100_000,
         }
     }
-}
-
-/// Everything a trainer needs besides the method and the task.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct LearnerConfig {
-    /// Budgets and hyper-parameters.
-    pub train: TrainConfig,
-    /// Network sizes.
-    pub network: QNetConfig,
-    /// Replay settings.
-    pub replay: ReplayConfig,
 }
 
 /// Why a job stopped.
@@ -192,32 +175,31 @@ struct SlotState {
     demo: Option<usize>,
 }
 
-/// A DQN-family trainer's state besides the networks and the optimiser (see
-/// [`Trainer::snapshot`]), the family's parts in between the loop's (the layout of the
-/// format's first version).
+/// A trainer's state besides the family's networks and optimiser (see
+/// [`Trainer::snapshot`]): the loop's counters, generator and episodes in progress, and
+/// the family's own state.
 #[derive(Serialize, Deserialize)]
-struct TrainerState {
+struct TrainerState<S> {
     steps: usize,
     updates: usize,
-    pending: usize,
     target_started: bool,
-    method: Method,
     /// `(seed, stream, word position)` of the trainer's ChaCha8 generator.
     rng: ([u8; 32], u64, u128),
-    replay: Replay,
     slots: Option<Vec<SlotState>>,
-    diagnostics: DiagnosticCounts,
     episodes: EpisodeStats,
+    family: S,
 }
 
 /// The file of a snapshot's trainer state (replay, generator, counters, episodes).
-const STATE_FILE: &str = "trainer.postcard.zst";
+/// (Version 2: the family's state in a field of its own; an earlier snapshot has another
+/// file name, so it is never read as this layout.)
+const STATE_FILE: &str = "trainer-v2.postcard.zst";
 
 /// What the acting networks of family `F` remember of each episode.
 type MemoryOf<F> = <<F as Family>::Nets as QValues>::Memory;
 
 /// The trainer of one job, with the learners of family `F`.
-pub struct Trainer<'a, E, F: Family = DqFamily> {
+pub struct Trainer<'a, E, F: Family> {
     cfg: TrainConfig,
     task: Task<'a, E>,
     spec: EnvSpec,
@@ -237,113 +219,22 @@ pub struct Trainer<'a, E, F: Family = DqFamily> {
     progress: Option<(usize, ProgressFn<'a>)>,
 }
 
-/// The demonstrations of `task` that replay holds, as stored episodes.
-fn stored_demos<E: MultiAgentEnv>(task: &Task<E>, spec: &EnvSpec) -> Vec<StoredEpisode> {
-    task.demos.map_or_else(Vec::new, |d| {
-        demo_indices(task)
-            .map(|i| stored_demo(&d.episodes[i], spec, &task.learners))
-            .collect()
-    })
-}
-
-/// The dataset episodes replay holds: pre-training's, then target training's.
-fn demo_indices<'t, E>(task: &'t Task<E>) -> impl Iterator<Item = usize> + 't {
-    task.demos
-        .into_iter()
-        .flat_map(|d| d.split.pretrain_train.iter().chain(&d.split.target_train))
-        .copied()
-}
-
-/// The RNG of a job's initial networks (stream 1 of `seed`).
-fn init_rng(seed: u64) -> ChaCha8Rng {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    rng.set_stream(1);
-    rng
-}
-
-impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E, DqFamily> {
-    /// A DQN-family trainer with fresh networks (seeded by `seed`) and, when the method
-    /// learns from them, the demonstrations in replay (those of the target-training
-    /// initial states when `replay.target_demos` says).
-    pub fn new(config: LearnerConfig, method: Method, task: Task<'a, E>, seed: u64) -> Self {
-        let LearnerConfig {
-            train: cfg,
-            network,
-            replay: replay_cfg,
-        } = config;
-        let spec = task.env.spec();
-        let input_dim = spec.obs_dim + spec.n_actions;
-        let learner = Learner::new(
-            &network,
-            task.learners.len(),
-            input_dim,
-            spec.n_actions,
-            cfg.lr,
-            &mut init_rng(seed),
-        );
-        let stored = |indices: &[usize]| -> Vec<StoredEpisode> {
-            match task.demos.filter(|_| method.demos) {
-                Some(d) => indices
-                    .iter()
-                    .map(|&i| stored_demo(&d.episodes[i], &spec, &task.learners))
-                    .collect(),
-                None => Vec::new(),
-            }
-        };
-        let (mut demos, mut later_demos) = task.demos.map_or((Vec::new(), Vec::new()), |d| {
-            (
-                stored(&d.split.pretrain_train),
-                stored(&d.split.target_train),
-            )
-        });
-        match replay_cfg.target_demos {
-            TargetDemos::FromStart => demos.append(&mut later_demos),
-            TargetDemos::TargetTraining => {}
-            TargetDemos::Never => later_demos.clear(),
-        }
-        let replay = Replay::new(
-            replay_cfg,
-            task.learners.len(),
-            input_dim,
-            spec.max_steps,
-            demos,
-            later_demos.len(),
-        );
-        let schedule = DqSchedule {
-            gamma: cfg.gamma,
-            update_every: cfg.update_every,
-            target_update: cfg.target_update,
-            finetune_lr: cfg.finetune_lr,
-        };
-        let family = DqFamily::new(
-            learner,
-            network,
-            (replay, replay_cfg, later_demos),
-            method,
-            schedule,
-        );
-        Self::with_family(cfg, family, task, seed)
-    }
-
+impl<'a, E: MultiAgentEnv + Clone, F: Resumable> Trainer<'a, E, F> {
     /// Saves everything [`Trainer::restore`] needs to continue exactly where this trainer
-    /// is: networks, optimiser, replay, random generator, counters and the episodes in
+    /// is: the family's state (networks, optimiser, replay), random generator, counters and the episodes in
     /// progress (as their initial states and joint actions), into the directory `dir`.
     pub fn snapshot(&self, dir: &Path) -> anyhow::Result<()> {
         std::fs::create_dir_all(dir)
             .map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.display()))?;
-        let family = self.family.snapshot(dir)?;
         let state = TrainerState {
             steps: self.steps,
             updates: self.updates,
-            pending: family.pending,
             target_started: self.target_started,
-            method: family.method,
             rng: (
                 self.rng.get_seed(),
                 self.rng.get_stream(),
                 self.rng.get_word_pos(),
             ),
-            replay: family.replay,
             slots: self.slots.as_ref().map(|slots| {
                 slots
                     .iter()
@@ -354,8 +245,8 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E, DqFamily> {
                     })
                     .collect()
             }),
-            diagnostics: family.diagnostics,
             episodes: self.episodes.clone(),
+            family: self.family.snapshot(dir)?,
         };
         let bytes = postcard::to_stdvec(&state)?;
         let packed = zstd::encode_all(bytes.as_slice(), 3)?;
@@ -372,15 +263,9 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E, DqFamily> {
         };
         let packed = std::fs::read(&file).map_err(|e| bad(&e))?;
         let bytes = zstd::decode_all(packed.as_slice()).map_err(|e| bad(&e))?;
-        let state: TrainerState = postcard::from_bytes(&bytes).map_err(|e| bad(&e))?;
-        let family = DqState {
-            updates: state.updates,
-            pending: state.pending,
-            method: state.method,
-            replay: state.replay,
-            diagnostics: state.diagnostics,
-        };
-        self.family.restore(dir, family, state.target_started)?;
+        let state: TrainerState<F::State> = postcard::from_bytes(&bytes).map_err(|e| bad(&e))?;
+        self.family
+            .restore(dir, state.family, state.target_started)?;
         self.steps = state.steps;
         self.updates = state.updates;
         self.target_started = state.target_started;
@@ -410,39 +295,6 @@ impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E, DqFamily> {
             self.play(&mut slot, actions, &mut rewards);
         }
         slot
-    }
-}
-
-impl<'a, E: MultiAgentEnv + Clone> Trainer<'a, E, CdsFamily> {
-    /// A CDS-family trainer with fresh networks (seeded by `seed`) and the demonstrations,
-    /// with their global states, in replay. `train` gives the budgets, the evaluation
-    /// schedule and exploration; `cds` everything the family learns by.
-    pub fn cds(
-        train: TrainConfig,
-        cds: CdsConfig,
-        method: CdsMethod,
-        task: Task<'a, E>,
-        seed: u64,
-    ) -> Self {
-        let spec = task.env.spec();
-        let learner = CdsLearner::new(
-            &cds,
-            task.learners.len(),
-            spec.obs_dim,
-            spec.state_dim,
-            spec.n_actions,
-            &mut init_rng(seed),
-        );
-        let demos = match task.demos {
-            Some(d) => stored_demos(&task, &spec)
-                .into_iter()
-                .zip(demo_indices(&task))
-                .map(|(ep, i)| (ep, demo_states(&task.env, &d.episodes[i])))
-                .collect(),
-            None => Vec::new(),
-        };
-        let family = CdsFamily::new(learner, method, demos, spec.state_dim);
-        Self::with_family(train, family, task, seed)
     }
 }
 

@@ -8,7 +8,7 @@ pub mod plot;
 pub mod stats;
 
 use crate::fsio::write_atomic;
-use crate::learn::dq::learner::Diagnostics;
+use crate::learn::diagnostics::Diagnostics;
 use crate::learn::eval::EvalMetrics;
 use crate::learn::method::MethodName;
 use crate::runner::job::{row_label, JobResult};

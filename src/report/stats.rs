@@ -523,3 +523,16 @@ pub fn compare_csv(comparisons: &[Comparison]) -> String {
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::p_cell;
+
+    #[test]
+    fn p_cells_have_three_decimals_and_a_floor() {
+        assert_eq!(p_cell(Some(0.000_99)), "< 0.001");
+        assert_eq!(p_cell(Some(0.001)), "0.001");
+        assert_eq!(p_cell(Some(0.0625)), "0.062");
+        assert_eq!(p_cell(None), "-");
+    }
+}

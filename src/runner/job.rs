@@ -3,12 +3,14 @@
 
 use crate::demo::Dataset;
 use crate::env::MultiAgentEnv;
+use crate::learn::cds::family::CdsFamily;
 use crate::learn::cds::method::CdsMethod;
+use crate::learn::dq::family::{DqConfig, DqFamily};
 use crate::learn::dq::method::Method;
 use crate::learn::eval::EvalMetrics;
 use crate::learn::family::Family;
 use crate::learn::method::MethodName;
-use crate::learn::train::{LearnerConfig, Timings, TrainOutcome, Trainer};
+use crate::learn::train::{Timings, TrainOutcome, Trainer};
 use crate::spec::Settings;
 use crate::tasks::{with_task, TaskDef, Visit};
 use serde::{Deserialize, Serialize};
@@ -305,13 +307,13 @@ impl Visit for Train<'_, '_> {
         let (dir, on_checkpoint) = (&self.paths.checkpoints, self.on_checkpoint);
         match job.method {
             MethodName::Dq(name) => {
-                let learner = LearnerConfig {
+                let learner = DqConfig {
                     train: s.train.clone(),
                     network: s.network,
                     replay: s.replay,
                 };
                 let method = Method::new(name, s.loss);
-                let trainer = Trainer::new(learner, method, target, job.seed);
+                let trainer = DqFamily::trainer(learner, method, target, job.seed);
                 train_saving(trainer, dir, on_checkpoint)
             }
             MethodName::Cds(name) => {
@@ -319,7 +321,7 @@ impl Visit for Train<'_, '_> {
                     anyhow::anyhow!("job {}: a CDS job without its [cds] settings", job.id)
                 })?;
                 let method = CdsMethod::new(name, s.loss.sup, s.loss.margin);
-                let trainer = Trainer::cds(s.train.clone(), cds, method, target, job.seed);
+                let trainer = CdsFamily::trainer(s.train.clone(), cds, method, target, job.seed);
                 train_saving(trainer, dir, on_checkpoint)
             }
         }

@@ -8,6 +8,7 @@ pub mod reuse;
 pub mod slurm;
 pub mod status;
 pub mod store;
+pub mod verify;
 
 use crate::learn::method::MethodName;
 use crate::spec::load::{Loaded, SpecError};
@@ -74,9 +75,11 @@ pub struct RunSummary {
     pub failed: usize,
 }
 
-/// Warns about job files of the same experiments that these jobs do not include (an
-/// earlier version of the spec): the reports aggregate every job file in the directory.
-pub fn warn_stale(jobs: &[JobConfig], out: &Path) {
+/// Sets aside the job files of these jobs' experiments that these jobs do not include
+/// (another version of the spec, other settings): moved, with their checkpoints and
+/// configs, into `<experiment>/stale/`, so that tables, comparisons, figures and status
+/// never pool runs of different settings. Nothing is deleted.
+pub fn set_aside_stale(jobs: &[JobConfig], out: &Path) -> anyhow::Result<()> {
     let mut by_experiment: std::collections::BTreeMap<&str, std::collections::BTreeSet<&str>> =
         Default::default();
     for j in jobs {
@@ -87,26 +90,17 @@ pub fn warn_stale(jobs: &[JobConfig], out: &Path) {
     }
     for (experiment, ids) in by_experiment {
         let store = Store::new(out, experiment);
-        let Ok(entries) = std::fs::read_dir(store.dir.join("jobs")) else {
-            continue;
-        };
-        let stale = entries
-            .flatten()
-            .filter(|e| {
-                e.path()
-                    .file_stem()
-                    .and_then(|s| s.to_str())
-                    .is_some_and(|id| !ids.contains(id))
-            })
-            .count();
-        if stale > 0 {
+        let moved = store.set_aside(|id| !ids.contains(id))?;
+        if moved > 0 {
             eprintln!(
-                "warning: {} holds {stale} job files that this spec does not produce (an earlier version of it?); \
-                 the reports include them: move them away or use another --out or name",
-                store.dir.join("jobs").display()
+                "note: {} held {moved} job files of other settings (an earlier version of the spec?); \
+                 set aside in {}, so that its tables hold this spec's jobs only",
+                store.dir.display(),
+                store.dir.join("stale").display()
             );
         }
     }
+    Ok(())
 }
 
 /// Produces the inputs that jobs share, once each, before the jobs run: every distinct
@@ -131,7 +125,7 @@ pub fn run(jobs: &[JobConfig], opts: &RunOptions) -> anyhow::Result<RunSummary> 
     let cache = opts.out.join("cache").join("demos");
     let mut summary = RunSummary::default();
     let mut todo = Vec::new();
-    warn_stale(jobs, &opts.out);
+    set_aside_stale(jobs, &opts.out)?;
     let mut reuse = reuse::Reuse::new(&opts.out);
     for j in jobs {
         let store = Store::new(&opts.out, &j.experiment);
@@ -170,6 +164,10 @@ pub fn run(jobs: &[JobConfig], opts: &RunOptions) -> anyhow::Result<RunSummary> 
             })
             .collect()
     });
+    for (_, store) in &todo {
+        // Gone once every job of the run has succeeded (an empty folder says nothing).
+        let _ = std::fs::remove_dir(store.dir.join("configs"));
+    }
     for (r, saved) in results {
         saved?;
         summary.ran += 1;

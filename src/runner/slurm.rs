@@ -16,7 +16,7 @@
 
 use super::job::JobConfig;
 use super::store::Store;
-use super::{shared_inputs, warn_stale};
+use super::{set_aside_stale, shared_inputs};
 use crate::fsio::write_atomic;
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -406,7 +406,7 @@ pub fn current_state(
 /// then, with `wait`, waits for those and the earlier arrays' tasks.
 pub fn run(jobs: &[JobConfig], opts: &SlurmOptions) -> anyhow::Result<SlurmSummary> {
     let cache = absolute(&opts.out.join("cache").join("demos"))?;
-    warn_stale(jobs, &opts.out);
+    set_aside_stale(jobs, &opts.out)?;
     let mut summary = SlurmSummary::default();
     let mut experiments: Vec<Experiment> = Vec::new();
     let mut by_name: BTreeMap<&str, usize> = BTreeMap::new();

@@ -4,6 +4,7 @@
 //! <out>/<experiment>/jobs/<id>.json         one per job, written atomically
 //! <out>/<experiment>/configs/<id>.json      jobs asked for and not finished yet
 //! <out>/<experiment>/checkpoints/<id>/      networks per checkpoint (burnpack)
+//! <out>/<experiment>/stale/                 job files of other settings, set aside by a run
 //! <out>/<experiment>/summary.json|.csv      aggregated over seeds
 //! <out>/<experiment>/table.md               the paper-style table
 //! <out>/cache/demos/<hash>.dqd              generated demonstrations
@@ -74,6 +75,50 @@ impl Store {
     pub fn save(&self, r: &JobResult) -> std::io::Result<()> {
         let text = serde_json::to_string_pretty(r).expect("a result serialises");
         write_atomic(&self.job_file(&r.config.id), format!("{text}\n").as_bytes())
+    }
+
+    /// Moves the job files whose id `stale` picks, with their checkpoints and configs,
+    /// into `stale/` (replacing what an earlier move left there); returns how many.
+    pub fn set_aside(&self, stale: impl Fn(&str) -> bool) -> anyhow::Result<usize> {
+        let Ok(entries) = std::fs::read_dir(self.dir.join("jobs")) else {
+            return Ok(0);
+        };
+        let ids: Vec<String> = entries
+            .flatten()
+            .filter_map(|e| {
+                let path = e.path();
+                let id = path.file_stem()?.to_str()?.to_string();
+                (path.extension()? == "json" && stale(&id)).then_some(id)
+            })
+            .collect();
+        let aside = self.dir.join("stale");
+        for id in &ids {
+            for (from, to) in [
+                (
+                    self.job_file(id),
+                    aside.join("jobs").join(format!("{id}.json")),
+                ),
+                (
+                    self.config_file(id),
+                    aside.join("configs").join(format!("{id}.json")),
+                ),
+                (self.checkpoint_dir(id), aside.join("checkpoints").join(id)),
+            ] {
+                if !from.exists() {
+                    continue;
+                }
+                let parent = to.parent().expect("a path under stale/");
+                std::fs::create_dir_all(parent)
+                    .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", parent.display()))?;
+                if to.is_dir() {
+                    std::fs::remove_dir_all(&to).ok();
+                }
+                std::fs::rename(&from, &to).map_err(|e| {
+                    anyhow::anyhow!("cannot move {} to {}: {e}", from.display(), to.display())
+                })?;
+            }
+        }
+        Ok(ids.len())
     }
 
     /// Every job result in the directory, sorted by id.

@@ -374,7 +374,16 @@ fn load_layers(path: Option<&Path>, sets: &[String]) -> Result<Loaded, SpecError
         layers.merge(Origin::Set(set.clone()), Some(&key), value);
         set_keys.push((key, set));
     }
-    let spec: Spec = layers.extract()?;
+    let mut spec: Spec = layers.extract()?;
+    let overrides = overrides(sets, &spec_sections());
+    if !overrides.is_empty() && !overrides.iter().any(|(k, _)| k == "name") {
+        let name = overridden_name(&spec.name, &overrides);
+        warnings.push(format!(
+            "results go to {name:?}, not {:?}: a run with --set or DQAAS_* overrides is its own experiment, so that it never mixes with (or overwrites) the spec's own results; set `name` to choose the folder",
+            spec.name
+        ));
+        spec.name = name;
+    }
     if let Some((key, task)) = spec.task.foreign_tables().first() {
         return Err(layers.blame(
             key,
@@ -468,6 +477,48 @@ fn load_layers(path: Option<&Path>, sets: &[String]) -> Result<Loaded, SpecError
         }
     }
     Ok(loaded)
+}
+
+/// The spec keys set by `--set` and by `DQAAS_*` variables, as `(dotted key, value)`,
+/// in that order.
+fn overrides(sets: &[String], sections: &[String]) -> Vec<(String, String)> {
+    let mut out: Vec<(String, String)> = std::env::vars()
+        .filter_map(|(k, v)| {
+            let rest = k.strip_prefix(ENV_PREFIX)?;
+            let key = rest.replace("__", ".").to_lowercase();
+            is_spec_key(rest, sections).then_some((key, v))
+        })
+        .collect();
+    out.sort();
+    out.extend(sets.iter().filter_map(|set| {
+        let (k, v) = set.split_once('=')?;
+        Some((k.trim().to_string(), v.trim().to_string()))
+    }));
+    out
+}
+
+/// `name+key=value,...` for a run with `overrides`: one folder name (characters outside
+/// letters, digits and `._=,+-` become `_`), cut with a hash of the whole when long.
+fn overridden_name(name: &str, overrides: &[(String, String)]) -> String {
+    let slug: String = overrides
+        .iter()
+        .map(|(k, v)| format!("{k}={v}"))
+        .collect::<Vec<_>>()
+        .join(",")
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "._=,+-".contains(c) {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if slug.len() <= 80 {
+        return format!("{name}+{slug}");
+    }
+    let hash = blake3::hash(slug.as_bytes()).to_hex();
+    format!("{name}+{}-{}", &slug[..64], &hash[..8])
 }
 
 /// Whether `name` is one plain folder name under `--out` (and not the demonstration cache).

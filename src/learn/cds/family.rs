@@ -11,10 +11,13 @@ use super::batch::EpisodeBatch;
 use super::config::CdsConfig;
 use super::learner::{CdsLearner, CdsNets};
 use super::method::CdsMethod;
-use crate::learn::dq::learner::NumericError;
-use crate::learn::dq::method::{Coverage, SupervisedRows};
-use crate::learn::family::{Family, Labelling};
+use crate::env::MultiAgentEnv;
+use crate::learn::diagnostics::NumericError;
+use crate::learn::family::{init_rng, Family, Labelling};
 use crate::learn::replay::{EpisodeReplay, StoredEpisode};
+use crate::learn::supervision::{Coverage, SupervisedRows};
+use crate::learn::task::{demo_indices, demo_states, stored_demo, Task};
+use crate::learn::train::{TrainConfig, Trainer};
 use rand_chacha::ChaCha8Rng;
 
 /// A stored episode and its global states (`(len + 1) x state_dim`).
@@ -33,9 +36,43 @@ pub struct CdsFamily {
 }
 
 impl CdsFamily {
+    /// A trainer of `method`'s learners on `task`: fresh networks (seeded by `seed`) and
+    /// the demonstrations, with their global states, in replay. `train` gives the
+    /// budgets, the evaluation schedule and exploration; `cds` everything the family
+    /// learns by.
+    pub fn trainer<'a, E: MultiAgentEnv + Clone>(
+        train: TrainConfig,
+        cds: CdsConfig,
+        method: CdsMethod,
+        task: Task<'a, E>,
+        seed: u64,
+    ) -> Trainer<'a, E, Self> {
+        let spec = task.env.spec();
+        let learner = CdsLearner::new(
+            &cds,
+            task.learners.len(),
+            spec.obs_dim,
+            spec.state_dim,
+            spec.n_actions,
+            &mut init_rng(seed),
+        );
+        let demos = match task.demos {
+            Some(d) => demo_indices(&task)
+                .map(|i| {
+                    let ep = &d.episodes[i];
+                    let stored = stored_demo(ep, &spec, &task.learners);
+                    (stored, demo_states(&task.env, ep))
+                })
+                .collect(),
+            None => Vec::new(),
+        };
+        let family = Self::new(learner, method, demos, spec.state_dim);
+        Trainer::with_family(train, family, task, seed)
+    }
+
     /// The family around a fresh `learner`, with the demonstrations (and their global
     /// states, `state_dim` per step) in replay.
-    pub fn new(
+    fn new(
         learner: CdsLearner,
         method: CdsMethod,
         demos: Vec<WithStates>,

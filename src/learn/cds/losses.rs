@@ -2,30 +2,13 @@
 //! The supervised terms of the demonstration variants are the DQN family's
 //! ([`crate::learn::dq::losses::margin_loss`], Eq. 3, and
 //! [`crate::learn::dq::losses::action_supervision_loss`], Eq. 4/6), applied to each
-//! agent's Q-values.
+//! agent's Q-values, and so is the double-Q argmax
+//! ([`crate::learn::dq::losses::double_q_next`]).
 //!
 //! Shapes: per-agent Q-values are `[agents, R, A]`, team values (`Q_tot`, rewards, masks)
 //! `[R]`, where the `R` rows are an episode batch's transitions, time-major.
 
 use burn::tensor::Tensor;
-
-/// Double Q-learning's next-state values: the target network's Q-value `[agents, R]` of
-/// the online network's greedy action, both `[agents, R, A]` in the next states.
-/// `disallowed` (`[agents, R, A]`, a large negative value on the actions an agent could
-/// not take, as in the DQN family's [`crate::learn::dq::host_losses`]) keeps the argmax on
-/// allowed actions.
-pub fn double_q_next(
-    online_next: Tensor<3>,
-    target_next: Tensor<3>,
-    disallowed: Option<Tensor<3>>,
-) -> Tensor<2> {
-    let [k, r, _] = online_next.dims();
-    let greedy = match disallowed {
-        Some(penalty) => (online_next + penalty).argmax(2),
-        None => online_next.argmax(2),
-    };
-    target_next.gather(2, greedy).reshape([k, r])
-}
 
 /// CDS TD target: `y = r + beta r_int + gamma (1 - done) Q_tot'(s', argmax Q)`.
 pub fn td_target(

@@ -3,7 +3,7 @@
 //! differ from `+fD` and `+AS` only in the expert actions the episodes carry (DTW-adapted,
 //! Eq. 5-6, see [`crate::learn::targets`]).
 
-use crate::learn::dq::method::{ActionTarget, Supervision};
+use crate::learn::supervision::{ActionTarget, Supervision};
 use serde::{Deserialize, Serialize};
 
 /// The CDS methods.

@@ -2,13 +2,29 @@
 //! episodes) and its schedule, an update every `update_every` target steps and a target
 //! copy every `target_update` updates, counted over both phases.
 
-use super::learner::{DiagnosticCounts, Diagnostics, Learner, NumericError};
+use super::learner::Learner;
 use super::method::Method;
 use super::qnet::{QNet, QNetConfig};
-use crate::learn::family::{Family, Labelling};
-use crate::learn::replay::{Replay, ReplayConfig, StoredEpisode};
+use crate::env::MultiAgentEnv;
+use crate::learn::diagnostics::{DiagnosticCounts, Diagnostics, NumericError};
+use crate::learn::family::{init_rng, Family, Labelling, Resumable};
+use crate::learn::replay::{Replay, ReplayConfig, StoredEpisode, TargetDemos};
+use crate::learn::task::{stored_demo, Task};
+use crate::learn::train::{TrainConfig, Trainer};
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+/// Everything a DQN-family trainer needs besides the method and the task.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct DqConfig {
+    /// Budgets and hyper-parameters.
+    pub train: TrainConfig,
+    /// Network sizes.
+    pub network: QNetConfig,
+    /// Replay settings.
+    pub replay: ReplayConfig,
+}
 
 /// The DQN family's schedule.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -39,8 +55,8 @@ pub struct DqFamily {
     network: QNetConfig,
 }
 
-/// The family's state besides the networks and the optimiser, in a snapshot (laid out
-/// by [`crate::learn::train`]'s snapshot, so that one file format holds both).
+/// The family's state besides the networks and the optimiser, in a snapshot.
+#[derive(Serialize, Deserialize)]
 pub struct DqState {
     /// Updates so far (both phases).
     pub updates: usize,
@@ -55,64 +71,78 @@ pub struct DqState {
 }
 
 impl DqFamily {
-    /// The family around a fresh `learner` (of networks `network`) and `replay` (holding
-    /// the demonstrations of pre-training), with `later_demos` to add when target
-    /// training starts.
-    pub fn new(
-        learner: Learner,
-        network: QNetConfig,
-        replay: (Replay, ReplayConfig, Vec<StoredEpisode>),
+    /// A trainer of `method`'s learners on `task`: fresh networks (seeded by `seed`) and,
+    /// when the method learns from them, the demonstrations in replay (those of the
+    /// target-training initial states when `replay.target_demos` says).
+    pub fn trainer<'a, E: MultiAgentEnv + Clone>(
+        config: DqConfig,
         method: Method,
-        schedule: DqSchedule,
-    ) -> Self {
-        let (replay, replay_cfg, later_demos) = replay;
+        task: Task<'a, E>,
+        seed: u64,
+    ) -> Trainer<'a, E, Self> {
+        let family = Self::new(&config, method, &task, seed);
+        Trainer::with_family(config.train, family, task, seed)
+    }
+
+    /// The family with fresh networks and its replay (see [`DqFamily::trainer`]).
+    fn new<E: MultiAgentEnv>(config: &DqConfig, method: Method, task: &Task<E>, seed: u64) -> Self {
+        let (cfg, replay_cfg) = (&config.train, config.replay);
+        let spec = task.env.spec();
+        let input_dim = spec.obs_dim + spec.n_actions;
+        let k = task.learners.len();
+        let learner = Learner::new(
+            &config.network,
+            k,
+            input_dim,
+            spec.n_actions,
+            cfg.lr,
+            &mut init_rng(seed),
+        );
+        let stored = |indices: &[usize]| -> Vec<StoredEpisode> {
+            match task.demos.filter(|_| method.demos) {
+                Some(d) => indices
+                    .iter()
+                    .map(|&i| stored_demo(&d.episodes[i], &spec, &task.learners))
+                    .collect(),
+                None => Vec::new(),
+            }
+        };
+        let (mut demos, mut later_demos) = task.demos.map_or((Vec::new(), Vec::new()), |d| {
+            (
+                stored(&d.split.pretrain_train),
+                stored(&d.split.target_train),
+            )
+        });
+        match replay_cfg.target_demos {
+            TargetDemos::FromStart => demos.append(&mut later_demos),
+            TargetDemos::TargetTraining => {}
+            TargetDemos::Never => later_demos.clear(),
+        }
+        let replay = Replay::new(
+            replay_cfg,
+            k,
+            input_dim,
+            spec.max_steps,
+            demos,
+            later_demos.len(),
+        );
         Self {
             learner,
             replay,
             replay_cfg,
             method,
-            schedule,
+            schedule: DqSchedule {
+                gamma: cfg.gamma,
+                update_every: cfg.update_every,
+                target_update: cfg.target_update,
+                finetune_lr: cfg.finetune_lr,
+            },
             updates: 0,
             pending: 0,
             later_demos,
             diagnostics: DiagnosticCounts::default(),
-            network,
+            network: config.network,
         }
-    }
-
-    /// Saves the networks and the optimiser into `dir` and returns the rest of the state.
-    pub fn snapshot(&self, dir: &Path) -> anyhow::Result<DqState> {
-        self.learner.snapshot(dir)?;
-        Ok(DqState {
-            updates: self.updates,
-            pending: self.pending,
-            method: self.method,
-            replay: self.replay.clone(),
-            diagnostics: self.diagnostics,
-        })
-    }
-
-    /// Continues from a [`DqFamily::snapshot`] (`dir` and its state), target training
-    /// begun or not.
-    pub fn restore(
-        &mut self,
-        dir: &Path,
-        state: DqState,
-        target_started: bool,
-    ) -> anyhow::Result<()> {
-        self.learner.restore(&self.network, dir)?;
-        if target_started {
-            if let Some(lr) = self.schedule.finetune_lr {
-                self.learner.set_lr(lr);
-            }
-            self.later_demos.clear();
-        }
-        self.updates = state.updates;
-        self.pending = state.pending;
-        self.method = state.method;
-        self.replay = state.replay;
-        self.diagnostics = state.diagnostics;
-        Ok(())
     }
 
     /// One update of every agent on one sampled batch; priorities follow the agents'
@@ -198,5 +228,36 @@ impl Family for DqFamily {
             updates += 1;
         }
         Ok(updates)
+    }
+}
+
+impl Resumable for DqFamily {
+    type State = DqState;
+
+    fn snapshot(&self, dir: &Path) -> anyhow::Result<DqState> {
+        self.learner.snapshot(dir)?;
+        Ok(DqState {
+            updates: self.updates,
+            pending: self.pending,
+            method: self.method,
+            replay: self.replay.clone(),
+            diagnostics: self.diagnostics,
+        })
+    }
+
+    fn restore(&mut self, dir: &Path, state: DqState, target_started: bool) -> anyhow::Result<()> {
+        self.learner.restore(&self.network, dir)?;
+        if target_started {
+            if let Some(lr) = self.schedule.finetune_lr {
+                self.learner.set_lr(lr);
+            }
+            self.later_demos.clear();
+        }
+        self.updates = state.updates;
+        self.pending = state.pending;
+        self.method = state.method;
+        self.replay = state.replay;
+        self.diagnostics = state.diagnostics;
+        Ok(())
     }
 }

@@ -16,9 +16,10 @@
 //! from burn's canonical one.) In burn's graph the tensor forms took about 3 ms of an
 //! episode batch's update (an allocation per operation); this takes under 1 ms.
 
-use super::method::{LossWeights, Method, Supervision};
+use super::method::{LossWeights, Method};
 use crate::learn::expf;
 use crate::learn::replay::{Batch, NO_TARGET};
+use crate::learn::supervision::Supervision;
 
 /// What [`losses`] computes for one update of `K` agents on `m` rows of `A` actions (the
 /// row-sized buffers `y`, `dq` and the TD errors are reused by the next update).

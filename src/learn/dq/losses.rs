@@ -27,6 +27,25 @@ fn per_agent(t: Tensor<2>) -> Tensor<1> {
     t.sum_dim(1).reshape([k])
 }
 
+/// Eq. 2's inner argmax, the double-Q next-state values of both families (CDS's update
+/// runs it; the DQN family's host form is tested equal to it): the target network's Q-value `[agents, R]` of
+/// the online network's greedy action, both `[agents, R, A]` in the next states.
+/// `disallowed` (`[agents, R, A]`, a large negative value on the actions an agent could
+/// not take, as in [`super::host_losses`]) keeps the argmax on
+/// allowed actions.
+pub fn double_q_next(
+    online_next: Tensor<3>,
+    target_next: Tensor<3>,
+    disallowed: Option<Tensor<3>>,
+) -> Tensor<2> {
+    let [k, r, _] = online_next.dims();
+    let greedy = match disallowed {
+        Some(penalty) => (online_next + penalty).argmax(2),
+        None => online_next.argmax(2),
+    };
+    target_next.gather(2, greedy).reshape([k, r])
+}
+
 /// Eq. 2 target: `y = r + gamma (1 - done) Q(s', argmax_a Q(s', a; theta); theta')`.
 /// `online` and `target` are the online and target networks' Q-values (both without
 /// gradient) of every row of a batch in row layout, where the next state of row `t` is
@@ -45,11 +64,7 @@ pub fn double_dqn_target(
     gamma: f32,
     disallowed: Option<Tensor<3>>,
 ) -> Tensor<2> {
-    let a_max = match disallowed {
-        Some(penalty) => (online + penalty).argmax(2),
-        None => online.argmax(2),
-    };
-    let q_best = squeeze(target.gather(2, a_max));
+    let q_best = double_q_next(online, target, disallowed);
     let [k, n] = q_best.dims();
     let q_next = Tensor::cat(
         vec![

@@ -9,7 +9,7 @@ use nalgebra::Vector2;
 /// when they arrive (interception), the prey flees its predators and keeps off the walls.
 ///
 /// It is deterministic. Its capture rate with the default task is printed by
-/// `dqaas demos chase --expert scripted` and recorded in the README.
+/// `dqaas demos chase --expert scripted` and recorded in `docs/chase.md`.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct ScriptedChase;
 

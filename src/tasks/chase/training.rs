@@ -6,10 +6,11 @@ use super::env::{Chase, ChaseConfig};
 use super::learned::LearnedChase;
 use crate::env::{MultiAgentEnv, Nobody};
 use crate::figure::{err, register_font};
+use crate::learn::dq::family::{DqConfig, DqFamily};
 use crate::learn::dq::method::{DqMethodName, LossWeights, Method};
 use crate::learn::eval::EvalMetrics;
 use crate::learn::task::{Score, Task};
-use crate::learn::train::{LearnerConfig, TrainConfig, Trainer};
+use crate::learn::train::{TrainConfig, Trainer};
 use plotters::prelude::*;
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
@@ -174,12 +175,12 @@ pub fn train_chase_expert(
         epsilon_decay_steps: steps / 2,
         ..TrainConfig::default()
     };
-    let config = LearnerConfig {
+    let config = DqConfig {
         train,
-        ..LearnerConfig::default()
+        ..DqConfig::default()
     };
     let method = Method::new(DqMethodName::Dqn, LossWeights::default());
-    let mut trainer = Trainer::new(config, method, task, seed);
+    let mut trainer = DqFamily::trainer(config, method, task, seed);
     let mut curve = Vec::new();
     if let Some(o) = out {
         o.check().map_err(|e| anyhow::anyhow!(e))?;
@@ -284,7 +285,7 @@ fn read_pointer(dir: &Path) -> anyhow::Result<Option<SnapshotPointer>> {
 /// `snapshot.json` at it (an atomic rename: a crash leaves the previous snapshot in
 /// force), then removes the older snapshot directories.
 fn write_snapshot<E: MultiAgentEnv + Clone>(
-    trainer: &Trainer<'_, E>,
+    trainer: &Trainer<'_, E, DqFamily>,
     dir: &Path,
     key: &str,
     curve: &[CurvePoint],

@@ -12,7 +12,7 @@ pub const FPS: f64 = 10.0;
 /// Seconds per step.
 pub const DT: f64 = 1.0 / FPS;
 
-/// The thresholds of every rule (defaults in brackets in the README).
+/// The thresholds of every rule (defaults in `docs/specs.md` and `docs/football.md`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Rules {

@@ -9,11 +9,12 @@ use super::sequences::Rules;
 use crate::demo::{format, Dataset};
 use crate::env::{Nobody, Policy};
 use crate::learn::acting::{greedy_by_episode, inputs_by_agent, masks_by_agent};
+use crate::learn::dq::family::{DqConfig, DqFamily};
 use crate::learn::dq::method::{DqMethodName, L2Form, LossWeights, Method};
 use crate::learn::dq::qnet::{QNet, QNetConfig};
 use crate::learn::replay::{ReplayConfig, TargetDemos};
 use crate::learn::task::{Score, Task};
-use crate::learn::train::{LearnerConfig, TrainConfig, Trainer};
+use crate::learn::train::TrainConfig;
 use crate::tasks::def::{given_demonstrations, DemoSpec, TaskDef, TaskInfo};
 use burn::module::Module;
 use serde::{Deserialize, Serialize};
@@ -74,6 +75,18 @@ impl FootballSpec {
                 "at least one match directory".into(),
                 "[]".into(),
             ));
+        }
+        for (i, m) in self.matches.iter().enumerate() {
+            if !std::path::Path::new(m).is_dir() {
+                bad.push((
+                    "task.football.matches".into(),
+                    format!(
+                        "match {} a directory of tracking data, relative to the working directory (run from the repository's root for data/skillcorner/2417)",
+                        i + 1
+                    ),
+                    format!("{m:?}, which is not a directory here"),
+                ));
+            }
         }
         bad.extend(self.env.check());
         bad
@@ -188,13 +201,13 @@ impl FootballTask {
         };
         // The recipe the defenders were first trained with: the textbook L2 and every
         // demonstration in replay from the start (the paper gives no recipe for them).
-        let config = LearnerConfig {
+        let config = DqConfig {
             train,
             replay: ReplayConfig {
                 target_demos: TargetDemos::FromStart,
                 ..ReplayConfig::default()
             },
-            ..LearnerConfig::default()
+            ..DqConfig::default()
         };
         let task = Task {
             env,
@@ -221,7 +234,7 @@ impl FootballTask {
             ))
         };
         let (out, nets) = {
-            let mut trainer = Trainer::new(config, method, task, seed);
+            let mut trainer = DqFamily::trainer(config, method, task, seed);
             trainer.on_progress(d.target_steps.div_ceil(10).max(1), &mut report);
             let out = trainer.run(&mut |_, _| {})?;
             (out, trainer.networks().clone())
