@@ -436,8 +436,8 @@ fn rollouts_keep_each_episodes_recurrent_state_as_others_end() {
     // A predator on the prey: captured at the first step. The other one runs long.
     let quick = vec![0.5, 0.5, 0.0, 0.0, 0.5, 0.5];
     let long = vec![-0.3, 0.2, 0.3, -0.2, 0.0, 0.0];
-    let both = rollouts(nets, &mut task, &[quick.clone(), long.clone(), quick]);
-    let alone = rollouts(nets, &mut task, std::slice::from_ref(&long));
+    let both = rollouts(nets, &mut task, &[quick.clone(), long.clone(), quick], None);
+    let alone = rollouts(nets, &mut task, std::slice::from_ref(&long), None);
     assert_eq!(both[0].len, 1, "the capture ends the first episode at once");
     assert!(both[1].len > 3, "the other episode goes on");
     assert_eq!(both[1], alone[0]);

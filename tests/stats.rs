@@ -38,17 +38,23 @@ fn confidence_interval_uses_the_t_distribution() {
 fn paired_t_test_matches_scipy() {
     let t = paired_t(&diffs()).unwrap();
     close(t.t.unwrap(), 2.2806929798068922);
-    close(t.p, 0.08472178265708107);
+    close(t.p.unwrap(), 0.08472178265708107);
     close(t.ci95.0, -0.04347381517637475);
     close(t.ci95.1, 0.44347381517637474);
     let d7 = [1.2, -0.4, 2.5, 0.8, 1.9, -0.2, 1.1];
     let t = paired_t(&d7).unwrap();
     close(t.t.unwrap(), 2.4963323882588546);
-    close(t.p, 0.046759705265946826);
-    // Identical methods: no evidence of a difference; a constant shift: an infinite t.
-    assert_eq!(paired_t(&[0.0; 5]).unwrap().p, 1.0);
+    close(t.p.unwrap(), 0.046759705265946826);
+    // No spread (identical methods, or a constant shift): no t and no p-value, at any n;
+    // the sign-flip test answers instead.
+    assert_eq!(paired_t(&[0.0; 5]).unwrap().p, None);
     let shift = paired_t(&[0.1; 5]).unwrap();
-    assert_eq!((shift.t, shift.p), (None, 0.0));
+    assert_eq!((shift.t, shift.p), (None, None));
+    assert_eq!(
+        paired_t(&[0.1, 0.1]).unwrap().p,
+        None,
+        "n = 2: no p < 0.001"
+    );
     assert!(paired_t(&[0.3]).is_none());
 }
 
@@ -213,7 +219,7 @@ fn compare_pairs_by_seed_and_corrects_across_methods() {
         .iter()
         .find(|r| r["method"] == "DQfD" && r["step"] == "1000")
         .unwrap();
-    assert_eq!((dqfd["t"].as_str(), num(dqfd, "p_t")), ("", 0.0));
+    assert_eq!((dqfd["t"].as_str(), dqfd["p_t"].as_str()), ("", ""));
     close(num(dqfd, "p_sign_flip"), 0.0625);
     let dqn = rows
         .iter()

@@ -1,11 +1,15 @@
 //! `dqaas expert chase ...`: train the chase DQN expert for long, with a learning curve,
 //! snapshots to resume from, and the finished networks installed where the runner finds
-//! them.
+//! them; `dqaas expert play ...`: cross-play any chase policies.
 
 use super::{CliError, CliResult};
+use dqaas::tasks::chase::crossplay::{cross_play, Player};
 use dqaas::tasks::chase::env::Observation;
+use dqaas::tasks::chase::learned::LearnedChase;
 use dqaas::tasks::chase::training::{expert_file, experts_dir, train_chase_expert, ExpertOutput};
 use dqaas::tasks::chase::ChaseSpec;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 use std::path::PathBuf;
 
 /// Which expert to train.
@@ -13,6 +17,56 @@ use std::path::PathBuf;
 pub enum Command {
     /// The chase 2vs1 DQN expert (both predators and the prey learn).
     Chase(ChaseArgs),
+    /// Plays chase predators against a prey (either an expert's networks, scripted,
+    /// random, idle, pursuit or flee) and reports how the episodes end.
+    Play(PlayArgs),
+}
+
+/// A chase policy for one role.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum PlayerArg {
+    /// The networks of `--expert` (default: the committed expert).
+    Expert,
+    /// The scripted expert.
+    Scripted,
+    /// A random action every step.
+    Random,
+    /// No acceleration.
+    Idle,
+    /// Always action 0, straight at the target.
+    Pursuit,
+    /// Always action 6, straight away from the target.
+    Flee,
+}
+
+/// Arguments of `dqaas expert play`.
+#[derive(clap::Args)]
+pub struct PlayArgs {
+    /// Who acts for the two predators.
+    #[arg(long, value_enum)]
+    predators: PlayerArg,
+    /// Who acts for the prey.
+    #[arg(long, value_enum)]
+    prey: PlayerArg,
+    /// Mobility ratio (predator / prey speed).
+    #[arg(long, default_value_t = 1.1)]
+    ratio: f64,
+    /// Episodes, from random initial states.
+    #[arg(long, default_value_t = 300)]
+    episodes: usize,
+    /// Seed of the initial states and of the random players.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Time limit in steps.
+    #[arg(long, default_value_t = 300)]
+    max_steps: usize,
+    /// The expert's networks (a `.bpk` file; default: the one committed expert in
+    /// data/experts/chase).
+    #[arg(long)]
+    expert: Option<PathBuf>,
+    /// Print JSON instead of a line.
+    #[arg(long)]
+    json: bool,
 }
 
 /// The observation of the expert's agents.
@@ -61,9 +115,92 @@ pub struct ChaseArgs {
     install: Option<PathBuf>,
 }
 
-/// Trains (or resumes) the expert, then writes and installs it.
+/// Runs an expert command.
 pub fn run(cmd: Command) -> CliResult {
-    let Command::Chase(args) = cmd;
+    match cmd {
+        Command::Chase(args) => chase(args),
+        Command::Play(args) => play(args),
+    }
+}
+
+/// The committed chase expert's file: the one `.bpk` in the experts folder.
+fn committed_expert() -> Result<PathBuf, CliError> {
+    let dir = experts_dir();
+    let found: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .map_err(|e| CliError::Input(format!("{}: {e}; give --expert FILE", dir.display())))?
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "bpk"))
+        .collect();
+    match found.as_slice() {
+        [one] => Ok(one.clone()),
+        _ => Err(CliError::Input(format!(
+            "{} holds {} expert files; choose one with --expert FILE",
+            dir.display(),
+            found.len()
+        ))),
+    }
+}
+
+/// Plays the two roles against each other and prints how the episodes ended.
+fn play(args: PlayArgs) -> CliResult {
+    if !(args.ratio.is_finite() && args.ratio > 0.0) {
+        return Err(CliError::Input(format!(
+            "--ratio: expected a positive number, found {}",
+            args.ratio
+        )));
+    }
+    if args.episodes == 0 || args.max_steps == 0 {
+        return Err(CliError::Input(
+            "--episodes and --max-steps: expected at least 1".into(),
+        ));
+    }
+    let player = |arg: PlayerArg, stream: u64| -> Result<Player, CliError> {
+        Ok(match arg {
+            PlayerArg::Expert => {
+                let file = match &args.expert {
+                    Some(f) => f.clone(),
+                    None => committed_expert()?,
+                };
+                let nets = LearnedChase::load_file(&file)
+                    .map_err(|e| CliError::Input(format!("--expert {}: {e:#}", file.display())))?;
+                Player::Learned(Box::new(nets))
+            }
+            PlayerArg::Scripted => Player::Scripted,
+            PlayerArg::Random => {
+                let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
+                rng.set_stream(stream);
+                Player::Random(Box::new(rng))
+            }
+            PlayerArg::Idle => Player::Idle,
+            PlayerArg::Pursuit => Player::Pursuit,
+            PlayerArg::Flee => Player::Flee,
+        })
+    };
+    let (mut predators, mut prey) = (player(args.predators, 1)?, player(args.prey, 2)?);
+    let spec = ChaseSpec {
+        max_steps: args.max_steps,
+        ..ChaseSpec::default()
+    };
+    let r = cross_play(
+        spec.env(args.ratio),
+        &mut predators,
+        &mut prey,
+        args.episodes,
+        args.seed,
+    );
+    if args.json {
+        let json = serde_json::to_string_pretty(&r).map_err(anyhow::Error::from)?;
+        return outln!("{json}");
+    }
+    outln!(
+        "ratio {}: {} episodes: capture {:.2}, predator exit {:.2}, prey exit {:.2}, time-out {:.2}, mean length {:.1} steps",
+        args.ratio, r.episodes, r.capture, r.predator_exit, r.prey_exit, r.timeout, r.mean_length
+    )
+}
+
+/// Trains (or resumes) the expert, then writes and installs it.
+fn chase(args: ChaseArgs) -> CliResult {
     if !(args.ratio.is_finite() && args.ratio > 0.0) {
         return Err(CliError::Input(format!(
             "--ratio: expected a positive number, found {}",

@@ -1,14 +1,56 @@
-//! Evaluation: greedy episodes from held-out initial states, scored by reward and by the
-//! DTW distance to the demonstration that started from the same state.
+//! Evaluation: greedy (or epsilon-greedy, [`EvalConfig`]) episodes from held-out initial
+//! states, scored by reward and by the DTW distance to the demonstration that started
+//! from the same state.
 
 use super::acting::{
-    greedy_by_episode, inputs_by_agent, joint_actions, masks_by_agent, Memory, QValues,
+    greedy_by_episode, inputs_by_agent, joint_actions, masks_by_agent, random_allowed, Memory,
+    QValues,
 };
 use super::diagnostics::Diagnostics;
 use super::task::{Score, Task};
 use crate::dtw::{distance, Series, Window};
 use crate::env::MultiAgentEnv;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+
+/// `[eval]`: how the learners act in evaluation.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EvalConfig {
+    /// Probability of a random allowed action instead of the greedy one (0: greedy; the
+    /// authors' chase code tests at 0.1).
+    pub epsilon: f64,
+    /// Episodes played from every evaluation initial state (more than one only matters
+    /// with `epsilon > 0`).
+    pub repeats: usize,
+}
+
+impl Default for EvalConfig {
+    fn default() -> Self {
+        Self {
+            epsilon: 0.0,
+            repeats: 1,
+        }
+    }
+}
+
+impl EvalConfig {
+    /// Whether these are the defaults (greedy, one episode per state).
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// The exploration of the evaluation after `step` target steps: its own generator
+    /// (stream 3 of `step`), the same for every job, so that evaluations stay paired.
+    fn explore(&self, step: usize) -> Option<(f64, ChaCha8Rng)> {
+        (self.epsilon > 0.0).then(|| {
+            let mut rng = ChaCha8Rng::seed_from_u64(step as u64);
+            rng.set_stream(3);
+            (self.epsilon, rng)
+        })
+    }
+}
 
 /// Metrics of one checkpoint, averaged over the evaluation episodes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -60,10 +102,13 @@ fn push_state<E: MultiAgentEnv>(env: &E, scratch: &mut [f64], out: &mut Vec<f64>
 /// Plays greedy episodes of the learners' networks `nets` (with the task's fixed policy
 /// for the other agents) from every initial state in `initials`, all at once so the
 /// networks see one batch per step; recurrent networks start every episode afresh.
+/// `explore`, when given, replaces each learner's action by a random allowed one with its
+/// probability.
 pub fn rollouts<E: MultiAgentEnv + Clone, N: QValues>(
     nets: &N,
     task: &mut Task<E>,
     initials: &[Vec<f64>],
+    mut explore: Option<&mut (f64, ChaCha8Rng)>,
 ) -> Vec<Rollout> {
     let spec = task.env.spec();
     let na = spec.n_agents;
@@ -100,7 +145,17 @@ pub fn rollouts<E: MultiAgentEnv + Clone, N: QValues>(
         let lasts: Vec<Vec<Option<usize>>> = running.iter().map(|&e| last[e].clone()).collect();
         let inputs = inputs_by_agent(&refs, &lasts, &task.learners);
         let masks = masks_by_agent(&refs, &task.learners);
-        let chosen = greedy_by_episode(nets, &inputs, &masks, &mut memory, running.len());
+        let mut chosen = greedy_by_episode(nets, &inputs, &masks, &mut memory, running.len());
+        if let Some((eps, rng)) = explore.as_deref_mut() {
+            let (k, n, a) = (task.learners.len(), running.len(), spec.n_actions);
+            for (i, c) in chosen.iter_mut().enumerate() {
+                if rng.random::<f64>() < *eps {
+                    // `chosen` is episode-major, `masks` agent-major.
+                    let at = ((i % k) * n + i / k) * a;
+                    *c = random_allowed(rng, &masks[at..at + a]);
+                }
+            }
+        }
         let mut joint = vec![0usize; running.len() * na];
         joint_actions(
             task.fixed.as_mut(),
@@ -143,24 +198,30 @@ pub fn rollouts<E: MultiAgentEnv + Clone, N: QValues>(
 }
 
 /// Evaluates the learners' networks `nets` from the initial states `indices` (dataset
-/// episodes, or the task's evaluation states without demonstrations), after `step`
-/// target steps.
+/// episodes, or the task's evaluation states without demonstrations), each played
+/// `cfg.repeats` times, after `step` target steps.
 pub fn evaluate<E: MultiAgentEnv + Clone, N: QValues>(
     nets: &N,
     task: &mut Task<E>,
     indices: &[usize],
     step: usize,
+    cfg: &EvalConfig,
 ) -> EvalMetrics {
     let spec = task.env.spec();
+    let indices: Vec<usize> = indices
+        .iter()
+        .flat_map(|&i| std::iter::repeat_n(i, cfg.repeats.max(1)))
+        .collect();
     let initials: Vec<Vec<f64>> = indices.iter().map(|&i| task.initial(i)).collect();
-    let rolls = rollouts(nets, task, &initials);
+    let mut explore = cfg.explore(step);
+    let rolls = rollouts(nets, task, &initials, explore.as_mut());
     let n = rolls.len().max(1) as f64;
     let team_return = rolls.iter().map(|r| r.team_return).sum::<f64>() / n;
     let dim = (spec.n_agents + spec.n_objects) * spec.pos_dim;
     let dtw = task.demos.map(|demos| {
         rolls
             .iter()
-            .zip(indices)
+            .zip(&indices)
             .map(|(r, &i)| {
                 let demo = demos.episodes[i].trajectory(&spec);
                 distance(

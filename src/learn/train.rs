@@ -9,7 +9,7 @@ use super::acting::{
     greedy_by_episode, joint_actions, masks_by_agent, random_allowed, Memory, QValues,
 };
 use super::diagnostics::NumericError;
-use super::eval::{evaluate, EvalMetrics};
+use super::eval::{evaluate, EvalConfig, EvalMetrics};
 use super::family::{Family, Labelling, Resumable};
 use super::replay::{StoredEpisode, NO_TARGET};
 use super::supervision::{ActionTarget, Coverage, SupervisedRows, Supervision};
@@ -215,6 +215,8 @@ pub struct Trainer<'a, E, F: Family> {
     slots: Option<Vec<Slot<E>>>,
     episodes: EpisodeStats,
     timings: Timings,
+    /// How evaluations act.
+    eval: EvalConfig,
     /// Called every so many target steps, with the steps done and the total.
     progress: Option<(usize, ProgressFn<'a>)>,
 }
@@ -317,8 +319,15 @@ impl<'a, E: MultiAgentEnv + Clone, F: Family> Trainer<'a, E, F> {
             slots: None,
             episodes: EpisodeStats::default(),
             timings: Timings::default(),
+            eval: EvalConfig::default(),
             progress: None,
         }
+    }
+
+    /// This trainer with evaluations acting as `eval` says (default: greedy, once).
+    pub fn with_eval(mut self, eval: EvalConfig) -> Self {
+        self.eval = eval;
+        self
     }
 
     /// Target steps taken so far.
@@ -334,7 +343,13 @@ impl<'a, E: MultiAgentEnv + Clone, F: Family> Trainer<'a, E, F> {
     /// Evaluates the current networks on the task's evaluation states.
     pub fn evaluate_now(&mut self) -> EvalMetrics {
         let idx = self.task.eval_indices();
-        evaluate(self.family.networks(), &mut self.task, &idx, self.steps)
+        evaluate(
+            self.family.networks(),
+            &mut self.task,
+            &idx,
+            self.steps,
+            &self.eval,
+        )
     }
 
     /// Target training (no pre-training, no evaluations) up to `until` steps (at most

@@ -55,11 +55,22 @@ impl Stat {
         }
     }
 
-    fn ci_cell(&self) -> String {
-        match self.ci95 {
-            Some((lo, hi)) => format!("[{lo:.2}, {hi:.2}]"),
-            None => "-".into(),
-        }
+    /// The interval, clipped to the values the metric can take (`range`), a bound that
+    /// was clipped marked `†` and `clipped` set.
+    fn ci_cell(&self, range: (f64, f64), clipped: &std::cell::Cell<bool>) -> String {
+        let Some((lo, hi)) = self.ci95 else {
+            return "-".into();
+        };
+        let bound = |x: f64| {
+            let c = x.clamp(range.0, range.1);
+            if c != x {
+                clipped.set(true);
+                format!("{c:.2}†")
+            } else {
+                format!("{c:.2}")
+            }
+        };
+        format!("[{}, {}]", bound(lo), bound(hi))
     }
 }
 
@@ -269,14 +280,33 @@ pub fn markdown_table(rows: &[Row], what: &Measured) -> String {
             st.cell()
         }
     });
-    let intervals = table(&|st, _, _| st.ci_cell());
+    let clipped = std::cell::Cell::new(false);
+    let intervals = table(&|st, _, dtw| {
+        let range = if dtw {
+            (0.0, f64::INFINITY)
+        } else {
+            what.reward_range
+        };
+        st.ci_cell(range, &clipped)
+    });
+    let note = if clipped.get() {
+        format!(
+            " († an interval clipped at the values the metric can take: {}DTW >= 0.)",
+            match what.reward_range {
+                (lo, hi) if hi.is_finite() => format!("a {} lies in [{lo}, {hi}]; ", what.reward),
+                _ => String::new(),
+            }
+        )
+    } else {
+        String::new()
+    };
     format!(
-        "{paper}\n\nReward: the {} of the greedy learners on {} held-out initial states per \
+        "{paper}\n\nReward: the {} of the {} learners on {} held-out initial states per \
          seed; DTW distance: to the demonstration from the same state (lower is closer). \
          Mean ± standard error over the n seeds of each row (sample standard deviation / \
          sqrt(n)); the best mean of each column in bold (the lowest for DTW). 95% confidence \
-         intervals of the means (t distribution, n - 1 degrees of freedom):\n\n{intervals}\n",
-        what.reward, what.episodes
+         intervals of the means (t distribution, n - 1 degrees of freedom):\n\n{intervals}\n{note}",
+        what.reward, what.acting, what.episodes
     )
 }
 
@@ -287,6 +317,11 @@ pub struct Measured {
     pub reward: String,
     /// Held-out initial states each evaluation plays (a range if jobs differ).
     pub episodes: String,
+    /// How the learners act in evaluation (`greedy`, `epsilon-greedy (0.1)`, each state
+    /// played once or `k` times).
+    pub acting: String,
+    /// The values the reward can take (a share: `[0, 1]`).
+    pub reward_range: (f64, f64),
 }
 
 impl Measured {
@@ -297,12 +332,35 @@ impl Measured {
             .map(|r| r.config.settings.task.kind.info().reward)
             .collect();
         kinds.dedup();
+        // States, not episodes: each state is played `eval.repeats` times.
         let counts: Vec<usize> = results
             .iter()
-            .flat_map(|r| r.checkpoints.iter().map(|c| c.episodes))
+            .flat_map(|r| {
+                let k = r.config.settings.eval.repeats.max(1);
+                r.checkpoints.iter().map(move |c| c.episodes / k)
+            })
             .collect();
         let (lo, hi) = (counts.iter().min(), counts.iter().max());
+        let share = results
+            .iter()
+            .all(|r| r.config.settings.task.kind.info().reward.ends_with("rate"));
+        let eval = results
+            .first()
+            .map(|r| r.config.settings.eval)
+            .unwrap_or_default();
+        let acting = match (eval.epsilon, eval.repeats) {
+            (0.0, 1) => "greedy".to_string(),
+            (0.0, k) => format!("greedy ({k} episodes per state)"),
+            (e, 1) => format!("epsilon-greedy ({e})"),
+            (e, k) => format!("epsilon-greedy ({e}, {k} episodes per state)"),
+        };
         Self {
+            acting,
+            reward_range: if share {
+                (0.0, 1.0)
+            } else {
+                (f64::NEG_INFINITY, f64::INFINITY)
+            },
             reward: kinds.join(" / "),
             episodes: match (lo, hi) {
                 (Some(l), Some(h)) if l == h => l.to_string(),

@@ -275,7 +275,13 @@ impl Visit for Panels<'_> {
                 .network
                 .load(&file, k, d, spec.n_actions)
                 .map_err(|e| anyhow!(e))?;
-            let roll = rollouts(&nets, &mut target, std::slice::from_ref(&demo.initial)).remove(0);
+            let roll = rollouts(
+                &nets,
+                &mut target,
+                std::slice::from_ref(&demo.initial),
+                None,
+            )
+            .remove(0);
             let mut env = target.env.clone();
             env.reset(&demo.initial);
             let input = inputs_by_agent(&[&env], &[vec![None; spec.n_agents]], &target.learners);

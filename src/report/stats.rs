@@ -45,9 +45,10 @@ pub struct TTest {
     /// The t statistic `mean / se`; `None` when `se` is 0 (t is infinite or undefined),
     /// or only rounding noise (below `1e-12` times the largest difference).
     pub t: Option<f64>,
-    /// Two-sided p-value, `n - 1` degrees of freedom. With all differences equal it is 1
-    /// when they are 0 and 0 otherwise (an infinite t).
-    pub p: f64,
+    /// Two-sided p-value, `n - 1` degrees of freedom; `None` when the differences have no
+    /// spread (`t` is `None`): a p-value from zero variance says nothing at a handful of
+    /// seeds (the sign-flip test still answers).
+    pub p: Option<f64>,
     /// The 95% confidence interval of the mean difference.
     pub ci95: (f64, f64),
 }
@@ -67,12 +68,11 @@ pub fn paired_t(diffs: &[f64]) -> Option<TTest> {
     // their last bits: that spread is not evidence.
     let largest = diffs.iter().fold(0.0f64, |m, d| m.max(d.abs()));
     if se <= 1e-12 * largest || se == 0.0 {
-        let p = if mean == 0.0 { 1.0 } else { 0.0 };
         return Some(TTest {
             mean,
             se,
             t: None,
-            p,
+            p: None,
             ci95,
         });
     }
@@ -82,7 +82,7 @@ pub fn paired_t(diffs: &[f64]) -> Option<TTest> {
         mean,
         se,
         t: Some(t),
-        p,
+        p: Some(p),
         ci95,
     })
 }
@@ -346,7 +346,8 @@ pub fn compare(
             };
             let mut family: Vec<Comparison> = Vec::new();
             let mut flush = |family: &mut Vec<Comparison>| {
-                let t: Vec<Option<f64>> = family.iter().map(|c| c.t_test.map(|t| t.p)).collect();
+                let t: Vec<Option<f64>> =
+                    family.iter().map(|c| c.t_test.and_then(|t| t.p)).collect();
                 let s: Vec<Option<f64>> = family.iter().map(|c| c.p_sign_flip).collect();
                 for ((c, t), s) in family.iter_mut().zip(holm_some(&t)).zip(holm_some(&s)) {
                     c.p_t_holm = t;
@@ -475,7 +476,7 @@ pub fn compare_markdown(comparisons: &[Comparison]) -> String {
                 c.t_test
                     .and_then(|t| t.t)
                     .map_or("-".into(), |t| format!("{t:.2}")),
-                p_cell(c.t_test.map(|t| t.p)),
+                p_cell(c.t_test.and_then(|t| t.p)),
                 p_cell(c.p_t_holm),
                 p_cell(c.p_sign_flip),
                 p_cell(c.p_sign_flip_holm),
@@ -515,7 +516,7 @@ pub fn compare_csv(comparisons: &[Comparison]) -> String {
             f(c.t_test.map(|t| t.ci95.0)),
             f(c.t_test.map(|t| t.ci95.1)),
             f(c.t_test.and_then(|t| t.t)),
-            f(c.t_test.map(|t| t.p)),
+            f(c.t_test.and_then(|t| t.p)),
             f(c.p_t_holm),
             f(c.p_sign_flip),
             f(c.p_sign_flip_holm),

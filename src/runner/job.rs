@@ -313,7 +313,8 @@ impl Visit for Train<'_, '_> {
                     replay: s.replay,
                 };
                 let method = Method::new(name, s.loss);
-                let trainer = DqFamily::trainer(learner, method, target, job.seed);
+                let trainer =
+                    DqFamily::trainer(learner, method, target, job.seed).with_eval(s.eval);
                 train_saving(trainer, dir, on_checkpoint)
             }
             MethodName::Cds(name) => {
@@ -321,7 +322,8 @@ impl Visit for Train<'_, '_> {
                     anyhow::anyhow!("job {}: a CDS job without its [cds] settings", job.id)
                 })?;
                 let method = CdsMethod::new(name, s.loss.sup, s.loss.margin);
-                let trainer = CdsFamily::trainer(s.train.clone(), cds, method, target, job.seed);
+                let trainer = CdsFamily::trainer(s.train.clone(), cds, method, target, job.seed)
+                    .with_eval(s.eval);
                 train_saving(trainer, dir, on_checkpoint)
             }
         }

@@ -12,6 +12,7 @@ use crate::learn::cds::config::CdsConfig;
 use crate::learn::dq::method::DqMethodName;
 use crate::learn::dq::method::LossWeights;
 use crate::learn::dq::qnet::QNetConfig;
+use crate::learn::eval::EvalConfig;
 use crate::learn::method::MethodName;
 use crate::learn::replay::ReplayConfig;
 use crate::learn::train::TrainConfig;
@@ -79,6 +80,10 @@ pub struct Settings {
     pub replay: ReplayConfig,
     /// `[train]`.
     pub train: TrainConfig,
+    /// `[eval]`: how evaluations act (absent when the defaults, so that earlier jobs keep
+    /// their ids).
+    #[serde(default, skip_serializing_if = "EvalConfig::is_default")]
+    pub eval: EvalConfig,
     /// `[cds]`: the CDS family's settings, for CDS jobs only (absent from the DQN family's
     /// settings, so their job ids do not depend on it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -113,6 +118,8 @@ pub struct Spec {
     pub replay: ReplayConfig,
     /// `[train]`.
     pub train: TrainConfig,
+    /// `[eval]`: how evaluations act.
+    pub eval: EvalConfig,
     /// `[cds]`: the CDS family's settings (used by the CDS methods only).
     pub cds: CdsConfig,
     /// Per-method overrides, e.g. `[overrides.DQAS] loss.sup = 5.0`.
@@ -139,6 +146,7 @@ impl Default for Spec {
             network: QNetConfig::default(),
             replay: ReplayConfig::default(),
             train: TrainConfig::default(),
+            eval: EvalConfig::default(),
             cds: CdsConfig::default(),
             overrides: BTreeMap::new(),
             sweep: toml::Table::new(),
@@ -156,6 +164,7 @@ impl Spec {
             network: self.network,
             replay: self.replay,
             train: self.train.clone(),
+            eval: self.eval,
             cds: matches!(method, MethodName::Cds(_)).then_some(self.cds),
         }
     }
@@ -267,6 +276,18 @@ impl Settings {
                 v.to_string(),
             );
         }
+        need(
+            (0.0..=1.0).contains(&self.eval.epsilon),
+            "eval.epsilon",
+            "a probability in [0, 1]",
+            self.eval.epsilon.to_string(),
+        );
+        need(
+            self.eval.repeats > 0,
+            "eval.repeats",
+            "at least 1",
+            self.eval.repeats.to_string(),
+        );
         if let Some(c) = &self.cds {
             for (k, v) in [
                 ("cds.hidden", c.hidden),

@@ -98,6 +98,29 @@ pub struct ChaseConfig {
     /// reference environment's rule); `false`: both count.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub capture_wins: bool,
+    /// What counts as the predators' success in evaluation and training statistics
+    /// (written only when not captures alone). Rewards do not depend on it.
+    #[serde(default, skip_serializing_if = "ChaseSuccess::is_capture")]
+    pub success: ChaseSuccess,
+}
+
+/// What counts as the predators' success.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ChaseSuccess {
+    /// A capture (what the reward pays for).
+    #[default]
+    Capture,
+    /// A capture, or the prey leaving the arena (the paper's text: "the prey leaving the
+    /// area also counts as the predators' success").
+    CaptureOrPreyExit,
+}
+
+impl ChaseSuccess {
+    /// Whether this is [`ChaseSuccess::Capture`].
+    pub fn is_capture(&self) -> bool {
+        *self == ChaseSuccess::Capture
+    }
 }
 
 /// Which observation the agents get.
@@ -134,6 +157,7 @@ impl Default for ChaseConfig {
             init_range: 0.5,
             observation: Observation::Ours,
             capture_wins: false,
+            success: ChaseSuccess::Capture,
         }
     }
 }
@@ -170,6 +194,8 @@ pub struct ChaseState {
     pub captured: bool,
     /// Whether an agent has left the arena.
     pub out: bool,
+    /// Whether the prey has left the arena.
+    pub prey_out: bool,
     /// Whether the episode has ended.
     pub done: bool,
 }
@@ -248,6 +274,7 @@ impl ChaseState {
                     rewards[i] -= 1.0;
                 }
                 self.out = true;
+                self.prey_out |= i == PREY;
             }
         }
         self.t += 1;
@@ -393,7 +420,11 @@ impl MultiAgentEnv for Chase {
     }
 
     fn success(&self) -> bool {
-        self.state.captured
+        let s = &self.state;
+        match self.cfg.success {
+            ChaseSuccess::Capture => s.captured,
+            ChaseSuccess::CaptureOrPreyExit => s.captured || s.prey_out,
+        }
     }
 
     fn observe(&self, agent: usize, out: &mut [f32]) {

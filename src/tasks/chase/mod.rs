@@ -3,6 +3,7 @@
 //! ([`training`]), the `[task.chase]` spec table and the task's entry in the registry
 //! ([`ChaseTask`]).
 
+pub mod crossplay;
 pub mod env;
 pub mod expert;
 pub mod learned;
@@ -13,7 +14,7 @@ use crate::demo::record::{record, SplitSizes};
 use crate::demo::{format, Dataset};
 use crate::env::Policy;
 use crate::learn::task::{Score, Task};
-use env::{Chase, ChaseConfig, Observation};
+use env::{Chase, ChaseConfig, ChaseSuccess, Observation};
 use expert::ScriptedChase;
 use learned::LearnedChase;
 use serde::{Deserialize, Serialize};
@@ -50,6 +51,11 @@ pub struct ChaseSpec {
     /// Whether a capture on the step an agent leaves the arena cancels the exit
     /// penalties (the reference environment's rule); ours adds both.
     pub capture_wins: bool,
+    /// What evaluation counts as the predators' success: `capture` (what the reward
+    /// pays for) or `capture_or_prey_exit` (the paper's text). Absent from job ids when
+    /// `capture`, so earlier jobs keep theirs.
+    #[serde(skip_serializing_if = "ChaseSuccess::is_capture")]
+    pub success: ChaseSuccess,
 }
 
 impl Default for ChaseSpec {
@@ -62,6 +68,7 @@ impl Default for ChaseSpec {
             expert_steps: 1_000_000,
             observation: Observation::default(),
             capture_wins: false,
+            success: ChaseSuccess::Capture,
         }
     }
 }
@@ -305,7 +312,12 @@ impl TaskDef for ChaseTask {
             Box::new(ScriptedChase)
         };
         Ok(Task {
-            env: Chase::new(self.spec.env(self.spec.target_ratio)),
+            // The success rule scores target training only: the source environment (and
+            // so the expert's and the demonstrations' keys) does not depend on it.
+            env: Chase::new(ChaseConfig {
+                success: self.spec.success,
+                ..self.spec.env(self.spec.target_ratio)
+            }),
             learners: info().learners,
             fixed,
             demos: Some(data),
