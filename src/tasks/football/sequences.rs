@@ -270,9 +270,17 @@ pub struct Sequence {
     pub target: bool,
 }
 
-/// Per period, `+1` when home attacks towards +x: each team defends the goal its
+/// Per period, `+1` when home attacks towards +x: as the data states it
+/// ([`super::tracking::MatchInfo::attack`]), else each team defends the goal its
 /// goalkeeper stands nearer to (all players' mean x when no goalkeeper is seen).
 pub fn attack_directions(m: &Match) -> BTreeMap<u8, f64> {
+    let mut found = goalkeeper_directions(m);
+    found.extend(m.info.attack.iter().map(|(&p, &s)| (p, s)));
+    found
+}
+
+/// [`attack_directions`] by the goalkeepers' (or all players') mean x.
+fn goalkeeper_directions(m: &Match) -> BTreeMap<u8, f64> {
     // (home gk sum, n, away gk sum, n, home all sum, n, away all sum, n)
     let mut sums: BTreeMap<u8, [f64; 8]> = BTreeMap::new();
     for f in &m.frames {

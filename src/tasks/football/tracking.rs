@@ -95,10 +95,40 @@ pub struct MatchInfo {
     pub referees: Vec<u32>,
     /// Every player of both squads.
     pub players: Vec<Player>,
+    /// Per period, `+1` when home attacks towards +x, as the data states it (empty for
+    /// SkillCorner's files, whose directions come from the goalkeepers).
+    pub attack: std::collections::BTreeMap<u8, f64>,
     index: HashMap<u32, usize>,
 }
 
 impl MatchInfo {
+    /// A match of `players` (their index built here); no score, no referees, no stated
+    /// directions.
+    pub fn new(
+        id: u64,
+        date: String,
+        teams: (String, String),
+        pitch: (f64, f64),
+        ball: u32,
+        players: Vec<Player>,
+    ) -> Self {
+        let index = players.iter().enumerate().map(|(i, p)| (p.id, i)).collect();
+        Self {
+            id,
+            date,
+            home_team: teams.0,
+            away_team: teams.1,
+            score: None,
+            pitch_length: pitch.0,
+            pitch_width: pitch.1,
+            ball,
+            referees: Vec::new(),
+            players,
+            attack: Default::default(),
+            index,
+        }
+    }
+
     /// The player with this `trackable_object`.
     pub fn player(&self, id: u32) -> Option<&Player> {
         self.index.get(&id).map(|&i| &self.players[i])
@@ -223,7 +253,8 @@ impl fmt::Display for TrackingError {
 }
 
 impl TrackingError {
-    fn file(file: &Path, message: String) -> Self {
+    /// An error about `file` as a whole.
+    pub fn file(file: &Path, message: String) -> Self {
         TrackingError {
             file: file.display().to_string(),
             frame: None,
@@ -263,8 +294,18 @@ fn open(path: &Path) -> Result<Box<dyn Read>, TrackingError> {
     }
 }
 
-/// Reads one match directory.
+/// Reads one match directory: a SkillCorner open-data match, or a provider-neutral
+/// export ([`super::neutral`], told apart by its `meta.json`).
 pub fn read_match(dir: &Path) -> Result<Match, TrackingError> {
+    if dir.join(super::neutral::META_FILE).is_file() {
+        return super::neutral::read_match(dir);
+    }
+    if !dir.is_dir() {
+        return Err(TrackingError::file(
+            dir,
+            "not a directory; expected a SkillCorner open-data match directory or an exported match folder (meta.json and frames.csv.gz)".into(),
+        ));
+    }
     let info = read_match_info(&locate(dir, MATCH_FILE)?)?;
     let frames = read_frames(&locate(dir, TRACKING_FILE)?, &info)?;
     Ok(Match {
@@ -465,6 +506,7 @@ pub fn read_match_info(path: &Path) -> Result<MatchInfo, TrackingError> {
         ball,
         referees,
         players,
+        attack: Default::default(),
         index,
     })
 }
