@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 /// files once, at the first job that asks.
 pub struct Reuse {
     out: PathBuf,
-    found: Option<BTreeMap<String, JobResult>>,
+    found: Option<BTreeMap<String, (JobResult, Store)>>,
     sources: BTreeSet<String>,
     /// Jobs copied so far.
     pub reused: usize,
@@ -36,10 +36,9 @@ impl Reuse {
     pub fn try_job(&mut self, job: &JobConfig) -> anyhow::Result<bool> {
         let out = &self.out;
         let found = self.found.get_or_insert_with(|| finished_work(out));
-        let Some(original) = found.get(&job.work()) else {
+        let Some((original, from)) = found.get(&job.work()) else {
             return Ok(false);
         };
-        let from = Store::new(out, &original.config.experiment);
         let to = Store::new(out, &job.experiment);
         copy_dir(
             &from.checkpoint_dir(&original.config.id),
@@ -71,27 +70,33 @@ impl Reuse {
     }
 }
 
-/// Finished results under `out` (every experiment's `jobs/`), by [`JobConfig::work`].
-/// Only jobs the current code would give the same id count, so a job file of an older
-/// numerics version is never reused; an experiment whose job files cannot all be read is
-/// not a source.
-fn finished_work(out: &Path) -> BTreeMap<String, JobResult> {
+/// Finished results under `out` (every experiment's `jobs/`, then the job files a run set
+/// aside in its `stale/`), by [`JobConfig::work`], with the store that holds each. Only
+/// jobs the current code would give the same id count, so a job file of an older numerics
+/// version is never reused; an experiment whose job files cannot all be read is not a
+/// source.
+fn finished_work(out: &Path) -> BTreeMap<String, (JobResult, Store)> {
     let mut found = BTreeMap::new();
     let Ok(entries) = std::fs::read_dir(out) else {
         return found;
     };
     let mut dirs: Vec<_> = entries.flatten().map(|e| e.path()).collect();
     dirs.sort();
-    for dir in dirs {
-        let Some(name) = dir.file_name().and_then(|n| n.to_str()) else {
-            continue;
-        };
-        let Ok(results) = Store::new(out, name).all() else {
+    let names: Vec<String> = dirs
+        .iter()
+        .filter_map(|d| d.file_name().and_then(|n| n.to_str()).map(String::from))
+        .collect();
+    let stale = names.iter().map(|n| format!("{n}/stale"));
+    for name in names.clone().into_iter().chain(stale) {
+        let store = Store::new(out, &name);
+        let Ok(results) = store.all() else {
             continue;
         };
         for r in results {
             if r.status == "ok" && r.reused_from.is_none() && r.config.current() {
-                found.entry(r.config.work()).or_insert(r);
+                found
+                    .entry(r.config.work())
+                    .or_insert_with(|| (r, store.clone()));
             }
         }
     }
