@@ -16,6 +16,6 @@ pub fn register_font() {
 }
 
 /// A drawing backend's error as ours.
-pub fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
-    anyhow::anyhow!("drawing: {e:?}")
+pub fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
+    anyhow::anyhow!("drawing: {e}")
 }

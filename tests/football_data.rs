@@ -545,5 +545,9 @@ fn cli_frames_and_demos_info() {
     );
     let out = run(&["football", "frames", "no/such/dir"], &[]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("match_data.json: not found"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("no/such/dir: not a directory") && err.contains("exported match folder"),
+        "{err}"
+    );
 }

@@ -108,6 +108,22 @@ fn spec_errors_name_file_line_key_and_suggest() {
         );
     }
     let out = dqaas(dir.path(), &["check", "--set", "train.lr=-1"], &[]);
+    // An experiment whose every job failed has no table, and says so.
+    spec(
+        dir.path(),
+        "doomed.toml",
+        &format!(
+            "{}\n[overrides.DQN]\ntrain.lr = 1e38\n[overrides.DQAAS]\ntrain.lr = 1e38\n",
+            TINY.replace("name = \"tiny\"", "name = \"doomed\"")
+        ),
+    );
+    let run = dqaas(dir.path(), &["run", "doomed.toml", "--out", "d"], &[]);
+    assert_eq!(run.status.code(), Some(1));
+    let table = std::fs::read_to_string(dir.path().join("d/doomed/table.md")).unwrap();
+    assert!(
+        table.starts_with("No job of") && !table.contains("held-out"),
+        "{table}"
+    );
     assert_eq!(out.status.code(), Some(2));
     assert!(
         stderr(&out).contains("key `train.lr`: expected a positive number"),
@@ -407,6 +423,13 @@ fn a_failing_job_is_recorded_and_the_others_go_on() {
     let table = std::fs::read_to_string(dir.path().join("r/tiny/table.md")).unwrap();
     assert!(table.contains("| DQN    | 0 (2 failed)"), "{table}");
     assert!(table.contains("| DQAAS  | 2 "), "{table}");
+    // The table says which jobs failed and why.
+    assert!(
+        table.contains("Failed jobs (left out of the table")
+            && table.matches("DQN seed ").count() == 2
+            && table.contains("non-finite"),
+        "{table}"
+    );
     let failed: Vec<serde_json::Value> = std::fs::read_dir(dir.path().join("r/tiny/jobs"))
         .unwrap()
         .map(|e| {
@@ -595,4 +618,76 @@ fn runs_of_other_settings_never_mix_in_one_table() {
     let status = dqaas(dir.path(), &["status", "out/tiny"], &[]);
     let text = String::from_utf8(status.stdout).unwrap();
     assert!(text.contains("4 jobs: 4 done"), "{text}");
+}
+
+#[test]
+fn an_absurd_spec_is_refused_at_once_with_its_count() {
+    let dir = tempfile::tempdir().unwrap();
+    spec(
+        dir.path(),
+        "big.toml",
+        "name = \"big\"\nseeds = 1000000000000\n[sweep]\n\"loss.sup\" = [1.0, 2.0, 3.0]\n",
+    );
+    let t = std::time::Instant::now();
+    for cmd in ["check", "plan"] {
+        let out = dqaas(dir.path(), &[cmd, "big.toml"], &[]);
+        assert_eq!(out.status.code(), Some(2));
+        let err = stderr(&out);
+        assert!(
+            err.contains("15000000000000 jobs (5 methods x 1000000000000 seeds x 3 sweep points: loss.sup: 3)")
+                && err.contains("--max-jobs"),
+            "{err}"
+        );
+    }
+    assert!(t.elapsed().as_secs() < 10, "answered at once");
+    let out = dqaas(
+        dir.path(),
+        &["plan", "big.toml", "--set", "seeds=2", "--max-jobs", "30"],
+        &[],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+}
+
+#[test]
+fn two_runs_of_one_experiment_share_its_jobs_and_never_run_one_twice() {
+    let dir = tempfile::tempdir().unwrap();
+    // Jobs long enough (about a second each) that the first run still holds them.
+    let text = TINY
+        .replace("seeds = 2", "seeds = 4")
+        .replace("target_steps = 300", "target_steps = 30000")
+        .replace("eval_every = 300", "eval_every = 30000");
+    spec(dir.path(), "tiny.toml", &text);
+    let first = Command::new(env!("CARGO_BIN_EXE_dqaas"))
+        .current_dir(dir.path())
+        .args(["run", "tiny.toml", "--out", "o", "--jobs", "1"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let second = dqaas(
+        dir.path(),
+        &["run", "tiny.toml", "--out", "o", "--jobs", "1"],
+        &[],
+    );
+    let first = first.wait_with_output().unwrap();
+    assert!(first.status.success() && second.status.success());
+    let ran = |o: &Output| -> usize {
+        let err = stderr(o);
+        let line = err
+            .lines()
+            .find(|l| l.contains(" jobs run, "))
+            .unwrap_or_else(|| panic!("{err}"));
+        line.split_whitespace().next().unwrap().parse().unwrap()
+    };
+    assert_eq!(ran(&first) + ran(&second), 8, "every job ran once");
+    assert!(
+        stderr(&second).contains("jobs that another run of this experiment (pid"),
+        "{}",
+        stderr(&second)
+    );
+    assert!(
+        !dir.path().join("o/tiny/claims").exists(),
+        "no claim is left"
+    );
 }

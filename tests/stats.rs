@@ -101,6 +101,8 @@ fn result_at(method: MethodName, seed: u64, reward: f64, point: &[&str]) -> JobR
         dtw: Some(1.0 + reward),
         length: 10.0,
         episodes: 10,
+        success: None,
+        target_test: None,
         diagnostics: None,
     };
     JobResult {

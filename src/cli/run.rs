@@ -38,6 +38,7 @@ impl Args {
             spec: SpecArgs {
                 specs: Vec::new(),
                 sets: Vec::new(),
+                max_jobs: dqaas::spec::load::DEFAULT_MAX_JOBS,
             },
             jobs: None,
             out: PathBuf::from("results"),

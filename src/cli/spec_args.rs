@@ -3,7 +3,7 @@
 use super::CliError;
 use dqaas::runner::expand;
 use dqaas::runner::job::JobConfig;
-use dqaas::spec::load::{load, Loaded};
+use dqaas::spec::load::{load_limited, Loaded};
 use std::path::PathBuf;
 
 /// Spec files and overrides.
@@ -18,6 +18,9 @@ pub struct SpecArgs {
     /// key wins over both (a warning says so).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
+    /// Refuse a spec that expands to more jobs than this (counted before expanding).
+    #[arg(long, value_name = "N", default_value_t = dqaas::spec::load::DEFAULT_MAX_JOBS)]
+    pub max_jobs: u128,
 }
 
 impl SpecArgs {
@@ -25,11 +28,11 @@ impl SpecArgs {
     pub fn load(&self) -> Result<Vec<Loaded>, CliError> {
         let input = |e: dqaas::spec::load::SpecError| CliError::Input(e.to_string());
         let loaded: Vec<Loaded> = if self.specs.is_empty() {
-            vec![load(None, &self.sets).map_err(input)?]
+            vec![load_limited(None, &self.sets, self.max_jobs).map_err(input)?]
         } else {
             self.specs
                 .iter()
-                .map(|p| load(Some(p), &self.sets).map_err(input))
+                .map(|p| load_limited(Some(p), &self.sets, self.max_jobs).map_err(input))
                 .collect::<Result<_, _>>()?
         };
         let mut warned = std::collections::BTreeSet::new();

@@ -91,6 +91,13 @@ pub trait MultiAgentEnv {
     /// the ball's velocity from its positions, the holder from the action masks).
     fn recorded_state(&self, rec: &Recording<'_>, t: usize, out: &mut [f32]);
 
+    /// The mirror image of an initial state across the field's long axis (`y -> -y`),
+    /// for tasks whose field is symmetric; `None` where a task has none.
+    fn mirrored(&self, initial: &[f64]) -> Option<Vec<f64>> {
+        let _ = initial;
+        None
+    }
+
     /// Writes which of agent `agent`'s `n_actions` actions are allowed now (football: ball
     /// actions only for the holder). Every action is allowed unless a task says otherwise.
     fn action_mask(&self, agent: usize, out: &mut [bool]) {

@@ -24,6 +24,32 @@ pub struct EvalConfig {
     /// Episodes played from every evaluation initial state (more than one only matters
     /// with `epsilon > 0`).
     pub repeats: usize,
+    /// Which demonstrations' initial states are evaluated.
+    #[serde(skip_serializing_if = "EvalStates::is_target_test")]
+    pub states: EvalStates,
+    /// Also every state's mirror image (`y -> -y`, for tasks whose field is symmetric:
+    /// football).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub mirror: bool,
+}
+
+/// Which initial states evaluation plays (from a dataset's split).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EvalStates {
+    /// The target test states (the paper's protocol).
+    #[default]
+    TargetTest,
+    /// Every real situation no training saw: the target test states and the initial
+    /// states of the pre-training test split.
+    HeldOut,
+}
+
+impl EvalStates {
+    /// Whether this is [`EvalStates::TargetTest`].
+    pub fn is_target_test(&self) -> bool {
+        *self == EvalStates::TargetTest
+    }
 }
 
 impl Default for EvalConfig {
@@ -31,6 +57,8 @@ impl Default for EvalConfig {
         Self {
             epsilon: 0.0,
             repeats: 1,
+            states: EvalStates::TargetTest,
+            mirror: false,
         }
     }
 }
@@ -39,6 +67,25 @@ impl EvalConfig {
     /// Whether these are the defaults (greedy, one episode per state).
     pub fn is_default(&self) -> bool {
         *self == Self::default()
+    }
+
+    /// The evaluation episodes of `task`: `(dataset index, mirrored)`, each `repeats`
+    /// times, the target test states first.
+    fn episodes<E: MultiAgentEnv>(&self, task: &Task<E>) -> Vec<(usize, bool)> {
+        let mut states = task.eval_indices();
+        if let (EvalStates::HeldOut, Some(d)) = (self.states, task.demos) {
+            states.extend(&d.split.pretrain_test);
+        }
+        let mirrors: &[bool] = if self.mirror {
+            &[false, true]
+        } else {
+            &[false]
+        };
+        mirrors
+            .iter()
+            .flat_map(|&m| states.iter().map(move |&i| (i, m)))
+            .flat_map(|e| std::iter::repeat_n(e, self.repeats.max(1)))
+            .collect()
     }
 
     /// The exploration of the evaluation after `step` target steps: its own generator
@@ -70,6 +117,14 @@ pub struct EvalMetrics {
     pub length: f64,
     /// Episodes evaluated.
     pub episodes: usize,
+    /// Share of the episodes in which the learning team succeeded (football: a goal);
+    /// absent in files written before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub success: Option<f64>,
+    /// The same metrics on the target test states alone (the paper's protocol), when
+    /// evaluation plays more states ([`EvalConfig::states`], [`EvalConfig::mirror`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_test: Option<Box<EvalMetrics>>,
     /// The DQN family's training diagnostics over the updates since the previous
     /// evaluation (absent in files written before they existed, and for other learners).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -197,52 +252,77 @@ pub fn rollouts<E: MultiAgentEnv + Clone, N: QValues>(
     out
 }
 
-/// Evaluates the learners' networks `nets` from the initial states `indices` (dataset
-/// episodes, or the task's evaluation states without demonstrations), each played
-/// `cfg.repeats` times, after `step` target steps.
+/// Evaluates the learners' networks `nets` after `step` target steps on the evaluation
+/// episodes `cfg` gives ([`EvalConfig`]: which states, mirrored or not, how often, how
+/// greedy).
 pub fn evaluate<E: MultiAgentEnv + Clone, N: QValues>(
     nets: &N,
     task: &mut Task<E>,
-    indices: &[usize],
     step: usize,
     cfg: &EvalConfig,
 ) -> EvalMetrics {
-    let spec = task.env.spec();
-    let indices: Vec<usize> = indices
+    let episodes = cfg.episodes(task);
+    let initials: Vec<Vec<f64>> = episodes
         .iter()
-        .flat_map(|&i| std::iter::repeat_n(i, cfg.repeats.max(1)))
+        .map(|&(i, mirrored)| {
+            let init = task.initial(i);
+            if mirrored {
+                task.env
+                    .mirrored(&init)
+                    .expect("eval.mirror is checked against the task")
+            } else {
+                init
+            }
+        })
         .collect();
-    let initials: Vec<Vec<f64>> = indices.iter().map(|&i| task.initial(i)).collect();
     let mut explore = cfg.explore(step);
     let rolls = rollouts(nets, task, &initials, explore.as_mut());
-    let n = rolls.len().max(1) as f64;
-    let team_return = rolls.iter().map(|r| r.team_return).sum::<f64>() / n;
-    let dim = (spec.n_agents + spec.n_objects) * spec.pos_dim;
-    let dtw = task.demos.map(|demos| {
+    let spec = task.env.spec();
+    let dtws: Option<Vec<f64>> = task.demos.map(|demos| {
         rolls
             .iter()
-            .zip(&indices)
-            .map(|(r, &i)| {
-                let demo = demos.episodes[i].trajectory(&spec);
+            .zip(&episodes)
+            .map(|(r, &(i, mirrored))| {
+                let mut demo = demos.episodes[i].trajectory(&spec);
+                if mirrored {
+                    // y is every second coordinate of the positions (pos_dim 2).
+                    demo.iter_mut().skip(1).step_by(2).for_each(|y| *y = -*y);
+                }
+                let dim = (spec.n_agents + spec.n_objects) * spec.pos_dim;
                 distance(
                     Series::new(&r.positions, dim),
                     Series::new(&demo, dim),
                     Window::Full,
                 )
             })
-            .sum::<f64>()
-            / n
+            .collect()
     });
+    let target_n = task.eval_indices().len() * cfg.repeats.max(1);
+    let all = metrics(&rolls, dtws.as_deref(), task.score, step);
+    let target_test = (target_n < rolls.len()).then(|| {
+        let dtw = dtws.as_ref().map(|d| &d[..target_n]);
+        Box::new(metrics(&rolls[..target_n], dtw, task.score, step))
+    });
+    EvalMetrics { target_test, ..all }
+}
+
+/// The metrics of the rollouts `rolls` with their DTW distances `dtws`.
+fn metrics(rolls: &[Rollout], dtws: Option<&[f64]>, score: Score, step: usize) -> EvalMetrics {
+    let n = rolls.len().max(1) as f64;
+    let team_return = rolls.iter().map(|r| r.team_return).sum::<f64>() / n;
+    let success = rolls.iter().filter(|r| r.success).count() as f64 / n;
     EvalMetrics {
         step,
-        reward: match task.score {
-            Score::SuccessRate => rolls.iter().filter(|r| r.success).count() as f64 / n,
+        reward: match score {
+            Score::SuccessRate => success,
             Score::TeamReturn => team_return,
         },
         team_return,
-        dtw,
+        dtw: dtws.map(|d| d.iter().sum::<f64>() / n),
         length: rolls.iter().map(|r| r.len as f64).sum::<f64>() / n,
         episodes: rolls.len(),
+        success: Some(success),
+        target_test: None,
         diagnostics: None,
     }
 }

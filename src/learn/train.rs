@@ -342,11 +342,9 @@ impl<'a, E: MultiAgentEnv + Clone, F: Family> Trainer<'a, E, F> {
 
     /// Evaluates the current networks on the task's evaluation states.
     pub fn evaluate_now(&mut self) -> EvalMetrics {
-        let idx = self.task.eval_indices();
         evaluate(
             self.family.networks(),
             &mut self.task,
-            &idx,
             self.steps,
             &self.eval,
         )

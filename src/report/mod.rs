@@ -10,6 +10,7 @@ pub mod stats;
 use crate::fsio::write_atomic;
 use crate::learn::diagnostics::Diagnostics;
 use crate::learn::eval::EvalMetrics;
+use crate::learn::eval::EvalStates;
 use crate::learn::method::MethodName;
 use crate::runner::job::{row_label, JobResult};
 use crate::runner::store::Store;
@@ -85,6 +86,10 @@ pub struct CheckpointSummary {
     pub dtw: Option<Stat>,
     /// Episode length.
     pub length: Option<Stat>,
+    /// Football: goals per episode x 10 (the scale of the paper's football rewards);
+    /// absent for other tasks and for jobs that did not record successes.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub goals: Option<Stat>,
 }
 
 /// One row: a method at a sweep point.
@@ -177,17 +182,21 @@ pub fn summarise(results: &[JobResult]) -> Vec<Row> {
                 .filter(|r| r.status == "ok")
                 .map(|r| r.checkpoints.as_slice())
                 .collect();
+            let football = rs.iter().all(|r| r.config.settings.task.is_football());
             let checkpoints = by_step(&ok)
                 .into_iter()
                 .map(|(step, at)| {
                     let reward: Vec<f64> = at.iter().map(|c| c.reward).collect();
                     let dtw: Vec<f64> = at.iter().filter_map(|c| c.dtw).collect();
                     let length: Vec<f64> = at.iter().map(|c| c.length).collect();
+                    let goals: Option<Vec<f64>> =
+                        at.iter().map(|c| c.success.map(|s| 10.0 * s)).collect();
                     CheckpointSummary {
                         step,
                         reward: Stat::of(&reward),
                         dtw: Stat::of(&dtw),
                         length: Stat::of(&length),
+                        goals: goals.filter(|_| football).and_then(|g| Stat::of(&g)),
                     }
                 })
                 .collect();
@@ -227,27 +236,39 @@ pub fn markdown_table(rows: &[Row], what: &Measured) -> String {
         .collect();
     steps.sort_unstable();
     steps.dedup();
-    let get = |r: &Row, step: usize, dtw: bool| -> Option<Stat> {
+    // (column, whether lower is better): reward, DTW, and football's goals x 10.
+    let has_goals = rows
+        .iter()
+        .any(|r| r.checkpoints.iter().any(|c| c.goals.is_some()));
+    let mut columns = vec![("Reward", false), ("DTW distance", true)];
+    if has_goals {
+        columns.insert(1, ("Goals x 10", false));
+    }
+    let get = |r: &Row, step: usize, col: &str| -> Option<Stat> {
         r.checkpoints
             .iter()
             .find(|c| c.step == step)
-            .and_then(|c| if dtw { c.dtw } else { c.reward })
+            .and_then(|c| match col {
+                "DTW distance" => c.dtw,
+                "Goals x 10" => c.goals,
+                _ => c.reward,
+            })
     };
-    let best = |step: usize, dtw: bool| -> Option<f64> {
+    let best = |step: usize, col: &str, lower: bool| -> Option<f64> {
         let vals = rows
             .iter()
-            .filter_map(|r| get(r, step, dtw))
+            .filter_map(|r| get(r, step, col))
             .map(|s| s.mean);
-        if dtw {
+        if lower {
             vals.reduce(f64::min)
         } else {
             vals.reduce(f64::max)
         }
     };
-    let table = |cell: &dyn Fn(Stat, usize, bool) -> String| {
+    let table = |cell: &CellFn| {
         let mut b = Builder::default();
         let mut header = vec!["Method".to_string(), "n".to_string()];
-        for (name, _) in [("Reward", false), ("DTW distance", true)] {
+        for (name, _) in &columns {
             for &s in &steps {
                 header.push(format!("{name} ({})", step_label(s)));
             }
@@ -262,9 +283,9 @@ pub fn markdown_table(rows: &[Row], what: &Measured) -> String {
                     r.n.to_string()
                 },
             ];
-            for dtw in [false, true] {
+            for &col in &columns {
                 for &s in &steps {
-                    rec.push(get(r, s, dtw).map_or("-".into(), |st| cell(st, s, dtw)));
+                    rec.push(get(r, s, col.0).map_or("-".into(), |st| cell(st, s, col)));
                 }
             }
             b.push_record(rec);
@@ -273,42 +294,58 @@ pub fn markdown_table(rows: &[Row], what: &Measured) -> String {
         t.with(Style::markdown());
         t.to_string()
     };
-    let paper = table(&|st, s, dtw| {
-        if Some(st.mean) == best(s, dtw) {
+    let paper = table(&|st, s, (col, lower)| {
+        if Some(st.mean) == best(s, col, lower) {
             format!("**{}**", st.cell())
         } else {
             st.cell()
         }
     });
     let clipped = std::cell::Cell::new(false);
-    let intervals = table(&|st, _, dtw| {
-        let range = if dtw {
-            (0.0, f64::INFINITY)
-        } else {
-            what.reward_range
+    let intervals = table(&|st, _, (col, _)| {
+        let range = match col {
+            "DTW distance" => (0.0, f64::INFINITY),
+            "Goals x 10" => (0.0, 10.0),
+            _ => what.reward_range,
         };
         st.ci_cell(range, &clipped)
     });
     let note = if clipped.get() {
         format!(
-            " († an interval clipped at the values the metric can take: {}DTW >= 0.)",
+            "\n† An interval clipped at the values the metric can take: {}{}DTW >= 0.\n",
             match what.reward_range {
                 (lo, hi) if hi.is_finite() => format!("a {} lies in [{lo}, {hi}]; ", what.reward),
                 _ => String::new(),
+            },
+            if has_goals {
+                "goals x 10 in [0, 10]; "
+            } else {
+                ""
             }
         )
     } else {
         String::new()
     };
+    let goals = if has_goals {
+        " Goals x 10: goals per episode times 10, the scale the paper's football rewards \
+         are on (10 per goal, never negative); the reward column is our return (11 per \
+         goal with its shot, -1 per lost ball, +1 per missed shot)."
+    } else {
+        ""
+    };
     format!(
         "{paper}\n\nReward: the {} of the {} learners on {} held-out initial states per \
-         seed; DTW distance: to the demonstration from the same state (lower is closer). \
+         seed{}; DTW distance: to the demonstration from the same state (lower is closer).{goals} \
          Mean ± standard error over the n seeds of each row (sample standard deviation / \
          sqrt(n)); the best mean of each column in bold (the lowest for DTW). 95% confidence \
          intervals of the means (t distribution, n - 1 degrees of freedom):\n\n{intervals}\n{note}",
-        what.reward, what.acting, what.episodes
+        what.reward, what.acting, what.episodes, what.states
     )
 }
+
+/// How [`markdown_table`] writes one cell: the statistic, the checkpoint, and the column
+/// (its title, whether lower is better).
+type CellFn<'a> = dyn Fn(Stat, usize, (&str, bool)) -> String + 'a;
 
 /// What a table's numbers measure, for its caption.
 #[derive(Clone, Debug, PartialEq)]
@@ -322,6 +359,8 @@ pub struct Measured {
     pub acting: String,
     /// The values the reward can take (a share: `[0, 1]`).
     pub reward_range: (f64, f64),
+    /// Where the states come from, when not the target test states alone (` (...)`).
+    pub states: String,
 }
 
 impl Measured {
@@ -354,7 +393,20 @@ impl Measured {
             (e, 1) => format!("epsilon-greedy ({e})"),
             (e, k) => format!("epsilon-greedy ({e}, {k} episodes per state)"),
         };
+        let states = match (eval.states, eval.mirror) {
+            (EvalStates::TargetTest, false) => String::new(),
+            (EvalStates::TargetTest, true) => {
+                " (the target test states and their mirror images, y -> -y)".into()
+            }
+            (EvalStates::HeldOut, false) => {
+                " (the target test states and the pre-training test split's)".into()
+            }
+            (EvalStates::HeldOut, true) => " (the target test states and the pre-training \
+                                            test split's, and their mirror images, y -> -y)"
+                .into(),
+        };
         Self {
+            states,
             acting,
             reward_range: if share {
                 (0.0, 1.0)
@@ -500,12 +552,67 @@ pub fn diagnostics_table(results: &[JobResult]) -> Option<String> {
     })
 }
 
+/// The results with every checkpoint's metrics on the target test states alone, when
+/// their evaluations played more states ([`EvalMetrics::target_test`]).
+fn target_test_only(results: &[JobResult]) -> Option<Vec<JobResult>> {
+    let has = |r: &JobResult| r.checkpoints.iter().any(|c| c.target_test.is_some());
+    results.iter().any(has).then(|| {
+        results
+            .iter()
+            .map(|r| {
+                let mut r = r.clone();
+                r.config.settings.eval = crate::learn::eval::EvalConfig {
+                    states: EvalStates::TargetTest,
+                    mirror: false,
+                    ..r.config.settings.eval
+                };
+                for c in &mut r.checkpoints {
+                    if let Some(t) = c.target_test.take() {
+                        *c = *t;
+                    }
+                }
+                r
+            })
+            .collect()
+    })
+}
+
 /// Writes `summary.json`, `summary.csv`, `table.md` and, when jobs recorded training
 /// diagnostics, `diagnostics.md` of a store; returns the table.
 pub fn write_reports(store: &Store) -> anyhow::Result<String> {
     let results = store.all()?;
     let rows = summarise(&results);
-    let table = markdown_table(&rows, &Measured::of(&results));
+    let failed: Vec<&JobResult> = results.iter().filter(|r| r.status != "ok").collect();
+    let mut table = if failed.len() == results.len() && !results.is_empty() {
+        format!(
+            "No job of {} succeeded: there is no table.\n",
+            store.dir.display()
+        )
+    } else {
+        markdown_table(&rows, &Measured::of(&results))
+    };
+    if !failed.is_empty() {
+        table.push_str(&format!(
+            "\nFailed jobs (left out of the table; `dqaas status {}` lists them, a rerun retries them):\n\n",
+            store.dir.display()
+        ));
+        for r in &failed {
+            let why = r.error.as_deref().unwrap_or("no error recorded");
+            let first = why.lines().next().unwrap_or_default();
+            table.push_str(&format!(
+                "- {} {} seed {}: {first}\n",
+                r.config.id,
+                r.config.row_label(),
+                r.config.seed_index
+            ));
+        }
+    }
+    if let Some(only) = target_test_only(&results) {
+        table.push_str(&format!(
+            "\nThe target test states alone (the paper's protocol):\n\n{}",
+            markdown_table(&summarise(&only), &Measured::of(&only))
+        ));
+    }
     let json = serde_json::to_string_pretty(&rows)? + "\n";
     write_atomic(&store.dir.join("summary.json"), json.as_bytes())?;
     write_atomic(&store.dir.join("summary.csv"), csv(&rows).as_bytes())?;

@@ -51,6 +51,10 @@ pub struct TTest {
     pub p: Option<f64>,
     /// The 95% confidence interval of the mean difference.
     pub ci95: (f64, f64),
+    /// The smallest true mean difference these seeds would detect with 80% power in a
+    /// two-sided test at 5%, at the spread observed: `(t(0.975) + t(0.80)) se`, `n - 1`
+    /// degrees of freedom.
+    pub detectable: f64,
 }
 
 /// The paired t-test of `diffs` (method minus baseline, one per seed); `None` for fewer
@@ -64,6 +68,8 @@ pub fn paired_t(diffs: &[f64]) -> Option<TTest> {
     let var = diffs.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
     let se = (var / n as f64).sqrt();
     let ci95 = ci95(mean, se, n).expect("n >= 2");
+    let t = student(n - 1);
+    let detectable = (t.inverse_cdf(0.975) + t.inverse_cdf(0.80)) * se;
     // Equal differences computed from different numbers (0.7 - 0.6, 0.3 - 0.2) differ in
     // their last bits: that spread is not evidence.
     let largest = diffs.iter().fold(0.0f64, |m, d| m.max(d.abs()));
@@ -74,6 +80,7 @@ pub fn paired_t(diffs: &[f64]) -> Option<TTest> {
             t: None,
             p: None,
             ci95,
+            detectable,
         });
     }
     let t = mean / se;
@@ -83,6 +90,7 @@ pub fn paired_t(diffs: &[f64]) -> Option<TTest> {
         se,
         t: Some(t),
         p: Some(p),
+        detectable,
         ci95,
     })
 }
@@ -436,7 +444,8 @@ pub fn compare_markdown(comparisons: &[Comparison]) -> String {
          with n - 1 degrees of freedom). p-values are two-sided: the paired t-test and the \
          exact sign-flip permutation test (all 2^n sign vectors; its smallest possible \
          value is 2/2^n), each also Holm-corrected across the methods of the same table \
-         (and sweep point).\n"
+         (and sweep point). Detectable (80%): the smallest true difference these seeds \
+         would find significant (t-test, 5%) four times in five, at the spread observed.\n"
     );
     let mut sections: Vec<(Metric, usize)> =
         comparisons.iter().map(|c| (c.metric, c.step)).collect();
@@ -458,6 +467,7 @@ pub fn compare_markdown(comparisons: &[Comparison]) -> String {
             "p (t, Holm)".into(),
             "p (sign-flip)".into(),
             "p (sign-flip, Holm)".into(),
+            "Detectable (80%)".into(),
         ]);
         for c in comparisons
             .iter()
@@ -480,6 +490,9 @@ pub fn compare_markdown(comparisons: &[Comparison]) -> String {
                 p_cell(c.p_t_holm),
                 p_cell(c.p_sign_flip),
                 p_cell(c.p_sign_flip_holm),
+                c.t_test
+                    .filter(|t| t.t.is_some())
+                    .map_or("-".into(), |t| format!("{:.2}", t.detectable)),
             ]);
         }
         let mut t = b.build();
@@ -496,13 +509,13 @@ pub fn compare_markdown(comparisons: &[Comparison]) -> String {
 /// The comparisons as CSV, one line each, every number at full precision.
 pub fn compare_csv(comparisons: &[Comparison]) -> String {
     let mut out = String::from(
-        "metric,step,method,point,baseline,n,seeds,method_mean,baseline_mean,diff,diff_ci_low,diff_ci_high,t,p_t,p_t_holm,p_sign_flip,p_sign_flip_holm\n",
+        "metric,step,method,point,baseline,n,seeds,method_mean,baseline_mean,diff,diff_ci_low,diff_ci_high,t,p_t,p_t_holm,p_sign_flip,p_sign_flip_holm,detectable\n",
     );
     let f = |x: Option<f64>| x.map_or(String::new(), |v| v.to_string());
     for c in comparisons {
         let seeds: Vec<String> = c.seeds.iter().map(|s| s.to_string()).collect();
         out.push_str(&format!(
-            "{},{},{},\"{}\",{},{},\"{}\",{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},\"{}\",{},{},\"{}\",{},{},{},{},{},{},{},{},{},{},{}\n",
             c.metric.as_str(),
             c.step,
             c.method,
@@ -520,6 +533,7 @@ pub fn compare_csv(comparisons: &[Comparison]) -> String {
             f(c.p_t_holm),
             f(c.p_sign_flip),
             f(c.p_sign_flip_holm),
+            f(c.t_test.filter(|t| t.t.is_some()).map(|t| t.detectable)),
         ));
     }
     out

@@ -341,7 +341,10 @@ fn train_saving<E: MultiAgentEnv + Clone, F: Family>(
         std::fs::create_dir_all(dir).ok();
         let file = dir.join(format!("step-{}.bpk", m.step));
         if let Err(e) = burn::module::Module::save_file(nets.clone(), &file) {
-            save_error.get_or_insert(format!("saving {}: {e:?}", file.display()));
+            save_error.get_or_insert(format!(
+                "saving {}: {e}; free space (or fix the permissions) and rerun: finished jobs are kept",
+                file.display()
+            ));
         }
         on_checkpoint(m);
     })?;

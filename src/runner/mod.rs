@@ -2,6 +2,7 @@
 //! per job whatever the thread count), store every result atomically, skip finished jobs
 //! on a rerun, and report progress.
 
+pub mod claim;
 pub mod job;
 pub mod progress;
 pub mod reuse;
@@ -137,6 +138,20 @@ pub fn run(jobs: &[JobConfig], opts: &RunOptions) -> anyhow::Result<RunSummary> 
     }
     reuse.report();
     summary.reused = reuse.reused;
+    // Jobs another live run of the same experiment is running are left to it.
+    let mut claims = Vec::new();
+    let mut waiting: Vec<(&JobConfig, Store)> = Vec::new();
+    let mut mine = Vec::new();
+    for (j, store) in todo {
+        match claim::claim(&store, &j.id)? {
+            Some(c) => {
+                claims.push(c);
+                mine.push((j, store));
+            }
+            None => waiting.push((j, store)),
+        }
+    }
+    let todo = mine;
     progress::TALLY.start(todo.len(), summary.skipped);
     shared_inputs(todo.iter().map(|(j, _)| *j), &cache)?;
     for (j, store) in &todo {
@@ -175,5 +190,47 @@ pub fn run(jobs: &[JobConfig], opts: &RunOptions) -> anyhow::Result<RunSummary> 
             summary.failed += 1;
         }
     }
+    drop(claims);
+    wait_for_others(&waiting, opts, &mut summary)?;
     Ok(summary)
+}
+
+/// Waits until no other live run holds a claim on `waiting`'s jobs (saying so, with the
+/// runs' process ids), then runs those it left without a result (a run that was killed).
+fn wait_for_others(
+    waiting: &[(&JobConfig, Store)],
+    opts: &RunOptions,
+    summary: &mut RunSummary,
+) -> anyhow::Result<()> {
+    if waiting.is_empty() {
+        return Ok(());
+    }
+    let pids: std::collections::BTreeSet<u32> = waiting
+        .iter()
+        .filter_map(|(j, s)| claim::holder(s, &j.id))
+        .collect();
+    let pids: Vec<String> = pids.iter().map(|p| p.to_string()).collect();
+    eprintln!(
+        "waiting for {} jobs that another run of this experiment (pid {}) is running",
+        waiting.len(),
+        pids.join(", ")
+    );
+    while waiting
+        .iter()
+        .any(|(j, s)| claim::holder(s, &j.id).is_some())
+    {
+        std::thread::sleep(std::time::Duration::from_millis(500));
+    }
+    let left: Vec<JobConfig> = waiting
+        .iter()
+        .filter(|(j, s)| s.finished(&j.id).is_none())
+        .map(|(j, _)| (*j).clone())
+        .collect();
+    summary.skipped += waiting.len() - left.len();
+    if !left.is_empty() {
+        let more = run(&left, opts)?;
+        summary.ran += more.ran;
+        summary.failed += more.failed;
+    }
+    Ok(())
 }

@@ -27,7 +27,17 @@ impl Verdict {
     /// Whether today's first checkpoint is the committed one, bit for bit (training
     /// diagnostics included).
     pub fn same(&self) -> bool {
-        self.recomputed.as_ref().is_ok_and(|m| *m == self.committed)
+        self.recomputed.as_ref().is_ok_and(|m| {
+            // Fields recorded since the job file was written are not compared.
+            let mut m = m.clone();
+            if self.committed.success.is_none() {
+                m.success = None;
+            }
+            if self.committed.target_test.is_none() {
+                m.target_test = None;
+            }
+            m == self.committed
+        })
     }
 }
 

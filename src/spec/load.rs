@@ -331,14 +331,27 @@ pub const QUICKSTART: &str = include_str!("../../experiments/quickstart.toml");
 /// overrides, and validates everything the jobs will need. Every error names this spec
 /// unless it is in this spec's own file.
 pub fn load(path: Option<&Path>, sets: &[String]) -> Result<Loaded, SpecError> {
+    load_limited(path, sets, DEFAULT_MAX_JOBS)
+}
+
+/// Most jobs a spec may expand to unless `--max-jobs` says otherwise (a 2-core machine
+/// runs a few hundred Table 1 jobs an hour).
+pub const DEFAULT_MAX_JOBS: u128 = 10_000;
+
+/// [`load`], refusing specs of more than `max_jobs` jobs before anything is expanded.
+pub fn load_limited(
+    path: Option<&Path>,
+    sets: &[String],
+    max_jobs: u128,
+) -> Result<Loaded, SpecError> {
     let spec = path.map_or_else(|| PathBuf::from(QUICKSTART_NAME), Path::to_path_buf);
-    load_layers(path, sets).map_err(|mut e| {
+    load_layers(path, sets, max_jobs).map_err(|mut e| {
         e.spec.get_or_insert(spec);
         e
     })
 }
 
-fn load_layers(path: Option<&Path>, sets: &[String]) -> Result<Loaded, SpecError> {
+fn load_layers(path: Option<&Path>, sets: &[String], max_jobs: u128) -> Result<Loaded, SpecError> {
     let mut layers = Layers {
         figment: Figment::new(),
         origins: Vec::new(),
@@ -440,6 +453,28 @@ fn load_layers(path: Option<&Path>, sets: &[String]) -> Result<Loaded, SpecError
                 layers.spec.display()
             ));
         }
+    }
+    // Counted before anything is expanded: a huge count is refused at once.
+    let (points_n, axes) =
+        super::sweep::count(&spec.sweep).map_err(|(key, msg)| layers.blame(&key, msg))?;
+    let seeds_n = match &spec.seeds {
+        super::Seeds::Count(n) => *n as u128,
+        super::Seeds::List(v) => v.len() as u128,
+    };
+    let jobs = points_n
+        .saturating_mul(spec.methods.len() as u128)
+        .saturating_mul(seeds_n);
+    if jobs > max_jobs {
+        let sweep: Vec<String> = axes.iter().map(|(k, n)| format!("{k}: {n}")).collect();
+        let key = if points_n > 1 { "sweep" } else { "seeds" };
+        return Err(layers.blame(
+            key,
+            format!(
+                "this spec expands to {jobs} jobs ({} methods x {seeds_n} seeds x {points_n} sweep points{}), more than the limit of {max_jobs}",
+                spec.methods.len(),
+                if sweep.is_empty() { String::new() } else { format!(": {}", sweep.join(", ")) }
+            ),
+        ).with_hint(Some("fewer seeds or sweep values, or raise the limit with --max-jobs N".into())));
     }
     let seeds = spec.seeds.indices();
     if seeds.is_empty() {

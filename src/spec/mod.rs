@@ -283,6 +283,12 @@ impl Settings {
             self.eval.epsilon.to_string(),
         );
         need(
+            !self.eval.mirror || self.task.is_football(),
+            "eval.mirror",
+            "false for this task (only football's pitch is mirrored)",
+            "true".into(),
+        );
+        need(
             self.eval.repeats > 0,
             "eval.repeats",
             "at least 1",

@@ -84,8 +84,51 @@ fn once_each(
     Ok(())
 }
 
+/// A sweep error: the key and what is wrong.
+pub type SweepError = (String, String);
+
+/// One axis of a sweep: its assignment sets (a plain list: one assignment each; a
+/// `[[sweep.zip]]` group: one assignment per list each).
+type Axis = Vec<Vec<(String, toml::Value)>>;
+
+/// How many points a `[sweep]` table has, and how many values each axis contributes
+/// (`(first key, size)`), without expanding it.
+pub fn count(sweep: &toml::Table) -> Result<(u128, Vec<(String, usize)>), SweepError> {
+    let sets = sweep_axes(sweep)?;
+    let sizes: Vec<(String, usize)> = sets
+        .iter()
+        .map(|a| {
+            let key = a.first().and_then(|set| set.first());
+            (key.map_or(String::new(), |kv| kv.0.clone()), a.len())
+        })
+        .collect();
+    let total = sizes
+        .iter()
+        .fold(1u128, |n, (_, s)| n.saturating_mul(*s as u128));
+    Ok((total, sizes))
+}
+
 /// All points of a `[sweep]` table (one empty point when there is none).
 pub fn points(sweep: &toml::Table) -> Result<Vec<Point>, (String, String)> {
+    let sets = sweep_axes(sweep)?;
+    let mut out = vec![Point::default()];
+    for axis in sets {
+        out = out
+            .into_iter()
+            .flat_map(|p| {
+                axis.iter().map(move |set| {
+                    let mut q = p.clone();
+                    q.assignments.extend(set.iter().cloned());
+                    q
+                })
+            })
+            .collect();
+    }
+    Ok(out)
+}
+
+/// The axes of a `[sweep]` table, checked (keys given once, zip lists of equal length).
+fn sweep_axes(sweep: &toml::Table) -> Result<Vec<Axis>, (String, String)> {
     let mut rest = sweep.clone();
     let zip = rest.remove("zip");
     let mut grid = Vec::new();
@@ -93,7 +136,7 @@ pub fn points(sweep: &toml::Table) -> Result<Vec<Point>, (String, String)> {
     let mut seen: Vec<String> = Vec::new();
     once_each(&grid, "sweep", &mut seen)?;
     // Every axis is a list of assignment sets; a plain list gives one assignment each.
-    let mut sets: Vec<Vec<Vec<(String, toml::Value)>>> = grid
+    let mut sets: Vec<Axis> = grid
         .into_iter()
         .map(|(k, vs)| vs.into_iter().map(|v| vec![(k.clone(), v)]).collect())
         .collect();
@@ -138,20 +181,7 @@ pub fn points(sweep: &toml::Table) -> Result<Vec<Point>, (String, String)> {
             );
         }
     }
-    let mut out = vec![Point::default()];
-    for axis in sets {
-        out = out
-            .into_iter()
-            .flat_map(|p| {
-                axis.iter().map(move |set| {
-                    let mut q = p.clone();
-                    q.assignments.extend(set.iter().cloned());
-                    q
-                })
-            })
-            .collect();
-    }
-    Ok(out)
+    Ok(sets)
 }
 
 #[cfg(test)]

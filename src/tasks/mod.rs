@@ -84,7 +84,7 @@ impl Default for TaskSpec {
 
 impl TaskSpec {
     /// Whether the chosen task is a football one.
-    fn is_football(&self) -> bool {
+    pub fn is_football(&self) -> bool {
         matches!(self.kind, TaskKind::Football2vs2 | TaskKind::Football4vs8)
     }
 

@@ -251,7 +251,7 @@ impl CdsLearner {
             .acting
             .clone()
             .try_load_file(file)
-            .map_err(|e| format!("{}: cannot load the networks: {e:?}", file.display()))?;
+            .map_err(|e| format!("{}: cannot load the networks: {e}", file.display()))?;
         self.online = nets.clone().to_device(&self.device.clone().autodiff());
         self.target = nets.clone();
         self.acting = nets;

@@ -176,8 +176,8 @@ impl Learner {
     /// [`Learner::restore`]). The networks keep their parameter ids, which key the
     /// optimiser's state.
     pub fn snapshot(&self, dir: &Path) -> anyhow::Result<()> {
-        let err = |what: &str, e: &dyn std::fmt::Debug| {
-            anyhow::anyhow!("saving {} in {}: {e:?}", what, dir.display())
+        let err = |what: &str, e: &dyn std::fmt::Display| {
+            anyhow::anyhow!("saving {} in {}: {e}", what, dir.display())
         };
         self.acting
             .clone()
@@ -201,8 +201,8 @@ impl Learner {
     /// same shapes).
     pub fn restore(&mut self, cfg: &QNetConfig, dir: &Path) -> anyhow::Result<()> {
         let file = |name: &str| dir.join(name);
-        let bad = |name: &str, e: &dyn std::fmt::Debug| {
-            anyhow::anyhow!("{}: cannot load: {e:?}", file(name).display())
+        let bad = |name: &str, e: &dyn std::fmt::Display| {
+            anyhow::anyhow!("{}: cannot load: {e}", file(name).display())
         };
         let (k, d, a) = (self.agents, self.input_dim, self.n_actions);
         self.acting = cfg

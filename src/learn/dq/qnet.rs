@@ -148,7 +148,7 @@ impl QNetConfig {
         let shape = self.init(agents, input, actions, &mut rng, &Device::flex());
         shape
             .try_load_file(file)
-            .map_err(|e| format!("{}: cannot load the networks: {e:?}", file.display()))
+            .map_err(|e| format!("{}: cannot load the networks: {e}", file.display()))
     }
 }
 

@@ -48,7 +48,7 @@ impl LearnedChase {
             .clone()
             .with_stable_ids()
             .save_file(file)
-            .map_err(|e| anyhow::anyhow!("saving {}: {e:?}", file.display()))
+            .map_err(|e| anyhow::anyhow!("saving {}: {e}", file.display()))
     }
 
     /// Loads the networks saved next to the dataset `path`.

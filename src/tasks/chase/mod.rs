@@ -272,7 +272,7 @@ impl TaskDef for ChaseTask {
         let complete =
             self.spec.expert == ExpertKind::Scripted || LearnedChase::file(&path).exists();
         if complete {
-            if let Ok(d) = format::load(&path) {
+            if let Some(d) = format::load_cached(&path, note) {
                 return Ok((d, path));
             }
         }

@@ -634,6 +634,19 @@ impl MultiAgentEnv for Football {
         self.outcome == Outcome::Goal
     }
 
+    /// The pitch and both goals are symmetric in `y`: every y position and y velocity
+    /// (agents', then the ball's) changes sign.
+    fn mirrored(&self, initial: &[f64]) -> Option<Vec<f64>> {
+        let mut out = initial.to_vec();
+        let n = self.n();
+        for i in 0..=n {
+            // Agent i's values at 2 + 4i (x, y, vx, vy); the ball's at 2 + 4n.
+            out[2 + 4 * i + 1] = -out[2 + 4 * i + 1];
+            out[2 + 4 * i + 3] = -out[2 + 4 * i + 3];
+        }
+        Some(out)
+    }
+
     fn observe(&self, agent: usize, out: &mut [f32]) {
         // Written slot by slot (no iterator chain): observations are most of a step's work.
         let n = self.n();

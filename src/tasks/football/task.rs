@@ -246,7 +246,7 @@ impl FootballTask {
             ));
         }
         nets.save_file(file)
-            .map_err(|e| anyhow::anyhow!("saving {}: {e:?}", file.display()))
+            .map_err(|e| anyhow::anyhow!("saving {}: {e}", file.display()))
     }
 }
 
@@ -300,9 +300,9 @@ impl TaskDef for FootballTask {
             Some(given) => given?,
             None => {
                 let path = cache.join(format!("{}.dqd", self.demo_key(demos)));
-                match format::load(&path) {
-                    Ok(d) => (d, path),
-                    Err(_) => {
+                match format::load_cached(&path, note) {
+                    Some(d) => (d, path),
+                    None => {
                         note(&format!(
                             "reading football sequences into {}",
                             path.display()

@@ -1,0 +1,70 @@
+//! One run per job at a time: before a job runs, its run claims it with a file holding the
+//! process id (`<experiment>/claims/<id>`, created exclusively). A second run of the same
+//! experiment leaves claimed jobs to their owner and waits for them; a claim whose process
+//! is gone (a killed run) is stale and taken over.
+
+use super::store::Store;
+use std::io::Write;
+use std::path::PathBuf;
+
+/// A held claim; released (its file removed) when dropped.
+pub struct Claim {
+    file: PathBuf,
+}
+
+impl Drop for Claim {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.file);
+        // The folder goes with its last claim (an empty folder says nothing).
+        if let Some(dir) = self.file.parent() {
+            let _ = std::fs::remove_dir(dir);
+        }
+    }
+}
+
+/// Whether process `pid` is alive (Linux: `/proc/<pid>` exists; elsewhere assumed alive).
+fn alive(pid: u32) -> bool {
+    if cfg!(target_os = "linux") {
+        std::path::Path::new(&format!("/proc/{pid}")).exists()
+    } else {
+        true
+    }
+}
+
+/// The live process other than this one that holds job `id`'s claim, if any.
+pub fn holder(store: &Store, id: &str) -> Option<u32> {
+    let text = std::fs::read_to_string(store.dir.join("claims").join(id)).ok()?;
+    let pid: u32 = text.trim().parse().ok()?;
+    (pid != std::process::id() && alive(pid)).then_some(pid)
+}
+
+/// Claims job `id` of `store` for this process: `Ok(None)` when another live run holds
+/// it (`Err` only for a file that cannot be written).
+pub fn claim(store: &Store, id: &str) -> std::io::Result<Option<Claim>> {
+    let dir = store.dir.join("claims");
+    std::fs::create_dir_all(&dir)?;
+    let file = dir.join(id);
+    loop {
+        match std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&file)
+        {
+            Ok(mut f) => {
+                write!(f, "{}", std::process::id())?;
+                return Ok(Some(Claim { file }));
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                if holder(store, id).is_some() {
+                    return Ok(None);
+                }
+                // Stale (its run is gone) or ours: take it over.
+                std::fs::remove_file(&file).or_else(|e| match e.kind() {
+                    std::io::ErrorKind::NotFound => Ok(()),
+                    _ => Err(e),
+                })?;
+            }
+            Err(e) => return Err(e),
+        }
+    }
+}
