@@ -615,9 +615,14 @@ fn runs_of_other_settings_never_mix_in_one_table() {
     assert!(stderr(&out).contains("set aside"), "{}", stderr(&out));
     assert_eq!(jobs_in("tiny"), 4);
     assert_eq!(jobs_in("tiny/stale"), 4);
-    let status = dqaas(dir.path(), &["status", "out/tiny"], &[]);
-    let text = String::from_utf8(status.stdout).unwrap();
-    assert!(text.contains("4 jobs: 4 done"), "{text}");
+    for target in [
+        &["status", "out/tiny"][..],
+        &["status", "tiny.toml", "--out", "out"],
+    ] {
+        let status = dqaas(dir.path(), target, &[]);
+        let text = String::from_utf8(status.stdout).unwrap();
+        assert!(text.contains("out/tiny: 4 jobs: 4 done"), "{text}");
+    }
 }
 
 #[test]
@@ -689,5 +694,47 @@ fn two_runs_of_one_experiment_share_its_jobs_and_never_run_one_twice() {
     assert!(
         !dir.path().join("o/tiny/claims").exists(),
         "no claim is left"
+    );
+}
+
+#[test]
+fn empty_specs_short_budgets_and_misspelt_baselines_are_told() {
+    let dir = tempfile::tempdir().unwrap();
+    spec(dir.path(), "empty.toml", "");
+    let out = dqaas(dir.path(), &["run", "empty.toml"], &[]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        stderr(&out).contains(
+            "the spec is empty, so it would run every default: 25 jobs of 500000 target steps"
+        ),
+        "{}",
+        stderr(&out)
+    );
+    assert!(!dir.path().join("results").exists(), "nothing ran");
+    // A schedule longer than the run is a warning that says what the run gets.
+    let out = dqaas(
+        dir.path(),
+        &["check", "--set", "train.epsilon_decay_steps=50000"],
+        &[],
+    );
+    assert!(
+        stderr(&out).contains("train.epsilon_decay_steps = 50000 is longer than train.target_steps = 10000: exploration ends at"),
+        "{}",
+        stderr(&out)
+    );
+    spec(dir.path(), "tiny.toml", TINY);
+    assert!(dqaas(dir.path(), &["run", "tiny.toml", "--out", "r"], &[])
+        .status
+        .success());
+    let out = dqaas(
+        dir.path(),
+        &["compare", "r/tiny", "--baseline", "DQaas"],
+        &[],
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        stderr(&out).contains("(did you mean DQAAS?)"),
+        "{}",
+        stderr(&out)
     );
 }

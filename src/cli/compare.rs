@@ -36,9 +36,11 @@ pub struct Args {
 pub fn run(args: Args) -> CliResult {
     let baseline = match &args.baseline {
         Some(name) => Baseline::Method(MethodName::parse(name).ok_or_else(|| {
-            let names: Vec<&str> = MethodName::ALL.iter().map(|m| m.as_str()).collect();
+            let names: Vec<String> = MethodName::ALL.iter().map(|m| m.as_str().into()).collect();
+            let hint = dqaas::spec::load::nearest(name, &names)
+                .map_or(String::new(), |n| format!(" (did you mean {n}?)"));
             CliError::Input(format!(
-                "--baseline {name:?}: no such method; expected one of {}",
+                "--baseline {name:?}: no such method{hint}; expected one of {}",
                 names.join(", ")
             ))
         })?),

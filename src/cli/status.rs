@@ -7,12 +7,21 @@ use std::path::PathBuf;
 /// Arguments of `dqaas status`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// An experiment's results directory, e.g. results/chase_2vs1.
+    /// An experiment's results directory, e.g. results/chase_2vs1, or its spec file (its
+    /// results under `--out`).
     dir: PathBuf,
+    /// Results root a spec's experiment is found under.
+    #[arg(long, default_value = "results")]
+    out: PathBuf,
 }
 
 /// Prints a count line, then one line per job: failed, pending, then done.
-pub fn run(args: Args) -> CliResult {
+pub fn run(mut args: Args) -> CliResult {
+    if args.dir.is_file() && args.dir.extension().is_some_and(|e| e == "toml") {
+        let loaded = dqaas::spec::load::load(Some(&args.dir), &[])
+            .map_err(|e| CliError::Input(e.to_string()))?;
+        args.dir = args.out.join(&loaded.spec.name);
+    }
     let jobs = status(&args.dir).map_err(|e| CliError::Input(format!("{e:#}")))?;
     let count = |f: fn(&State) -> bool| jobs.iter().filter(|j| f(&j.state)).count();
     let (done, pending, failed) = (

@@ -496,6 +496,21 @@ fn load_layers(path: Option<&Path>, sets: &[String], max_jobs: u128) -> Result<L
             format!("expected a plain experiment name, one folder under --out, found {:?}", spec.name),
         ).with_hint(Some("no `/`, `\\`, `.` or `..`, not absolute, and not `cache` (it holds the generated demonstrations)".into())));
     }
+    if let Some((file, text)) = layers.files.iter().find(|(f, _)| *f == layers.spec) {
+        let empty = text.parse::<toml::Table>().is_ok_and(|t| t.is_empty());
+        if empty && path.is_some() {
+            return Err(SpecError::new(
+                Some(file),
+                None,
+                format!(
+                    "the spec is empty, so it would run every default: {jobs} jobs of {} target steps each; write the keys you want (experiments/quickstart.toml is a small example)",
+                    spec.train.target_steps
+                ),
+            )
+            .with_hint(Some("`dqaas run` without a spec runs the quickstart".into())));
+        }
+    }
+    warnings.extend(budget_warnings(&spec.train, &layers.spec));
     let points = points(&spec.sweep).map_err(|(key, msg)| layers.blame(&key, msg))?;
     warnings.extend(shadowed_sets(&set_keys, &points, &spec));
     let loaded = Loaded {
@@ -554,6 +569,35 @@ fn overridden_name(name: &str, overrides: &[(String, String)]) -> String {
     }
     let hash = blake3::hash(slug.as_bytes()).to_hex();
     format!("{name}+{}-{}", &slug[..64], &hash[..8])
+}
+
+/// Warnings for budgets that defeat a schedule of `train`: exploration that has not
+/// decayed by the end, evaluation or curve intervals longer than the run.
+fn budget_warnings(train: &crate::learn::train::TrainConfig, spec: &Path) -> Vec<String> {
+    let (steps, mut out) = (train.target_steps, Vec::new());
+    let at = spec.display();
+    if steps > 0 && train.epsilon_decay_steps > steps {
+        let end = train.epsilon_start
+            + (train.epsilon_end - train.epsilon_start) * steps as f64
+                / train.epsilon_decay_steps as f64;
+        out.push(format!(
+            "{at}: train.epsilon_decay_steps = {} is longer than train.target_steps = {steps}: exploration ends at {end:.3}, not {}",
+            train.epsilon_decay_steps, train.epsilon_end
+        ));
+    }
+    if train.curve_every > steps && steps > 0 {
+        out.push(format!(
+            "{at}: train.curve_every = {} is longer than train.target_steps = {steps}: the learning curves hold the checkpoints only",
+            train.curve_every
+        ));
+    }
+    if train.eval_every > steps && steps > 0 {
+        out.push(format!(
+            "{at}: train.eval_every = {} is longer than train.target_steps = {steps}: the only checkpoints are after pre-training and at the end",
+            train.eval_every
+        ));
+    }
+    out
 }
 
 /// Whether `name` is one plain folder name under `--out` (and not the demonstration cache).
@@ -830,7 +874,7 @@ fn method_names() -> Vec<String> {
 }
 
 /// The candidate closest to `word` (case-insensitive), if it is close enough.
-fn nearest(word: &str, candidates: &[String]) -> Option<String> {
+pub fn nearest(word: &str, candidates: &[String]) -> Option<String> {
     candidates
         .iter()
         .map(|c| {
