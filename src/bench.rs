@@ -387,7 +387,7 @@ pub fn streaming_speedup(mib: usize) -> f64 {
 /// thread: seconds for the read and for the export.
 pub fn football_read_export(dir: &std::path::Path) -> anyhow::Result<(f64, f64, u64)> {
     let t = Instant::now();
-    let m = crate::tasks::football::tracking::read_match(dir)?;
+    let m = crate::tasks::football::matches::read_match(dir)?;
     let read = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let rows = crate::tasks::football::frames::write_csv(&m, std::io::sink())?;

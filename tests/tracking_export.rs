@@ -8,7 +8,8 @@
 //! `.ci/run`), which makes it fail.
 
 use dqaas::demo::format::load;
-use dqaas::tasks::football::tracking::{read_match, Object};
+use dqaas::tasks::football::matches::read_match;
+use dqaas::tasks::football::tracking::Object;
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::Command;

@@ -2,7 +2,7 @@
 //! demonstrations.
 
 use super::{CliError, CliResult};
-use dqaas::tasks::football::{frames, tracking};
+use dqaas::tasks::football::frames;
 use std::path::PathBuf;
 
 /// What to do with football data.
@@ -68,7 +68,8 @@ pub fn run(cmd: Command) -> CliResult {
             Ok(())
         }
         Command::Frames { match_dir, out } => {
-            let m = tracking::read_match(&match_dir).map_err(|e| CliError::Input(e.to_string()))?;
+            let m = dqaas::tasks::football::matches::read_match(&match_dir)
+                .map_err(|e| CliError::Input(e.to_string()))?;
             let rows = match &out {
                 Some(path) => {
                     let file = std::fs::File::create(path)

@@ -11,7 +11,7 @@
 
 use super::labels::{self, Pitch};
 use super::sequences::{self, Ending, Outcome, Rules, Sequence, Sizes, DT};
-use super::tracking::{self, Match, TrackingError};
+use super::tracking::{Match, TrackingError};
 use crate::demo::{Dataset, DatasetMeta, Episode, Split};
 use crate::env::EnvSpec;
 use rand::seq::SliceRandom;
@@ -240,7 +240,7 @@ pub fn demos(cfg: &FootballDemoConfig) -> Result<Dataset, FootballError> {
             r.min_steps, r.max_steps
         )));
     }
-    let matches = tracking::read_matches(&cfg.matches)?;
+    let matches = super::matches::read_matches(&cfg.matches)?;
     let sizes = cfg.task.sizes();
     let n = sizes.attackers + sizes.defenders;
     let spec = EnvSpec {

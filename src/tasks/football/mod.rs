@@ -8,6 +8,7 @@ pub mod dataset;
 pub mod env;
 pub mod frames;
 pub mod labels;
+pub mod matches;
 pub mod neutral;
 pub mod plot;
 pub mod sequences;

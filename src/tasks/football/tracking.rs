@@ -294,18 +294,8 @@ fn open(path: &Path) -> Result<Box<dyn Read>, TrackingError> {
     }
 }
 
-/// Reads one match directory: a SkillCorner open-data match, or a provider-neutral
-/// export ([`super::neutral`], told apart by its `meta.json`).
+/// Reads one SkillCorner open-data match directory.
 pub fn read_match(dir: &Path) -> Result<Match, TrackingError> {
-    if dir.join(super::neutral::META_FILE).is_file() {
-        return super::neutral::read_match(dir);
-    }
-    if !dir.is_dir() {
-        return Err(TrackingError::file(
-            dir,
-            "not a directory; expected a SkillCorner open-data match directory or an exported match folder (meta.json and frames.csv.gz)".into(),
-        ));
-    }
     let info = read_match_info(&locate(dir, MATCH_FILE)?)?;
     let frames = read_frames(&locate(dir, TRACKING_FILE)?, &info)?;
     Ok(Match {
@@ -313,12 +303,6 @@ pub fn read_match(dir: &Path) -> Result<Match, TrackingError> {
         info,
         frames,
     })
-}
-
-/// Reads several match directories (in parallel); the first error is returned.
-pub fn read_matches(dirs: &[PathBuf]) -> Result<Vec<Match>, TrackingError> {
-    use rayon::prelude::*;
-    dirs.par_iter().map(|d| read_match(d)).collect()
 }
 
 /// Describes a JSON value's type for error messages.
