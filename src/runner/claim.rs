@@ -22,7 +22,8 @@ impl Drop for Claim {
     }
 }
 
-/// Whether process `pid` is alive (Linux: `/proc/<pid>` exists; elsewhere assumed alive).
+/// Whether process `pid` is alive (Linux: `/proc/<pid>` exists; elsewhere assumed alive,
+/// so a killed run's claims are removed by hand there: `<experiment>/claims/`).
 fn alive(pid: u32) -> bool {
     if cfg!(target_os = "linux") {
         std::path::Path::new(&format!("/proc/{pid}")).exists()
@@ -31,11 +32,19 @@ fn alive(pid: u32) -> bool {
     }
 }
 
-/// The live process other than this one that holds job `id`'s claim, if any.
+/// The live process other than this one that holds job `id`'s claim, if any (0 for a
+/// claim just created, whose process id is not written yet).
 pub fn holder(store: &Store, id: &str) -> Option<u32> {
-    let text = std::fs::read_to_string(store.dir.join("claims").join(id)).ok()?;
-    let pid: u32 = text.trim().parse().ok()?;
-    (pid != std::process::id() && alive(pid)).then_some(pid)
+    let file = store.dir.join("claims").join(id);
+    let text = std::fs::read_to_string(&file).ok()?;
+    match text.trim().parse::<u32>() {
+        Ok(pid) => (pid != std::process::id() && alive(pid)).then_some(pid),
+        // Being written (a claim is created, then its pid written): held for a moment.
+        Err(_) => {
+            let age = std::fs::metadata(&file).and_then(|m| m.modified()).ok()?;
+            (age.elapsed().unwrap_or_default() < std::time::Duration::from_secs(5)).then_some(0)
+        }
+    }
 }
 
 /// Claims job `id` of `store` for this process: `Ok(None)` when another live run holds
@@ -64,6 +73,8 @@ pub fn claim(store: &Store, id: &str) -> std::io::Result<Option<Claim>> {
                     _ => Err(e),
                 })?;
             }
+            // The folder went with another run's last claim: make it again.
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => std::fs::create_dir_all(&dir)?,
             Err(e) => return Err(e),
         }
     }

@@ -121,12 +121,18 @@ pub fn shared_inputs<'a>(
     Ok(())
 }
 
-/// Runs `jobs` (which may span experiments) and writes every result.
+/// Runs `jobs` (which may span experiments) and writes every result, after setting
+/// aside the job files of their experiments that they do not include.
 pub fn run(jobs: &[JobConfig], opts: &RunOptions) -> anyhow::Result<RunSummary> {
+    set_aside_stale(jobs, &opts.out)?;
+    run_jobs(jobs, opts)
+}
+
+/// [`run`] without the setting aside (also for the jobs another run left unfinished).
+fn run_jobs(jobs: &[JobConfig], opts: &RunOptions) -> anyhow::Result<RunSummary> {
     let cache = opts.out.join("cache").join("demos");
     let mut summary = RunSummary::default();
     let mut todo = Vec::new();
-    set_aside_stale(jobs, &opts.out)?;
     let mut reuse = reuse::Reuse::new(&opts.out);
     for j in jobs {
         let store = Store::new(&opts.out, &j.experiment);
@@ -144,6 +150,8 @@ pub fn run(jobs: &[JobConfig], opts: &RunOptions) -> anyhow::Result<RunSummary> 
     let mut mine = Vec::new();
     for (j, store) in todo {
         match claim::claim(&store, &j.id)? {
+            // Another run may have finished it since it was looked at.
+            Some(_) if store.finished(&j.id).is_some() => summary.skipped += 1,
             Some(c) => {
                 claims.push(c);
                 mine.push((j, store));
@@ -228,7 +236,7 @@ fn wait_for_others(
         .collect();
     summary.skipped += waiting.len() - left.len();
     if !left.is_empty() {
-        let more = run(&left, opts)?;
+        let more = run_jobs(&left, opts)?;
         summary.ran += more.ran;
         summary.failed += more.failed;
     }

@@ -532,7 +532,8 @@ fn load_layers(path: Option<&Path>, sets: &[String], max_jobs: u128) -> Result<L
 /// The spec keys set by `--set` and by `DQAAS_*` variables, as `(dotted key, value)`,
 /// in that order.
 fn overrides(sets: &[String], sections: &[String]) -> Vec<(String, String)> {
-    let mut out: Vec<(String, String)> = std::env::vars()
+    let mut out: Vec<(String, String)> = std::env::vars_os()
+        .filter_map(|(k, v)| Some((k.into_string().ok()?, v.into_string().ok()?)))
         .filter_map(|(k, v)| {
             let rest = k.strip_prefix(ENV_PREFIX)?;
             let key = rest.replace("__", ".").to_lowercase();

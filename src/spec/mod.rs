@@ -283,6 +283,12 @@ impl Settings {
             self.eval.epsilon.to_string(),
         );
         need(
+            self.eval.states.is_target_test() || self.task.is_football(),
+            "eval.states",
+            "\"target_test\" for this task (chase's pre-training test split overlaps its target states)",
+            "\"held_out\"".into(),
+        );
+        need(
             !self.eval.mirror || self.task.is_football(),
             "eval.mirror",
             "false for this task (only football's pitch is mirrored)",

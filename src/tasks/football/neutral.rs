@@ -82,9 +82,9 @@ pub fn read_match(dir: &Path) -> Result<Match, TrackingError> {
     let meta_file = dir.join(META_FILE);
     let (info, ids, teams, fps) = read_meta(&meta_file)?;
     let frames_file = dir.join(FRAMES_FILE);
-    let rows = read_rows(&frames_file, &info, &ids, &teams)?;
+    let (rows, frame_ids) = read_rows(&frames_file, &info, &ids, &teams)?;
     let mut frames = if (fps - FPS).abs() < 1e-9 {
-        rows
+        numbered(rows, &frame_ids)
     } else {
         resample(rows)
     };
@@ -261,13 +261,14 @@ fn row_error(
     }
 }
 
-/// Every row of `frames.csv.gz` as a frame at the file's own rate.
+/// Every row of `frames.csv.gz` as a frame at the file's own rate (numbered later), with
+/// the provider's frame ids.
 fn read_rows(
     file: &Path,
     info: &MatchInfo,
     ids: &HashMap<String, u32>,
     teams: &HashMap<String, Side>,
-) -> Result<Vec<Frame>, TrackingError> {
+) -> Result<(Vec<Frame>, Vec<i64>), TrackingError> {
     let open = std::fs::File::open(file).map_err(|e| TrackingError::file(file, e.to_string()))?;
     let mut csv = csv::ReaderBuilder::new().from_reader(flate2::read::GzDecoder::new(open));
     let header = csv
@@ -300,6 +301,7 @@ fn read_rows(
         player_cols.push((col(h).expect("found"), y, pid, side));
     }
     let mut frames: Vec<Frame> = Vec::new();
+    let mut frame_ids: Vec<i64> = Vec::new();
     for (r, record) in csv.records().enumerate() {
         let row = r + 1;
         let rec = record.map_err(|e| row_error(file, row, None, "-", e.to_string()))?;
@@ -386,20 +388,13 @@ fn read_rows(
                 )
             })?),
         };
-        if frames
-            .last()
-            .is_some_and(|f| f.period == Some(period) && i64::from(f.frame) >= frame_no)
-        {
+        let same_period = frames.last().is_some_and(|f| f.period == Some(period));
+        if same_period && frame_ids.last().is_some_and(|&prev| prev >= frame_no) {
             return Err(at("frame", format!("{frame_no} does not follow the previous row's frame; expected increasing frame ids")));
         }
-        let frame = u32::try_from(frame_no).map_err(|_| {
-            at(
-                "frame",
-                format!("{frame_no}; expected a frame id from 0 to {}", u32::MAX),
-            )
-        })?;
+        frame_ids.push(frame_no);
         frames.push(Frame {
-            frame,
+            frame: 0,
             period: Some(period),
             time: Some(clock),
             holder,
@@ -407,7 +402,28 @@ fn read_rows(
             detections,
         });
     }
-    Ok(frames)
+    Ok((frames, frame_ids))
+}
+
+/// 10 Hz `frames` numbered by the provider's `ids` when these count tenths of a second
+/// (SkillCorner's do: consecutive frames are consecutive numbers), else by time: the
+/// sequences read two frames as consecutive when their numbers are.
+fn numbered(mut frames: Vec<Frame>, ids: &[i64]) -> Vec<Frame> {
+    let tenths = |f: &Frame| (f.time.unwrap_or(0.0) * FPS).round() as i64;
+    let counts_tenths = ids.iter().all(|&i| u32::try_from(i).is_ok())
+        && frames.windows(2).zip(ids.windows(2)).all(|(f, i)| {
+            f[0].period != f[1].period || i[1] - i[0] == tenths(&f[1]) - tenths(&f[0])
+        });
+    for (f, &id) in frames.iter_mut().zip(ids) {
+        f.frame = if counts_tenths {
+            id as u32
+        } else {
+            let p = f.period.unwrap_or(0);
+            let own = (f.time.unwrap_or(0.0) - period_offset(p)) * FPS;
+            u32::from(p) * 1_000_000 + own.round() as u32
+        };
+    }
+    frames
 }
 
 /// Seconds of the match clock before period `p` starts (45-minute halves, 15-minute
