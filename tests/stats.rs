@@ -318,6 +318,25 @@ fn compare_pairs_each_method_with_itself_at_a_baseline_point() {
     let rows = csv_rows(&csv);
     assert_eq!(rows.len(), 4, "{csv}");
     assert_eq!(rows[0]["baseline"], "loss.rows=all; train.lr=1");
+    // Numbers match as numbers: `train.lr=1.0` is the point `train.lr=1`.
+    stdout_of(dqaas(
+        &[
+            "compare",
+            "--baseline-point",
+            "loss.rows=all",
+            "--baseline-point",
+            "train.lr=1.0",
+            "--metric",
+            "reward",
+        ],
+        dir.path(),
+    ));
+    let csv = std::fs::read_to_string(
+        dir.path()
+            .join("compare_loss.rows=all_train.lr=1.0_reward.csv"),
+    )
+    .unwrap();
+    assert_eq!(csv_rows(&csv).len(), 4, "{csv}");
 
     let out = dqaas(
         &["compare", "--baseline-point", "loss.rows=none"],

@@ -299,6 +299,30 @@ pub fn compare(
         .into_iter()
         .map(|((p, m), rs)| ((p.iter().map(|l| unquoted(l)).collect::<Vec<_>>(), m), rs))
         .collect();
+    // A baseline label names a point's value as the point does when the numbers are equal
+    // (`loss.sup=1` is the point `loss.sup=1.0`).
+    let numeric_match = |label: &String| -> String {
+        let l = unquoted(label);
+        let Some((k, v)) = l.split_once('=') else {
+            return l.clone();
+        };
+        let same = |p: &&String| {
+            p.split_once('=').is_some_and(|(pk, pv)| {
+                let (a, b) = (pv.parse::<f64>(), v.parse::<f64>());
+                pk == k && matches!((a, b), (Ok(a), Ok(b)) if a == b)
+            })
+        };
+        let found = rows.iter().flat_map(|((p, _), _)| p.iter()).find(same);
+        found.cloned().unwrap_or_else(|| l.clone())
+    };
+    let matched;
+    let baseline = match baseline {
+        Baseline::Point(labels) => {
+            matched = Baseline::Point(labels.iter().map(numeric_match).collect());
+            &matched
+        }
+        b => b,
+    };
     let by_seed = |rs: &[&JobResult]| -> BTreeMap<u64, Vec<EvalMetrics>> {
         rs.iter()
             .filter(|r| r.status == "ok")
