@@ -8,12 +8,13 @@ use burn::tensor::activation::softmax;
 use burn::tensor::{Device, Tensor, TensorData};
 use dqaas::learn::cds::agent::CdsAgent;
 use dqaas::learn::cds::batch::EpisodeBatch;
-use dqaas::learn::cds::config::CdsConfig;
+use dqaas::learn::cds::config::{CdsConfig, NewPriority, PredictorSample};
 use dqaas::learn::cds::intrinsic::policy_divergence;
 use dqaas::learn::cds::learner::CdsLearner;
 use dqaas::learn::cds::method::{CdsMethod, CdsMethodName};
 use dqaas::learn::cds::mixer::QMixer;
 use dqaas::learn::dq::losses::double_q_next;
+use dqaas::learn::dq::method::LossWeights;
 use dqaas::learn::eval::rollouts;
 use dqaas::learn::replay::{StoredEpisode, NO_TARGET};
 use dqaas::learn::task::{Score, Task};
@@ -156,7 +157,7 @@ fn padded_steps_change_no_gradient() {
         CdsMethodName::CdsFd,
         CdsMethodName::CdsAs,
     ] {
-        let sup = CdsMethod::new(name, 1.0, 0.8).supervised();
+        let sup = CdsMethod::new(name, weights()).supervised();
         let g0 = learner.flat_gradients(&clean, sup.as_ref()).unwrap();
         let g1 = learner.flat_gradients(&dirty, sup.as_ref()).unwrap();
         assert_eq!(g0.len(), g1.len());
@@ -271,6 +272,15 @@ fn the_policy_term_averages_over_the_cyclic_permutations() {
     }
 }
 
+/// Supervised weight 1, margin 0.8.
+fn weights() -> LossWeights {
+    LossWeights {
+        sup: 1.0,
+        margin: 0.8,
+        ..LossWeights::default()
+    }
+}
+
 fn small_cfg() -> CdsConfig {
     CdsConfig {
         hidden: 16,
@@ -286,7 +296,7 @@ fn every_method_updates_with_finite_losses() {
     let (k, obs, a, sd) = (4, 10, 12, 10);
     let mut rng = ChaCha8Rng::seed_from_u64(21);
     for name in CdsMethodName::ALL {
-        let method = CdsMethod::new(name, 1.0, 0.8);
+        let method = CdsMethod::new(name, weights());
         let mut learner = CdsLearner::new(
             &small_cfg(),
             k,
@@ -302,7 +312,7 @@ fn every_method_updates_with_finite_losses() {
             assert!(s.grad_norm.is_finite() && s.grad_norm > 0.0);
             assert_eq!(s.priorities.len(), 3);
             assert!(
-                (s.sup != 0.0) == (name != CdsMethodName::Cds),
+                (s.sup != 0.0) == !matches!(name, CdsMethodName::Cds | CdsMethodName::CdsTd),
                 "{name:?}: {s:?}"
             );
             if u == 1 {
@@ -349,7 +359,7 @@ fn action_supervision_makes_the_expert_action_greedy() {
     let (k, obs, a, sd) = (2, 4, 5, 3);
     let mut rng = ChaCha8Rng::seed_from_u64(13);
     let b = batch(&mut rng, &[5, 5], k, obs, a, sd);
-    let sup = CdsMethod::new(CdsMethodName::CdsAs, 1.0, 0.8).supervised();
+    let sup = CdsMethod::new(CdsMethodName::CdsAs, weights()).supervised();
     let mut learner = CdsLearner::new(
         &small_cfg(),
         k,
@@ -390,7 +400,27 @@ fn config_defaults_and_unknown_keys() {
         (d.beta, d.beta1, d.beta2, d.lr, d.grad_clip),
         (0.05, 0.5, 1.0, 5e-4, 10.0)
     );
+    // lich14/CDS: CDS_QMIX.yaml (alpha, epsilon), default.yaml (burn_in_period), run.py
+    // and episode_buffer.py (new episodes at priority 1, predictors on a uniform sample).
+    assert_eq!(
+        (
+            d.priority_alpha,
+            d.burn_in_episodes,
+            d.new_priority,
+            d.predictor_sample
+        ),
+        (0.3, 32, NewPriority::One, PredictorSample::Uniform)
+    );
+    assert_eq!(
+        (d.epsilon_start, d.epsilon_end, d.epsilon_decay_steps),
+        (1.0, 0.05, 50_000)
+    );
     assert!(toml::from_str::<CdsConfig>("betta = 0.1").is_err());
+    // Plain CDS learns without demonstrations; every other CDS method from them.
+    for name in CdsMethodName::ALL {
+        let demos = CdsMethod::new(name, weights()).demos;
+        assert_eq!(demos, name != CdsMethodName::Cds, "{name:?}");
+    }
     for name in CdsMethodName::ALL {
         assert_eq!(CdsMethodName::parse(name.as_str()), Some(name));
     }

@@ -66,8 +66,9 @@ fn quick_chase_preset_gives_a_full_table() {
 fn quick_football_presets_give_full_tables() {
     let out_dir = tempfile::tempdir().unwrap();
     let root = env!("CARGO_MANIFEST_DIR");
-    // 2vs2: 2 target test and 12 pre-training test states, each also mirrored.
-    for (name, episodes) in [("football_2vs2_quick", 28), ("football_4vs8_quick", 1)] {
+    // Held-out states, each also mirrored: 2vs2 2 target test and 12 pre-training test
+    // states, 4vs8 1 and 4.
+    for (name, episodes) in [("football_2vs2_quick", 28), ("football_4vs8_quick", 10)] {
         let spec = format!("{root}/experiments/{name}.toml");
         let out = Command::new(env!("CARGO_BIN_EXE_dqaas"))
             .current_dir(root)

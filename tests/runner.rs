@@ -738,3 +738,104 @@ fn empty_specs_short_budgets_and_misspelt_baselines_are_told() {
         stderr(&out)
     );
 }
+
+/// `dqaas verify` reruns a finished job's first checkpoint and says whether it is the job
+/// file's; an altered number or a job file of another numerics version makes it fail.
+#[test]
+fn verify_tells_same_differing_and_stale_job_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let s = spec(d, "tiny.toml", TINY);
+    let run = dqaas(d, &["run", s.to_str().unwrap(), "--out", "res"], &[]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let verify = || dqaas(d, &["verify", "res/tiny"], &[]);
+    let ok = verify();
+    let out = String::from_utf8_lossy(&ok.stdout).into_owned();
+    assert!(ok.status.success(), "{out}{}", stderr(&ok));
+    assert!(out.starts_with("same"), "{out}");
+    // The job verify picks (the first by id) with its first reward altered.
+    let mut files: Vec<PathBuf> = std::fs::read_dir(d.join("res/tiny/jobs"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.sort();
+    let text = std::fs::read_to_string(&files[0]).unwrap();
+    let mut job: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let reward = job["checkpoints"][0]["reward"].as_f64().unwrap();
+    job["checkpoints"][0]["reward"] = serde_json::json!(reward + 0.5);
+    std::fs::write(&files[0], job.to_string()).unwrap();
+    let bad = verify();
+    let out = String::from_utf8_lossy(&bad.stdout).into_owned();
+    assert_eq!(bad.status.code(), Some(1), "{out}");
+    assert!(
+        out.contains("DIFFERS") && out.contains("committed: reward"),
+        "{out}"
+    );
+    // A job file whose id is not the one today's code gives its content.
+    job["config"]["id"] = serde_json::json!("0000000000000000");
+    std::fs::write(&files[0], job.to_string()).unwrap();
+    let old = verify();
+    let out = String::from_utf8_lossy(&old.stdout).into_owned();
+    assert_eq!(old.status.code(), Some(1), "{out}");
+    assert!(out.contains("STALE   tiny/0000000000000000"), "{out}");
+    assert!(
+        stderr(&old).contains("earlier numerics version"),
+        "{}",
+        stderr(&old)
+    );
+}
+
+/// `train.pretraining = "shared"`: every seed of a pre-training method starts target
+/// training from seed index 0's pre-trained networks (the same first checkpoint), then
+/// goes its own way; DQN, which does not pre-train, keeps its own networks; seed index 0
+/// computes what it computes per seed.
+#[test]
+fn a_shared_pretraining_gives_every_seed_seed_zeros_pretrained_networks() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let s = spec(d, "tiny.toml", TINY);
+    let jobs = |name: &str, set: &[&str]| -> Vec<serde_json::Value> {
+        let mut args = vec!["run", s.to_str().unwrap(), "--out", "res"];
+        args.extend(set.iter().flat_map(|kv| ["--set", kv]));
+        let run = dqaas(d, &args, &[]);
+        assert!(run.status.success(), "{}", stderr(&run));
+        let mut all: Vec<serde_json::Value> =
+            std::fs::read_dir(d.join("res").join(name).join("jobs"))
+                .unwrap()
+                .map(|e| {
+                    serde_json::from_str(&std::fs::read_to_string(e.unwrap().path()).unwrap())
+                        .unwrap()
+                })
+                .collect();
+        all.sort_by_key(|j| {
+            (
+                j["config"]["method"].to_string(),
+                j["config"]["seed_index"].as_u64(),
+            )
+        });
+        all
+    };
+    let own = jobs("tiny", &[]);
+    let shared = jobs(
+        "tiny_shared",
+        &["name=\"tiny_shared\"", "train.pretraining=\"shared\""],
+    );
+    let first = |j: &serde_json::Value| j["checkpoints"][0].clone();
+    // Sorted: DQAAS seeds 0, 1, then DQN seeds 0, 1.
+    assert_eq!(shared[0]["config"]["method"], "DQAAS");
+    assert_eq!(first(&shared[0]), first(&shared[1]));
+    assert_ne!(first(&own[0]), first(&own[1]));
+    assert_ne!(
+        first(&shared[2]),
+        first(&shared[3]),
+        "DQN draws its own networks"
+    );
+    for (a, b) in [
+        (&own[0], &shared[0]),
+        (&own[2], &shared[2]),
+        (&own[3], &shared[3]),
+    ] {
+        assert_eq!(a["checkpoints"], b["checkpoints"]);
+    }
+    assert_ne!(shared[0]["checkpoints"], shared[1]["checkpoints"]);
+}

@@ -2,7 +2,7 @@
 //! prints after either executor.
 
 use super::{CliError, CliResult};
-use dqaas::report::write_reports;
+use dqaas::report::{write_reports, Spread};
 use dqaas::runner::store::Store;
 use dqaas::spec::load::Loaded;
 use std::path::{Path, PathBuf};
@@ -12,6 +12,19 @@ use std::path::{Path, PathBuf};
 pub struct Args {
     /// An experiment's results directory, e.g. results/chase_2vs1.
     dir: PathBuf,
+    /// What `±` gives in table.md: the standard error of the mean (what `dqaas run`
+    /// writes) or the standard deviation over seeds.
+    #[arg(long, value_enum, default_value = "se")]
+    spread: SpreadArg,
+}
+
+/// `--spread`.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum SpreadArg {
+    /// Standard error of the mean.
+    Se,
+    /// Standard deviation over seeds.
+    Sd,
 }
 
 /// Rewrites summary.json, summary.csv and table.md and prints the table.
@@ -19,7 +32,11 @@ pub fn run(args: Args) -> CliResult {
     let store = Store {
         dir: args.dir.clone(),
     };
-    let table = write_reports(&store).map_err(|e| CliError::Input(format!("{e:#}")))?;
+    let spread = match args.spread {
+        SpreadArg::Se => Spread::StandardError,
+        SpreadArg::Sd => Spread::StandardDeviation,
+    };
+    let table = write_reports(&store, spread).map_err(|e| CliError::Input(format!("{e:#}")))?;
     out!("{table}")?;
     Ok(())
 }
@@ -28,7 +45,7 @@ pub fn run(args: Args) -> CliResult {
 pub fn print_tables(loaded: &[Loaded], out: &Path) -> CliResult {
     for l in loaded {
         let store = Store::new(out, &l.spec.name);
-        let table = write_reports(&store)?;
+        let table = write_reports(&store, Spread::StandardError)?;
         outln!("\n{} ({}):\n\n{table}", l.spec.name, store.dir.display())?;
     }
     Ok(())

@@ -24,9 +24,13 @@ pub fn run(args: Args) -> CliResult {
         args.dirs
     };
     let scratch = tempfile::tempdir().map_err(|e| CliError::Failed(e.into()))?;
-    let mut differ = 0;
+    let (mut differ, mut stale) = (0, 0);
     for dir in &dirs {
-        let jobs = sample(dir).map_err(|e| CliError::Input(format!("{e:#}")))?;
+        let (jobs, old) = sample(dir).map_err(|e| CliError::Input(format!("{e:#}")))?;
+        for job in &old {
+            outln!("STALE   {job}: written under another numerics version or id rule")?;
+        }
+        stale += old.len();
         if jobs.is_empty() {
             outln!("{}: no finished job to verify", dir.display())?;
         }
@@ -59,6 +63,12 @@ pub fn run(args: Args) -> CliResult {
             "{differ} jobs' first checkpoints differ from their job files: the code changed \
              their numbers (bump the family's numerics version and rerun them) or the files \
              are stale"
+        )));
+    }
+    if stale > 0 {
+        return Err(CliError::Failed(anyhow::anyhow!(
+            "{stale} job files are of an earlier numerics version or id rule: rerun their \
+             specs (a run sets such files aside in <experiment>/stale/)"
         )));
     }
     Ok(())

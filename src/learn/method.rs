@@ -1,5 +1,6 @@
 //! Every method of every learner family by its name in specs and tables: the DQN
-//! family's six (the paper's five and `DQN+TD`) and CDS's five. A name serialises as the plain string (`"DQAAS"`,
+//! family's six (the paper's five and `DQN+TD`) and CDS's six (the paper's five and
+//! `CDS+TD`). A name serialises as the plain string (`"DQAAS"`,
 //! `"CDS+AAS"`), so job ids of the DQN family are what they were before CDS existed.
 
 use super::cds::method::CdsMethodName;
@@ -12,13 +13,13 @@ use serde::{Deserialize, Serialize};
 pub enum MethodName {
     /// DQN, DQN+TD, DQfD, DQfAD, DQAS, DQAAS.
     Dq(DqMethodName),
-    /// CDS, CDS+fD, CDS+fAD, CDS+AS, CDS+AAS.
+    /// CDS, CDS+TD, CDS+fD, CDS+fAD, CDS+AS, CDS+AAS.
     Cds(CdsMethodName),
 }
 
 impl MethodName {
     /// All methods in table order.
-    pub const ALL: [MethodName; 11] = [
+    pub const ALL: [MethodName; 12] = [
         Self::Dq(DqMethodName::Dqn),
         Self::Dq(DqMethodName::DqnTd),
         Self::Dq(DqMethodName::Dqfd),
@@ -26,6 +27,7 @@ impl MethodName {
         Self::Dq(DqMethodName::Dqas),
         Self::Dq(DqMethodName::Dqaas),
         Self::Cds(CdsMethodName::Cds),
+        Self::Cds(CdsMethodName::CdsTd),
         Self::Cds(CdsMethodName::CdsFd),
         Self::Cds(CdsMethodName::CdsFad),
         Self::Cds(CdsMethodName::CdsAs),
@@ -45,12 +47,21 @@ impl MethodName {
         Self::ALL.into_iter().find(|m| m.as_str() == s)
     }
 
-    /// The version of the numbers of this method's family.
+    /// The version of this method's numbers (its family's, see
+    /// [`CdsMethodName::numerics`]).
     pub fn numerics(self) -> u32 {
         match self {
             Self::Dq(_) => super::dq::NUMERICS_VERSION,
-            Self::Cds(_) => super::NUMERICS_VERSION,
+            Self::Cds(m) => m.numerics(),
         }
+    }
+
+    /// Whether the method learns from the demonstrations (all but the paper's DQN and CDS).
+    pub fn uses_demos(self) -> bool {
+        !matches!(
+            self,
+            Self::Dq(DqMethodName::Dqn) | Self::Cds(CdsMethodName::Cds)
+        )
     }
 
     /// Every name, comma-separated, for messages.

@@ -426,13 +426,25 @@ impl Replay {
     }
 }
 
+/// The priority a newly stored agent episode gets.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NewPriority {
+    /// 1 (the public CDS code's `ReplayBuffer_Prior`).
+    #[default]
+    One,
+    /// The largest priority so far (prioritized replay's usual rule, Schaul et al.).
+    Max,
+}
+
 /// Prioritized replay of whole episodes (the CDS family's, as pymarl's prioritized
 /// episode buffer): demonstrations in fixed slots, agent episodes in a ring of
 /// `capacity` slots, each episode drawn with probability proportional to its priority
-/// (`p^alpha`, the largest so far for a new episode). `T` is what an episode carries.
+/// (`p^alpha`; a new episode's is `new`'s). `T` is what an episode carries.
 #[derive(Clone, Debug)]
 pub struct EpisodeReplay<T> {
     alpha: f64,
+    new: NewPriority,
     capacity: usize,
     slots: Vec<Option<T>>,
     n_demo: usize,
@@ -444,12 +456,14 @@ pub struct EpisodeReplay<T> {
 }
 
 impl<T> EpisodeReplay<T> {
-    /// A buffer holding `demos` permanently plus `capacity` agent episodes.
-    pub fn new(capacity: usize, alpha: f64, demos: Vec<T>) -> Self {
+    /// A buffer holding `demos` permanently (at priority 1) plus `capacity` agent
+    /// episodes.
+    pub fn new(capacity: usize, alpha: f64, new: NewPriority, demos: Vec<T>) -> Self {
         let capacity = capacity.max(1);
         let n_demo = demos.len();
         let mut r = Self {
             alpha,
+            new,
             capacity,
             slots: (0..n_demo + capacity).map(|_| None).collect(),
             n_demo,
@@ -470,6 +484,11 @@ impl<T> EpisodeReplay<T> {
         self.n_demo + self.pushed.min(self.capacity)
     }
 
+    /// Stored agent episodes.
+    pub fn agent_episodes(&self) -> usize {
+        self.pushed.min(self.capacity)
+    }
+
     /// Whether nothing is stored.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
@@ -481,7 +500,11 @@ impl<T> EpisodeReplay<T> {
         self.next_agent = (self.next_agent + 1) % self.capacity;
         self.pushed += 1;
         self.slots[slot] = Some(ep);
-        self.tree.set(slot, self.max_priority);
+        let p = match self.new {
+            NewPriority::One => 1.0,
+            NewPriority::Max => self.max_priority,
+        };
+        self.tree.set(slot, p);
     }
 
     /// The episode in `slot`.
@@ -495,6 +518,13 @@ impl<T> EpisodeReplay<T> {
         (1..=n)
             .map(|back| self.n_demo + (self.next_agent + self.capacity - back) % self.capacity)
             .collect()
+    }
+
+    /// Draws `n` of the stored slots uniformly, with replacement.
+    pub fn uniform<R: Rng + ?Sized>(&self, rng: &mut R, n: usize) -> Vec<usize> {
+        let stored = self.len();
+        assert!(stored > 0, "sampling from an empty episode replay");
+        (0..n).map(|_| rng.random_range(0..stored)).collect()
     }
 
     /// Draws `n` slots by priority (stratified over the total, with replacement).
@@ -622,7 +652,7 @@ mod tests {
 
     #[test]
     fn episode_replay_draws_by_priority_and_keeps_demonstrations() {
-        let mut r = EpisodeReplay::new(2, 1.0, vec!['d']);
+        let mut r = EpisodeReplay::new(2, 1.0, NewPriority::Max, vec!['d']);
         for c in ['a', 'b', 'c'] {
             r.push(c);
         }
@@ -644,6 +674,27 @@ mod tests {
             (counts[1] as f64 / counts[2] as f64 - 3.0).abs() < 0.3,
             "{counts:?}"
         );
+    }
+
+    #[test]
+    fn new_episodes_take_priority_one_or_the_largest_and_uniform_draws_cover_all() {
+        for (new, expected) in [(NewPriority::One, 1.0), (NewPriority::Max, 9.0f64)] {
+            let mut r = EpisodeReplay::new(4, 1.0, new, vec!['d']);
+            r.push('a');
+            r.update_priorities(&[1], &[9.0]);
+            r.push('b');
+            assert!((r.tree.get(2) - expected).abs() < 1e-4, "{new:?}");
+            assert_eq!(r.agent_episodes(), 2);
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+            let mut counts = [0usize; 3];
+            for s in r.uniform(&mut rng, 3000) {
+                counts[s] += 1;
+            }
+            assert!(
+                counts.iter().all(|&c| (900..1100).contains(&c)),
+                "{counts:?}"
+            );
+        }
     }
 
     #[test]

@@ -55,6 +55,22 @@ pub struct TrainConfig {
     pub epsilon_end: f64,
     /// Steps over which epsilon decays.
     pub epsilon_decay_steps: usize,
+    /// Whether the seeds of a method share its pre-training: `per_seed` (each seed draws
+    /// its own initial networks and pre-training) or `shared` (every seed starts target
+    /// training from the networks of seed index 0's pre-training; the seeds differ from
+    /// there on). Methods without pre-training always draw their own networks.
+    pub pretraining: Pretraining,
+}
+
+/// See [`TrainConfig::pretraining`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Pretraining {
+    /// Each seed pre-trains from its own initial networks.
+    #[default]
+    PerSeed,
+    /// Every seed continues from seed index 0's pre-training.
+    Shared,
 }
 
 impl Default for TrainConfig {
@@ -73,6 +89,7 @@ impl Default for TrainConfig {
             epsilon_start: 0.2,
             epsilon_end: 0.02,
             epsilon_decay_steps: 100_000,
+            pretraining: Pretraining::PerSeed,
         }
     }
 }
@@ -207,6 +224,8 @@ pub struct Trainer<'a, E, F: Family> {
     /// One row per parallel episode of target training.
     memory: MemoryOf<F>,
     rng: ChaCha8Rng,
+    /// The seed target training's generator restarts from, if not the trainer's own.
+    target_seed: Option<u64>,
     updates: usize,
     steps: usize,
     /// Whether target training has begun (the family's fine-tuning switch made).
@@ -300,19 +319,26 @@ impl<'a, E: MultiAgentEnv + Clone, F: Resumable> Trainer<'a, E, F> {
     }
 }
 
+/// The loop's generator for `seed` (its stream 2; the networks draw from stream 1,
+/// [`crate::learn::family::init_rng`]).
+fn loop_rng(seed: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(2);
+    rng
+}
+
 impl<'a, E: MultiAgentEnv + Clone, F: Family> Trainer<'a, E, F> {
     /// A trainer of `family`'s learners on `task`, exploring with the RNG of `seed`.
     pub fn with_family(cfg: TrainConfig, family: F, task: Task<'a, E>, seed: u64) -> Self {
         let spec = task.env.spec();
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        rng.set_stream(2);
         Self {
             memory: family.networks().memory(0),
             cfg,
             task,
             spec,
             family,
-            rng,
+            rng: loop_rng(seed),
+            target_seed: None,
             updates: 0,
             steps: 0,
             target_started: false,
@@ -363,7 +389,18 @@ impl<'a, E: MultiAgentEnv + Clone, F: Family> Trainer<'a, E, F> {
     fn begin_target(&mut self) {
         if !std::mem::replace(&mut self.target_started, true) {
             self.family.begin_target();
+            if let Some(seed) = self.target_seed {
+                self.rng = loop_rng(seed);
+            }
         }
+    }
+
+    /// This trainer with target training exploring and sampling with the RNG of `seed`
+    /// rather than the one it was built with (a pre-training shared by seeds,
+    /// [`TrainConfig::pretraining`]).
+    pub fn with_target_seed(mut self, seed: u64) -> Self {
+        self.target_seed = Some(seed);
+        self
     }
 
     /// Calls `f(steps, target_steps)` whenever target training passes a multiple of

@@ -19,13 +19,37 @@ use std::collections::BTreeMap;
 use tabled::builder::Builder;
 use tabled::settings::Style;
 
-/// Mean and standard error (sample standard deviation / sqrt(n)).
+/// What a table's `±` gives.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Spread {
+    /// The standard error of the mean (sample standard deviation / sqrt(n)).
+    #[default]
+    StandardError,
+    /// The sample standard deviation over the seeds.
+    StandardDeviation,
+}
+
+impl Spread {
+    fn caption(self) -> &'static str {
+        match self {
+            Self::StandardError => {
+                "standard error over the n seeds of each row (sample standard deviation / sqrt(n))"
+            }
+            Self::StandardDeviation => "sample standard deviation over the n seeds of each row",
+        }
+    }
+}
+
+/// Mean, standard error and standard deviation (`summary.json` records the first two).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Stat {
     /// Mean.
     pub mean: f64,
     /// Standard error; `None` for fewer than two values.
     pub se: Option<f64>,
+    /// Sample standard deviation; `None` for fewer than two values.
+    #[serde(skip)]
+    pub sd: Option<f64>,
     /// Number of values.
     pub n: usize,
     /// 95% confidence interval of the mean (t distribution, `n - 1` degrees of freedom);
@@ -41,17 +65,33 @@ impl Stat {
             return None;
         }
         let mean = values.iter().sum::<f64>() / n as f64;
-        let se = (n > 1).then(|| {
-            let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
-            (var / n as f64).sqrt()
-        });
+        let var = (n > 1)
+            .then(|| values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64);
+        let se = var.map(|var| (var / n as f64).sqrt());
         let ci95 = se.and_then(|se| stats::ci95(mean, se, n));
-        Some(Self { mean, se, n, ci95 })
+        let sd = var.map(f64::sqrt);
+        Some(Self {
+            mean,
+            se,
+            sd,
+            n,
+            ci95,
+        })
     }
 
+    /// `mean ± standard error`.
     fn cell(&self) -> String {
-        match self.se {
-            Some(se) => format!("{:.2} ± {:.2}", self.mean, se),
+        self.cell_with(Spread::StandardError)
+    }
+
+    /// `mean ± spread`.
+    fn cell_with(&self, spread: Spread) -> String {
+        let by = match spread {
+            Spread::StandardError => self.se,
+            Spread::StandardDeviation => self.sd,
+        };
+        match by {
+            Some(e) => format!("{:.2} ± {:.2}", self.mean, e),
             None => format!("{:.2}", self.mean),
         }
     }
@@ -226,10 +266,10 @@ fn trim(x: f64) -> String {
     s.trim_end_matches('0').trim_end_matches('.').to_string()
 }
 
-/// The Markdown table: Reward and DTW-distance columns per checkpoint, `mean ± s.e.`,
+/// The Markdown table: Reward and DTW-distance columns per checkpoint, `mean ± spread`,
 /// the best of each column in bold (highest reward, lowest DTW distance), n per row; a
 /// caption saying what ± means; then the same columns as 95% confidence intervals.
-pub fn markdown_table(rows: &[Row], what: &Measured) -> String {
+pub fn markdown_table(rows: &[Row], what: &Measured, spread: Spread) -> String {
     let mut steps: Vec<usize> = rows
         .iter()
         .flat_map(|r| r.checkpoints.iter().map(|c| c.step))
@@ -296,9 +336,9 @@ pub fn markdown_table(rows: &[Row], what: &Measured) -> String {
     };
     let paper = table(&|st, s, (col, lower)| {
         if Some(st.mean) == best(s, col, lower) {
-            format!("**{}**", st.cell())
+            format!("**{}**", st.cell_with(spread))
         } else {
-            st.cell()
+            st.cell_with(spread)
         }
     });
     let clipped = std::cell::Cell::new(false);
@@ -334,12 +374,16 @@ pub fn markdown_table(rows: &[Row], what: &Measured) -> String {
         ""
     };
     format!(
-        "{paper}\n\nReward: the {} of the {} learners on {} held-out initial states per \
+        "{paper}\n\nReward: the {} of the {} learners on {} held-out initial state{} per \
          seed{}; DTW distance: to the demonstration from the same state (lower is closer).{goals} \
-         Mean ± standard error over the n seeds of each row (sample standard deviation / \
-         sqrt(n)); the best mean of each column in bold (the lowest for DTW). 95% confidence \
+         Mean ± {}; the best mean of each column in bold (the lowest for DTW). 95% confidence \
          intervals of the means (t distribution, n - 1 degrees of freedom):\n\n{intervals}\n{note}",
-        what.reward, what.acting, what.episodes, what.states
+        what.reward,
+        what.acting,
+        what.episodes,
+        if what.episodes == "1" { "" } else { "s" },
+        what.states,
+        spread.caption()
     )
 }
 
@@ -577,9 +621,9 @@ fn target_test_only(results: &[JobResult]) -> Option<Vec<JobResult>> {
     })
 }
 
-/// Writes `summary.json`, `summary.csv`, `table.md` and, when jobs recorded training
-/// diagnostics, `diagnostics.md` of a store; returns the table.
-pub fn write_reports(store: &Store) -> anyhow::Result<String> {
+/// Writes `summary.json`, `summary.csv`, `table.md` (`±` being `spread`) and, when jobs
+/// recorded training diagnostics, `diagnostics.md` of a store; returns the table.
+pub fn write_reports(store: &Store, spread: Spread) -> anyhow::Result<String> {
     let results = store.all()?;
     let rows = summarise(&results);
     let failed: Vec<&JobResult> = results.iter().filter(|r| r.status != "ok").collect();
@@ -589,7 +633,7 @@ pub fn write_reports(store: &Store) -> anyhow::Result<String> {
             store.dir.display()
         )
     } else {
-        markdown_table(&rows, &Measured::of(&results))
+        markdown_table(&rows, &Measured::of(&results), spread)
     };
     if !failed.is_empty() {
         table.push_str(&format!(
@@ -610,7 +654,7 @@ pub fn write_reports(store: &Store) -> anyhow::Result<String> {
     if let Some(only) = target_test_only(&results) {
         table.push_str(&format!(
             "\nThe target test states alone (the paper's protocol):\n\n{}",
-            markdown_table(&summarise(&only), &Measured::of(&only))
+            markdown_table(&summarise(&only), &Measured::of(&only), spread)
         ));
     }
     let json = serde_json::to_string_pretty(&rows)? + "\n";
@@ -638,7 +682,16 @@ mod tests {
         assert_eq!(s.mean, 2.5);
         let sd = (5.0f64 / 3.0).sqrt();
         assert!((s.se.unwrap() - sd / 2.0).abs() < 1e-12);
+        assert!((s.sd.unwrap() - sd).abs() < 1e-12);
+        assert_eq!(s.cell_with(Spread::StandardError), "2.50 ± 0.65");
+        assert_eq!(s.cell_with(Spread::StandardDeviation), "2.50 ± 1.29");
         assert_eq!(Stat::of(&[7.0]).unwrap().se, None);
+        assert_eq!(
+            Stat::of(&[7.0])
+                .unwrap()
+                .cell_with(Spread::StandardDeviation),
+            "7.00"
+        );
         assert_eq!(step_label(500_000), "0.5M steps");
         assert_eq!(step_label(20_000), "20k steps");
     }

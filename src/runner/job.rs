@@ -10,7 +10,7 @@ use crate::learn::dq::method::Method;
 use crate::learn::eval::EvalMetrics;
 use crate::learn::family::Family;
 use crate::learn::method::MethodName;
-use crate::learn::train::{Timings, TrainOutcome, Trainer};
+use crate::learn::train::{Pretraining, Timings, TrainOutcome, Trainer};
 use crate::spec::Settings;
 use crate::tasks::{with_task, TaskDef, Visit};
 use serde::{Deserialize, Serialize};
@@ -46,7 +46,7 @@ pub struct JobConfig {
 
 /// Keys added after the first results, each with the value that keeps the behaviour from
 /// before it (`[table, key]`, value).
-fn later_keys() -> [([&'static str; 2], serde_json::Value); 6] {
+fn later_keys() -> [([&'static str; 2], serde_json::Value); 14] {
     use serde_json::{json, Value};
     [
         (["train", "finetune_lr"], Value::Null),
@@ -55,6 +55,14 @@ fn later_keys() -> [([&'static str; 2], serde_json::Value); 6] {
         (["loss", "rows"], json!("all")),
         (["loss", "coverage"], json!("clamp")),
         (["replay", "target_demos"], json!("from_start")),
+        (["cds", "new_priority"], json!("max")),
+        (["cds", "burn_in_episodes"], json!(0)),
+        (["cds", "predictor_sample"], json!("latest")),
+        (["cds", "epsilon_start"], json!(0.2)),
+        (["cds", "epsilon_end"], json!(0.02)),
+        (["cds", "epsilon_decay_steps"], json!(100_000)),
+        (["cds", "finetune_lr"], Value::Null),
+        (["train", "pretraining"], json!("per_seed")),
     ]
 }
 
@@ -66,6 +74,7 @@ fn id_settings(settings: &Settings) -> serde_json::Value {
     for (table, key, base) in [
         ("loss", "finetune_sup", "sup"),
         ("train", "finetune_lr", "lr"),
+        ("cds", "finetune_lr", "lr"),
     ] {
         if let Some(t) = v.get_mut(table).and_then(|t| t.as_object_mut()) {
             if t.get(key).is_some_and(|x| Some(x) == t.get(base)) {
@@ -139,6 +148,18 @@ impl JobConfig {
             self.settings.clone(),
         );
         now.id == self.id && now.seed == self.seed
+    }
+
+    /// The seed the job's networks and pre-training draw from, and the seed of its target
+    /// training when that differs: seed index 0's for a pre-training shared by the seeds
+    /// (`train.pretraining`), for the methods that pre-train.
+    pub fn seeds(&self) -> (u64, Option<u64>) {
+        let shared = self.settings.train.pretraining == Pretraining::Shared;
+        if shared && self.method.uses_demos() && self.seed_index != 0 {
+            (job_seed(self.base_seed, 0), Some(self.seed))
+        } else {
+            (self.seed, None)
+        }
     }
 
     /// Row label in tables: the method, and the sweep point if any.
@@ -313,20 +334,32 @@ impl Visit for Train<'_, '_> {
                     replay: s.replay,
                 };
                 let method = Method::new(name, s.loss);
-                let trainer =
-                    DqFamily::trainer(learner, method, target, job.seed).with_eval(s.eval);
-                train_saving(trainer, dir, on_checkpoint)
+                let (seed, target_seed) = job.seeds();
+                let trainer = DqFamily::trainer(learner, method, target, seed).with_eval(s.eval);
+                train_saving(with_seed(trainer, target_seed), dir, on_checkpoint)
             }
             MethodName::Cds(name) => {
                 let cds = s.cds.ok_or_else(|| {
                     anyhow::anyhow!("job {}: a CDS job without its [cds] settings", job.id)
                 })?;
-                let method = CdsMethod::new(name, s.loss.sup, s.loss.margin);
-                let trainer = CdsFamily::trainer(s.train.clone(), cds, method, target, job.seed)
+                let method = CdsMethod::new(name, s.loss);
+                let (seed, target_seed) = job.seeds();
+                let trainer = CdsFamily::trainer(s.train.clone(), cds, method, target, seed)
                     .with_eval(s.eval);
-                train_saving(trainer, dir, on_checkpoint)
+                train_saving(with_seed(trainer, target_seed), dir, on_checkpoint)
             }
         }
+    }
+}
+
+/// `trainer`, with target training on `target_seed`'s generator when given.
+fn with_seed<'a, E: MultiAgentEnv + Clone, F: Family>(
+    trainer: Trainer<'a, E, F>,
+    target_seed: Option<u64>,
+) -> Trainer<'a, E, F> {
+    match target_seed {
+        Some(seed) => trainer.with_target_seed(seed),
+        None => trainer,
     }
 }
 

@@ -41,13 +41,25 @@ impl Verdict {
     }
 }
 
-/// The jobs of `dir` (an experiment's results folder) that [`verify`] reruns: the first
-/// finished job by id of each learner family, so that every family's numbers are checked.
-pub fn sample(dir: &Path) -> anyhow::Result<Vec<JobResult>> {
+/// The job files of `dir` (an experiment's results folder) that [`verify`] reruns, and
+/// those it cannot: the first finished current job by id of each learner family, so that
+/// every family's numbers are checked, and the `<method> seed <i>` of every job file the
+/// current code would not reproduce ([`super::job::JobConfig::current`]: written under
+/// another numerics version or id rule).
+pub fn sample(dir: &Path) -> anyhow::Result<(Vec<JobResult>, Vec<String>)> {
     let (out, name) = (dir.parent().unwrap_or(Path::new(".")), dir.file_name());
     let name = name.and_then(|n| n.to_str()).unwrap_or_default();
-    let mut picked: Vec<JobResult> = Vec::new();
+    let (mut picked, mut stale): (Vec<JobResult>, Vec<String>) = (Vec::new(), Vec::new());
     for r in Store::new(out, name).all()? {
+        if !r.config.current() {
+            stale.push(format!(
+                "{}/{} {}",
+                r.config.experiment,
+                r.config.id,
+                label(&r)
+            ));
+            continue;
+        }
         let family = |m: MethodName| std::mem::discriminant(&m);
         let new_family = !picked
             .iter()
@@ -56,7 +68,12 @@ pub fn sample(dir: &Path) -> anyhow::Result<Vec<JobResult>> {
             picked.push(r);
         }
     }
-    Ok(picked)
+    Ok((picked, stale))
+}
+
+/// `<method> seed <i>`.
+fn label(r: &JobResult) -> String {
+    format!("{} seed {}", r.config.row_label(), r.config.seed_index)
 }
 
 /// Reruns `r`'s first checkpoint with `cache` for demonstrations (generated there when
@@ -78,7 +95,7 @@ pub fn verify(r: &JobResult, cache: &Path, scratch: &Path) -> Verdict {
     };
     Verdict {
         job: format!("{}/{}", r.config.experiment, r.config.id),
-        label: format!("{} seed {}", r.config.row_label(), r.config.seed_index),
+        label: label(r),
         committed: r.checkpoints[0].clone(),
         recomputed,
         seconds: start.elapsed().as_secs_f64(),

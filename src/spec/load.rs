@@ -510,7 +510,7 @@ fn load_layers(path: Option<&Path>, sets: &[String], max_jobs: u128) -> Result<L
             .with_hint(Some("`dqaas run` without a spec runs the quickstart".into())));
         }
     }
-    warnings.extend(budget_warnings(&spec.train, &layers.spec));
+    warnings.extend(budget_warnings(&spec, &layers.spec));
     let points = points(&spec.sweep).map_err(|(key, msg)| layers.blame(&key, msg))?;
     warnings.extend(shadowed_sets(&set_keys, &points, &spec));
     let loaded = Loaded {
@@ -572,19 +572,35 @@ fn overridden_name(name: &str, overrides: &[(String, String)]) -> String {
     format!("{name}+{}-{}", &slug[..64], &hash[..8])
 }
 
-/// Warnings for budgets that defeat a schedule of `train`: exploration that has not
-/// decayed by the end, evaluation or curve intervals longer than the run.
-fn budget_warnings(train: &crate::learn::train::TrainConfig, spec: &Path) -> Vec<String> {
+/// Warnings for budgets that defeat a schedule of `train` (or, with CDS methods, of
+/// `[cds]`'s exploration): exploration that has not decayed by the end, evaluation or
+/// curve intervals longer than the run.
+fn budget_warnings(spec: &Spec, file: &Path) -> Vec<String> {
+    let train = &spec.train;
     let (steps, mut out) = (train.target_steps, Vec::new());
-    let at = spec.display();
-    if steps > 0 && train.epsilon_decay_steps > steps {
-        let end = train.epsilon_start
-            + (train.epsilon_end - train.epsilon_start) * steps as f64
-                / train.epsilon_decay_steps as f64;
-        out.push(format!(
-            "{at}: train.epsilon_decay_steps = {} is longer than train.target_steps = {steps}: exploration ends at {end:.3}, not {}",
-            train.epsilon_decay_steps, train.epsilon_end
-        ));
+    let at = file.display();
+    let cds = spec.methods.iter().any(|m| m.starts_with("CDS"));
+    let schedules = [
+        (
+            "train",
+            train.epsilon_start,
+            train.epsilon_end,
+            train.epsilon_decay_steps,
+        ),
+        (
+            "cds",
+            spec.cds.epsilon_start,
+            spec.cds.epsilon_end,
+            spec.cds.epsilon_decay_steps,
+        ),
+    ];
+    for (section, start, end_value, decay) in schedules.into_iter().take(1 + usize::from(cds)) {
+        if steps > 0 && decay > steps {
+            let end = start + (end_value - start) * steps as f64 / decay as f64;
+            out.push(format!(
+                "{at}: {section}.epsilon_decay_steps = {decay} is longer than train.target_steps = {steps}: exploration ends at {end:.3}, not {end_value}"
+            ));
+        }
     }
     if train.curve_every > steps && steps > 0 {
         out.push(format!(

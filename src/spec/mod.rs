@@ -351,6 +351,25 @@ impl Settings {
                 "a number in [0, 1]",
                 c.priority_alpha.to_string(),
             );
+            for (k, v) in [
+                ("cds.epsilon_start", c.epsilon_start),
+                ("cds.epsilon_end", c.epsilon_end),
+            ] {
+                need(
+                    (0.0..=1.0).contains(&v),
+                    k,
+                    "a probability in [0, 1]",
+                    v.to_string(),
+                );
+            }
+            if let Some(lr) = c.finetune_lr {
+                need(
+                    lr > 0.0 && lr.is_finite(),
+                    "cds.finetune_lr",
+                    positive,
+                    lr.to_string(),
+                );
+            }
         }
         bad
     }

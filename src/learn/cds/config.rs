@@ -1,7 +1,21 @@
-//! The CDS family's settings, with the public code's defaults (`CDS_QMIX.yaml` and
-//! pymarl's `default.yaml`, as the reference's CDS section lists them).
+//! The CDS family's settings, with the public code's defaults (lich14/CDS, `CDS_GRF`:
+//! `CDS_QMIX.yaml`, pymarl's `default.yaml`, the football scenarios' `batch_size: 8`, and
+//! `run.py`'s buffers).
 
+pub use crate::learn::replay::NewPriority;
 use serde::{Deserialize, Serialize};
+
+/// Which episodes the observation predictors train on between updates.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PredictorSample {
+    /// `batch_episodes` episodes drawn uniformly from replay (the code's `ifon_sample:
+    /// False`, `buffer.sample(batch_size)`).
+    #[default]
+    Uniform,
+    /// The `predictor_every` latest agent episodes (the code's `ifon_sample: True`).
+    Latest,
+}
 
 /// Every setting of a CDS learner. Missing keys take the public code's values.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -57,8 +71,25 @@ pub struct CdsConfig {
     /// Agent episodes kept in replay (`buffer_size`); demonstrations are kept in addition.
     pub buffer_episodes: usize,
     /// Priority exponent of the episode replay: episodes are drawn with probability
-    /// proportional to their mean squared TD error to this power.
+    /// proportional to their mean squared TD error to this power (the code's `alpha`).
     pub priority_alpha: f64,
+    /// Priority of a newly stored agent episode.
+    pub new_priority: NewPriority,
+    /// No update before replay holds this many agent episodes (`burn_in_period`).
+    pub burn_in_episodes: usize,
+    /// Which episodes the predictors train on in target training.
+    pub predictor_sample: PredictorSample,
+    /// Exploration of target training: epsilon from `epsilon_start` to `epsilon_end`
+    /// over `epsilon_decay_steps` target steps (the code's `epsilon_start`,
+    /// `epsilon_finish`, `epsilon_anneal_time`); `[train]`'s apply to the DQN family.
+    pub epsilon_start: f64,
+    /// Final epsilon.
+    pub epsilon_end: f64,
+    /// Target steps of the linear decay.
+    pub epsilon_decay_steps: usize,
+    /// RMSprop learning rate in target training when the method was pre-trained on
+    /// demonstrations (`lr` when unset; the public code has no pre-training).
+    pub finetune_lr: Option<f64>,
 }
 
 impl Default for CdsConfig {
@@ -86,7 +117,14 @@ impl Default for CdsConfig {
             batch_episodes: 8,
             update_every: 85,
             buffer_episodes: 5000,
-            priority_alpha: 0.6,
+            priority_alpha: 0.3,
+            new_priority: NewPriority::One,
+            burn_in_episodes: 32,
+            predictor_sample: PredictorSample::Uniform,
+            epsilon_start: 1.0,
+            epsilon_end: 0.05,
+            epsilon_decay_steps: 50_000,
+            finetune_lr: None,
         }
     }
 }

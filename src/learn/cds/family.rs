@@ -1,14 +1,15 @@
 //! The CDS family in the training loop: its learner, a prioritized replay of whole
 //! episodes with their global states, and the public code's schedule, in which one
 //! update stands for one episode (pymarl trains once per episode): an update on
-//! `batch_episodes` episodes every `update_every` target steps (every pre-training
-//! update), the predictors trained every `predictor_every` updates (on the latest
-//! `predictor_every` episodes, on the update's batch in pre-training), the targets
-//! copied every `target_update_episodes` updates. Counting steps rather than episodes
-//! keeps the cost independent of how long the episodes are.
+//! `batch_episodes` episodes every `update_every` target steps once replay holds
+//! `burn_in_episodes` agent episodes (every pre-training update), the predictors trained
+//! every `predictor_every` updates (on `predictor_sample`'s episodes, on the update's
+//! batch in pre-training), the targets copied every `target_update_episodes` updates.
+//! Counting steps rather than episodes keeps the cost independent of how long the
+//! episodes are. Target training explores by `[cds]`'s epsilon schedule.
 
 use super::batch::EpisodeBatch;
-use super::config::CdsConfig;
+use super::config::{CdsConfig, PredictorSample};
 use super::learner::{CdsLearner, CdsNets};
 use super::method::CdsMethod;
 use crate::env::MultiAgentEnv;
@@ -36,10 +37,10 @@ pub struct CdsFamily {
 }
 
 impl CdsFamily {
-    /// A trainer of `method`'s learners on `task`: fresh networks (seeded by `seed`) and
-    /// the demonstrations, with their global states, in replay. `train` gives the
-    /// budgets, the evaluation schedule and exploration; `cds` everything the family
-    /// learns by.
+    /// A trainer of `method`'s learners on `task`: fresh networks (seeded by `seed`) and,
+    /// when the method learns from them, the demonstrations with their global states in
+    /// replay. `train` gives the budgets and the evaluation schedule; `cds` the
+    /// exploration and everything the family learns by.
     pub fn trainer<'a, E: MultiAgentEnv + Clone>(
         train: TrainConfig,
         cds: CdsConfig,
@@ -56,7 +57,7 @@ impl CdsFamily {
             spec.n_actions,
             &mut init_rng(seed),
         );
-        let demos = match task.demos {
+        let demos = match task.demos.filter(|_| method.demos) {
             Some(d) => demo_indices(&task)
                 .map(|i| {
                     let ep = &d.episodes[i];
@@ -67,6 +68,12 @@ impl CdsFamily {
             None => Vec::new(),
         };
         let family = Self::new(learner, method, demos, spec.state_dim);
+        let train = TrainConfig {
+            epsilon_start: cds.epsilon_start,
+            epsilon_end: cds.epsilon_end,
+            epsilon_decay_steps: cds.epsilon_decay_steps,
+            ..train
+        };
         Trainer::with_family(train, family, task, seed)
     }
 
@@ -80,7 +87,12 @@ impl CdsFamily {
     ) -> Self {
         let cfg = *learner.config();
         Self {
-            replay: EpisodeReplay::new(cfg.buffer_episodes, cfg.priority_alpha, demos),
+            replay: EpisodeReplay::new(
+                cfg.buffer_episodes,
+                cfg.priority_alpha,
+                cfg.new_priority,
+                demos,
+            ),
             learner,
             method,
             state_dim,
@@ -106,9 +118,9 @@ impl CdsFamily {
     }
 
     /// One update on a prioritized batch, with the method's supervised term, then the
-    /// predictors (on `recent`'s episodes, or the update's batch without) and the target
-    /// copy when due.
-    fn update(&mut self, rng: &mut ChaCha8Rng, recent: bool) -> Result<(), NumericError> {
+    /// predictors (in target training on `predictor_sample`'s episodes, in pre-training
+    /// on the update's batch) and the target copy when due.
+    fn update(&mut self, rng: &mut ChaCha8Rng, target: bool) -> Result<(), NumericError> {
         let cfg = self.cfg();
         let slots = self.replay.sample(rng, cfg.batch_episodes);
         let batch = self.batch(&slots);
@@ -118,10 +130,14 @@ impl CdsFamily {
         self.replay.update_priorities(&slots, &stats.priorities);
         self.clock += 1;
         if self.clock.is_multiple_of(cfg.predictor_every) {
-            let latest = self.replay.latest(cfg.predictor_every);
-            let on_policy = (recent && !latest.is_empty()).then(|| self.batch(&latest));
+            let slots = match cfg.predictor_sample {
+                _ if !target => Vec::new(),
+                PredictorSample::Uniform => self.replay.uniform(rng, cfg.batch_episodes),
+                PredictorSample::Latest => self.replay.latest(cfg.predictor_every),
+            };
+            let own = (!slots.is_empty()).then(|| self.batch(&slots));
             self.learner
-                .train_predictors(on_policy.as_ref().unwrap_or(&batch));
+                .train_predictors(own.as_ref().unwrap_or(&batch));
         }
         self.learner.maybe_sync_target(self.clock);
         Ok(())
@@ -148,6 +164,20 @@ impl Family for CdsFamily {
         }
     }
 
+    fn uses_demos(&self) -> bool {
+        self.method.demos
+    }
+
+    fn begin_target(&mut self) {
+        if !self.method.demos {
+            return;
+        }
+        self.method.weights = self.method.weights.finetuning();
+        if let Some(lr) = self.cfg().finetune_lr {
+            self.learner.set_lr(lr);
+        }
+    }
+
     fn pretrain(&mut self, rng: &mut ChaCha8Rng) -> Result<(), NumericError> {
         self.update(rng, false)
     }
@@ -157,9 +187,13 @@ impl Family for CdsFamily {
     }
 
     fn learn(&mut self, rng: &mut ChaCha8Rng, steps: usize, _: f64) -> Result<usize, NumericError> {
-        let every = self.cfg().update_every;
-        if self.replay.len() < self.cfg().batch_episodes {
-            // As pymarl: no update before the buffer holds a batch, and no backlog after.
+        let cfg = self.cfg();
+        let every = cfg.update_every;
+        if self.replay.agent_episodes() < cfg.burn_in_episodes
+            || self.replay.len() < cfg.batch_episodes
+        {
+            // As pymarl: no update before the buffer holds its burn-in and a batch, and no
+            // backlog after.
             self.pending = 0;
             return Ok(0);
         }

@@ -238,6 +238,11 @@ impl CdsLearner {
         &self.cfg
     }
 
+    /// Sets the RMSprop learning rate of the agent network and the mixer (fine-tuning).
+    pub fn set_lr(&mut self, lr: f64) {
+        self.cfg.lr = lr;
+    }
+
     /// The current online networks, for acting elsewhere and saving
     /// ([`Module::save_file`]).
     pub fn networks(&self) -> &CdsNets {

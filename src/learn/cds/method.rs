@@ -1,17 +1,24 @@
-//! The CDS methods of the paper's football 4vs8 table, as data: plain CDS and CDS with
+//! The CDS methods of the paper's football 4vs8 table, as data: plain CDS (without
+//! demonstrations), CDS+TD (TD pre-training on them, which stay in replay) and CDS with
 //! each of the DQN family's supervised terms on each agent's Q-values. `+fAD` and `+AAS`
 //! differ from `+fD` and `+AS` only in the expert actions the episodes carry (DTW-adapted,
 //! Eq. 5-6, see [`crate::learn::targets`]).
 
+use crate::learn::dq::method::LossWeights;
 use crate::learn::supervision::{ActionTarget, Supervision};
 use serde::{Deserialize, Serialize};
 
 /// The CDS methods.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub enum CdsMethodName {
-    /// CDS without demonstrations.
+    /// CDS without demonstrations (the paper's CDS): no pre-training, no demonstrations
+    /// in replay; its pre-trained checkpoint is the untrained network.
     #[serde(rename = "CDS")]
     Cds,
+    /// CDS pre-trained with the TD loss on the demonstrations, which stay in its replay
+    /// (no supervised term): what `CDS` meant before.
+    #[serde(rename = "CDS+TD")]
+    CdsTd,
     /// CDS + DQfD's margin loss.
     #[serde(rename = "CDS+fD")]
     CdsFd,
@@ -28,8 +35,9 @@ pub enum CdsMethodName {
 
 impl CdsMethodName {
     /// All CDS methods in the paper's table order.
-    pub const ALL: [Self; 5] = [
+    pub const ALL: [Self; 6] = [
         Self::Cds,
+        Self::CdsTd,
         Self::CdsFd,
         Self::CdsFad,
         Self::CdsAs,
@@ -40,10 +48,21 @@ impl CdsMethodName {
     pub fn as_str(self) -> &'static str {
         match self {
             Self::Cds => "CDS",
+            Self::CdsTd => "CDS+TD",
             Self::CdsFd => "CDS+fD",
             Self::CdsFad => "CDS+fAD",
             Self::CdsAs => "CDS+AS",
             Self::CdsAas => "CDS+AAS",
+        }
+    }
+
+    /// The version of this method's numbers: [`crate::learn::NUMERICS_VERSION`], one
+    /// ahead for `CDS`, which learns without demonstrations since (its jobs of version 3
+    /// learnt from them, as CDS+TD does).
+    pub fn numerics(self) -> u32 {
+        match self {
+            Self::Cds => crate::learn::NUMERICS_VERSION + 1,
+            _ => crate::learn::NUMERICS_VERSION,
         }
     }
 
@@ -65,29 +84,31 @@ pub struct Supervised {
     pub margin: f32,
 }
 
-/// A CDS method: its supervised term and its action target.
+/// A CDS method: its supervised term, its action target, and whether it learns from the
+/// demonstrations.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CdsMethod {
     /// Which method this is.
     pub name: CdsMethodName,
-    /// The supervised term (`Supervision::None` for plain CDS).
+    /// The supervised term (`Supervision::None` for CDS and CDS+TD).
     pub supervision: Supervision,
     /// Which expert action the episodes carry.
     pub target: ActionTarget,
-    /// Weight of the supervised term.
-    pub sup_weight: f32,
-    /// Margin of the margin loss.
-    pub margin: f32,
+    /// Whether the method pre-trains on the demonstrations and keeps them in replay.
+    pub demos: bool,
+    /// The supervised weight (`sup`, `finetune_sup`) and the margin (`margin`).
+    pub weights: LossWeights,
 }
 
 impl CdsMethod {
-    /// The paper's definition of `name`: CDS, +fD = margin, +fAD = margin on adapted
-    /// targets, +AS = cross-entropy, +AAS = cross-entropy on adapted targets.
-    pub fn new(name: CdsMethodName, sup_weight: f32, margin: f32) -> Self {
+    /// The paper's definition of `name`: CDS, CDS+TD = CDS pre-trained on the
+    /// demonstrations, +fD = margin, +fAD = margin on adapted targets, +AS =
+    /// cross-entropy, +AAS = cross-entropy on adapted targets.
+    pub fn new(name: CdsMethodName, weights: LossWeights) -> Self {
         use ActionTarget::*;
         use Supervision::*;
         let (supervision, target) = match name {
-            CdsMethodName::Cds => (None, SameTime),
+            CdsMethodName::Cds | CdsMethodName::CdsTd => (None, SameTime),
             CdsMethodName::CdsFd => (Margin, SameTime),
             CdsMethodName::CdsFad => (Margin, Adapted),
             CdsMethodName::CdsAs => (CrossEntropy, SameTime),
@@ -97,8 +118,8 @@ impl CdsMethod {
             name,
             supervision,
             target,
-            sup_weight,
-            margin,
+            demos: name != CdsMethodName::Cds,
+            weights,
         }
     }
 
@@ -106,8 +127,8 @@ impl CdsMethod {
     pub fn supervised(&self) -> Option<Supervised> {
         (self.supervision != Supervision::None).then_some(Supervised {
             kind: self.supervision,
-            weight: self.sup_weight,
-            margin: self.margin,
+            weight: self.weights.sup,
+            margin: self.weights.margin,
         })
     }
 }

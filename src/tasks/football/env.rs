@@ -12,7 +12,7 @@
 //! shooting stands still in that step.
 //!
 //! The ball: held (it moves with its holder); passed (to the teammate best placed in the
-//! passer's last movement direction, as GFootball picks receivers: the largest
+//! passer's last movement direction by our rule, not GFootball's `AI_GetPass`: the largest
 //! `cos(angle) - receiver_distance_weight * distance`), a short pass along the ground at
 //! `short_pass_speed`, interceptable by any defender within `intercept_radius` of it, a
 //! high pass at `high_pass_speed` in the air, not interceptable, landing where the
@@ -310,7 +310,7 @@ impl Football {
         }
     }
 
-    /// The teammate of `passer` best placed in its heading (GFootball's rule).
+    /// The teammate of `passer` best placed in its heading (our rule, see the module docs).
     fn receiver(&self, passer: usize) -> Option<usize> {
         let team = self.is_attacker(passer);
         let h = self.heading[passer];

@@ -21,7 +21,9 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// `[task.football.defenders]`: how the fixed defenders are trained (all players learn
-/// with DQAAS from the demonstrations, then the defenders' networks are kept).
+/// with DQAAS from the demonstrations, then the defenders' networks are kept). The
+/// values are those they were first trained with (the paper gives no recipe); keys at
+/// their defaults are left out of job ids and of the defenders' cache name.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DefendersSpec {
@@ -29,6 +31,15 @@ pub struct DefendersSpec {
     pub pretrain_updates: usize,
     /// Environment steps of their target training.
     pub target_steps: usize,
+    /// Discount.
+    #[serde(skip_serializing_if = "is_default_gamma")]
+    pub gamma: f32,
+    /// Transitions per update.
+    #[serde(skip_serializing_if = "is_default_batch")]
+    pub batch_size: usize,
+    /// Episodes played at once.
+    #[serde(skip_serializing_if = "is_default_envs")]
+    pub parallel_envs: usize,
 }
 
 impl Default for DefendersSpec {
@@ -36,8 +47,23 @@ impl Default for DefendersSpec {
         Self {
             pretrain_updates: 2000,
             target_steps: 100_000,
+            gamma: TrainConfig::default().gamma,
+            batch_size: ReplayConfig::default().batch_size,
+            parallel_envs: TrainConfig::default().parallel_envs,
         }
     }
+}
+
+fn is_default_gamma(x: &f32) -> bool {
+    *x == DefendersSpec::default().gamma
+}
+
+fn is_default_batch(x: &usize) -> bool {
+    *x == DefendersSpec::default().batch_size
+}
+
+fn is_default_envs(x: &usize) -> bool {
+    *x == DefendersSpec::default().parallel_envs
 }
 
 /// `[task.football]`: the matches, the sequence rules, the mechanics and the defenders.
@@ -85,6 +111,26 @@ impl FootballSpec {
                         i + 1
                     ),
                     format!("{m:?}, which is not a directory here"),
+                ));
+            }
+        }
+        let d = &self.defenders;
+        if !(d.gamma > 0.0 && d.gamma <= 1.0) {
+            bad.push((
+                "task.football.defenders.gamma".into(),
+                "a number in (0, 1]".into(),
+                d.gamma.to_string(),
+            ));
+        }
+        for (key, v) in [
+            ("batch_size", d.batch_size),
+            ("parallel_envs", d.parallel_envs),
+        ] {
+            if v == 0 {
+                bad.push((
+                    format!("task.football.defenders.{key}"),
+                    "at least 1".into(),
+                    "0".into(),
                 ));
             }
         }
@@ -197,6 +243,8 @@ impl FootballTask {
             target_steps: d.target_steps,
             eval_every: d.target_steps.max(1),
             curve_every: 0,
+            gamma: d.gamma,
+            parallel_envs: d.parallel_envs,
             ..TrainConfig::default()
         };
         // The recipe the defenders were first trained with: the textbook L2 and every
@@ -205,6 +253,7 @@ impl FootballTask {
             train,
             replay: ReplayConfig {
                 target_demos: TargetDemos::FromStart,
+                batch_size: d.batch_size,
                 ..ReplayConfig::default()
             },
             ..DqConfig::default()
