@@ -26,6 +26,8 @@ enum Command {
     Run(cli::run::Args),
     /// Validate specs and print them resolved.
     Check(cli::check::CheckArgs),
+    /// What each spec key means, with its default (`dqaas keys cds.`).
+    Keys(cli::keys::Args),
     /// List the jobs specs expand to.
     Plan(cli::check::PlanArgs),
     /// Run one job from its JSON config (the worker of `run`, for schedulers).
@@ -68,6 +70,7 @@ fn main() -> ExitCode {
     let result = match command {
         Command::Run(args) => cli::run::run(args),
         Command::Check(args) => cli::check::check(args),
+        Command::Keys(args) => cli::keys::run(args),
         Command::Plan(args) => cli::check::plan(args),
         Command::Job(args) => cli::run::job(args),
         Command::Status(args) => cli::status::run(args),

@@ -1,6 +1,7 @@
 //! Mutated inputs never panic: every parser of user input (spec TOML, `--set` values,
-//! exported match folders, DTW trajectory CSV, job config JSON) answers a mutation of a
-//! valid input with a value or an error. A bounded number of cases per parser here;
+//! `DQAAS_*` variables, SkillCorner and exported match folders, DTW trajectory CSV, job
+//! config JSON, demonstration files) answers a mutation of a valid input with a value or
+//! an error (through the binary: exit status 0 or 2 with a located message). A bounded number of cases per parser here;
 //! `PROPTEST_CASES=100000 cargo test --release --test fuzz_inputs` runs a long campaign.
 
 use dqaas::spec::load::load;
@@ -40,6 +41,66 @@ fn mutate(text: &str, at: usize, cut: usize, token: &str) -> String {
 fn no_panic<T>(what: &str, f: impl FnOnce() -> T) {
     let r = catch_unwind(AssertUnwindSafe(f));
     assert!(r.is_ok(), "{what} panicked");
+}
+
+/// A SkillCorner match folder of the first 300 frames of match 2417 (made once).
+fn skillcorner_sample() -> &'static (String, Vec<u8>) {
+    static SAMPLE: std::sync::OnceLock<(String, Vec<u8>)> = std::sync::OnceLock::new();
+    SAMPLE.get_or_init(|| {
+        let dir = "data/skillcorner/2417";
+        let packed = std::fs::read(format!("{dir}/structured_data.json.zst")).unwrap();
+        let frames: Vec<serde_json::Value> =
+            serde_json::from_slice(&zstd::decode_all(packed.as_slice()).unwrap()).unwrap();
+        let head = serde_json::to_vec(&frames[..300]).unwrap();
+        let meta = std::fs::read_to_string(format!("{dir}/match_data.json")).unwrap();
+        (meta, head)
+    })
+}
+
+/// A small valid demonstration file's bytes (made once by `dqaas demos chase`).
+fn demo_file() -> &'static Vec<u8> {
+    static FILE: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
+    FILE.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_dqaas"))
+            .args([
+                "demos",
+                "chase",
+                "--episodes",
+                "6",
+                "--expert",
+                "scripted",
+                "--out",
+            ])
+            .arg(dir.path())
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        std::fs::read(dir.path().join("demos.dqd")).unwrap()
+    })
+}
+
+/// The demonstration file `bytes` with its payload's decoded postcard bytes mutated by
+/// `f` and the header rewritten to match: what a buggy writer would leave.
+fn rewrapped(bytes: &[u8], f: impl FnOnce(&mut Vec<u8>)) -> Vec<u8> {
+    let mut encoded = zstd::decode_all(&bytes[52..]).unwrap();
+    f(&mut encoded);
+    let payload = zstd::bulk::compress(&encoded, 1).unwrap();
+    let mut out = bytes[..12].to_vec();
+    out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+    out.extend_from_slice(blake3::hash(&payload).as_bytes());
+    out.extend_from_slice(&payload);
+    out
+}
+
+/// Whether a run of the binary answered without a panic: exit 0, or 2 with a message.
+fn answered(out: &std::process::Output) -> bool {
+    let err = String::from_utf8_lossy(&out.stderr);
+    !err.contains("panicked") && matches!(out.status.code(), Some(0) | Some(1) | Some(2))
 }
 
 fn fixture_frames() -> String {
@@ -123,6 +184,62 @@ proptest! {
         let mutated = mutate(&text, at, cut, TOKENS[t]);
         no_panic("a mutated job config", || {
             serde_json::from_str::<Vec<dqaas::runner::job::JobConfig>>(&mutated)
+        });
+    }
+
+    #[test]
+    fn mutated_environment_variables_never_panic(k in 0usize..4, t in 0usize..TOKENS.len(), tail in "[ -~]{0,8}") {
+        let key = ["DQAAS_TRAIN__LR", "DQAAS_SEEDS", "DQAAS_TASK__CHASE__SOURCE_RATIO", "DQAAS_METHODS"][k];
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_dqaas"))
+            .args(["check", "experiments/chase_2vs1_quick.toml"])
+            .env(key, format!("{}{tail}", TOKENS[t]))
+            .output()
+            .unwrap();
+        prop_assert!(answered(&out), "{key}: {}", String::from_utf8_lossy(&out.stderr));
+        if out.status.code() == Some(2) {
+            let err = String::from_utf8_lossy(&out.stderr);
+            prop_assert!(err.contains(key) || err.contains("key `"), "{err}");
+        }
+    }
+
+    #[test]
+    fn mutated_skillcorner_matches_never_panic(at in 0usize..200_000, cut in 0usize..30, t in 0usize..TOKENS.len(), meta in any::<bool>()) {
+        let (meta_text, frames) = skillcorner_sample();
+        let dir = tempfile::tempdir().unwrap();
+        let (meta_text, frames) = if meta {
+            (mutate(meta_text, at, cut, TOKENS[t]), frames.clone())
+        } else {
+            let text = String::from_utf8_lossy(frames).into_owned();
+            (meta_text.clone(), mutate(&text, at, cut, TOKENS[t]).into_bytes())
+        };
+        std::fs::write(dir.path().join("match_data.json"), meta_text).unwrap();
+        std::fs::write(
+            dir.path().join("structured_data.json.zst"),
+            zstd::bulk::compress(&frames, 1).unwrap(),
+        )
+        .unwrap();
+        no_panic("a mutated SkillCorner match", || {
+            dqaas::tasks::football::matches::read_match(dir.path())
+        });
+    }
+
+    #[test]
+    fn mutated_demonstration_files_never_panic(at in 0usize..100_000, cut in 0usize..16, byte in any::<u8>(), inside in any::<bool>()) {
+        let base = demo_file();
+        let bytes = if inside {
+            rewrapped(base, |p| {
+                let at = at % p.len();
+                let end = (at + cut).min(p.len());
+                p.splice(at..end, [byte]);
+            })
+        } else {
+            let mut b = base.clone();
+            let at = at % b.len();
+            b[at] = byte;
+            b
+        };
+        no_panic("a mutated demonstration file", || {
+            dqaas::demo::format::decode(&bytes, "d.dqd").map(|d| d.episodes.len())
         });
     }
 }

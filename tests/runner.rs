@@ -839,3 +839,63 @@ fn a_shared_pretraining_gives_every_seed_seed_zeros_pretrained_networks() {
     }
     assert_ne!(shared[0]["checkpoints"], shared[1]["checkpoints"]);
 }
+
+/// `dqaas check` prints only the sections that apply: no `[cds]` for a DQN-only spec, no
+/// `demos.episodes` for football, no `[network]` / `[replay]` for a CDS-only one.
+#[test]
+fn check_prints_only_the_sections_that_apply() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let check = |spec: &str, set: &[&str]| -> String {
+        let mut args = vec!["check", spec];
+        args.extend(set.iter().flat_map(|kv| ["--set", kv]));
+        let o = dqaas(root, &args, &[]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let chase = check("experiments/quickstart.toml", &[]);
+    assert!(
+        !chase.contains("\n[cds]") && chase.contains("# [cds] left out"),
+        "{chase}"
+    );
+    assert!(
+        chase.contains("\n[demos]\n") && chase.contains("episodes = "),
+        "{chase}"
+    );
+    let football = check("experiments/football_2vs2_quick.toml", &[]);
+    assert!(football.contains("# demos.episodes left out"), "{football}");
+    assert!(!football.contains("episodes = 500"), "{football}");
+    let cds = check(
+        "experiments/football_4vs8_quick.toml",
+        &["methods=[\"CDS\"]"],
+    );
+    assert!(
+        cds.contains("\n[cds]\n") && !cds.contains("\n[network]"),
+        "{cds}"
+    );
+    assert!(cds.contains("# [replay] left out"), "{cds}");
+}
+
+/// `dqaas keys` explains spec keys from the reference; an unknown prefix is an input
+/// error; `compare`'s usage line names every way to call it.
+#[test]
+fn keys_explain_spec_keys_and_usage_lines_are_complete() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let o = dqaas(root, &["keys", "train.finetune"], &[]);
+    let out = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        o.status.success() && out.starts_with("train.finetune_lr  (default none)"),
+        "{out}"
+    );
+    let bad = dqaas(root, &["keys", "trian."], &[]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(
+        stderr(&bad).contains("no spec key starts with `trian.`"),
+        "{}",
+        stderr(&bad)
+    );
+    let usage = stderr(&dqaas(root, &["compare"], &[]));
+    assert!(
+        usage.contains("--baseline-point <KEY=VALUE>") && usage.contains("--metric"),
+        "{usage}"
+    );
+}

@@ -11,6 +11,9 @@ use std::path::PathBuf;
 
 /// Arguments of `dqaas compare`.
 #[derive(clap::Args)]
+#[command(
+    override_usage = "dqaas compare <DIR> (--baseline <METHOD> | --baseline-point <KEY=VALUE>...) [--metric reward|dtw|length]"
+)]
 pub struct Args {
     /// An experiment's results directory, e.g. results/chase_2vs1.
     dir: PathBuf,

@@ -22,6 +22,7 @@ pub mod demos;
 pub mod dtw;
 pub mod expert;
 pub mod football;
+pub mod keys;
 pub mod plot;
 pub mod run;
 pub mod slurm;

@@ -79,3 +79,55 @@ pub fn claim(store: &Store, id: &str) -> std::io::Result<Option<Claim>> {
         }
     }
 }
+
+/// Claims `name` of `store` like [`claim`], waiting while another live run holds it
+/// (`on_wait` is told its pid once): a step of one run at a time per experiment, such
+/// as the Slurm executor's submission.
+pub fn claim_waiting(
+    store: &Store,
+    name: &str,
+    on_wait: &mut dyn FnMut(u32),
+) -> std::io::Result<Claim> {
+    let mut told = false;
+    loop {
+        if let Some(c) = claim(store, name)? {
+            return Ok(c);
+        }
+        if !std::mem::replace(&mut told, true) {
+            on_wait(holder(store, name).unwrap_or(0));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(200));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_claim_held_by_a_live_process_is_waited_for_then_taken() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store {
+            dir: dir.path().to_path_buf(),
+        };
+        let mut other = std::process::Command::new("sleep")
+            .arg("1")
+            .spawn()
+            .unwrap();
+        std::fs::create_dir_all(dir.path().join("claims")).unwrap();
+        std::fs::write(dir.path().join("claims/submit"), other.id().to_string()).unwrap();
+        assert_eq!(holder(&store, "submit"), Some(other.id()));
+        let start = std::time::Instant::now();
+        let (mut waited_for, reaper) = (None, std::thread::spawn(move || other.wait()));
+        let held = claim_waiting(&store, "submit", &mut |pid| waited_for = Some(pid)).unwrap();
+        reaper.join().unwrap().unwrap();
+        assert!(start.elapsed() >= std::time::Duration::from_millis(500));
+        assert!(waited_for.is_some_and(|p| p > 0));
+        assert_eq!(holder(&store, "submit"), None, "ours now");
+        drop(held);
+        assert!(
+            !dir.path().join("claims").exists(),
+            "released with its folder"
+        );
+    }
+}

@@ -414,11 +414,25 @@ pub fn run(jobs: &[JobConfig], opts: &SlurmOptions) -> anyhow::Result<SlurmSumma
     let mut todo: Vec<(usize, &JobConfig)> = Vec::new();
     let mut arrays = Arrays::new();
     let mut reuse = super::reuse::Reuse::new(&opts.out);
+    // One submission per experiment at a time: a second run waits, then sees the first
+    // one's arrays in `submissions.json` and submits only what they do not hold.
+    let mut locks = Vec::new();
     for j in jobs {
         let e = match by_name.get(j.experiment.as_str()) {
             Some(&e) => e,
             None => {
                 let dir = absolute(&opts.out.join(&j.experiment))?;
+                let store = Store { dir: dir.clone() };
+                locks.push(super::claim::claim_waiting(
+                    &store,
+                    "slurm-submission",
+                    &mut |pid| {
+                        eprintln!(
+                            "waiting for another run (pid {pid}) to finish submitting {}",
+                            j.experiment
+                        )
+                    },
+                )?);
                 experiments.push(Experiment {
                     subs: submissions(&dir)?,
                     store: Store { dir },
@@ -519,6 +533,7 @@ pub fn run(jobs: &[JobConfig], opts: &SlurmOptions) -> anyhow::Result<SlurmSumma
         summary.submitted += ids.len();
         summary.arrays.push(array);
     }
+    drop(locks);
     if summary.in_flight > 0 {
         eprintln!(
             "{} jobs are queued or running in earlier arrays: {}",

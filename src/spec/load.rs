@@ -747,9 +747,56 @@ impl Loaded {
         Ok(settings)
     }
 
-    /// The resolved spec as TOML (what `dqaas check` prints).
+    /// The resolved spec as TOML (what `dqaas check` prints), without the sections and
+    /// keys its methods and task do not use, each named in a comment line.
     pub fn to_toml(&self) -> String {
-        toml::to_string(&self.spec).expect("a spec serialises")
+        let methods: Vec<MethodName> = self
+            .spec
+            .methods
+            .iter()
+            .filter_map(|m| MethodName::parse(m))
+            .collect();
+        let mut unused: Vec<(&str, Option<&str>, &str)> = Vec::new();
+        if !methods.iter().any(|m| matches!(m, MethodName::Cds(_))) {
+            unused.push(("cds", None, "no CDS method"));
+        }
+        if !methods.iter().any(|m| matches!(m, MethodName::Dq(_))) {
+            unused.push(("network", None, "no DQN-family method"));
+            unused.push(("replay", None, "no DQN-family method"));
+        }
+        if self.spec.task.kind != crate::tasks::TaskKind::Chase2vs1 {
+            unused.push((
+                "demos",
+                Some("episodes"),
+                "football: the sequences of the matches",
+            ));
+        }
+        let text = toml::to_string(&self.spec).expect("a spec serialises");
+        let (mut out, mut notes, mut section) = (String::new(), String::new(), String::new());
+        for line in text.lines() {
+            if let Some(h) = line.strip_prefix('[').and_then(|h| h.strip_suffix(']')) {
+                section = h.to_string();
+            }
+            let key = line.split_once(" = ").map(|(k, _)| k);
+            let left_out = unused.iter().find(|(s, k, _)| match k {
+                None => section == *s || section.starts_with(&format!("{s}.")),
+                Some(k) => section == *s && key == Some(*k),
+            });
+            match left_out {
+                Some((s, k, why)) => {
+                    let name = k.map_or(format!("[{s}]"), |k| format!("{s}.{k}"));
+                    let note = format!("# {name} left out: it does not apply ({why})\n");
+                    if !notes.contains(&note) {
+                        notes.push_str(&note);
+                    }
+                }
+                None => {
+                    out.push_str(line);
+                    out.push('\n');
+                }
+            }
+        }
+        notes + &out.replace("\n\n\n", "\n\n")
     }
 }
 

@@ -6,6 +6,7 @@
 //! and a sweep grid. Every key has a default, so a spec only says what differs.
 
 pub mod load;
+pub mod reference;
 pub mod sweep;
 
 use crate::learn::cds::config::CdsConfig;
