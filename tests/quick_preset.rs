@@ -107,6 +107,24 @@ fn quick_football_presets_give_full_tables() {
                 assert!(dtw.is_finite() && dtw > 0.0, "{name}: dtw {dtw}");
             }
         }
+        // The figures: every text box inside the canvas, none over another.
+        let plot = Command::new(env!("CARGO_BIN_EXE_dqaas"))
+            .current_dir(root)
+            .arg("plot")
+            .arg(out_dir.path().join(name))
+            .output()
+            .unwrap();
+        assert!(
+            plot.status.success(),
+            "{}",
+            String::from_utf8_lossy(&plot.stderr)
+        );
+        for figure in ["trajectories.svg", "curves.svg"] {
+            let svg =
+                std::fs::read_to_string(out_dir.path().join(name).join("figures").join(figure))
+                    .unwrap();
+            text_boxes_fit(&svg, &format!("{name} {figure}"));
+        }
         let job = std::fs::read_dir(out_dir.path().join(name).join("jobs"))
             .unwrap()
             .next()
@@ -122,4 +140,58 @@ fn quick_football_presets_give_full_tables() {
         .filter(|e| e.file_name().to_string_lossy().contains(".defenders-"))
         .count();
     assert_eq!(defenders, 2, "one set of fixed defenders per task");
+}
+
+/// A text's box `(x0, y0, x1, y1)` and the text.
+type TextBox = (f64, f64, f64, f64, String);
+
+/// The text elements of a plotters SVG as boxes, the width estimated at 0.6 em per
+/// character (DejaVu Sans averages 0.55), and the canvas width.
+fn text_boxes(svg: &str) -> (Vec<TextBox>, f64) {
+    let attr = |tag: &str, name: &str| -> Option<String> {
+        let at = tag.find(&format!(" {name}=\""))? + name.len() + 3;
+        Some(tag[at..at + tag[at..].find('"')?].to_string())
+    };
+    let width: f64 = attr(&svg[svg.find("<svg").unwrap()..], "width")
+        .unwrap()
+        .parse()
+        .unwrap();
+    let mut boxes = Vec::new();
+    for piece in svg.split("<text").skip(1) {
+        let (tag, rest) = piece.split_once('>').unwrap();
+        let text = rest.split("</text>").next().unwrap().trim().to_string();
+        let num = |n: &str| {
+            attr(tag, n)
+                .and_then(|v| v.parse::<f64>().ok())
+                .unwrap_or(0.0)
+        };
+        let (x, y, size) = (num("x"), num("y"), num("font-size"));
+        let w = 0.6 * size * text.chars().count() as f64;
+        let x0 = match attr(tag, "text-anchor").as_deref() {
+            Some("middle") => x - w / 2.0,
+            Some("end") => x - w,
+            _ => x,
+        };
+        if attr(tag, "transform").is_none() && !text.is_empty() {
+            boxes.push((x0, y, x0 + w, y + size, text));
+        }
+    }
+    (boxes, width)
+}
+
+/// Every text box of `svg` lies inside the canvas and overlaps no other.
+fn text_boxes_fit(svg: &str, what: &str) {
+    let (boxes, width) = text_boxes(svg);
+    assert!(boxes.len() > 10, "{what}: {} texts", boxes.len());
+    for (i, a) in boxes.iter().enumerate() {
+        assert!(
+            a.0 >= 0.0 && a.2 <= width,
+            "{what}: {:?} leaves the canvas ({width})",
+            a.4
+        );
+        for b in &boxes[i + 1..] {
+            let apart = a.2 <= b.0 || b.2 <= a.0 || a.3 <= b.1 || b.3 <= a.1;
+            assert!(apart, "{what}: {:?} overlaps {:?}", a.4, b.4);
+        }
+    }
 }

@@ -11,7 +11,7 @@
 //! regenerated) demonstrations, so `dqaas plot DIR` regenerates the figures.
 
 use crate::env::MultiAgentEnv;
-use crate::figure::{err, register_font};
+use crate::figure::{equal_aspect, err, register_font, team_colour};
 use crate::learn::acting::inputs_by_agent;
 use crate::learn::eval::{rollouts, EvalMetrics};
 use crate::learn::method::MethodName;
@@ -24,19 +24,35 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
-/// Agent colours in index order (chase: predator 1, predator 2, prey), then cycling.
-const COLOURS: [RGBColor; 6] = [
-    RGBColor(214, 39, 40),
-    RGBColor(255, 127, 14),
-    RGBColor(31, 119, 180),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-];
+/// Colour of agent `i`: a hue family per team (the learners', the others'), the ball
+/// black.
+fn agent_colour(info: &TaskInfo, i: usize) -> RGBColor {
+    let learning = info.learners.contains(&i);
+    let rank = (0..i)
+        .filter(|j| info.learners.contains(j) == learning)
+        .count();
+    team_colour(learning, rank)
+}
 
-/// Colour of agent `i`.
-fn agent_colour(i: usize) -> RGBColor {
-    COLOURS[i % COLOURS.len()]
+/// Pixels per character of the 15-pixel legend font (DejaVu Sans averages 0.55 em).
+const LEGEND_CHAR_PX: i32 = 9;
+
+/// Where each legend entry of `labels` goes in rows of at most `width` pixels from
+/// `(20, 20)`, 22 pixels apart: `(x, y)` of its line's start.
+fn legend_layout(labels: &[String], width: i32) -> Vec<(i32, i32)> {
+    let (mut x, mut y) = (20, 20);
+    labels
+        .iter()
+        .map(|label| {
+            let w = 40 + LEGEND_CHAR_PX * label.chars().count() as i32;
+            if x > 20 && x + w > width - 20 {
+                (x, y) = (20, y + 22);
+            }
+            let at = (x, y);
+            x += w;
+            at
+        })
+        .collect()
 }
 
 /// Method colours in the paper's method order, the same in every figure.
@@ -365,14 +381,14 @@ fn wrap(text: &str, width: usize) -> Vec<String> {
     lines
 }
 
-/// A legend outside the data: one short line and its label per entry, in a row from `at`.
-fn legend_row<DB: DrawingBackend>(
+/// A legend outside the data: one short line and its label per entry, placed by
+/// [`legend_layout`].
+fn legend_rows<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     entries: &[(String, RGBColor)],
-    at: (i32, i32),
+    at: &[(i32, i32)],
 ) -> anyhow::Result<()> {
-    let (mut x, y) = at;
-    for (label, colour) in entries {
+    for ((label, colour), &(x, y)) in entries.iter().zip(at) {
         area.draw(&PathElement::new(
             vec![(x, y), (x + 22, y)],
             colour.stroke_width(3),
@@ -384,7 +400,6 @@ fn legend_row<DB: DrawingBackend>(
             ("sans-serif", 15),
         ))
         .map_err(err)?;
-        x += 40 + 9 * label.chars().count() as i32;
     }
     Ok(())
 }
@@ -409,36 +424,46 @@ fn draw_trajectories<DB: DrawingBackend>(
 ) -> anyhow::Result<()> {
     let (info, panels) = (&figure.info, &figure.panels);
     root.fill(&WHITE).map_err(err)?;
-    let (head, rest) = root.split_vertically(36);
-    let (body, foot) = rest.split_vertically(rest.dim_in_pixel().1 - 50);
-    let (top, bottom) = body.split_vertically(580);
-    let columns = top.split_evenly((1, panels.len()));
-    let bars = bottom.split_evenly((1, panels.len()));
-    let [xs, ys] = info.bounds;
     let n_entities = panels
         .first()
         .and_then(|p| p.states.first())
         .map_or(0, Vec::len);
     let entity = |i: usize| match info.agents.get(i) {
-        Some(name) => (name.to_string(), agent_colour(i)),
+        Some(name) => (name.to_string(), agent_colour(info, i)),
         None => ("ball".to_string(), BLACK),
     };
-    // One legend for every panel, above them: the agents are the same in each.
+    // One legend for every panel, above them (the agents are the same in each), wrapped
+    // to the width, the marker key on a line of its own.
     let entries: Vec<(String, RGBColor)> = (0..n_entities).map(entity).collect();
-    legend_row(&head, &entries, (20, 20))?;
+    let labels: Vec<String> = entries.iter().map(|e| e.0.clone()).collect();
+    let layout = legend_layout(&labels, root.dim_in_pixel().0 as i32);
+    let key_y = layout.last().map_or(20, |p| p.1) + 22;
+    let (head, rest) = root.split_vertically(key_y + 14);
+    legend_rows(&head, &entries, &layout)?;
     head.draw(&Text::new(
         "circle: start, cross: end",
-        (60 + 120 * n_entities as i32, 12),
+        (20, key_y - 8),
         ("sans-serif", 15),
     ))
     .map_err(err)?;
+    let (body, foot) = rest.split_vertically(rest.dim_in_pixel().1 - 50);
+    let (top, bottom) = body.split_vertically(body.dim_in_pixel().1 * 62 / 100);
+    let columns = top.split_evenly((1, panels.len()));
+    let bars = bottom.split_evenly((1, panels.len()));
+    let [sx, sy] = info.scale;
+    let [xs, ys] = info.bounds;
+    let scaled = |p: (f64, f64)| (p.0 * sx, p.1 * sy);
     for ((area, bar_area), panel) in columns.iter().zip(&bars).zip(panels) {
+        // The plotting area inside the caption, margins and label areas.
+        let (w, h) = area.dim_in_pixel();
+        let plot_px = (w.saturating_sub(56 + 24), h.saturating_sub(40 + 30 + 24));
+        let (xr, yr) = equal_aspect((xs.0 * sx, xs.1 * sx), (ys.0 * sy, ys.1 * sy), plot_px);
         let mut chart = ChartBuilder::on(area)
             .caption(&panel.title, ("sans-serif", 17))
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(56)
-            .build_cartesian_2d(xs.0..xs.1, ys.0..ys.1)
+            .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
             .map_err(err)?;
         chart
             .configure_mesh()
@@ -448,9 +473,17 @@ fn draw_trajectories<DB: DrawingBackend>(
             .axis_desc_style(("sans-serif", 14))
             .draw()
             .map_err(err)?;
+        let ground = RGBColor(170, 170, 170);
+        chart
+            .draw_series(
+                info.markings
+                    .iter()
+                    .map(|line| PathElement::new(line.clone(), ground.stroke_width(1))),
+            )
+            .map_err(err)?;
         for e in 0..n_entities {
             let colour = entity(e).1;
-            let path: Vec<(f64, f64)> = panel.states.iter().map(|s| s[e]).collect();
+            let path: Vec<(f64, f64)> = panel.states.iter().map(|s| scaled(s[e])).collect();
             chart
                 .draw_series(LineSeries::new(path.clone(), colour.stroke_width(2)))
                 .map_err(err)?;
@@ -464,11 +497,16 @@ fn draw_trajectories<DB: DrawingBackend>(
         }
         let Some(q) = &panel.q else {
             let learners: Vec<&str> = info.learners.iter().map(|&i| info.agents[i]).collect();
-            let mut note = vec![
-                "Bars: each learner's Q-values at the first step".to_string(),
-                format!("({}, left to right at each action).", learners.join(", ")),
-            ];
-            note.extend(wrap(info.actions, 56));
+            let width = (bar_area.dim_in_pixel().0 as usize / 8)
+                .saturating_sub(6)
+                .max(20);
+            let text = format!(
+                "Bars: each learner's Q-values at the first step ({}, left to right at each \
+                 action). {}",
+                learners.join(", "),
+                info.actions
+            );
+            let note = wrap(&text, width);
             for (i, line) in note.iter().enumerate() {
                 bar_area
                     .draw(&Text::new(
@@ -511,7 +549,7 @@ fn draw_trajectories<DB: DrawingBackend>(
             .map_err(err)?;
         let width = 0.8 / q.len() as f64;
         for (k, values) in q.iter().enumerate() {
-            let colour = agent_colour(info.learners[k]);
+            let colour = agent_colour(info, info.learners[k]);
             chart
                 .draw_series(values.iter().enumerate().map(|(a, &v)| {
                     let x0 = a as f64 - 0.4 + width * k as f64;
@@ -526,6 +564,27 @@ fn draw_trajectories<DB: DrawingBackend>(
     caption(&foot, &figure.caption)?;
     root.present().map_err(err)?;
     Ok(())
+}
+
+/// The marker of the `i`-th curve, as pixel offsets of a filled polygon: circle,
+/// triangle, square, diamond, inverted triangle, hexagon, in turn.
+fn marker_shape(i: usize) -> Vec<(i32, i32)> {
+    let polygon = |n: usize, r: f64, turn: f64| -> Vec<(i32, i32)> {
+        (0..n)
+            .map(|k| {
+                let a = turn + k as f64 / n as f64 * std::f64::consts::TAU;
+                ((r * a.sin()).round() as i32, (-r * a.cos()).round() as i32)
+            })
+            .collect()
+    };
+    match i % 6 {
+        0 => polygon(12, 4.5, 0.0),
+        1 => polygon(3, 6.0, 0.0),
+        2 => polygon(4, 6.0, std::f64::consts::FRAC_PI_4),
+        3 => polygon(4, 6.0, 0.0),
+        4 => polygon(3, 6.0, std::f64::consts::PI),
+        _ => polygon(6, 5.5, 0.0),
+    }
 }
 
 /// A target-step tick: in thousands when the axis is long enough that they are whole.
@@ -667,7 +726,7 @@ fn draw_curves<DB: DrawingBackend>(
             .x_label_formatter(&|x| step_label(*x, max_step))
             .draw()
             .map_err(err)?;
-        for ((_, _, series), &colour) in curves.iter().zip(&colours) {
+        for (i, ((_, _, series), &colour)) in curves.iter().zip(&colours).enumerate() {
             let pts: Vec<(f64, Stat)> = series
                 .iter()
                 .filter_map(|p| value(p).map(|v| (p.0 as f64, v)))
@@ -684,22 +743,42 @@ fn draw_curves<DB: DrawingBackend>(
             chart
                 .draw_series(std::iter::once(Polygon::new(band, colour.mix(0.15))))
                 .map_err(err)?;
+            let line: Vec<(f64, f64)> = pts.iter().map(|(x, s)| (*x, s.mean)).collect();
+            // Every other method dashed and each with its own marker, so that methods
+            // with the same numbers (DQfD and DQfAD after pre-training) stay visible.
+            if i % 2 == 1 {
+                chart
+                    .draw_series(DashedLineSeries::new(
+                        line.clone(),
+                        8,
+                        5,
+                        colour.stroke_width(2),
+                    ))
+                    .map_err(err)?;
+            } else {
+                chart
+                    .draw_series(LineSeries::new(line.clone(), colour.stroke_width(2)))
+                    .map_err(err)?;
+            }
             chart
-                .draw_series(LineSeries::new(
-                    pts.iter().map(|(x, s)| (*x, s.mean)),
-                    colour.stroke_width(2),
-                ))
+                .draw_series(
+                    line.iter().map(|&p| {
+                        EmptyElement::at(p) + Polygon::new(marker_shape(i), colour.filled())
+                    }),
+                )
                 .map_err(err)?;
         }
     }
     // One legend for both panels, beside them, so that it covers no data.
-    for (i, ((label, _, _), colour)) in curves.iter().zip(&colours).enumerate() {
+    for (i, ((label, _, _), &colour)) in curves.iter().zip(&colours).enumerate() {
         let y = 60 + 24 * i as i32;
         side.draw(&PathElement::new(
             vec![(8, y), (30, y)],
             colour.stroke_width(3),
         ))
         .map_err(err)?;
+        side.draw(&(EmptyElement::at((19, y)) + Polygon::new(marker_shape(i), colour.filled())))
+            .map_err(err)?;
         side.draw(&Text::new(label.as_str(), (36, y - 8), ("sans-serif", 14)))
             .map_err(err)?;
     }

@@ -19,10 +19,16 @@ pub struct TaskInfo {
     pub reward: &'static str,
     /// What a successful episode is called (e.g. `capture`).
     pub success: &'static str,
-    /// The ground, `[(x_min, x_max), (y_min, y_max)]`, for drawing trajectories.
+    /// The ground, `[(x_min, x_max), (y_min, y_max)]` in the environment's units, for
+    /// drawing trajectories.
     pub bounds: [(f64, f64); 2],
-    /// The unit of `bounds` and of positions, for axis labels (e.g. `arena units`).
+    /// Display units per environment unit on x and y (football: metres, the pitch's
+    /// axes being normalised differently).
+    pub scale: [f64; 2],
+    /// The display unit, for axis labels (e.g. `m`, `arena units`).
     pub length_unit: &'static str,
+    /// Lines drawn under the trajectories (a pitch's markings), in display units.
+    pub markings: Vec<Vec<(f64, f64)>>,
     /// How to read the actions (figure notes).
     pub actions: &'static str,
 }

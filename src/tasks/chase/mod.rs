@@ -116,8 +116,16 @@ pub fn info() -> TaskInfo {
         reward: "capture rate",
         success: "capture",
         bounds: [(-1.0, 1.0), (-1.0, 1.0)],
+        scale: [1.0, 1.0],
         // The paper gives the arena no physical size.
         length_unit: "arena units",
+        markings: vec![vec![
+            (-1.0, -1.0),
+            (1.0, -1.0),
+            (1.0, 1.0),
+            (-1.0, 1.0),
+            (-1.0, -1.0),
+        ]],
         actions: "Action 0 accelerates towards the target (a predator's: the prey), \
                   actions 1-11 turn clockwise in 30-degree steps, 12 is no acceleration.",
     }

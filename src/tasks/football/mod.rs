@@ -10,6 +10,7 @@ pub mod frames;
 pub mod labels;
 pub mod matches;
 pub mod neutral;
+pub mod pitch;
 pub mod plot;
 pub mod sequences;
 pub mod task;

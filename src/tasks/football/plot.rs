@@ -1,17 +1,17 @@
-//! A football demonstration on a drawn pitch (the paper's Figs. 3-4, left panels):
-//! attackers grey, defenders black, the ball yellow, passes and the shot marked.
+//! A football demonstration on a drawn pitch in metres (the paper's Figs. 3-4, left
+//! panels): attackers in blues and greens, defenders in reds and oranges (one shade per
+//! player), the ball yellow, passes and the shot marked.
 
 use super::dataset::Provenance;
 use super::labels::{self, GOAL_HALF_WIDTH, HALF_WIDTH};
+use super::pitch::{markings, HALF_LENGTH_M, HALF_WIDTH_M};
 use crate::demo::Dataset;
-use crate::figure::{err, register_font};
+use crate::figure::{equal_aspect, err, register_font, team_colour};
 use anyhow::Context;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
-const ATTACKER: RGBColor = RGBColor(150, 150, 150);
-const DEFENDER: RGBColor = RGBColor(20, 20, 20);
 const BALL: RGBColor = RGBColor(230, 190, 0);
 const LINES: RGBColor = RGBColor(120, 160, 120);
 
@@ -78,46 +78,47 @@ fn draw<DB: DrawingBackend>(
     let n = data.meta.spec.n_agents;
     let na = e.initial[0] as usize;
     root.fill(&WHITE).map_err(err)?;
+    let (w, h) = root.dim_in_pixel();
+    let (xr, yr) = equal_aspect(
+        (-HALF_LENGTH_M - 3.0, HALF_LENGTH_M + 3.0),
+        (-HALF_WIDTH_M - 5.0, HALF_WIDTH_M + 3.0),
+        (w.saturating_sub(28), h.saturating_sub(28 + 30)),
+    );
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 17))
         .margin(14)
-        .build_cartesian_2d(-1.05..1.05, -0.47..0.47)
+        .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
         .map_err(err)?;
-    // The pitch (105 x 68 m in normalised units).
-    let (mx, my) = (52.5, 34.0 / HALF_WIDTH);
-    let line = |pts: Vec<(f64, f64)>| PathElement::new(pts, LINES.stroke_width(2));
-    let rect = |x0: f64, x1: f64, h: f64| vec![(x0, -h), (x1, -h), (x1, h), (x0, h), (x0, -h)];
-    let mut marks = vec![
-        line(rect(-1.0, 1.0, HALF_WIDTH)),
-        line(vec![(0.0, -HALF_WIDTH), (0.0, HALF_WIDTH)]),
-        line(
-            (0..=64)
-                .map(|i| {
-                    let a = f64::from(i) / 64.0 * std::f64::consts::TAU;
-                    (9.15 / mx * a.cos(), 9.15 / my * a.sin())
-                })
-                .collect(),
-        ),
-    ];
-    for s in [-1.0, 1.0] {
-        marks.push(line(rect(s, s * (1.0 - 16.5 / mx), 20.16 / my)));
-        marks.push(line(rect(s, s * (1.0 - 5.5 / mx), 9.16 / my)));
-    }
-    chart.draw_series(marks).map_err(err)?;
+    // Positions are normalised (x / 52.5 m, y * 0.42 / 34 m): drawn in metres.
+    let (mx, my) = (HALF_LENGTH_M, HALF_WIDTH_M / HALF_WIDTH);
+    chart
+        .draw_series(
+            markings()
+                .into_iter()
+                .map(|pts| PathElement::new(pts, LINES.stroke_width(2))),
+        )
+        .map_err(err)?;
     chart
         .draw_series([PathElement::new(
-            vec![(1.0, -GOAL_HALF_WIDTH), (1.0, GOAL_HALF_WIDTH)],
+            vec![
+                (HALF_LENGTH_M, -GOAL_HALF_WIDTH * my),
+                (HALF_LENGTH_M, GOAL_HALF_WIDTH * my),
+            ],
             BALL.stroke_width(5),
         )])
         .map_err(err)?;
     let at = |v: &[f32], t: usize, i: usize, w: usize| {
         (
-            f64::from(v[(t * w + i) * 2]),
-            f64::from(v[(t * w + i) * 2 + 1]),
+            f64::from(v[(t * w + i) * 2]) * mx,
+            f64::from(v[(t * w + i) * 2 + 1]) * my,
         )
     };
     for i in 0..n {
-        let colour = if i < na { ATTACKER } else { DEFENDER };
+        let colour = if i < na {
+            team_colour(true, i)
+        } else {
+            team_colour(false, i - na)
+        };
         let path: Vec<(f64, f64)> = (0..=e.len).map(|t| at(&e.positions, t, i, n)).collect();
         chart
             .draw_series([PathElement::new(path.clone(), colour.stroke_width(2))])
@@ -133,7 +134,7 @@ fn draw<DB: DrawingBackend>(
         chart
             .draw_series([Text::new(
                 label,
-                (path[0].0 + 0.015, path[0].1 + 0.015),
+                (path[0].0 + 0.8, path[0].1 + 1.2),
                 ("sans-serif", 14),
             )])
             .map_err(err)?;
@@ -157,7 +158,7 @@ fn draw<DB: DrawingBackend>(
             };
             let p = at(&e.positions, t, i, n);
             let to = if a == labels::SHOT {
-                (1.0, 0.0)
+                (HALF_LENGTH_M, 0.0)
             } else {
                 at(&e.positions, (t + 8).min(e.len), 1, n)
             };
@@ -167,7 +168,7 @@ fn draw<DB: DrawingBackend>(
             chart
                 .draw_series([Text::new(
                     name.to_string(),
-                    (p.0 + 0.015, p.1 - 0.03),
+                    (p.0 + 0.8, p.1 - 2.4),
                     ("sans-serif", 14).into_font().color(&RED),
                 )])
                 .map_err(err)?;
@@ -175,8 +176,8 @@ fn draw<DB: DrawingBackend>(
     }
     chart
         .draw_series([Text::new(
-            "grey: attackers (towards +x), black: defenders, yellow: ball; dots: start; red: the passes and the shot".to_string(),
-            (-1.0, -0.455),
+            "blues and greens: attackers (towards +x), reds and oranges: defenders, yellow: ball; dots: start; red lines: the passes and the shot; metres".to_string(),
+            (-HALF_LENGTH_M, -HALF_WIDTH_M - 2.0),
             ("sans-serif", 13),
         )])
         .map_err(err)?;

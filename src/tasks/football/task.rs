@@ -166,7 +166,12 @@ pub fn info(n_attackers: usize, n_defenders: usize) -> TaskInfo {
         reward: "mean attacker return",
         success: "goal",
         bounds: [(-1.0, 1.0), (-0.42, 0.42)],
-        length_unit: "pitch units (x: 52.5 m)",
+        scale: [
+            super::pitch::HALF_LENGTH_M,
+            super::pitch::HALF_WIDTH_M / 0.42,
+        ],
+        length_unit: "m",
+        markings: super::pitch::markings(),
         actions: "Actions 0-7 move towards the goal centre (0) and then every 45 degrees \
                   counter-clockwise; 8 stands still; 9 high pass, 10 short pass, 11 shot.",
     }
