@@ -899,3 +899,36 @@ fn keys_explain_spec_keys_and_usage_lines_are_complete() {
         "{usage}"
     );
 }
+
+/// `task.football.matches` resolves against the spec file (as `extends` does), else the
+/// working directory; a folder in neither is an input error that `check` reports.
+#[test]
+fn match_folders_resolve_against_the_spec_file() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data/m1");
+    std::fs::create_dir_all(&data).unwrap();
+    for f in ["frames.csv.gz", "meta.json"] {
+        std::fs::copy(
+            root.join("tests/data/tracking_fixture").join(f),
+            data.join(f),
+        )
+        .unwrap();
+    }
+    let specs = dir.path().join("specs");
+    std::fs::create_dir_all(&specs).unwrap();
+    let text = |m: &str| {
+        format!("name = \"own\"\nmethods = [\"DQN\"]\nseeds = 1\n[task]\nkind = \"football_2vs2\"\n[task.football]\nmatches = [\"{m}\"]\n")
+    };
+    let ok = spec(&specs, "own.toml", &text("../data/m1"));
+    let o = dqaas(root, &["check", ok.to_str().unwrap()], &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let bad = spec(&specs, "bad.toml", &text("../data/none"));
+    let o = dqaas(root, &["check", bad.to_str().unwrap()], &[]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("relative to the spec file or to the working directory"),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -740,7 +740,13 @@ impl Loaded {
         }
         let spec: Spec = layers.extract()?;
         let name = MethodName::parse(method).expect("methods are validated on load");
-        let settings = spec.settings(name);
+        let mut settings = spec.settings(name);
+        if let Some(football) = settings.task.football.as_mut() {
+            let base = self.file.parent().unwrap_or(Path::new(""));
+            for m in &mut football.matches {
+                *m = spec_relative(base, m);
+            }
+        }
         if let Some((key, expected, found)) = settings.check().into_iter().next() {
             return Err(layers.blame(&key, format!("expected {expected}, found {found}")));
         }
@@ -798,6 +804,32 @@ impl Loaded {
         }
         notes + &out.replace("\n\n\n", "\n\n")
     }
+}
+
+/// A data folder a spec names: relative to the spec file when it is there (as `extends`
+/// and `demos.path`), else as written, relative to the working directory (earlier specs'
+/// form). The result is what the working directory sees, normalised
+/// (`experiments/../data/x` is `data/x`), so that a job's id does not depend on which of
+/// the two forms its spec used.
+fn spec_relative(base: &Path, path: &str) -> String {
+    let p = Path::new(path);
+    let joined = base.join(p);
+    if p.is_absolute() || base.as_os_str().is_empty() || !joined.is_dir() {
+        return path.to_string();
+    }
+    let mut parts: Vec<std::path::Component> = Vec::new();
+    for c in joined.components() {
+        match c {
+            std::path::Component::CurDir => {}
+            std::path::Component::ParentDir
+                if matches!(parts.last(), Some(std::path::Component::Normal(_))) =>
+            {
+                parts.pop();
+            }
+            c => parts.push(c),
+        }
+    }
+    parts.iter().collect::<PathBuf>().display().to_string()
 }
 
 /// The files of the `extends` layers, bases first (in the order listed, each after its

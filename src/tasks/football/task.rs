@@ -107,7 +107,7 @@ impl FootballSpec {
                 bad.push((
                     "task.football.matches".into(),
                     format!(
-                        "match {} a directory of tracking data, relative to the working directory (run from the repository's root for data/skillcorner/2417)",
+                        "match {} a directory of tracking data, relative to the spec file or to the working directory (the committed specs name data/skillcorner/2417 from the repository's root)",
                         i + 1
                     ),
                     format!("{m:?}, which is not a directory here"),
