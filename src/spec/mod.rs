@@ -172,206 +172,252 @@ impl Spec {
 }
 
 impl Settings {
-    /// Checks values that parse but make no sense; returns `(key, expected, found)`.
+    /// Checks values that parse but make no sense; returns `(key, expected, found)`, one
+    /// section at a time.
     pub fn check(&self) -> Vec<(String, String, String)> {
-        let mut bad = Vec::new();
-        let mut need = |ok: bool, key: &str, expected: &str, found: String| {
-            if !ok {
-                bad.push((key.to_string(), expected.to_string(), found));
-            }
-        };
-        let positive = "a positive number";
-        for (key, expected, found) in self.task.check() {
-            need(false, &key, &expected, found);
-        }
-        need(
-            self.demos.episodes >= 10,
-            "demos.episodes",
-            "at least 10 episodes",
-            self.demos.episodes.to_string(),
-        );
-        let l = &self.loss;
-        for (k, v) in [
-            ("loss.td", l.td),
-            ("loss.sup", l.sup),
-            ("loss.finetune_sup", l.finetune_sup.unwrap_or(0.0)),
-            ("loss.l2", l.l2),
-            ("loss.margin", l.margin),
-        ] {
-            need(v.is_finite() && v >= 0.0, k, "a number >= 0", v.to_string());
-        }
-        for (k, v) in [
-            ("network.hidden", self.network.hidden),
-            ("network.head_hidden", self.network.head_hidden),
-        ] {
-            need(v > 0, k, "at least 1", v.to_string());
-        }
-        let r = &self.replay;
-        for (k, v) in [
-            ("replay.capacity", r.capacity),
-            ("replay.batch_size", r.batch_size),
-        ] {
-            need(v > 0, k, "at least 1", v.to_string());
-        }
-        need(
-            (0.0..=1.0).contains(&r.alpha),
-            "replay.alpha",
-            "a number in [0, 1]",
-            r.alpha.to_string(),
-        );
-        need(
-            (0.0..=1.0).contains(&r.beta0),
-            "replay.beta0",
-            "a number in [0, 1]",
-            r.beta0.to_string(),
-        );
-        need(
-            r.eps_demo >= 0.0,
-            "replay.eps_demo",
-            "a number >= 0",
-            r.eps_demo.to_string(),
-        );
-        need(
-            r.eps_agent > 0.0,
-            "replay.eps_agent",
-            positive,
-            r.eps_agent.to_string(),
-        );
-        let tr = &self.train;
-        need(
-            tr.gamma > 0.0 && tr.gamma <= 1.0,
-            "train.gamma",
-            "a number in (0, 1]",
-            tr.gamma.to_string(),
-        );
-        need(
-            tr.lr > 0.0 && tr.lr.is_finite(),
-            "train.lr",
-            positive,
-            tr.lr.to_string(),
-        );
-        if let Some(lr) = tr.finetune_lr {
-            need(
-                lr > 0.0 && lr.is_finite(),
-                "train.finetune_lr",
-                positive,
-                lr.to_string(),
-            );
-        }
-        for (k, v) in [
-            ("train.eval_every", tr.eval_every),
-            ("train.update_every", tr.update_every),
-            ("train.target_update", tr.target_update),
-            ("train.parallel_envs", tr.parallel_envs),
-        ] {
-            need(v > 0, k, "at least 1", v.to_string());
-        }
-        for (k, v) in [
-            ("train.epsilon_start", tr.epsilon_start),
-            ("train.epsilon_end", tr.epsilon_end),
-        ] {
-            need(
-                (0.0..=1.0).contains(&v),
-                k,
-                "a probability in [0, 1]",
-                v.to_string(),
-            );
-        }
-        need(
-            (0.0..=1.0).contains(&self.eval.epsilon),
-            "eval.epsilon",
-            "a probability in [0, 1]",
-            self.eval.epsilon.to_string(),
-        );
-        need(
-            self.eval.states.is_target_test() || self.task.is_football(),
-            "eval.states",
-            "\"target_test\" for this task (chase's pre-training test split overlaps its target states)",
-            "\"held_out\"".into(),
-        );
-        need(
-            !self.eval.mirror || self.task.is_football(),
-            "eval.mirror",
-            "false for this task (only football's pitch is mirrored)",
-            "true".into(),
-        );
-        need(
-            self.eval.repeats > 0,
-            "eval.repeats",
-            "at least 1",
-            self.eval.repeats.to_string(),
-        );
+        let mut p = Problems::default();
+        task_and_demos(self, &mut p);
+        loss(&self.loss, &mut p);
+        network(&self.network, &mut p);
+        replay(&self.replay, &mut p);
+        train(&self.train, &mut p);
+        eval(self, &mut p);
         if let Some(c) = &self.cds {
-            for (k, v) in [
-                ("cds.hidden", c.hidden),
-                ("cds.mixer_embed", c.mixer_embed),
-                ("cds.hypernet_embed", c.hypernet_embed),
-                ("cds.predictor_hidden", c.predictor_hidden),
-                ("cds.target_update_episodes", c.target_update_episodes),
-                ("cds.predictor_batch", c.predictor_batch),
-                ("cds.predictor_every", c.predictor_every),
-                ("cds.batch_episodes", c.batch_episodes),
-                ("cds.update_every", c.update_every),
-                ("cds.buffer_episodes", c.buffer_episodes),
-            ] {
-                need(v > 0, k, "at least 1", v.to_string());
-            }
-            need(
-                c.gamma > 0.0 && c.gamma <= 1.0,
-                "cds.gamma",
-                "a number in (0, 1]",
-                c.gamma.to_string(),
-            );
-            for (k, v) in [("cds.lr", c.lr), ("cds.predictor_lr", c.predictor_lr)] {
-                need(v > 0.0 && v.is_finite(), k, positive, v.to_string());
-            }
-            for (k, v) in [
-                ("cds.beta", c.beta),
-                ("cds.beta1", c.beta1),
-                ("cds.beta2", c.beta2),
-                ("cds.head_l1", c.head_l1),
-            ] {
-                need(v.is_finite() && v >= 0.0, k, "a number >= 0", v.to_string());
-            }
-            for (k, v) in [
-                ("cds.rms_eps", c.rms_eps),
-                ("cds.grad_clip", c.grad_clip),
-                ("cds.predictor_clip", c.predictor_clip),
-            ] {
-                need(v.is_finite() && v > 0.0, k, positive, v.to_string());
-            }
-            need(
-                (0.0..1.0).contains(&c.rms_alpha),
-                "cds.rms_alpha",
-                "a number in [0, 1)",
-                c.rms_alpha.to_string(),
-            );
-            need(
-                (0.0..=1.0).contains(&c.priority_alpha),
-                "cds.priority_alpha",
-                "a number in [0, 1]",
-                c.priority_alpha.to_string(),
-            );
-            for (k, v) in [
-                ("cds.epsilon_start", c.epsilon_start),
-                ("cds.epsilon_end", c.epsilon_end),
-            ] {
-                need(
-                    (0.0..=1.0).contains(&v),
-                    k,
-                    "a probability in [0, 1]",
-                    v.to_string(),
-                );
-            }
-            if let Some(lr) = c.finetune_lr {
-                need(
-                    lr > 0.0 && lr.is_finite(),
-                    "cds.finetune_lr",
-                    positive,
-                    lr.to_string(),
-                );
-            }
+            cds(c, &mut p);
         }
-        bad
+        p.bad
+    }
+}
+
+/// "a positive number".
+const POSITIVE: &str = "a positive number";
+
+/// The problems [`Settings::check`] finds: `(key, expected, found)`.
+#[derive(Default)]
+struct Problems {
+    bad: Vec<(String, String, String)>,
+}
+
+impl Problems {
+    /// Records `key` unless `ok`.
+    fn need(&mut self, ok: bool, key: &str, expected: &str, found: String) {
+        if !ok {
+            self.bad
+                .push((key.to_string(), expected.to_string(), found));
+        }
+    }
+}
+
+/// `[task]` and `[demos]`.
+fn task_and_demos(s: &Settings, p: &mut Problems) {
+    for (key, expected, found) in s.task.check() {
+        p.need(false, &key, &expected, found);
+    }
+    p.need(
+        s.demos.episodes >= 10,
+        "demos.episodes",
+        "at least 10 episodes",
+        s.demos.episodes.to_string(),
+    );
+}
+
+/// `[loss]`.
+fn loss(l: &LossWeights, p: &mut Problems) {
+    for (k, v) in [
+        ("loss.td", l.td),
+        ("loss.sup", l.sup),
+        ("loss.finetune_sup", l.finetune_sup.unwrap_or(0.0)),
+        ("loss.l2", l.l2),
+        ("loss.margin", l.margin),
+    ] {
+        p.need(v.is_finite() && v >= 0.0, k, "a number >= 0", v.to_string());
+    }
+}
+
+/// `[network]`.
+fn network(n: &QNetConfig, p: &mut Problems) {
+    for (k, v) in [
+        ("network.hidden", n.hidden),
+        ("network.head_hidden", n.head_hidden),
+    ] {
+        p.need(v > 0, k, "at least 1", v.to_string());
+    }
+}
+
+/// `[replay]`.
+fn replay(r: &ReplayConfig, p: &mut Problems) {
+    for (k, v) in [
+        ("replay.capacity", r.capacity),
+        ("replay.batch_size", r.batch_size),
+    ] {
+        p.need(v > 0, k, "at least 1", v.to_string());
+    }
+    p.need(
+        (0.0..=1.0).contains(&r.alpha),
+        "replay.alpha",
+        "a number in [0, 1]",
+        r.alpha.to_string(),
+    );
+    p.need(
+        (0.0..=1.0).contains(&r.beta0),
+        "replay.beta0",
+        "a number in [0, 1]",
+        r.beta0.to_string(),
+    );
+    p.need(
+        r.eps_demo >= 0.0,
+        "replay.eps_demo",
+        "a number >= 0",
+        r.eps_demo.to_string(),
+    );
+    p.need(
+        r.eps_agent > 0.0,
+        "replay.eps_agent",
+        POSITIVE,
+        r.eps_agent.to_string(),
+    );
+}
+
+/// `[train]`.
+fn train(tr: &TrainConfig, p: &mut Problems) {
+    p.need(
+        tr.gamma > 0.0 && tr.gamma <= 1.0,
+        "train.gamma",
+        "a number in (0, 1]",
+        tr.gamma.to_string(),
+    );
+    p.need(
+        tr.lr > 0.0 && tr.lr.is_finite(),
+        "train.lr",
+        POSITIVE,
+        tr.lr.to_string(),
+    );
+    if let Some(lr) = tr.finetune_lr {
+        p.need(
+            lr > 0.0 && lr.is_finite(),
+            "train.finetune_lr",
+            POSITIVE,
+            lr.to_string(),
+        );
+    }
+    for (k, v) in [
+        ("train.eval_every", tr.eval_every),
+        ("train.update_every", tr.update_every),
+        ("train.target_update", tr.target_update),
+        ("train.parallel_envs", tr.parallel_envs),
+    ] {
+        p.need(v > 0, k, "at least 1", v.to_string());
+    }
+    for (k, v) in [
+        ("train.epsilon_start", tr.epsilon_start),
+        ("train.epsilon_end", tr.epsilon_end),
+    ] {
+        p.need(
+            (0.0..=1.0).contains(&v),
+            k,
+            "a probability in [0, 1]",
+            v.to_string(),
+        );
+    }
+}
+
+/// `[eval]`, which depends on the task.
+fn eval(s: &Settings, p: &mut Problems) {
+    p.need(
+        (0.0..=1.0).contains(&s.eval.epsilon),
+        "eval.epsilon",
+        "a probability in [0, 1]",
+        s.eval.epsilon.to_string(),
+    );
+    p.need(
+        s.eval.states.is_target_test() || s.task.is_football(),
+        "eval.states",
+        "\"target_test\" for this task (chase's pre-training test split overlaps its target states)",
+        "\"held_out\"".into(),
+    );
+    p.need(
+        !s.eval.mirror || s.task.is_football(),
+        "eval.mirror",
+        "false for this task (only football's pitch is mirrored)",
+        "true".into(),
+    );
+    p.need(
+        s.eval.repeats > 0,
+        "eval.repeats",
+        "at least 1",
+        s.eval.repeats.to_string(),
+    );
+}
+
+/// `[cds]`.
+fn cds(c: &CdsConfig, p: &mut Problems) {
+    for (k, v) in [
+        ("cds.hidden", c.hidden),
+        ("cds.mixer_embed", c.mixer_embed),
+        ("cds.hypernet_embed", c.hypernet_embed),
+        ("cds.predictor_hidden", c.predictor_hidden),
+        ("cds.target_update_episodes", c.target_update_episodes),
+        ("cds.predictor_batch", c.predictor_batch),
+        ("cds.predictor_every", c.predictor_every),
+        ("cds.batch_episodes", c.batch_episodes),
+        ("cds.update_every", c.update_every),
+        ("cds.buffer_episodes", c.buffer_episodes),
+    ] {
+        p.need(v > 0, k, "at least 1", v.to_string());
+    }
+    p.need(
+        c.gamma > 0.0 && c.gamma <= 1.0,
+        "cds.gamma",
+        "a number in (0, 1]",
+        c.gamma.to_string(),
+    );
+    for (k, v) in [("cds.lr", c.lr), ("cds.predictor_lr", c.predictor_lr)] {
+        p.need(v > 0.0 && v.is_finite(), k, POSITIVE, v.to_string());
+    }
+    for (k, v) in [
+        ("cds.beta", c.beta),
+        ("cds.beta1", c.beta1),
+        ("cds.beta2", c.beta2),
+        ("cds.head_l1", c.head_l1),
+    ] {
+        p.need(v.is_finite() && v >= 0.0, k, "a number >= 0", v.to_string());
+    }
+    for (k, v) in [
+        ("cds.rms_eps", c.rms_eps),
+        ("cds.grad_clip", c.grad_clip),
+        ("cds.predictor_clip", c.predictor_clip),
+    ] {
+        p.need(v.is_finite() && v > 0.0, k, POSITIVE, v.to_string());
+    }
+    p.need(
+        (0.0..1.0).contains(&c.rms_alpha),
+        "cds.rms_alpha",
+        "a number in [0, 1)",
+        c.rms_alpha.to_string(),
+    );
+    p.need(
+        (0.0..=1.0).contains(&c.priority_alpha),
+        "cds.priority_alpha",
+        "a number in [0, 1]",
+        c.priority_alpha.to_string(),
+    );
+    for (k, v) in [
+        ("cds.epsilon_start", c.epsilon_start),
+        ("cds.epsilon_end", c.epsilon_end),
+    ] {
+        p.need(
+            (0.0..=1.0).contains(&v),
+            k,
+            "a probability in [0, 1]",
+            v.to_string(),
+        );
+    }
+    if let Some(lr) = c.finetune_lr {
+        p.need(
+            lr > 0.0 && lr.is_finite(),
+            "cds.finetune_lr",
+            POSITIVE,
+            lr.to_string(),
+        );
     }
 }
