@@ -263,6 +263,77 @@ pub fn football_env_steps_per_s(n_attackers: usize, n_defenders: usize, seconds:
     steps as f64 / t.elapsed().as_secs_f64()
 }
 
+/// The costs of one football team size: an NFootball step with every player observed, the
+/// attackers' greedy Q-values for 8 parallel episodes (one acting step of training), and
+/// one DQN-family update of the attackers on 8 episodes of `episode_len` steps.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct ScalingRow {
+    /// Attackers (the learners).
+    pub attackers: usize,
+    /// Defenders.
+    pub defenders: usize,
+    /// Episode length of the update's batch.
+    pub episode_len: usize,
+    /// Microseconds per environment step.
+    pub env_us: f64,
+    /// Microseconds per acting step.
+    pub acting_us: f64,
+    /// Milliseconds per update.
+    pub update_ms: f64,
+}
+
+/// [`ScalingRow`] of `attackers` against `defenders`, each figure measured for about
+/// `seconds`.
+pub fn team_scaling(
+    attackers: usize,
+    defenders: usize,
+    episode_len: usize,
+    seconds: f64,
+) -> ScalingRow {
+    use crate::env::MultiAgentEnv;
+    use crate::tasks::football::env::{Football, FootballConfig};
+    let spec = Football::new(FootballConfig::default(), attackers, defenders).spec();
+    let env_us = 1e6 / football_env_steps_per_s(attackers, defenders, seconds);
+    let d = spec.obs_dim + spec.n_actions;
+    let update = UpdateWorkload::with_shapes(
+        attackers,
+        spec.obs_dim,
+        spec.n_actions,
+        8 * episode_len,
+        episode_len,
+    );
+    let net = update.learner.networks().clone();
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let inputs: Vec<f32> = (0..attackers * 8 * d)
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
+    let acting_us = 1e3
+        * time_ms(seconds, || {
+            std::hint::black_box(net.q_values(&inputs));
+        });
+    ScalingRow {
+        attackers,
+        defenders,
+        episode_len,
+        env_us,
+        acting_us,
+        update_ms: time_update(update, seconds),
+    }
+}
+
+/// The least-squares slope of `ln y` against `ln x`: the exponent of a power law.
+pub fn power_law_exponent(points: &[(f64, f64)]) -> f64 {
+    let logs: Vec<(f64, f64)> = points.iter().map(|&(x, y)| (x.ln(), y.ln())).collect();
+    let n = logs.len() as f64;
+    let (mx, my) = (
+        logs.iter().map(|p| p.0).sum::<f64>() / n,
+        logs.iter().map(|p| p.1).sum::<f64>() / n,
+    );
+    let sxy: f64 = logs.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let sxx: f64 = logs.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    sxy / sxx
+}
+
 /// Milliseconds per update of `w`, measured for about `seconds`.
 fn time_update(mut w: UpdateWorkload, seconds: f64) -> f64 {
     time_ms(seconds, || w.run())

@@ -53,6 +53,9 @@ enum Command {
     Football(cli::football::Command),
     /// Rerun the first checkpoint of committed jobs and compare it with their job files.
     Verify(cli::verify::Args),
+    /// Rerun every committed experiment from scratch elsewhere and compare it with the
+    /// committed job files and tables.
+    Reproduce(cli::reproduce::Args),
     /// Time the hot paths (environments, DTW, the updates and their profile, parallel jobs,
     /// football data) beside the Python anchors with `--python`.
     Bench(cli::bench::Args),
@@ -83,6 +86,7 @@ fn main() -> ExitCode {
         Command::Football(cmd) => cli::football::run(cmd),
         Command::Bench(args) => cli::bench::run(args),
         Command::Verify(args) => cli::verify::run(args),
+        Command::Reproduce(args) => cli::reproduce::run(args),
     };
     match result {
         Ok(()) | Err(cli::CliError::Closed) => ExitCode::SUCCESS,

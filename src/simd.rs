@@ -5,7 +5,7 @@
 //! Our kernels give the same bits at every level: vectors run across independent
 //! outputs, so each lane does the scalar code's operations in the scalar code's order
 //! (see [`crate::learn::kernels`] for the products' fused multiply-adds). Forcing a level
-//! changes speed only; `tests/numerics.rs` checks that on every level the machine has.
+//! changes speed only; `tests/integration/numerics.rs` checks that on every level the machine has.
 //! burn's own products (tracked tensors, acting of the DQN family) are `gemm`'s, pinned
 //! to its AVX2+FMA kernels (see [`crate::learn::linalg`]), which this variable does not
 //! change.

@@ -40,7 +40,7 @@ pub fn run(args: Args) -> CliResult {
     let baseline = match &args.baseline {
         Some(name) => Baseline::Method(MethodName::parse(name).ok_or_else(|| {
             let names: Vec<String> = MethodName::ALL.iter().map(|m| m.as_str().into()).collect();
-            let hint = dqaas::spec::load::nearest(name, &names)
+            let hint = dqaas::spec::error::nearest(name, &names)
                 .map_or(String::new(), |n| format!(" (did you mean {n}?)"));
             CliError::Input(format!(
                 "--baseline {name:?}: no such method{hint}; expected one of {}",

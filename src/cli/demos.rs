@@ -6,7 +6,7 @@ use dqaas::demo::record::SplitSizes;
 use dqaas::tasks::chase::training::ExpertReport;
 use dqaas::tasks::chase::{expert_report_file, record_demos, save_expert, ChaseSpec, ExpertKind};
 use dqaas::tasks::football::dataset::{describe, Provenance};
-use dqaas::tasks::football::{self, FootballDemoConfig, FootballError, Task};
+use dqaas::tasks::football::{self, FootballDemoConfig, FootballError, Formation};
 use dqaas::tasks::TaskKind;
 use std::path::PathBuf;
 
@@ -66,7 +66,7 @@ pub struct FootballArgs {
     matches: Vec<PathBuf>,
     /// 2vs2 or 4vs8.
     #[arg(long)]
-    task: Task,
+    task: Formation,
     /// Seed of the split.
     #[arg(long, default_value_t = 0)]
     seed: u64,

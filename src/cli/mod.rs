@@ -24,6 +24,7 @@ pub mod expert;
 pub mod football;
 pub mod keys;
 pub mod plot;
+pub mod reproduce;
 pub mod run;
 pub mod slurm;
 pub mod spec_args;

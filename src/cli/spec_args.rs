@@ -26,7 +26,7 @@ pub struct SpecArgs {
 impl SpecArgs {
     /// Loads every spec (or the quickstart) and prints their warnings, each once.
     pub fn load(&self) -> Result<Vec<Loaded>, CliError> {
-        let input = |e: dqaas::spec::load::SpecError| CliError::Input(e.to_string());
+        let input = |e: dqaas::spec::error::SpecError| CliError::Input(e.to_string());
         let loaded: Vec<Loaded> = if self.specs.is_empty() {
             vec![load_limited(None, &self.sets, self.max_jobs).map_err(input)?]
         } else {

@@ -143,6 +143,8 @@ pub struct Rollout {
     pub team_return: f64,
     /// Steps.
     pub len: usize,
+    /// Per step, every agent's action (`len x n_agents`), for figures that mark them.
+    pub actions: Vec<usize>,
 }
 
 /// Appends the positions of every agent, then of every object, of `env`'s state to `out`.
@@ -186,6 +188,7 @@ pub fn rollouts<E: MultiAgentEnv + Clone, N: QValues>(
                 success: false,
                 team_return: 0.0,
                 len: 0,
+                actions: Vec::new(),
             }
         })
         .collect();
@@ -236,6 +239,7 @@ pub fn rollouts<E: MultiAgentEnv + Clone, N: QValues>(
                 .sum::<f64>()
                 / k;
             ro.len += 1;
+            ro.actions.extend_from_slice(actions);
             push_state(&envs[e], &mut scratch, &mut ro.positions);
             if status.is_done() {
                 ro.success = envs[e].success();

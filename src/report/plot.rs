@@ -72,7 +72,43 @@ struct Panel {
     states: Vec<Vec<(f64, f64)>>,
     /// Per learner, Q-values at the first step (none for the demonstration).
     q: Option<Vec<Vec<f32>>>,
+    /// Per step, every agent's action (`steps x agents`), to mark the task's
+    /// [`TaskInfo::marked_actions`].
+    actions: Vec<usize>,
 }
+
+/// Where `panel`'s agents take the task's marked actions: `(step, agent, k)`, `k`
+/// indexing [`TaskInfo::marked_actions`].
+fn action_marks(info: &TaskInfo, panel: &Panel) -> Vec<(usize, usize, usize)> {
+    let n = info.agents.len();
+    panel
+        .actions
+        .chunks_exact(n.max(1))
+        .enumerate()
+        .flat_map(|(t, joint)| {
+            joint.iter().enumerate().filter_map(move |(i, a)| {
+                let k = info.marked_actions.iter().position(|(m, _)| m == a)?;
+                Some((t, i, k))
+            })
+        })
+        .collect()
+}
+
+/// The marker of marked action `k` ([`marker_shape`] after the circle, which marks
+/// starts) and its name in the key.
+fn mark_shape(k: usize) -> (Vec<(i32, i32)>, &'static str) {
+    const NAMES: [&str; 5] = [
+        "triangle",
+        "square",
+        "diamond",
+        "inverted triangle",
+        "hexagon",
+    ];
+    (marker_shape(k % 5 + 1), NAMES[k % 5])
+}
+
+/// Marked actions are drawn in this colour, apart from both teams' hues.
+const MARK: RGBColor = RGBColor(200, 0, 120);
 
 /// The trajectory figure's panels and the task they show.
 struct Figure {
@@ -276,6 +312,7 @@ impl Visit for Panels<'_> {
             title: format!("Demonstration (source, {} steps)", demo.len),
             states: to_states(&demo_pos),
             q: None,
+            actions: demo.actions.iter().map(|&a| usize::from(a)).collect(),
         }];
         for job in &self.jobs {
             let s = &job.config.settings;
@@ -329,6 +366,7 @@ impl Visit for Panels<'_> {
                 ),
                 states: to_states(&roll.positions),
                 q: Some(q),
+                actions: roll.actions,
             });
         }
         // The models usually share their seed index and checkpoint: say each value once.
@@ -433,19 +471,27 @@ fn draw_trajectories<DB: DrawingBackend>(
         None => ("ball".to_string(), BLACK),
     };
     // One legend for every panel, above them (the agents are the same in each), wrapped
-    // to the width, the marker key on a line of its own.
+    // to the width, the marker key on lines of its own.
     let entries: Vec<(String, RGBColor)> = (0..n_entities).map(entity).collect();
     let labels: Vec<String> = entries.iter().map(|e| e.0.clone()).collect();
-    let layout = legend_layout(&labels, root.dim_in_pixel().0 as i32);
+    let width = root.dim_in_pixel().0 as i32;
+    let layout = legend_layout(&labels, width);
+    let mut key = "circle: start, cross: end".to_string();
+    for (k, (_, name)) in info.marked_actions.iter().enumerate() {
+        key.push_str(&format!(", magenta {}: {name}", mark_shape(k).1));
+    }
+    let key = wrap(&key, ((width - 40) / LEGEND_CHAR_PX).max(20) as usize);
     let key_y = layout.last().map_or(20, |p| p.1) + 22;
-    let (head, rest) = root.split_vertically(key_y + 14);
+    let (head, rest) = root.split_vertically(key_y + 14 + 22 * (key.len() as i32 - 1).max(0));
     legend_rows(&head, &entries, &layout)?;
-    head.draw(&Text::new(
-        "circle: start, cross: end",
-        (20, key_y - 8),
-        ("sans-serif", 15),
-    ))
-    .map_err(err)?;
+    for (i, line) in key.iter().enumerate() {
+        head.draw(&Text::new(
+            line.as_str(),
+            (20, key_y - 8 + 22 * i as i32),
+            ("sans-serif", 15),
+        ))
+        .map_err(err)?;
+    }
     let (body, foot) = rest.split_vertically(rest.dim_in_pixel().1 - 50);
     let (top, bottom) = body.split_vertically(body.dim_in_pixel().1 * 62 / 100);
     let columns = top.split_evenly((1, panels.len()));
@@ -495,6 +541,12 @@ fn draw_trajectories<DB: DrawingBackend>(
                 .draw_series(std::iter::once(Cross::new(end, 6, colour.stroke_width(2))))
                 .map_err(err)?;
         }
+        chart
+            .draw_series(action_marks(info, panel).into_iter().map(|(t, i, k)| {
+                EmptyElement::at(scaled(panel.states[t][i]))
+                    + Polygon::new(mark_shape(k).0, MARK.filled())
+            }))
+            .map_err(err)?;
         let Some(q) = &panel.q else {
             let learners: Vec<&str> = info.learners.iter().map(|&i| info.agents[i]).collect();
             let width = (bar_area.dim_in_pixel().0 as usize / 8)
@@ -785,4 +837,28 @@ fn draw_curves<DB: DrawingBackend>(
     caption(&foot, &figure.caption)?;
     root.present().map_err(err)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn passes_and_shots_are_marked_where_they_are_taken() {
+        let info = crate::tasks::football::task::info(2, 1);
+        // Two steps of three agents: the passer passes short, then the receiver shoots.
+        let panel = Panel {
+            title: String::new(),
+            states: vec![vec![(0.0, 0.0); 4]; 3],
+            q: None,
+            actions: vec![10, 3, 8, 8, 11, 8],
+        };
+        let marks = action_marks(&info, &panel);
+        let named: Vec<(usize, usize, &str)> = marks
+            .iter()
+            .map(|&(t, i, k)| (t, i, info.marked_actions[k].1))
+            .collect();
+        assert_eq!(named, [(0, 0, "short pass"), (1, 1, "shot")]);
+        assert!(action_marks(&crate::tasks::chase::info(), &panel).is_empty());
+    }
 }

@@ -5,6 +5,7 @@
 pub mod claim;
 pub mod job;
 pub mod progress;
+pub mod reproduce;
 pub mod reuse;
 pub mod slurm;
 pub mod status;
@@ -12,7 +13,8 @@ pub mod store;
 pub mod verify;
 
 use crate::learn::method::MethodName;
-use crate::spec::load::{Loaded, SpecError};
+use crate::spec::error::SpecError;
+use crate::spec::load::Loaded;
 use job::{JobConfig, JobPaths, JobResult};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};

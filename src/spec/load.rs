@@ -6,81 +6,18 @@
 // its location by value is worth more than a small `Result`.
 #![allow(clippy::result_large_err)]
 
+use super::error::{
+    locate, method_names, moved, nearest, plain_actual, plain_type, syntax_error, SpecError,
+};
 use super::sweep::{points, Point};
+use super::warnings::{
+    budget_warnings, ignored_env_vars, is_spec_key, shadowed_sets, spec_sections, ENV_PREFIX,
+};
 use super::{Settings, Spec};
 use crate::learn::method::MethodName;
 use figment::providers::{Env, Format, Serialized, Toml};
 use figment::Figment;
-use std::fmt;
 use std::path::{Path, PathBuf};
-
-/// A problem with a spec, located as precisely as possible.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SpecError {
-    /// The file the problem is in, when it comes from one.
-    pub file: Option<PathBuf>,
-    /// 1-based line and column of the key, when found.
-    pub at: Option<(usize, usize)>,
-    /// Where the value came from when that is not plainly `file`: `--set K=V`, an
-    /// environment variable, a `[sweep]` entry or an `[overrides.M]` table.
-    pub origin: Option<String>,
-    /// The key path, e.g. `loss.sup`.
-    pub key: Option<String>,
-    /// What is wrong: what was expected and what was found.
-    pub message: String,
-    /// A suggestion, e.g. the nearest valid key.
-    pub hint: Option<String>,
-    /// The spec being loaded; named unless the problem is in that very file, so that a
-    /// command given several specs says which one failed.
-    pub spec: Option<PathBuf>,
-}
-
-impl fmt::Display for SpecError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match (&self.file, self.at) {
-            (Some(p), Some((l, c))) => write!(f, "{}:{l}:{c}: ", p.display())?,
-            (Some(p), None) => write!(f, "{}: ", p.display())?,
-            _ => {}
-        }
-        if let Some(o) = &self.origin {
-            write!(f, "{o}: ")?;
-        }
-        if let Some(k) = &self.key {
-            write!(f, "key `{k}`: ")?;
-        }
-        f.write_str(&self.message)?;
-        match &self.spec {
-            Some(s) if self.file.as_ref() != Some(s) => write!(f, "\n  in spec {}", s.display())?,
-            _ => {}
-        }
-        if let Some(h) = &self.hint {
-            write!(f, "\n  hint: {h}")?;
-        }
-        Ok(())
-    }
-}
-
-impl std::error::Error for SpecError {}
-
-impl SpecError {
-    /// An error about the whole of `file` (or of no file).
-    fn new(file: Option<&Path>, key: Option<String>, message: String) -> Self {
-        Self {
-            file: file.map(Path::to_path_buf),
-            at: None,
-            origin: None,
-            key,
-            message,
-            hint: None,
-            spec: None,
-        }
-    }
-
-    fn with_hint(mut self, hint: Option<String>) -> Self {
-        self.hint = hint;
-        self
-    }
-}
 
 /// What the embedded quickstart is called in messages.
 const QUICKSTART_NAME: &str = "<quickstart>";
@@ -276,36 +213,6 @@ impl Layers {
             let meta = self.figment.find_metadata(&joined).or(e.metadata.as_ref());
             self.error_at(meta, &joined, message).with_hint(hint)
         })
-    }
-}
-
-/// serde's name of an expected type in the words of a spec: no Rust type names.
-fn plain_type(expected: &str) -> String {
-    match expected {
-        "f32" | "f64" => "a number".into(),
-        "u8" | "u16" | "u32" | "u64" | "u128" | "usize" => "a whole number >= 0".into(),
-        "i8" | "i16" | "i32" | "i64" | "i128" | "isize" => "a whole number".into(),
-        "a boolean" => "true or false".into(),
-        "a sequence" => "a list".into(),
-        "a map" => "a table".into(),
-        s if s.starts_with("struct ") => "a table".into(),
-        s if s.contains("variant") || s.starts_with("enum ") => "a name (a string)".into(),
-        s => s.into(),
-    }
-}
-
-/// A found value as a spec would write it.
-fn plain_actual(actual: &figment::error::Actual) -> String {
-    use figment::error::Actual;
-    match actual {
-        Actual::Bool(v) => v.to_string(),
-        Actual::Unsigned(v) => v.to_string(),
-        Actual::Signed(v) => v.to_string(),
-        Actual::Float(v) => v.to_string(),
-        Actual::Str(s) => format!("the string {s:?}"),
-        Actual::Seq => "a list".into(),
-        Actual::Map => "a table".into(),
-        other => other.to_string(),
     }
 }
 
@@ -572,51 +479,6 @@ fn overridden_name(name: &str, overrides: &[(String, String)]) -> String {
     format!("{name}+{}-{}", &slug[..64], &hash[..8])
 }
 
-/// Warnings for budgets that defeat a schedule of `train` (or, with CDS methods, of
-/// `[cds]`'s exploration): exploration that has not decayed by the end, evaluation or
-/// curve intervals longer than the run.
-fn budget_warnings(spec: &Spec, file: &Path) -> Vec<String> {
-    let train = &spec.train;
-    let (steps, mut out) = (train.target_steps, Vec::new());
-    let at = file.display();
-    let cds = spec.methods.iter().any(|m| m.starts_with("CDS"));
-    let schedules = [
-        (
-            "train",
-            train.epsilon_start,
-            train.epsilon_end,
-            train.epsilon_decay_steps,
-        ),
-        (
-            "cds",
-            spec.cds.epsilon_start,
-            spec.cds.epsilon_end,
-            spec.cds.epsilon_decay_steps,
-        ),
-    ];
-    for (section, start, end_value, decay) in schedules.into_iter().take(1 + usize::from(cds)) {
-        if steps > 0 && decay > steps {
-            let end = start + (end_value - start) * steps as f64 / decay as f64;
-            out.push(format!(
-                "{at}: {section}.epsilon_decay_steps = {decay} is longer than train.target_steps = {steps}: exploration ends at {end:.3}, not {end_value}"
-            ));
-        }
-    }
-    if train.curve_every > steps && steps > 0 {
-        out.push(format!(
-            "{at}: train.curve_every = {} is longer than train.target_steps = {steps}: the learning curves hold the checkpoints only",
-            train.curve_every
-        ));
-    }
-    if train.eval_every > steps && steps > 0 {
-        out.push(format!(
-            "{at}: train.eval_every = {} is longer than train.target_steps = {steps}: the only checkpoints are after pre-training and at the end",
-            train.eval_every
-        ));
-    }
-    out
-}
-
 /// Whether `name` is one plain folder name under `--out` (and not the demonstration cache).
 fn is_plain_name(name: &str) -> bool {
     let mut parts = Path::new(name).components();
@@ -625,98 +487,6 @@ fn is_plain_name(name: &str) -> bool {
         (Some(std::path::Component::Normal(_)), None)
     ) && !name.contains(['/', '\\'])
         && name != "cache"
-}
-
-/// Warnings for `--set` keys that a sweep or a running method's override replaces.
-fn shadowed_sets(sets: &[(String, &String)], points: &[Point], spec: &Spec) -> Vec<String> {
-    let overlaps = |a: &str, b: &str| {
-        a == b || a.starts_with(&format!("{b}.")) || b.starts_with(&format!("{a}."))
-    };
-    let mut out = Vec::new();
-    for (key, set) in sets {
-        let swept = points
-            .iter()
-            .flat_map(|p| &p.assignments)
-            .map(|(k, _)| k)
-            .find(|k| overlaps(key, k));
-        if let Some(k) = swept {
-            out.push(format!(
-                "--set {set} has no effect: the [sweep] entry `{k}` sets it for every job (sweep values and overrides are applied after --set)"
-            ));
-        }
-        for m in &spec.methods {
-            let Some(over) = spec.overrides.get(m) else {
-                continue;
-            };
-            if let Some(k) = table_keys(over).into_iter().find(|k| overlaps(key, k)) {
-                out.push(format!(
-                    "--set {set} has no effect on {m}: [overrides.{m}] sets `{k}` (overrides are applied after --set)"
-                ));
-            }
-        }
-    }
-    out
-}
-
-/// The dotted paths of a table's values.
-fn table_keys(table: &toml::Table) -> Vec<String> {
-    table
-        .iter()
-        .flat_map(|(k, v)| match v {
-            toml::Value::Table(t) => table_keys(t)
-                .into_iter()
-                .map(|sub| format!("{k}.{sub}"))
-                .collect(),
-            _ => vec![k.clone()],
-        })
-        .collect()
-}
-
-/// The prefix of the environment variables that set spec keys.
-const ENV_PREFIX: &str = "DQAAS_";
-
-/// The top-level keys of a spec.
-fn spec_sections() -> Vec<String> {
-    let defaults = toml::Table::try_from(Spec::default()).expect("the defaults serialise");
-    defaults
-        .keys()
-        .cloned()
-        .chain(["extends".to_string()])
-        .collect()
-}
-
-/// Whether a `DQAAS_` variable (without the prefix, `__` or `.` between levels) names a
-/// spec key: its first level is a top-level key of a spec. Other `DQAAS_*` variables
-/// belong to someone else and are ignored.
-fn is_spec_key(var: &str, sections: &[String]) -> bool {
-    let first = var.split("__").next().unwrap_or("");
-    let first = first.split('.').next().unwrap_or("");
-    sections.iter().any(|s| s.eq_ignore_ascii_case(first))
-}
-
-/// The `DQAAS_*` environment variables dqaas reads itself: no spec key, no warning.
-const OWN_ENV_VARS: [&str; 3] = [
-    crate::simd::ENV_VAR,
-    crate::tasks::chase::training::DATA_ENV_VAR,
-    "DQAAS_BLESS",
-];
-
-/// Warnings for the `DQAAS_*` environment variables that are neither spec keys nor
-/// dqaas's own ([`OWN_ENV_VARS`]).
-fn ignored_env_vars(sections: &[String]) -> Vec<String> {
-    std::env::vars_os()
-        .filter_map(|(k, _)| k.into_string().ok())
-        .filter(|k| !OWN_ENV_VARS.contains(&k.as_str()))
-        .filter(|k| {
-            k.strip_prefix(ENV_PREFIX)
-                .is_some_and(|rest| !is_spec_key(rest, sections))
-        })
-        .map(|k| {
-            format!(
-                "ignoring the environment variable {k}: not a spec key (spec keys are set by {ENV_PREFIX}<KEY> or {ENV_PREFIX}<SECTION>__<KEY>, e.g. DQAAS_TRAIN__LR=0.001)"
-            )
-        })
-        .collect()
 }
 
 impl Loaded {
@@ -905,22 +675,6 @@ fn same_file(a: &Path, b: &Path) -> bool {
     }
 }
 
-fn syntax_error(file: &Path, text: &str, e: &toml::de::Error) -> SpecError {
-    let mut out = SpecError::new(Some(file), None, format!("invalid TOML: {}", e.message()));
-    out.at = e.span().map(|s| line_col(text, s.start));
-    out
-}
-
-fn line_col(text: &str, offset: usize) -> (usize, usize) {
-    let before = &text[..offset.min(text.len())];
-    let line = before.matches('\n').count() + 1;
-    let col = before
-        .rfind('\n')
-        .map_or(before.len(), |i| before.len() - i - 1)
-        + 1;
-    (line, col)
-}
-
 /// `key.path=value`, the value in TOML syntax (a bare word is taken as a string).
 fn parse_set(set: &str) -> Result<(String, toml::Value), SpecError> {
     let bad = |m: String| {
@@ -941,84 +695,6 @@ fn parse_set(set: &str) -> Result<(String, toml::Value), SpecError> {
         Err(_) => toml::Value::String(raw.to_string()),
     };
     Ok((key.to_string(), value))
-}
-
-/// Keys of earlier dqaas versions that now live elsewhere: `(old, new)`.
-const MOVED: [(&str, &str); 5] = [
-    ("task.source_ratio", "task.chase.source_ratio"),
-    ("task.target_ratio", "task.chase.target_ratio"),
-    ("task.max_steps", "task.chase.max_steps"),
-    ("demos.expert", "task.chase.expert"),
-    ("demos.expert_steps", "task.chase.expert_steps"),
-];
-
-/// Where the key `path.field` moved, if it is one of [`MOVED`].
-fn moved(path: &[String], field: &str) -> Option<&'static str> {
-    let mut old = path.to_vec();
-    if old.last().map(String::as_str) != Some(field) {
-        old.push(field.to_string());
-    }
-    let old = old.join(".");
-    MOVED.iter().find(|(o, _)| *o == old).map(|(_, n)| *n)
-}
-
-fn method_names() -> Vec<String> {
-    MethodName::ALL
-        .iter()
-        .map(|m| m.as_str().to_string())
-        .collect()
-}
-
-/// The candidate closest to `word` (case-insensitive), if it is close enough.
-pub fn nearest(word: &str, candidates: &[String]) -> Option<String> {
-    candidates
-        .iter()
-        .map(|c| {
-            (
-                strsim::jaro_winkler(&word.to_lowercase(), &c.to_lowercase()),
-                c,
-            )
-        })
-        .filter(|(score, _)| *score > 0.7)
-        .max_by(|a, b| a.0.total_cmp(&b.0))
-        .map(|(_, c)| c.clone())
-}
-
-/// The 1-based line and column where `path` is set in a TOML text, found by following
-/// `[table]` headers and (dotted) keys.
-fn locate(text: &str, path: &[&str]) -> Option<(usize, usize)> {
-    let mut table: Vec<String> = Vec::new();
-    let clean = |s: &str| s.trim().trim_matches('"').trim_matches('\'').to_string();
-    for (n, line) in text.lines().enumerate() {
-        let trimmed = line.trim_start();
-        let indent = line.len() - trimmed.len();
-        if let Some(header) = trimmed.strip_prefix('[') {
-            let header = header.trim_start_matches('[');
-            let end = header.find(']')?;
-            table = header[..end].split('.').map(clean).collect();
-            if table.iter().map(String::as_str).eq(path.iter().copied()) {
-                return Some((n + 1, indent + 1));
-            }
-            continue;
-        }
-        let Some((lhs, _)) = trimmed.split_once('=') else {
-            continue;
-        };
-        if trimmed.starts_with('#') {
-            continue;
-        }
-        let mut full = table.clone();
-        full.extend(lhs.split('.').map(clean));
-        let matches_prefix = full.len() <= path.len()
-            && full
-                .iter()
-                .map(String::as_str)
-                .eq(path[..full.len()].iter().copied());
-        if matches_prefix {
-            return Some((n + 1, indent + 1));
-        }
-    }
-    None
 }
 
 #[cfg(test)]

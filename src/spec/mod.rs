@@ -5,9 +5,11 @@
 //! weights, the network, replay and training settings, the seeds, per-method overrides
 //! and a sweep grid. Every key has a default, so a spec only says what differs.
 
+pub mod error;
 pub mod load;
 pub mod reference;
 pub mod sweep;
+mod warnings;
 
 use crate::learn::cds::config::CdsConfig;
 use crate::learn::dq::method::DqMethodName;

@@ -31,6 +31,9 @@ pub struct TaskInfo {
     pub markings: Vec<Vec<(f64, f64)>>,
     /// How to read the actions (figure notes).
     pub actions: &'static str,
+    /// Actions worth marking where they are taken (football: passes and shots), with
+    /// their names; empty when none is.
+    pub marked_actions: Vec<(usize, &'static str)>,
 }
 
 /// `[demos]`: a dataset file, or how to generate one (cached by its config's hash).

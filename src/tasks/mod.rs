@@ -133,13 +133,13 @@ pub fn with_task<V: Visit>(spec: &TaskSpec, visit: V) -> V::Out {
             spec.chase.clone().unwrap_or_default(),
         )),
         TaskKind::Football2vs2 | TaskKind::Football4vs8 => {
-            let players = if spec.kind == TaskKind::Football2vs2 {
-                football::Task::TwoVsTwo
+            let formation = if spec.kind == TaskKind::Football2vs2 {
+                football::Formation::TwoVsTwo
             } else {
-                football::Task::FourVsEight
+                football::Formation::FourVsEight
             };
             let table = spec.football.clone().unwrap_or_default();
-            visit.visit(&football::FootballTask::new(players, table))
+            visit.visit(&football::FootballTask::new(formation, table))
         }
     }
 }

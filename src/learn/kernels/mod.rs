@@ -97,7 +97,7 @@ macro_rules! target_entry {
 
 /// Whether the CPU fuses multiply-adds in hardware. The scalar level's code then runs
 /// with the `fma` target feature: without it every `f32::mul_add` is a call into libm's
-/// software `fmaf`, for the same bits (`tests/numerics.rs` took ten times as long).
+/// software `fmaf`, for the same bits (`tests/integration/numerics.rs` took ten times as long).
 #[cfg(target_arch = "x86_64")]
 fn has_fma() -> bool {
     std::arch::is_x86_feature_detected!("fma")

@@ -128,6 +128,7 @@ pub fn info() -> TaskInfo {
         ]],
         actions: "Action 0 accelerates towards the target (a predator's: the prey), \
                   actions 1-11 turn clockwise in 30-degree steps, 12 is no acceleration.",
+        marked_actions: Vec::new(),
     }
 }
 

@@ -26,9 +26,9 @@ pub const OBSERVATION: &str = "own x, y, vx, vy; for every other agent in agent 
 /// The initial-state layout.
 pub const INITIAL: &str = "n_attackers, n_defenders, then per agent x, y, vx, vy, then the ball x, y, vx, vy, then the holder's agent index (-1: nobody)";
 
-/// The two football tasks.
+/// The two football tasks' formations.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub enum Task {
+pub enum Formation {
     /// Passer and receiver against the two defenders nearest the ball.
     #[serde(rename = "2vs2")]
     TwoVsTwo,
@@ -38,15 +38,15 @@ pub enum Task {
     FourVsEight,
 }
 
-impl Task {
+impl Formation {
     /// The players it takes.
     pub fn sizes(self) -> Sizes {
         match self {
-            Task::TwoVsTwo => Sizes {
+            Formation::TwoVsTwo => Sizes {
                 attackers: 2,
                 defenders: 2,
             },
-            Task::FourVsEight => Sizes {
+            Formation::FourVsEight => Sizes {
                 attackers: 4,
                 defenders: 8,
             },
@@ -56,18 +56,18 @@ impl Task {
     /// `2vs2` or `4vs8`.
     pub fn name(self) -> &'static str {
         match self {
-            Task::TwoVsTwo => "2vs2",
-            Task::FourVsEight => "4vs8",
+            Formation::TwoVsTwo => "2vs2",
+            Formation::FourVsEight => "4vs8",
         }
     }
 }
 
-impl std::str::FromStr for Task {
+impl std::str::FromStr for Formation {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
         match s {
-            "2vs2" => Ok(Task::TwoVsTwo),
-            "4vs8" => Ok(Task::FourVsEight),
+            "2vs2" => Ok(Formation::TwoVsTwo),
+            "4vs8" => Ok(Formation::FourVsEight),
             _ => Err(format!("expected 2vs2 or 4vs8, found {s:?}")),
         }
     }
@@ -80,7 +80,7 @@ pub struct FootballDemoConfig {
     /// SkillCorner open-data match directories.
     pub matches: Vec<PathBuf>,
     /// 2vs2 or 4vs8.
-    pub task: Task,
+    pub task: Formation,
     /// Seed of the split.
     #[serde(default)]
     pub seed: u64,

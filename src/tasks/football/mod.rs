@@ -16,5 +16,5 @@ pub mod sequences;
 pub mod task;
 pub mod tracking;
 
-pub use dataset::{demos, FootballDemoConfig, FootballError, Task};
+pub use dataset::{demos, FootballDemoConfig, FootballError, Formation};
 pub use task::{FootballSpec, FootballTask};

@@ -147,14 +147,12 @@ fn draw<DB: DrawingBackend>(
         .draw_series([Circle::new(ball[0], 4, BALL.filled())])
         .map_err(err)?;
     // Passes and shots where the labels put them.
+    let marked = super::task::info(na, n - na).marked_actions;
     for t in 0..e.len {
         for i in 0..n {
             let a = e.actions[t * n + i];
-            let name = match a {
-                labels::HIGH_PASS => "high pass",
-                labels::SHORT_PASS => "short pass",
-                labels::SHOT => "shot",
-                _ => continue,
+            let Some(&(_, name)) = marked.iter().find(|(m, _)| *m == usize::from(a)) else {
+                continue;
             };
             let p = at(&e.positions, t, i, n);
             let to = if a == labels::SHOT {

@@ -3,7 +3,7 @@
 //! players, as the paper does, and cached beside the demonstrations) and the target task
 //! in which the attackers learn.
 
-use super::dataset::{demos, FootballDemoConfig, Task as Players};
+use super::dataset::{demos, FootballDemoConfig, Formation};
 use super::env::{Football, FootballConfig};
 use super::sequences::Rules;
 use crate::demo::{format, Dataset};
@@ -174,27 +174,30 @@ pub fn info(n_attackers: usize, n_defenders: usize) -> TaskInfo {
         markings: super::pitch::markings(),
         actions: "Actions 0-7 move towards the goal centre (0) and then every 45 degrees \
                   counter-clockwise; 8 stands still; 9 high pass, 10 short pass, 11 shot.",
+        marked_actions: vec![
+            (usize::from(super::labels::HIGH_PASS), "high pass"),
+            (usize::from(super::labels::SHORT_PASS), "short pass"),
+            (usize::from(super::labels::SHOT), "shot"),
+        ],
     }
 }
 
 /// A football task as configured by a spec.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FootballTask {
-    players: Players,
+    formation: Formation,
     spec: FootballSpec,
 }
 
 impl FootballTask {
     /// The 2vs2 or 4vs8 task of `[task.football]`.
-    pub fn new(players: Players, spec: FootballSpec) -> Self {
-        Self { players, spec }
+    pub fn new(formation: Formation, spec: FootballSpec) -> Self {
+        Self { formation, spec }
     }
 
     fn counts(&self) -> (usize, usize) {
-        match self.players {
-            Players::TwoVsTwo => (2, 2),
-            Players::FourVsEight => (4, 8),
-        }
+        let sizes = self.formation.sizes();
+        (sizes.attackers, sizes.defenders)
     }
 
     /// The target environment.
@@ -206,7 +209,7 @@ impl FootballTask {
     fn demo_config(&self, demos: &DemoSpec) -> FootballDemoConfig {
         FootballDemoConfig {
             matches: self.spec.matches.iter().map(PathBuf::from).collect(),
-            task: self.players,
+            task: self.formation,
             seed: demos.seed,
             rules: self.spec.rules.clone(),
         }

@@ -4,10 +4,9 @@
 use dqaas::demo::format::{self, FormatError};
 use dqaas::env::MultiAgentEnv;
 use dqaas::tasks::chase::env::{Chase, ChaseConfig};
-use std::process::Command;
 
 fn record(dir: &std::path::Path, episodes: &str, seed: &str) -> std::path::PathBuf {
-    let out = Command::new(env!("CARGO_BIN_EXE_dqaas"))
+    let out = super::common::bin()
         .args([
             "demos",
             "chase",
@@ -126,7 +125,7 @@ fn corrupt_truncated_foreign_and_future_files_are_rejected() {
 #[test]
 fn impossible_split_is_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_dqaas"))
+    let out = super::common::bin()
         .args(["demos", "chase", "--episodes", "3", "--out"])
         .arg(dir.path())
         .output()

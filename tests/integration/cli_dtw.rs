@@ -1,23 +1,14 @@
 //! `dqaas dtw` end to end: the binary on CSV files, good and bad.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
+
+use super::common::{stderr, write_file as write};
 
 fn dqaas(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_dqaas"))
+    super::common::bin()
         .args(args)
         .output()
         .expect("the binary runs")
-}
-
-fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
-    let p = dir.join(name);
-    std::fs::write(&p, text).unwrap();
-    p
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
 #[test]

@@ -62,7 +62,7 @@ fn demo_file() -> &'static Vec<u8> {
     static FILE: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
     FILE.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap();
-        let out = std::process::Command::new(env!("CARGO_BIN_EXE_dqaas"))
+        let out = super::common::bin()
             .args([
                 "demos",
                 "chase",
@@ -176,7 +176,7 @@ proptest! {
 
     #[test]
     fn mutated_job_configs_never_panic(at in 0usize..6000, cut in 0usize..20, t in 0usize..TOKENS.len()) {
-        let out = std::process::Command::new(env!("CARGO_BIN_EXE_dqaas"))
+        let out = super::common::bin()
             .args(["plan", "--json"])
             .output()
             .unwrap();
@@ -190,7 +190,7 @@ proptest! {
     #[test]
     fn mutated_environment_variables_never_panic(k in 0usize..4, t in 0usize..TOKENS.len(), tail in "[ -~]{0,8}") {
         let key = ["DQAAS_TRAIN__LR", "DQAAS_SEEDS", "DQAAS_TASK__CHASE__SOURCE_RATIO", "DQAAS_METHODS"][k];
-        let out = std::process::Command::new(env!("CARGO_BIN_EXE_dqaas"))
+        let out = super::common::bin()
             .args(["check", "experiments/chase_2vs1_quick.toml"])
             .env(key, format!("{}{tail}", TOKENS[t]))
             .output()

@@ -33,7 +33,7 @@ fn no_kloppy() -> Option<String> {
 }
 
 fn demos(dir: &Path, task: &str, out: &Path) {
-    let o = Command::new(env!("CARGO_BIN_EXE_dqaas"))
+    let o = super::common::bin()
         .args(["demos", "football", "--match"])
         .arg(dir)
         .args(["--task", task, "--out"])

@@ -4,37 +4,10 @@
 //! stay out of git.
 
 use std::io::{BufRead, BufReader, Read};
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::path::Path;
+use std::process::{Command, Stdio};
 
-fn command(dir: &Path, args: &[&str], env: &[(&str, &str)]) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_dqaas"));
-    c.current_dir(dir).args(args);
-    // The tests' own environment must not leak spec keys in.
-    for (k, _) in std::env::vars_os() {
-        if k.to_string_lossy().starts_with("DQAAS_") {
-            c.env_remove(k);
-        }
-    }
-    for (k, v) in env {
-        c.env(k, v);
-    }
-    c
-}
-
-fn dqaas(dir: &Path, args: &[&str], env: &[(&str, &str)]) -> Output {
-    command(dir, args, env).output().expect("the binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn spec(dir: &Path, name: &str, text: &str) -> PathBuf {
-    let p = dir.join(name);
-    std::fs::write(&p, text).unwrap();
-    p
-}
+use super::common::{command, dqaas, stderr, write_file as spec};
 
 const PLAIN: &str = "name = \"plain\"\nseeds = 2\n\n[train]\nlr = 0.1\n";
 

@@ -16,7 +16,7 @@ const SPEC: &str = concat!(
 );
 
 fn dqaas(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_dqaas"))
+    super::common::bin()
         .current_dir(dir)
         .args(args)
         .output()

@@ -6,10 +6,9 @@ use dqaas::tasks::football::dataset::{describe, split, Provenance};
 use dqaas::tasks::football::labels::{self, Pitch};
 use dqaas::tasks::football::sequences::{Ending, Rules};
 use dqaas::tasks::football::tracking::{read_match, TrackingError};
-use dqaas::tasks::football::{demos, frames, FootballDemoConfig, Task};
+use dqaas::tasks::football::{demos, frames, FootballDemoConfig, Formation};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 const EXCERPT: &str = "tests/data/skillcorner_excerpt";
 
@@ -376,7 +375,7 @@ fn synthetic(pass_z: f64) -> tempfile::TempDir {
     write_dir(&md, &Value::Array(frames).to_string())
 }
 
-fn config(dir: &Path, task: Task) -> FootballDemoConfig {
+fn config(dir: &Path, task: Formation) -> FootballDemoConfig {
     FootballDemoConfig {
         matches: vec![dir.to_path_buf()],
         task,
@@ -389,7 +388,7 @@ fn config(dir: &Path, task: Task) -> FootballDemoConfig {
 fn synthetic_pass_and_goal_get_known_labels_and_rewards() {
     for (z, pass) in [(0.2, labels::SHORT_PASS), (3.0, labels::HIGH_PASS)] {
         let dir = synthetic(z);
-        let data = demos(&config(dir.path(), Task::TwoVsTwo)).unwrap();
+        let data = demos(&config(dir.path(), Formation::TwoVsTwo)).unwrap();
         assert_eq!(data.episodes.len(), 1);
         let e = &data.episodes[0];
         let prov = Provenance::of(&data).unwrap().unwrap();
@@ -437,7 +436,7 @@ fn synthetic_pass_and_goal_get_known_labels_and_rewards() {
 
 #[test]
 fn excerpt_dataset_is_deterministic_and_finds_the_goal() {
-    let cfg = config(Path::new(EXCERPT), Task::TwoVsTwo);
+    let cfg = config(Path::new(EXCERPT), Formation::TwoVsTwo);
     let a = demos(&cfg).unwrap();
     let b = demos(&cfg).unwrap();
     assert_eq!(
@@ -454,7 +453,7 @@ fn excerpt_dataset_is_deterministic_and_finds_the_goal() {
     assert_eq!(a.episodes.len(), 1);
     assert!(prov.sequences[0].target);
     let four = demos(&FootballDemoConfig {
-        task: Task::FourVsEight,
+        task: Formation::FourVsEight,
         ..cfg
     })
     .unwrap();
@@ -464,7 +463,7 @@ fn excerpt_dataset_is_deterministic_and_finds_the_goal() {
 #[test]
 fn split_is_seeded_and_keeps_targets_apart() {
     let dir = synthetic(0.2);
-    let data = demos(&config(dir.path(), Task::TwoVsTwo)).unwrap();
+    let data = demos(&config(dir.path(), Formation::TwoVsTwo)).unwrap();
     let rec = Provenance::of(&data).unwrap().unwrap().sequences[0].clone();
     let records: Vec<_> = (0..121)
         .map(|i| {
@@ -507,7 +506,7 @@ fn cli_frames_and_demos_info() {
     let dir = tempfile::tempdir().unwrap();
     let csv = dir.path().join("f.csv");
     let run = |args: &[&str], extra: &[PathBuf]| {
-        Command::new(env!("CARGO_BIN_EXE_dqaas"))
+        super::common::bin()
             .args(args)
             .args(extra)
             .output()

@@ -4,9 +4,9 @@
 
 use dqaas::tasks::football::env::FootballConfig;
 use dqaas::tasks::football::task::replay_gap;
-use dqaas::tasks::football::{demos, FootballDemoConfig, Task};
+use dqaas::tasks::football::{demos, FootballDemoConfig, Formation};
 
-fn dataset(task: Task) -> dqaas::demo::Dataset {
+fn dataset(task: Formation) -> dqaas::demo::Dataset {
     demos(&FootballDemoConfig {
         matches: vec![concat!(env!("CARGO_MANIFEST_DIR"), "/data/skillcorner/2417").into()],
         task,
@@ -22,7 +22,7 @@ fn mean(v: &[f64]) -> f64 {
 
 #[test]
 fn replayed_labels_track_the_real_players() {
-    for task in [Task::TwoVsTwo, Task::FourVsEight] {
+    for task in [Formation::TwoVsTwo, Formation::FourVsEight] {
         let data = dataset(task);
         let gap = replay_gap(&data, FootballConfig::default()).unwrap();
         assert_eq!(gap.len(), data.episodes.len());

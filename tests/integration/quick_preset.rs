@@ -2,8 +2,6 @@
 //! code paths as the full runs (experts or fixed defenders, demonstrations, five methods),
 //! with tiny budgets.
 
-use std::process::Command;
-
 #[test]
 fn quick_chase_preset_gives_a_full_table() {
     let out_dir = tempfile::tempdir().unwrap();
@@ -11,7 +9,7 @@ fn quick_chase_preset_gives_a_full_table() {
         env!("CARGO_MANIFEST_DIR"),
         "/experiments/chase_2vs1_quick.toml"
     );
-    let out = Command::new(env!("CARGO_BIN_EXE_dqaas"))
+    let out = super::common::bin()
         .args(["run", spec, "--out"])
         .arg(out_dir.path())
         .output()
@@ -70,7 +68,7 @@ fn quick_football_presets_give_full_tables() {
     // states, 4vs8 1 and 4.
     for (name, episodes) in [("football_2vs2_quick", 28), ("football_4vs8_quick", 10)] {
         let spec = format!("{root}/experiments/{name}.toml");
-        let out = Command::new(env!("CARGO_BIN_EXE_dqaas"))
+        let out = super::common::bin()
             .current_dir(root)
             .args(["run", &spec, "--out"])
             .arg(out_dir.path())
@@ -108,7 +106,7 @@ fn quick_football_presets_give_full_tables() {
             }
         }
         // The figures: every text box inside the canvas, none over another.
-        let plot = Command::new(env!("CARGO_BIN_EXE_dqaas"))
+        let plot = super::common::bin()
             .current_dir(root)
             .arg("plot")
             .arg(out_dir.path().join(name))

@@ -10,7 +10,7 @@ use dqaas::learn::method::MethodName;
 use dqaas::report::stats::{ci95, holm, paired_t, sign_flip_p, Metric};
 use dqaas::runner::job::{JobConfig, JobResult};
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
 const A: [f64; 5] = [0.74, 0.61, 0.90, 0.55, 0.82];
 const B: [f64; 5] = [0.52, 0.66, 0.41, 0.43, 0.60];
@@ -131,11 +131,7 @@ fn write_jobs(dir: &Path, results: &[JobResult]) {
 }
 
 fn dqaas(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_dqaas"))
-        .args(args)
-        .arg(dir)
-        .output()
-        .unwrap()
+    super::common::bin().args(args).arg(dir).output().unwrap()
 }
 
 /// The standard output of a command that must succeed.

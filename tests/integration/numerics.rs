@@ -8,13 +8,12 @@
 
 use dqaas::simd::Level;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 /// Runs a quick preset at `level` (`None`: the default) and returns its `summary.json`.
 fn summary(preset: &str, level: Option<Level>) -> String {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let out = tempfile::tempdir().unwrap();
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_dqaas"));
+    let mut cmd = super::common::bin();
     cmd.current_dir(root)
         .args([
             "run",

@@ -2,20 +2,9 @@
 //! sweeps, resume, determinism across `--jobs`, failed jobs, and table rebuilds.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn dqaas(dir: &Path, args: &[&str], env: &[(&str, &str)]) -> Output {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_dqaas"));
-    c.current_dir(dir).args(args);
-    for (k, v) in env {
-        c.env(k, v);
-    }
-    c.output().expect("the binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use super::common::{dqaas, stderr, write_file as spec};
 
 const TINY: &str = r#"
 name = "tiny"
@@ -31,12 +20,6 @@ target_steps = 300
 eval_every = 300
 parallel_envs = 4
 "#;
-
-fn spec(dir: &Path, name: &str, text: &str) -> PathBuf {
-    let p = dir.join(name);
-    std::fs::write(&p, text).unwrap();
-    p
-}
 
 #[test]
 fn spec_errors_name_file_line_key_and_suggest() {
@@ -662,7 +645,7 @@ fn two_runs_of_one_experiment_share_its_jobs_and_never_run_one_twice() {
         .replace("target_steps = 300", "target_steps = 30000")
         .replace("eval_every = 300", "eval_every = 30000");
     spec(dir.path(), "tiny.toml", &text);
-    let first = Command::new(env!("CARGO_BIN_EXE_dqaas"))
+    let first = super::common::bin()
         .current_dir(dir.path())
         .args(["run", "tiny.toml", "--out", "o", "--jobs", "1"])
         .stdout(std::process::Stdio::null())
@@ -931,4 +914,58 @@ fn match_folders_resolve_against_the_spec_file() {
         "{}",
         stderr(&o)
     );
+}
+
+/// `dqaas reproduce` reruns every committed experiment (a spec under `experiments/` with a
+/// folder under `results/`) into another folder and tells, per experiment, whether every
+/// job file's numbers and every table came out the same; it never writes `results/`.
+#[test]
+fn reproduce_reruns_committed_experiments_and_tells_what_differs() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::create_dir_all(d.join("experiments/ablations")).unwrap();
+    spec(d, "experiments/ablations/tiny.toml", TINY);
+    // A spec without committed results is not an experiment to reproduce.
+    spec(d, "experiments/other.toml", "name = \"other\"\nseeds = 1\n");
+    let run = dqaas(d, &["run", "experiments/ablations/tiny.toml"], &[]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let stdout = |o: &Output| String::from_utf8_lossy(&o.stdout).into_owned();
+    let plan = dqaas(d, &["reproduce", "--plan"], &[]);
+    let out = stdout(&plan);
+    assert!(plan.status.success(), "{out}{}", stderr(&plan));
+    assert!(out.contains("tiny") && out.contains("4 jobs"), "{out}");
+    assert!(!out.contains("other"), "{out}");
+    let same = dqaas(d, &["reproduce"], &[]);
+    let out = stdout(&same);
+    assert!(same.status.success(), "{out}{}", stderr(&same));
+    assert!(
+        out.starts_with("same    tiny: 4/4 jobs, table.md summary.csv summary.json"),
+        "{out}"
+    );
+    assert!(d.join("results/reproduced/tiny/jobs").is_dir());
+    // A committed number and a committed table the code does not give.
+    let mut files: Vec<PathBuf> = std::fs::read_dir(d.join("results/tiny/jobs"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.sort();
+    let mut job: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&files[0]).unwrap()).unwrap();
+    let dtw = job["checkpoints"][0]["dtw"].as_f64().unwrap();
+    job["checkpoints"][0]["dtw"] = serde_json::json!(dtw * 1.000001);
+    std::fs::write(&files[0], job.to_string()).unwrap();
+    let table = d.join("results/tiny/table.md");
+    let text = std::fs::read_to_string(&table).unwrap();
+    std::fs::write(&table, text.replacen("DQN", "DQfD", 1)).unwrap();
+    let differ = dqaas(d, &["reproduce"], &[]);
+    let out = stdout(&differ);
+    assert_eq!(differ.status.code(), Some(1), "{out}");
+    let id = job["config"]["id"].as_str().unwrap();
+    assert!(out.starts_with("DIFFERS tiny: 3/4 jobs"), "{out}");
+    assert!(out.contains(&format!("other numbers: {id}")), "{out}");
+    assert!(out.contains("other table:   table.md"), "{out}");
+    let refused = dqaas(d, &["reproduce", "--out", "results"], &[]);
+    assert_eq!(refused.status.code(), Some(2), "{}", stderr(&refused));
+    let unknown = dqaas(d, &["reproduce", "--only", "other"], &[]);
+    assert_eq!(unknown.status.code(), Some(2), "{}", stderr(&unknown));
 }
