@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # A one-node Slurm cluster on this machine (Debian, no systemd), for the tests of
-# `dqaas run --executor slurm` (tests/slurm.rs):
+# `dqaas run --executor slurm` (tests/integration/slurm.rs):
 #
 #     bash .ci/slurm.sh up     # install (apt) and start munged, slurmctld, slurmd; wait for the node
 #     bash .ci/slurm.sh down   # stop the daemons `up` started, and only those

@@ -443,7 +443,7 @@ fn profile_update(
             reps: 20,
         }])
     });
-    out.extend(profile_table(&p, &cpu));
+    out.extend(profile_table(&p, cpu));
     out.push(beside(
         "whole update vs PyTorch",
         p.update_ms,
