@@ -3,7 +3,7 @@
 
 use super::{CliError, CliResult};
 use dqaas::report::{write_reports, Spread};
-use dqaas::runner::reproduce::{compare, Comparison};
+use dqaas::runner::reproduce::{compare, distinct_work, Comparison};
 use dqaas::runner::store::Store;
 use dqaas::runner::{expand, run as run_jobs, RunOptions};
 use dqaas::spec::load::{load, Loaded};
@@ -108,6 +108,7 @@ pub fn run(args: Args) -> CliResult {
         fresh: false,
     };
     let t = std::time::Instant::now();
+    // Identical work of several experiments runs once and is copied to the others.
     let summary = run_jobs(&configs, &opts)?;
     let mut differ = 0;
     for l in &loaded {
@@ -117,10 +118,11 @@ pub fn run(args: Args) -> CliResult {
         differ += usize::from(!c.same());
     }
     outln!(
-        "{} experiments, {} jobs run ({} found from an earlier reproduction) in {:.0} s with --jobs {jobs}; {differ} differ from {}",
+        "{} experiments, {} jobs run, {} copied, {} found from an earlier reproduction, in {:.0} s with --jobs {jobs}; {differ} differ from {}",
         loaded.len(),
         summary.ran,
-        summary.skipped,
+        summary.reused,
+        summary.skipped - summary.reused,
         t.elapsed().as_secs_f64(),
         args.results.display()
     )?;
@@ -157,29 +159,28 @@ fn print_comparison(name: &str, c: &Comparison) -> CliResult {
     Ok(())
 }
 
-/// `--plan`: each experiment's jobs and the job time its files record.
+/// `--plan`: each experiment's jobs and the job time its files record, then the
+/// distinct work of them all (what a reproduction runs) and its wall time at `jobs`.
 fn plan(args: &Args, loaded: &[Loaded], jobs: usize) -> CliResult {
-    let mut total = 0.0;
+    let mut count = 0;
     for l in loaded {
         let c = compare(&args.results, &args.out, &l.spec.name)?;
-        total += c.committed_job_s;
+        count += c.jobs;
         outln!(
-            "{:<40} {:>4} jobs  {:>6.0} s of job time{}",
+            "{:<42} {:>4} jobs  {:>6.0} s of job time",
             l.spec.name,
             c.jobs,
-            c.committed_job_s,
-            if c.reused > 0 {
-                format!(" ({} copied from other experiments)", c.reused)
-            } else {
-                String::new()
-            }
+            c.job_s
         )?;
     }
+    let names: Vec<String> = loaded.iter().map(|l| l.spec.name.clone()).collect();
+    let (distinct, seconds) = distinct_work(&args.results, &names)?;
     outln!(
-        "{} experiments, {:.1} h of job time: about {:.1} h of wall time with --jobs {jobs}",
+        "{} experiments, {count} jobs, {distinct} of them distinct work (the others are copied): \
+         {:.1} h of job time, about {:.1} h of wall time with --jobs {jobs}",
         loaded.len(),
-        total / 3600.0,
-        total / 3600.0 / jobs as f64
+        seconds / 3600.0,
+        seconds / 3600.0 / jobs as f64
     )?;
     Ok(())
 }

@@ -23,12 +23,9 @@ pub struct Comparison {
     pub missing: Vec<String>,
     /// Per committed table file ([`TABLES`]): whether the reproduced one is identical.
     pub tables: Vec<(&'static str, bool)>,
-    /// Seconds of job time the committed files record (`wall_s`) for the jobs that ran
-    /// themselves.
-    pub committed_job_s: f64,
-    /// Committed jobs copied from an identical job of another experiment (a reproduction
-    /// copies them too, [`super::reuse`]).
-    pub reused: usize,
+    /// Seconds of job time the committed files record (`wall_s`; a copied job's is its
+    /// original's).
+    pub job_s: f64,
 }
 
 impl Comparison {
@@ -49,6 +46,19 @@ fn numbers(r: &JobResult) -> serde_json::Value {
     })
 }
 
+/// The distinct work of the committed experiments `names` under `committed` (identical
+/// jobs of several experiments run once in a reproduction, [`super::run`]): how many
+/// jobs and the seconds of job time their files record.
+pub fn distinct_work(committed: &Path, names: &[String]) -> anyhow::Result<(usize, f64)> {
+    let mut seconds: BTreeMap<String, f64> = BTreeMap::new();
+    for name in names {
+        for r in Store::new(committed, name).all()? {
+            seconds.entry(r.config.work()).or_insert(r.wall_s);
+        }
+    }
+    Ok((seconds.len(), seconds.values().sum()))
+}
+
 /// Compares the experiment `name` under the committed root `committed` with the same
 /// experiment under `reproduced`.
 pub fn compare(committed: &Path, reproduced: &Path, name: &str) -> anyhow::Result<Comparison> {
@@ -60,11 +70,7 @@ pub fn compare(committed: &Path, reproduced: &Path, name: &str) -> anyhow::Resul
     let mut c = Comparison::default();
     for r in old.all()? {
         c.jobs += 1;
-        if r.reused_from.is_some() {
-            c.reused += 1;
-        } else {
-            c.committed_job_s += r.wall_s;
-        }
+        c.job_s += r.wall_s;
         let label = format!(
             "{}  {} seed {}",
             r.config.id,

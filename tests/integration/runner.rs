@@ -925,16 +925,32 @@ fn reproduce_reruns_committed_experiments_and_tells_what_differs() {
     let d = dir.path();
     std::fs::create_dir_all(d.join("experiments/ablations")).unwrap();
     spec(d, "experiments/ablations/tiny.toml", TINY);
+    // The same jobs under another name: one run computes them once and copies them.
+    spec(
+        d,
+        "experiments/tiny_copy.toml",
+        "extends = \"ablations/tiny.toml\"\nname = \"tiny_copy\"\n",
+    );
     // A spec without committed results is not an experiment to reproduce.
     spec(d, "experiments/other.toml", "name = \"other\"\nseeds = 1\n");
-    let run = dqaas(d, &["run", "experiments/ablations/tiny.toml"], &[]);
+    let run = dqaas(
+        d,
+        &[
+            "run",
+            "experiments/ablations/tiny.toml",
+            "experiments/tiny_copy.toml",
+        ],
+        &[],
+    );
     assert!(run.status.success(), "{}", stderr(&run));
+    assert!(stderr(&run).contains("4 jobs copied"), "{}", stderr(&run));
     let stdout = |o: &Output| String::from_utf8_lossy(&o.stdout).into_owned();
     let plan = dqaas(d, &["reproduce", "--plan"], &[]);
     let out = stdout(&plan);
     assert!(plan.status.success(), "{out}{}", stderr(&plan));
     assert!(out.contains("tiny") && out.contains("4 jobs"), "{out}");
-    assert!(!out.contains("other"), "{out}");
+    assert!(out.contains("8 jobs, 4 of them distinct work"), "{out}");
+    assert!(!out.lines().any(|l| l.starts_with("other")), "{out}");
     let same = dqaas(d, &["reproduce"], &[]);
     let out = stdout(&same);
     assert!(same.status.success(), "{out}{}", stderr(&same));
@@ -942,6 +958,8 @@ fn reproduce_reruns_committed_experiments_and_tells_what_differs() {
         out.starts_with("same    tiny: 4/4 jobs, table.md summary.csv summary.json"),
         "{out}"
     );
+    assert!(out.contains("same    tiny_copy: 4/4 jobs"), "{out}");
+    assert!(out.contains("4 jobs run, 4 copied"), "{out}");
     assert!(d.join("results/reproduced/tiny/jobs").is_dir());
     // A committed number and a committed table the code does not give.
     let mut files: Vec<PathBuf> = std::fs::read_dir(d.join("results/tiny/jobs"))
