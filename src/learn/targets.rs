@@ -75,6 +75,24 @@ mod tests {
     }
 
     #[test]
+    fn targets_of_several_agents_stop_at_the_demonstrations_end() {
+        // Two agents and a demonstration of two steps: same-time targets past its end are
+        // NO_TARGET, DTW-adapted ones clamp to its last joint action (the RL episode
+        // reaches the demonstration's final state, which has none, at its second step).
+        let demo_actions = [1u8, 2, 3, 4];
+        assert_eq!(
+            same_time_targets(4, &demo_actions, 2),
+            vec![1, 2, 3, 4, NO_TARGET, NO_TARGET, NO_TARGET, NO_TARGET]
+        );
+        let demo = [0.0, 1.0, 2.0];
+        let rl = [0.0, 2.0, 2.0, 2.0];
+        assert_eq!(
+            adapted_targets(&rl, &demo, 1, &demo_actions, 2),
+            vec![1, 2, 3, 4, 3, 4]
+        );
+    }
+
+    #[test]
     fn adapted_targets_follow_a_slower_rl_episode() {
         // The RL agent covers the demonstration's path at half speed: step t matches
         // demonstration step t / 2.

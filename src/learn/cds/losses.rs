@@ -37,3 +37,60 @@ pub fn head_l1_loss(local: Tensor<3>, mask: Tensor<1>) -> Tensor<1> {
     let n = (mask.clone().sum() * (k * a) as f32).clamp_min(1.0);
     (local.abs() * mask.reshape([1, r, 1])).sum() / n
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::tensor::{Device, TensorData};
+
+    fn values<const D: usize>(v: &[f32], shape: [usize; D]) -> Tensor<D> {
+        Tensor::from_data(TensorData::new(v.to_vec(), shape), &Device::default())
+    }
+
+    fn host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+        t.into_data().try_into_vec::<f32>().unwrap()
+    }
+
+    #[test]
+    fn the_td_target_adds_the_weighted_intrinsic_reward_and_the_discounted_next_value() {
+        // beta 0.5, gamma 0.25; the second step is terminal. Exact in binary.
+        let y = td_target(
+            values(&[1.0, 2.0], [2]),
+            values(&[4.0, 8.0], [2]),
+            values(&[10.0, 20.0], [2]),
+            values(&[1.0, 0.0], [2]),
+            0.5,
+            0.25,
+        );
+        assert_eq!(host(y), vec![1.0 + 2.0 + 2.5, 2.0 + 4.0]);
+    }
+
+    #[test]
+    fn the_td_loss_is_the_mean_square_over_real_steps() {
+        let (loss, squares) = td_loss(
+            values(&[1.0, 3.0, 5.0], [3]),
+            values(&[0.0, 1.0, 0.0], [3]),
+            values(&[1.0, 1.0, 0.0], [3]),
+        );
+        assert_eq!(host(loss), vec![2.5]);
+        assert_eq!(host(squares), vec![1.0, 4.0, 0.0]);
+        // No real step: the loss is 0, not a division by zero.
+        let (empty, _) = td_loss(
+            values(&[1.0], [1]),
+            values(&[0.0], [1]),
+            values(&[0.0], [1]),
+        );
+        assert_eq!(host(empty), vec![0.0]);
+    }
+
+    #[test]
+    fn the_head_regulariser_is_the_mean_absolute_output_over_real_steps() {
+        // 2 agents x 2 steps x 2 actions; the second step is padding.
+        let local = values(
+            &[1.0, -2.0, 100.0, 100.0, -3.0, 4.0, -100.0, 100.0],
+            [2, 2, 2],
+        );
+        let loss = head_l1_loss(local, values(&[1.0, 0.0], [2]));
+        assert_eq!(host(loss), vec![2.5]);
+    }
+}
