@@ -85,12 +85,15 @@ mod tests {
 
     #[test]
     fn the_head_regulariser_is_the_mean_absolute_output_over_real_steps() {
-        // 2 agents x 2 steps x 2 actions; the second step is padding.
+        // 2 agents x 2 steps x 3 actions (agents x actions differs from their sum); the
+        // second step is padding.
         let local = values(
-            &[1.0, -2.0, 100.0, 100.0, -3.0, 4.0, -100.0, 100.0],
-            [2, 2, 2],
+            &[
+                1.0, -2.0, 3.0, 100.0, 100.0, 100.0, -4.0, 5.0, -6.0, -100.0, 100.0, 100.0,
+            ],
+            [2, 2, 3],
         );
         let loss = head_l1_loss(local, values(&[1.0, 0.0], [2]));
-        assert_eq!(host(loss), vec![2.5]);
+        assert_eq!(host(loss), vec![3.5]);
     }
 }
