@@ -29,6 +29,14 @@ pub fn dqaas(dir: &Path, args: &[&str], env: &[(&str, &str)]) -> Output {
     command(dir, args, env).output().expect("the binary runs")
 }
 
+/// Runs `command` to completion and fails the test, with its standard error, unless it
+/// succeeds.
+pub fn succeed(command: &mut Command) -> Output {
+    let out = command.output().expect("the binary runs");
+    assert!(out.status.success(), "{}", stderr(&out));
+    out
+}
+
 /// A command's standard error as text.
 pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()

@@ -6,23 +6,18 @@ use dqaas::env::MultiAgentEnv;
 use dqaas::tasks::chase::env::{Chase, ChaseConfig};
 
 fn record(dir: &std::path::Path, episodes: &str, seed: &str) -> std::path::PathBuf {
-    let out = super::common::bin()
-        .args([
-            "demos",
-            "chase",
-            "--episodes",
-            episodes,
-            "--seed",
-            seed,
-            "--out",
-        ])
-        .arg(dir)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    super::common::succeed(
+        super::common::bin()
+            .args([
+                "demos",
+                "chase",
+                "--episodes",
+                episodes,
+                "--seed",
+                seed,
+                "--out",
+            ])
+            .arg(dir),
     );
     dir.join("demos.dqd")
 }

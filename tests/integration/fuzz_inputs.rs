@@ -62,23 +62,18 @@ fn demo_file() -> &'static Vec<u8> {
     static FILE: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
     FILE.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap();
-        let out = super::common::bin()
-            .args([
-                "demos",
-                "chase",
-                "--episodes",
-                "6",
-                "--expert",
-                "scripted",
-                "--out",
-            ])
-            .arg(dir.path())
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
+        super::common::succeed(
+            super::common::bin()
+                .args([
+                    "demos",
+                    "chase",
+                    "--episodes",
+                    "6",
+                    "--expert",
+                    "scripted",
+                    "--out",
+                ])
+                .arg(dir.path()),
         );
         std::fs::read(dir.path().join("demos.dqd")).unwrap()
     })

@@ -9,15 +9,10 @@ fn quick_chase_preset_gives_a_full_table() {
         env!("CARGO_MANIFEST_DIR"),
         "/experiments/chase_2vs1_quick.toml"
     );
-    let out = super::common::bin()
-        .args(["run", spec, "--out"])
-        .arg(out_dir.path())
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    super::common::succeed(
+        super::common::bin()
+            .args(["run", spec, "--out"])
+            .arg(out_dir.path()),
     );
     let summary: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(out_dir.path().join("chase_2vs1_quick/summary.json")).unwrap(),
@@ -106,16 +101,11 @@ fn quick_football_presets_give_full_tables() {
             }
         }
         // The figures: every text box inside the canvas, none over another.
-        let plot = super::common::bin()
-            .current_dir(root)
-            .arg("plot")
-            .arg(out_dir.path().join(name))
-            .output()
-            .unwrap();
-        assert!(
-            plot.status.success(),
-            "{}",
-            String::from_utf8_lossy(&plot.stderr)
+        super::common::succeed(
+            super::common::bin()
+                .current_dir(root)
+                .arg("plot")
+                .arg(out_dir.path().join(name)),
         );
         for figure in ["trajectories.svg", "curves.svg"] {
             let svg =
