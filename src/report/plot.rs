@@ -77,8 +77,10 @@ struct Panel {
     actions: Vec<usize>,
 }
 
-/// Where `panel`'s agents take the task's marked actions: `(step, agent, k)`, `k`
-/// indexing [`TaskInfo::marked_actions`].
+/// Where `panel`'s learners take the task's marked actions: `(step, agent, k)`, `k`
+/// indexing [`TaskInfo::marked_actions`]. Only the learners': their actions are masked
+/// to what they can do (a pass only with the ball), while the fixed agents' policies may
+/// pick a marked action that does nothing.
 fn action_marks(info: &TaskInfo, panel: &Panel) -> Vec<(usize, usize, usize)> {
     let n = info.agents.len();
     panel
@@ -87,6 +89,9 @@ fn action_marks(info: &TaskInfo, panel: &Panel) -> Vec<(usize, usize, usize)> {
         .enumerate()
         .flat_map(|(t, joint)| {
             joint.iter().enumerate().filter_map(move |(i, a)| {
+                if !info.learners.contains(&i) {
+                    return None;
+                }
                 let k = info.marked_actions.iter().position(|(m, _)| m == a)?;
                 Some((t, i, k))
             })
@@ -107,8 +112,9 @@ fn mark_shape(k: usize) -> (Vec<(i32, i32)>, &'static str) {
     (marker_shape(k % 5 + 1), NAMES[k % 5])
 }
 
-/// Marked actions are drawn in this colour, apart from both teams' hues.
-const MARK: RGBColor = RGBColor(200, 0, 120);
+/// Marked actions are drawn in this colour, apart from both teams' hues (blues and
+/// greens, reds, oranges, browns and pinks).
+const MARK: RGBColor = RGBColor(120, 0, 200);
 
 /// The trajectory figure's panels and the task they show.
 struct Figure {
@@ -478,7 +484,7 @@ fn draw_trajectories<DB: DrawingBackend>(
     let layout = legend_layout(&labels, width);
     let mut key = "circle: start, cross: end".to_string();
     for (k, (_, name)) in info.marked_actions.iter().enumerate() {
-        key.push_str(&format!(", magenta {}: {name}", mark_shape(k).1));
+        key.push_str(&format!(", violet {}: {name}", mark_shape(k).1));
     }
     let key = wrap(&key, ((width - 40) / LEGEND_CHAR_PX).max(20) as usize);
     let key_y = layout.last().map_or(20, |p| p.1) + 22;
@@ -846,12 +852,13 @@ mod tests {
     #[test]
     fn passes_and_shots_are_marked_where_they_are_taken() {
         let info = crate::tasks::football::task::info(2, 1);
-        // Two steps of three agents: the passer passes short, then the receiver shoots.
+        // Two steps of three agents: the passer passes short, then the receiver shoots;
+        // the defender's "high pass" does nothing and is not marked.
         let panel = Panel {
             title: String::new(),
             states: vec![vec![(0.0, 0.0); 4]; 3],
             q: None,
-            actions: vec![10, 3, 8, 8, 11, 8],
+            actions: vec![10, 3, 9, 8, 11, 8],
         };
         let marks = action_marks(&info, &panel);
         let named: Vec<(usize, usize, &str)> = marks
