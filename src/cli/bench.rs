@@ -206,7 +206,7 @@ pub fn run(args: Args) -> CliResult {
         }
         Target::Update => dq_update(&args, &anchors, &mut out, &mut fields)?,
         Target::Profile => profile_update(&args, &cpu, &anchors, &mut out, &mut fields)?,
-        Target::Scaling => scaling(args.seconds, &mut fields, &mut out),
+        Target::Scaling => scaling(&args, &mut out, &mut fields),
         Target::FootballEnv => football_env(&args, &mut out, &mut fields)?,
         Target::Parallel => parallel(&mut out, &mut fields)?,
         Target::Football => football(&args, &mut out, &mut fields)?,
@@ -607,16 +607,16 @@ const TEAM_SIZES: [(usize, usize); 6] = [(1, 1), (2, 2), (4, 4), (4, 8), (8, 8),
 /// `bench scaling`: a row per team size and episode length, then the exponents of each
 /// cost in the number of players (environment, acting) and of learners (update).
 fn scaling(
-    seconds: f64,
-    fields: &mut serde_json::Map<String, serde_json::Value>,
+    args: &Args,
     out: &mut Vec<String>,
+    fields: &mut serde_json::Map<String, serde_json::Value>,
 ) {
     use dqaas::bench::{power_law_exponent, team_scaling};
     let mut rows: Vec<_> = TEAM_SIZES
         .iter()
-        .map(|&(a, d)| team_scaling(a, d, 85, seconds))
+        .map(|&(a, d)| team_scaling(a, d, 85, args.seconds))
         .collect();
-    rows.push(team_scaling(4, 8, 170, seconds));
+    rows.push(team_scaling(4, 8, 170, args.seconds));
     out.push("attackers v defenders, episode steps: env step us / acting step us (8 episodes) / update ms (8 episodes), one thread".into());
     for r in &rows {
         out.push(format!(

@@ -126,16 +126,19 @@ pub fn shared_inputs<'a>(
 /// Runs `jobs` (which may span experiments) and writes every result, after setting
 /// aside the job files of their experiments that they do not include. Identical work
 /// (the same method, seed and settings under several experiments or sweep labels) runs
-/// once: the first such job, then the others are copied from it ([`reuse`]).
+/// once: the first such job, then the others are copied from it ([`reuse`]). With
+/// `opts.fresh` every job runs (a copy could otherwise come from an old file).
 pub fn run(jobs: &[JobConfig], opts: &RunOptions) -> anyhow::Result<RunSummary> {
     set_aside_stale(jobs, &opts.out)?;
+    if opts.fresh {
+        return run_jobs(jobs, opts);
+    }
     let mut seen = std::collections::BTreeSet::new();
     let (first, copies): (Vec<JobConfig>, Vec<JobConfig>) =
         jobs.iter().cloned().partition(|j| seen.insert(j.work()));
-    let mut summary = run_jobs(&first, opts, false)?;
+    let mut summary = run_jobs(&first, opts)?;
     if !copies.is_empty() {
-        // With `--fresh` too: their originals have just run.
-        let again = run_jobs(&copies, opts, true)?;
+        let again = run_jobs(&copies, opts)?;
         summary.ran += again.ran;
         summary.skipped += again.skipped;
         summary.reused += again.reused;
@@ -145,17 +148,15 @@ pub fn run(jobs: &[JobConfig], opts: &RunOptions) -> anyhow::Result<RunSummary> 
 }
 
 /// [`run`] without the setting aside or the ordering of identical work (also for the
-/// jobs another run left unfinished); `copy_fresh`: copy identical finished work even
-/// under `opts.fresh`.
-fn run_jobs(jobs: &[JobConfig], opts: &RunOptions, copy_fresh: bool) -> anyhow::Result<RunSummary> {
+/// jobs another run left unfinished).
+fn run_jobs(jobs: &[JobConfig], opts: &RunOptions) -> anyhow::Result<RunSummary> {
     let cache = opts.out.join("cache").join("demos");
     let mut summary = RunSummary::default();
     let mut todo = Vec::new();
     let mut reuse = reuse::Reuse::new(&opts.out);
     for j in jobs {
         let store = Store::new(&opts.out, &j.experiment);
-        let finished = !opts.fresh && store.finished(&j.id).is_some();
-        if finished || ((!opts.fresh || copy_fresh) && reuse.try_job(j)?) {
+        if !opts.fresh && (store.finished(&j.id).is_some() || reuse.try_job(j)?) {
             summary.skipped += 1;
         } else {
             todo.push((j, store));
@@ -255,7 +256,7 @@ fn wait_for_others(
         .collect();
     summary.skipped += waiting.len() - left.len();
     if !left.is_empty() {
-        let more = run_jobs(&left, opts, false)?;
+        let more = run_jobs(&left, opts)?;
         summary.ran += more.ran;
         summary.failed += more.failed;
     }
