@@ -258,7 +258,50 @@ pub fn load_limited(
     })
 }
 
+/// Loads the spec in the order its checks need: the layers, the name an override run
+/// gets, what each key means, the job count (before anything is expanded), then every
+/// job's settings, so that errors surface before anything runs.
 fn load_layers(path: Option<&Path>, sets: &[String], max_jobs: u128) -> Result<Loaded, SpecError> {
+    let (layers, mut warnings, set_keys) = assemble(path, sets)?;
+    let mut spec: Spec = layers.extract()?;
+    let overrides = overrides(sets, &spec_sections());
+    if !overrides.is_empty() && !overrides.iter().any(|(k, _)| k == "name") {
+        let name = overridden_name(&spec.name, &overrides);
+        warnings.push(format!(
+            "results go to {name:?}, not {:?}: a run with --set or DQAAS_* overrides is its own experiment, so that it never mixes with (or overwrites) the spec's own results; set `name` to choose the folder",
+            spec.name
+        ));
+        spec.name = name;
+    }
+    check_methods(&spec, &layers, &mut warnings)?;
+    let jobs = check_size(&spec, &layers, max_jobs)?;
+    check_seeds_and_name(&spec, &layers)?;
+    check_not_empty(&spec, &layers, path.is_some(), jobs)?;
+    warnings.extend(budget_warnings(&spec, &layers.spec));
+    let points = points(&spec.sweep).map_err(|(key, msg)| layers.blame(&key, msg))?;
+    warnings.extend(shadowed_sets(&set_keys, &points, &spec));
+    let loaded = Loaded {
+        file: layers.spec.clone(),
+        spec,
+        points,
+        warnings,
+        layers,
+    };
+    for point in &loaded.points {
+        for m in &loaded.spec.methods {
+            loaded.settings(point, m)?;
+        }
+    }
+    Ok(loaded)
+}
+
+/// The spec's layers, lowest first: the defaults, its `extends` chain (or the
+/// quickstart), `DQAAS_*` variables and `--set`s; with the warnings about ignored
+/// variables and each `--set`'s key.
+fn assemble<'s>(
+    path: Option<&Path>,
+    sets: &'s [String],
+) -> Result<(Layers, Vec<String>, Vec<(String, &'s String)>), SpecError> {
     let mut layers = Layers {
         figment: Figment::new(),
         origins: Vec::new(),
@@ -282,7 +325,7 @@ fn load_layers(path: Option<&Path>, sets: &[String], max_jobs: u128) -> Result<L
         }
     }
     let sections = spec_sections();
-    let mut warnings = ignored_env_vars(&sections);
+    let warnings = ignored_env_vars(&sections);
     layers.figment = layers.figment.merge(
         Env::prefixed(ENV_PREFIX)
             .split("__")
@@ -294,16 +337,17 @@ fn load_layers(path: Option<&Path>, sets: &[String], max_jobs: u128) -> Result<L
         layers.merge(Origin::Set(set.clone()), Some(&key), value);
         set_keys.push((key, set));
     }
-    let mut spec: Spec = layers.extract()?;
-    let overrides = overrides(sets, &spec_sections());
-    if !overrides.is_empty() && !overrides.iter().any(|(k, _)| k == "name") {
-        let name = overridden_name(&spec.name, &overrides);
-        warnings.push(format!(
-            "results go to {name:?}, not {:?}: a run with --set or DQAAS_* overrides is its own experiment, so that it never mixes with (or overwrites) the spec's own results; set `name` to choose the folder",
-            spec.name
-        ));
-        spec.name = name;
-    }
+    Ok((layers, warnings, set_keys))
+}
+
+/// Task tables match `task.kind`, `methods` names existing methods (at least one), and
+/// every `[overrides.M]` a method; warns about the spec's own overrides of methods it
+/// does not run.
+fn check_methods(
+    spec: &Spec,
+    layers: &Layers,
+    warnings: &mut Vec<String>,
+) -> Result<(), SpecError> {
     if let Some((key, task)) = spec.task.foreign_tables().first() {
         return Err(layers.blame(
             key,
@@ -361,7 +405,12 @@ fn load_layers(path: Option<&Path>, sets: &[String], max_jobs: u128) -> Result<L
             ));
         }
     }
-    // Counted before anything is expanded: a huge count is refused at once.
+    Ok(())
+}
+
+/// The number of jobs the spec expands to, counted before anything is expanded so that
+/// a huge count is refused at once.
+fn check_size(spec: &Spec, layers: &Layers, max_jobs: u128) -> Result<u128, SpecError> {
     let (points_n, axes) =
         super::sweep::count(&spec.sweep).map_err(|(key, msg)| layers.blame(&key, msg))?;
     let seeds_n = match &spec.seeds {
@@ -383,6 +432,11 @@ fn load_layers(path: Option<&Path>, sets: &[String], max_jobs: u128) -> Result<L
             ),
         ).with_hint(Some("fewer seeds or sweep values, or raise the limit with --max-jobs N".into())));
     }
+    Ok(jobs)
+}
+
+/// At least one seed index, none twice, and a name that is one plain folder.
+fn check_seeds_and_name(spec: &Spec, layers: &Layers) -> Result<(), SpecError> {
     let seeds = spec.seeds.indices();
     if seeds.is_empty() {
         return Err(layers.blame("seeds", "expected at least one seed".into()));
@@ -403,37 +457,32 @@ fn load_layers(path: Option<&Path>, sets: &[String], max_jobs: u128) -> Result<L
             format!("expected a plain experiment name, one folder under --out, found {:?}", spec.name),
         ).with_hint(Some("no `/`, `\\`, `.` or `..`, not absolute, and not `cache` (it holds the generated demonstrations)".into())));
     }
-    if let Some((file, text)) = layers.files.iter().find(|(f, _)| *f == layers.spec) {
-        let empty = text.parse::<toml::Table>().is_ok_and(|t| t.is_empty());
-        if empty && path.is_some() {
-            return Err(SpecError::new(
-                Some(file),
-                None,
-                format!(
-                    "the spec is empty, so it would run every default: {jobs} jobs of {} target steps each; write the keys you want (experiments/quickstart.toml is a small example)",
-                    spec.train.target_steps
-                ),
-            )
-            .with_hint(Some("`dqaas run` without a spec runs the quickstart".into())));
-        }
-    }
-    warnings.extend(budget_warnings(&spec, &layers.spec));
-    let points = points(&spec.sweep).map_err(|(key, msg)| layers.blame(&key, msg))?;
-    warnings.extend(shadowed_sets(&set_keys, &points, &spec));
-    let loaded = Loaded {
-        file: layers.spec.clone(),
-        spec,
-        points,
-        warnings,
-        layers,
+    Ok(())
+}
+
+/// Refuses an empty spec file (not the quickstart), which would run every default.
+fn check_not_empty(
+    spec: &Spec,
+    layers: &Layers,
+    from_file: bool,
+    jobs: u128,
+) -> Result<(), SpecError> {
+    let Some((file, text)) = layers.files.iter().find(|(f, _)| *f == layers.spec) else {
+        return Ok(());
     };
-    // Resolve every job's settings once now, so that errors surface before anything runs.
-    for point in &loaded.points {
-        for m in &loaded.spec.methods {
-            loaded.settings(point, m)?;
-        }
+    let empty = text.parse::<toml::Table>().is_ok_and(|t| t.is_empty());
+    if empty && from_file {
+        return Err(SpecError::new(
+            Some(file),
+            None,
+            format!(
+                "the spec is empty, so it would run every default: {jobs} jobs of {} target steps each; write the keys you want (experiments/quickstart.toml is a small example)",
+                spec.train.target_steps
+            ),
+        )
+        .with_hint(Some("`dqaas run` without a spec runs the quickstart".into())));
     }
-    Ok(loaded)
+    Ok(())
 }
 
 /// The spec keys set by `--set` and by `DQAAS_*` variables, as `(dotted key, value)`,

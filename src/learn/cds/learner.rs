@@ -30,7 +30,7 @@ use crate::learn::replay::NO_TARGET;
 use crate::learn::supervision::Supervision;
 use burn::module::{Module, ParamId};
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer, RmsPropConfig};
-use burn::tensor::{Device, Int, Tensor, TensorData};
+use burn::tensor::{Bool, Device, Int, Tensor, TensorData};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 
@@ -422,7 +422,7 @@ impl CdsLearner {
     /// non-finite term.
     fn loss(&self, b: &EpisodeBatch, sup: Option<&Supervised>) -> Result<Forward, NumericError> {
         let cfg = &self.cfg;
-        let (n, t_max, k, sd) = (b.episodes, b.steps, b.agents, b.state_dim);
+        let (n, t_max, k) = (b.episodes, b.steps, b.agents);
         assert!(t_max > 0, "an episode batch has a transition");
         let rows = t_max * n;
         let dev = &self.device;
@@ -438,13 +438,7 @@ impl CdsLearner {
         let h_target = self.per_agent(self.target.agent.unroll(x), n);
         let (q_target, _) = self.target.agent.q_values(h_target);
 
-        let actions: Vec<i64> = (0..k * rows)
-            .map(|i| {
-                let (ag, r) = (i / rows, i % rows);
-                i64::from(b.actions[((r % n) * t_max + r / n) * k + ag])
-            })
-            .collect();
-        let actions = Tensor::<3, Int>::from_data(TensorData::new(actions, [k, rows, 1]), &ad);
+        let actions = taken_actions(b, &ad);
         let q_t = q.clone().narrow(1, 0, rows);
         let chosen = q_t
             .clone()
@@ -459,13 +453,7 @@ impl CdsLearner {
         )
         .swap_dims(0, 1);
 
-        let states: Vec<f32> = (0..(t_max + 1) * n)
-            .flat_map(|r| {
-                let at = ((r % n) * (t_max + 1) + r / n) * sd;
-                b.states[at..at + sd].iter().copied()
-            })
-            .collect();
-        let states = Tensor::<2>::from_data(TensorData::new(states, [(t_max + 1) * n, sd]), &ad);
+        let states = states_time_major(b, &ad);
         let q_tot = self
             .online
             .mixer
@@ -475,22 +463,7 @@ impl CdsLearner {
             .mixer
             .forward(next, states.inner().narrow(0, n, rows));
 
-        // Intrinsic reward, without gradient.
-        let (features, next_obs, ids) = self.predictor_data(b, h_inner.clone(), dev);
-        let log_p = self
-            .target_predictors
-            .no_id
-            .log_lik(features.clone(), next_obs.clone(), None)
-            .reshape([k, rows]);
-        let log_q = self
-            .target_predictors
-            .with_id
-            .log_lik(features, next_obs, Some(ids))
-            .reshape([k, rows]);
-        let obs_div = obs_divergence(log_q, log_p, cfg.beta1);
-        let cross = self.acting.agent.cross_q(h_inner.narrow(1, 0, rows));
-        let pi_div = policy_divergence(q_inner.clone().narrow(1, 0, rows), cross, cfg.beta1);
-        let r_int = intrinsic_reward(obs_div, pi_div, cfg.beta2);
+        let r_int = self.intrinsic(b, h_inner, q_inner.clone().narrow(1, 0, rows), dev);
 
         let mask_host = b.time_major(&b.mask);
         let mask = t1(mask_host.clone(), dev);
@@ -510,24 +483,81 @@ impl CdsLearner {
             .filter(|s| s.kind != Supervision::None)
             .map(|s| self.supervised_loss(b, s, q_t.clone(), &ad));
 
-        // Statistics, read back at once.
-        let abs_r = r_int.abs() * mask.clone();
+        let host = self.statistics(
+            [&td, &l1],
+            sup_loss.as_ref(),
+            r_int.abs() * mask.clone(),
+            &mask_host,
+            q_inner.narrow(1, 0, rows).argmax(2).equal(actions.inner()),
+        )?;
+        let priorities = priorities(b, sq.inner(), dev);
+
+        let mut loss = td + l1 * cfg.head_l1;
+        if let (Some(s), Some(l)) = (sup, sup_loss) {
+            loss = loss + l * s.weight;
+        }
+        let stats = CdsStats {
+            td: host[0],
+            head_l1: host[1],
+            sup: host[2],
+            r_int_mean: host[3],
+            r_int_max: host[4],
+            hit_prob: host[5],
+            grad_norm: 0.0,
+            priorities,
+        };
+        Ok(Forward {
+            loss,
+            stats,
+            hidden: h,
+            tape,
+        })
+    }
+
+    /// CDS's intrinsic reward `[T * B]` (without gradient) from the online hidden
+    /// states `h` `[agents, (T + 1) * B, H]` and Q-values `q` `[agents, T * B, A]`.
+    fn intrinsic(&self, b: &EpisodeBatch, h: Tensor<3>, q: Tensor<3>, dev: &Device) -> Tensor<1> {
+        let (k, rows, beta1) = (b.agents, b.steps * b.episodes, self.cfg.beta1);
+        let (features, next_obs, ids) = self.predictor_data(b, h.clone(), dev);
+        let log_p = self
+            .target_predictors
+            .no_id
+            .log_lik(features.clone(), next_obs.clone(), None)
+            .reshape([k, rows]);
+        let log_q = self
+            .target_predictors
+            .with_id
+            .log_lik(features, next_obs, Some(ids))
+            .reshape([k, rows]);
+        let obs_div = obs_divergence(log_q, log_p, beta1);
+        let cross = self.acting.agent.cross_q(h.narrow(1, 0, rows));
+        let pi_div = policy_divergence(q, cross, beta1);
+        intrinsic_reward(obs_div, pi_div, self.cfg.beta2)
+    }
+
+    /// The update's statistics, read back from the device at once: the TD and head
+    /// losses, the supervised loss, the mean and largest `|r_int|` over real steps
+    /// (`abs_r`, masked) and how often the greedy action is the taken one (`hit`
+    /// `[agents, T * B]`); or the first non-finite loss term.
+    fn statistics(
+        &self,
+        [td, l1]: [&Tensor<1>; 2],
+        sup_loss: Option<&Tensor<1>>,
+        abs_r: Tensor<1>,
+        mask_host: &[f32],
+        hit: Tensor<3, Bool>,
+    ) -> Result<[f32; 6], NumericError> {
+        let dev = &self.device;
+        let [k, rows, _] = hit.dims();
+        let mask = t1(mask_host.to_vec(), dev);
         let n_real = mask_host.iter().sum::<f32>().max(1.0);
-        let hit = q_inner
-            .narrow(1, 0, rows)
-            .argmax(2)
-            .equal(actions.inner())
-            .float()
-            .reshape([k, rows])
-            .mean_dim(0)
-            .reshape([rows])
-            * mask.clone();
+        let hit = hit.float().reshape([k, rows]).mean_dim(0).reshape([rows]) * mask;
         let zero = Tensor::<1>::zeros([1], dev);
         let host = Tensor::cat(
             vec![
                 td.clone().inner(),
                 l1.clone().inner(),
-                sup_loss.clone().map_or(zero, |s| s.inner()),
+                sup_loss.map_or(zero, |s| s.clone().inner()),
                 abs_r.clone().sum() / n_real,
                 abs_r.max(),
                 hit.sum() / n_real,
@@ -552,43 +582,7 @@ impl CdsLearner {
                 });
             }
         }
-        let sq = sq.inner().reshape([t_max, n]).sum_dim(0).reshape([n]);
-        let per_ep = t1(
-            (0..n)
-                .map(|e| {
-                    b.mask[e * t_max..(e + 1) * t_max]
-                        .iter()
-                        .sum::<f32>()
-                        .max(1.0)
-                })
-                .collect(),
-            dev,
-        );
-        let priorities = (sq / per_ep)
-            .into_data()
-            .try_into_vec::<f32>()
-            .expect("f32 priorities");
-
-        let mut loss = td + l1 * cfg.head_l1;
-        if let (Some(s), Some(l)) = (sup, sup_loss) {
-            loss = loss + l * s.weight;
-        }
-        let stats = CdsStats {
-            td: host[0],
-            head_l1: host[1],
-            sup: host[2],
-            r_int_mean: host[3],
-            r_int_max: host[4],
-            hit_prob: host[5],
-            grad_norm: 0.0,
-            priorities,
-        };
-        Ok(Forward {
-            loss,
-            stats,
-            hidden: h,
-            tape,
-        })
+        Ok(std::array::from_fn(|i| host[i]))
     }
 
     /// The gradients of the forward pass's loss for every online parameter: autodiff down
@@ -740,6 +734,53 @@ impl CdsLearner {
             with_id: sum[1] / c,
         }
     }
+}
+
+/// Every agent's taken action `[agents, T * B, 1]`, rows agent-major then time-major.
+fn taken_actions(b: &EpisodeBatch, ad: &Device) -> Tensor<3, Int> {
+    let (n, t_max, k) = (b.episodes, b.steps, b.agents);
+    let rows = t_max * n;
+    let actions: Vec<i64> = (0..k * rows)
+        .map(|i| {
+            let (ag, r) = (i / rows, i % rows);
+            i64::from(b.actions[((r % n) * t_max + r / n) * k + ag])
+        })
+        .collect();
+    Tensor::from_data(TensorData::new(actions, [k, rows, 1]), ad)
+}
+
+/// The global states `[(T + 1) * B, state]`, time-major.
+fn states_time_major(b: &EpisodeBatch, ad: &Device) -> Tensor<2> {
+    let (n, t_max, sd) = (b.episodes, b.steps, b.state_dim);
+    let states: Vec<f32> = (0..(t_max + 1) * n)
+        .flat_map(|r| {
+            let at = ((r % n) * (t_max + 1) + r / n) * sd;
+            b.states[at..at + sd].iter().copied()
+        })
+        .collect();
+    Tensor::from_data(TensorData::new(states, [(t_max + 1) * n, sd]), ad)
+}
+
+/// Each episode's replay priority: its summed squared TD error `sq` `[T * B]` over its
+/// real steps.
+fn priorities(b: &EpisodeBatch, sq: Tensor<1>, dev: &Device) -> Vec<f32> {
+    let (n, t_max) = (b.episodes, b.steps);
+    let sq = sq.reshape([t_max, n]).sum_dim(0).reshape([n]);
+    let per_ep = t1(
+        (0..n)
+            .map(|e| {
+                b.mask[e * t_max..(e + 1) * t_max]
+                    .iter()
+                    .sum::<f32>()
+                    .max(1.0)
+            })
+            .collect(),
+        dev,
+    );
+    (sq / per_ep)
+        .into_data()
+        .try_into_vec::<f32>()
+        .expect("f32 priorities")
 }
 
 /// Rescales the gradients of the parameters `ids` (with their ranks) together to an L2
