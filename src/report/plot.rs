@@ -472,13 +472,39 @@ fn draw_trajectories<DB: DrawingBackend>(
         .first()
         .and_then(|p| p.states.first())
         .map_or(0, Vec::len);
-    let entity = |i: usize| match info.agents.get(i) {
+    let entries: Vec<(String, RGBColor)> = (0..n_entities).map(|e| entity(info, e)).collect();
+    let rest = trajectory_legend(&root, info, &entries)?;
+    let (body, foot) = rest.split_vertically(rest.dim_in_pixel().1 - 50);
+    let (top, bottom) = body.split_vertically(body.dim_in_pixel().1 * 62 / 100);
+    let columns = top.split_evenly((1, panels.len()));
+    let bars = bottom.split_evenly((1, panels.len()));
+    for ((area, bar_area), panel) in columns.iter().zip(&bars).zip(panels) {
+        draw_paths(area, info, panel, n_entities)?;
+        match &panel.q {
+            Some(q) => draw_q_bars(bar_area, info, q)?,
+            None => draw_q_note(bar_area, info)?,
+        }
+    }
+    caption(&foot, &figure.caption)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// The name and colour of entity `i` of a state: an agent, or the ball after them.
+fn entity(info: &TaskInfo, i: usize) -> (String, RGBColor) {
+    match info.agents.get(i) {
         Some(name) => (name.to_string(), agent_colour(info, i)),
         None => ("ball".to_string(), BLACK),
-    };
-    // One legend for every panel, above them (the agents are the same in each), wrapped
-    // to the width, the marker key on lines of its own.
-    let entries: Vec<(String, RGBColor)> = (0..n_entities).map(entity).collect();
+    }
+}
+
+/// One legend for every panel, above them (the agents are the same in each), wrapped to
+/// the width, the marker key on lines of its own; returns the area below it.
+fn trajectory_legend<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    info: &TaskInfo,
+    entries: &[(String, RGBColor)],
+) -> anyhow::Result<DrawingArea<DB, Shift>> {
     let labels: Vec<String> = entries.iter().map(|e| e.0.clone()).collect();
     let width = root.dim_in_pixel().0 as i32;
     let layout = legend_layout(&labels, width);
@@ -489,7 +515,7 @@ fn draw_trajectories<DB: DrawingBackend>(
     let key = wrap(&key, ((width - 40) / LEGEND_CHAR_PX).max(20) as usize);
     let key_y = layout.last().map_or(20, |p| p.1) + 22;
     let (head, rest) = root.split_vertically(key_y + 14 + 22 * (key.len() as i32 - 1).max(0));
-    legend_rows(&head, &entries, &layout)?;
+    legend_rows(&head, entries, &layout)?;
     for (i, line) in key.iter().enumerate() {
         head.draw(&Text::new(
             line.as_str(),
@@ -498,129 +524,146 @@ fn draw_trajectories<DB: DrawingBackend>(
         ))
         .map_err(err)?;
     }
-    let (body, foot) = rest.split_vertically(rest.dim_in_pixel().1 - 50);
-    let (top, bottom) = body.split_vertically(body.dim_in_pixel().1 * 62 / 100);
-    let columns = top.split_evenly((1, panels.len()));
-    let bars = bottom.split_evenly((1, panels.len()));
+    Ok(rest)
+}
+
+/// One panel's ground, every entity's path (a circle at its start, a cross at its end)
+/// and the learners' marked actions.
+fn draw_paths<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    info: &TaskInfo,
+    panel: &Panel,
+    n_entities: usize,
+) -> anyhow::Result<()> {
     let [sx, sy] = info.scale;
     let [xs, ys] = info.bounds;
     let scaled = |p: (f64, f64)| (p.0 * sx, p.1 * sy);
-    for ((area, bar_area), panel) in columns.iter().zip(&bars).zip(panels) {
-        // The plotting area inside the caption, margins and label areas.
-        let (w, h) = area.dim_in_pixel();
-        let plot_px = (w.saturating_sub(56 + 24), h.saturating_sub(40 + 30 + 24));
-        let (xr, yr) = equal_aspect((xs.0 * sx, xs.1 * sx), (ys.0 * sy, ys.1 * sy), plot_px);
-        let mut chart = ChartBuilder::on(area)
-            .caption(&panel.title, ("sans-serif", 17))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(56)
-            .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
+    // The plotting area inside the caption, margins and label areas.
+    let (w, h) = area.dim_in_pixel();
+    let plot_px = (w.saturating_sub(56 + 24), h.saturating_sub(40 + 30 + 24));
+    let (xr, yr) = equal_aspect((xs.0 * sx, xs.1 * sx), (ys.0 * sy, ys.1 * sy), plot_px);
+    let mut chart = ChartBuilder::on(area)
+        .caption(&panel.title, ("sans-serif", 17))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(56)
+        .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc(format!("x ({})", info.length_unit))
+        .y_desc(format!("y ({})", info.length_unit))
+        .axis_desc_style(("sans-serif", 14))
+        .draw()
+        .map_err(err)?;
+    let ground = RGBColor(170, 170, 170);
+    chart
+        .draw_series(
+            info.markings
+                .iter()
+                .map(|line| PathElement::new(line.clone(), ground.stroke_width(1))),
+        )
+        .map_err(err)?;
+    for e in 0..n_entities {
+        let colour = entity(info, e).1;
+        let path: Vec<(f64, f64)> = panel.states.iter().map(|s| scaled(s[e])).collect();
+        chart
+            .draw_series(LineSeries::new(path.clone(), colour.stroke_width(2)))
             .map_err(err)?;
         chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_desc(format!("x ({})", info.length_unit))
-            .y_desc(format!("y ({})", info.length_unit))
-            .axis_desc_style(("sans-serif", 14))
-            .draw()
+            .draw_series(std::iter::once(Circle::new(path[0], 5, colour.filled())))
             .map_err(err)?;
-        let ground = RGBColor(170, 170, 170);
+        let end = *path.last().expect("a trajectory has a state");
         chart
-            .draw_series(
-                info.markings
-                    .iter()
-                    .map(|line| PathElement::new(line.clone(), ground.stroke_width(1))),
-            )
+            .draw_series(std::iter::once(Cross::new(end, 6, colour.stroke_width(2))))
             .map_err(err)?;
-        for e in 0..n_entities {
-            let colour = entity(e).1;
-            let path: Vec<(f64, f64)> = panel.states.iter().map(|s| scaled(s[e])).collect();
-            chart
-                .draw_series(LineSeries::new(path.clone(), colour.stroke_width(2)))
-                .map_err(err)?;
-            chart
-                .draw_series(std::iter::once(Circle::new(path[0], 5, colour.filled())))
-                .map_err(err)?;
-            let end = *path.last().expect("a trajectory has a state");
-            chart
-                .draw_series(std::iter::once(Cross::new(end, 6, colour.stroke_width(2))))
-                .map_err(err)?;
-        }
+    }
+    chart
+        .draw_series(action_marks(info, panel).into_iter().map(|(t, i, k)| {
+            EmptyElement::at(scaled(panel.states[t][i]))
+                + Polygon::new(mark_shape(k).0, MARK.filled())
+        }))
+        .map_err(err)?;
+    Ok(())
+}
+
+/// Where a panel has no Q-values (a demonstration): what the bars under the others show.
+fn draw_q_note<DB: DrawingBackend>(
+    bar_area: &DrawingArea<DB, Shift>,
+    info: &TaskInfo,
+) -> anyhow::Result<()> {
+    let learners: Vec<&str> = info.learners.iter().map(|&i| info.agents[i]).collect();
+    let width = (bar_area.dim_in_pixel().0 as usize / 8)
+        .saturating_sub(6)
+        .max(20);
+    let text = format!(
+        "Bars: each learner's Q-values at the first step ({}, left to right at each \
+         action). {}",
+        learners.join(", "),
+        info.actions
+    );
+    let note = wrap(&text, width);
+    for (i, line) in note.iter().enumerate() {
+        bar_area
+            .draw(&Text::new(
+                line.as_str(),
+                (30, 90 + 22 * i as i32),
+                ("sans-serif", 15),
+            ))
+            .map_err(err)?;
+    }
+    Ok(())
+}
+
+/// Each learner's Q-values `q` at a panel's first step, as bars side by side per action.
+fn draw_q_bars<DB: DrawingBackend>(
+    bar_area: &DrawingArea<DB, Shift>,
+    info: &TaskInfo,
+    q: &[Vec<f32>],
+) -> anyhow::Result<()> {
+    let lo = q
+        .iter()
+        .flatten()
+        .fold(f32::INFINITY, |a, &b| a.min(b))
+        .min(0.0) as f64;
+    let hi = q
+        .iter()
+        .flatten()
+        .fold(f32::NEG_INFINITY, |a, &b| a.max(b))
+        .max(0.0) as f64;
+    let pad = (hi - lo).max(1e-3) * 0.1;
+    let n_actions = q.first().map_or(1, Vec::len);
+    let mut chart = ChartBuilder::on(bar_area)
+        .caption("Q-values at the first step", ("sans-serif", 15))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(-0.5..(n_actions as f64 - 0.5), (lo - pad)..(hi + pad))
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(n_actions)
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .x_desc("action")
+        .y_desc("Q-value")
+        .axis_desc_style(("sans-serif", 14))
+        .draw()
+        .map_err(err)?;
+    let width = 0.8 / q.len() as f64;
+    for (k, values) in q.iter().enumerate() {
+        let colour = agent_colour(info, info.learners[k]);
         chart
-            .draw_series(action_marks(info, panel).into_iter().map(|(t, i, k)| {
-                EmptyElement::at(scaled(panel.states[t][i]))
-                    + Polygon::new(mark_shape(k).0, MARK.filled())
+            .draw_series(values.iter().enumerate().map(|(a, &v)| {
+                let x0 = a as f64 - 0.4 + width * k as f64;
+                Rectangle::new(
+                    [(x0, 0.0), (x0 + width * 0.95, f64::from(v))],
+                    colour.filled(),
+                )
             }))
             .map_err(err)?;
-        let Some(q) = &panel.q else {
-            let learners: Vec<&str> = info.learners.iter().map(|&i| info.agents[i]).collect();
-            let width = (bar_area.dim_in_pixel().0 as usize / 8)
-                .saturating_sub(6)
-                .max(20);
-            let text = format!(
-                "Bars: each learner's Q-values at the first step ({}, left to right at each \
-                 action). {}",
-                learners.join(", "),
-                info.actions
-            );
-            let note = wrap(&text, width);
-            for (i, line) in note.iter().enumerate() {
-                bar_area
-                    .draw(&Text::new(
-                        line.as_str(),
-                        (30, 90 + 22 * i as i32),
-                        ("sans-serif", 15),
-                    ))
-                    .map_err(err)?;
-            }
-            continue;
-        };
-        let lo = q
-            .iter()
-            .flatten()
-            .fold(f32::INFINITY, |a, &b| a.min(b))
-            .min(0.0) as f64;
-        let hi = q
-            .iter()
-            .flatten()
-            .fold(f32::NEG_INFINITY, |a, &b| a.max(b))
-            .max(0.0) as f64;
-        let pad = (hi - lo).max(1e-3) * 0.1;
-        let n_actions = q.first().map_or(1, Vec::len);
-        let mut chart = ChartBuilder::on(bar_area)
-            .caption("Q-values at the first step", ("sans-serif", 15))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(-0.5..(n_actions as f64 - 0.5), (lo - pad)..(hi + pad))
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .disable_x_mesh()
-            .x_labels(n_actions)
-            .x_label_formatter(&|x| format!("{x:.0}"))
-            .x_desc("action")
-            .y_desc("Q-value")
-            .axis_desc_style(("sans-serif", 14))
-            .draw()
-            .map_err(err)?;
-        let width = 0.8 / q.len() as f64;
-        for (k, values) in q.iter().enumerate() {
-            let colour = agent_colour(info, info.learners[k]);
-            chart
-                .draw_series(values.iter().enumerate().map(|(a, &v)| {
-                    let x0 = a as f64 - 0.4 + width * k as f64;
-                    Rectangle::new(
-                        [(x0, 0.0), (x0 + width * 0.95, f64::from(v))],
-                        colour.filled(),
-                    )
-                }))
-                .map_err(err)?;
-        }
     }
-    caption(&foot, &figure.caption)?;
-    root.present().map_err(err)?;
     Ok(())
 }
 
