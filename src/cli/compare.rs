@@ -5,7 +5,8 @@
 use super::{CliError, CliResult};
 use dqaas::fsio::write_atomic;
 use dqaas::learn::method::MethodName;
-use dqaas::report::stats::{compare, compare_csv, compare_markdown, Baseline, Metric};
+use dqaas::report::derived::{comparison_files, comparison_stem};
+use dqaas::report::stats::{Baseline, Metric};
 use dqaas::runner::store::Store;
 use std::path::PathBuf;
 
@@ -56,37 +57,29 @@ pub fn run(args: Args) -> CliResult {
             Baseline::Point(args.baseline_point.clone())
         }
     };
-    let metrics = match &args.metric {
-        None => vec![Metric::Reward, Metric::Dtw],
-        Some(m) => vec![Metric::parse(m).ok_or_else(|| {
+    let metric = match &args.metric {
+        None => None,
+        Some(m) => Some(Metric::parse(m).ok_or_else(|| {
             let names: Vec<&str> = Metric::ALL.iter().map(|m| m.as_str()).collect();
             CliError::Input(format!(
                 "--metric {m:?}: no such metric; expected one of {}",
                 names.join(", ")
             ))
-        })?],
+        })?),
     };
     let store = Store {
         dir: args.dir.clone(),
     };
     let results = store.all().map_err(|e| CliError::Input(format!("{e:#}")))?;
-    let comparisons = compare(&results, &baseline, &metrics)
+    let (markdown, csv) = comparison_files(&results, &baseline, metric)
         .map_err(|e| CliError::Input(format!("{}: {e}", args.dir.display())))?;
-    let markdown = compare_markdown(&comparisons);
-    let name = match &baseline {
-        Baseline::Method(m) => m.as_str().to_string(),
-        Baseline::Point(labels) => labels.join("_"),
-    };
-    let stem = match &args.metric {
-        None => format!("compare_{name}"),
-        Some(m) => format!("compare_{name}_{m}"),
-    };
+    let stem = comparison_stem(&baseline, metric);
     let write = |ext: &str, text: &str| {
         write_atomic(&args.dir.join(format!("{stem}.{ext}")), text.as_bytes())
             .map_err(|e| CliError::Failed(e.into()))
     };
     write("md", &markdown)?;
-    write("csv", &compare_csv(&comparisons))?;
+    write("csv", &csv)?;
     out!("{markdown}")?;
     Ok(())
 }

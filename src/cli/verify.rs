@@ -1,6 +1,7 @@
 //! `dqaas verify [DIR...]`: are the committed job files what today's binary computes?
 
 use super::{CliError, CliResult};
+use dqaas::report::derived::stale_files;
 use dqaas::runner::verify::{sample, verify};
 use std::path::{Path, PathBuf};
 
@@ -24,7 +25,7 @@ pub fn run(args: Args) -> CliResult {
         args.dirs
     };
     let scratch = tempfile::tempdir().map_err(|e| CliError::Failed(e.into()))?;
-    let (mut differ, mut stale) = (0, 0);
+    let (mut differ, mut stale, mut stale_files_n) = (0, 0, 0);
     for dir in &dirs {
         let (jobs, old) = sample(dir).map_err(|e| CliError::Input(format!("{e:#}")))?;
         for job in &old {
@@ -57,6 +58,10 @@ pub fn run(args: Args) -> CliResult {
                 }
             }
         }
+        for (file, why) in stale_files(dir).map_err(|e| CliError::Input(format!("{e:#}")))? {
+            outln!("STALE   {}: {why}", dir.join(&file).display())?;
+            stale_files_n += 1;
+        }
     }
     if differ > 0 {
         return Err(CliError::Failed(anyhow::anyhow!(
@@ -69,6 +74,13 @@ pub fn run(args: Args) -> CliResult {
         return Err(CliError::Failed(anyhow::anyhow!(
             "{stale} job files are of an earlier numerics version or id rule: rerun their \
              specs (a run sets such files aside in <experiment>/stale/)"
+        )));
+    }
+    if stale_files_n > 0 {
+        return Err(CliError::Failed(anyhow::anyhow!(
+            "{stale_files_n} derived files are not what the job files give today: rebuild \
+             them with `dqaas table DIR` and the `dqaas compare` commands beside them, or \
+             delete those no README refers to"
         )));
     }
     Ok(())

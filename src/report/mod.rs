@@ -4,6 +4,7 @@
 //! Everything is computed from the job files alone, so `dqaas table` rebuilds the same
 //! bytes.
 
+pub mod derived;
 pub mod plot;
 pub mod stats;
 
@@ -16,6 +17,7 @@ use crate::runner::job::{row_label, JobResult};
 use crate::runner::store::Store;
 use serde::Serialize;
 use std::collections::BTreeMap;
+use std::path::Path;
 use tabled::builder::Builder;
 use tabled::settings::Style;
 
@@ -621,24 +623,35 @@ fn target_test_only(results: &[JobResult]) -> Option<Vec<JobResult>> {
     })
 }
 
-/// Writes `summary.json`, `summary.csv`, `table.md` (`±` being `spread`) and, when jobs
-/// recorded training diagnostics, `diagnostics.md` of a store; returns the table.
-pub fn write_reports(store: &Store, spread: Spread) -> anyhow::Result<String> {
-    let results = store.all()?;
-    let rows = summarise(&results);
+/// A results folder's reports, as [`write_reports`] writes them.
+pub struct Reports {
+    /// `summary.json`.
+    pub json: String,
+    /// `summary.csv`.
+    pub csv: String,
+    /// `table.md`.
+    pub table: String,
+    /// `diagnostics.md`, when jobs recorded training diagnostics.
+    pub diagnostics: Option<String>,
+}
+
+/// The reports of the jobs `results` of the folder `dir` (named in the failed-jobs note),
+/// the table's `±` being `spread`.
+pub fn reports(results: &[JobResult], dir: &Path, spread: Spread) -> anyhow::Result<Reports> {
+    let rows = summarise(results);
     let failed: Vec<&JobResult> = results.iter().filter(|r| r.status != "ok").collect();
     let mut table = if failed.len() == results.len() && !results.is_empty() {
         format!(
             "No job of {} succeeded: there is no table.\n",
-            store.dir.display()
+            dir.display()
         )
     } else {
-        markdown_table(&rows, &Measured::of(&results), spread)
+        markdown_table(&rows, &Measured::of(results), spread)
     };
     if !failed.is_empty() {
         table.push_str(&format!(
             "\nFailed jobs (left out of the table; `dqaas status {}` lists them, a rerun retries them):\n\n",
-            store.dir.display()
+            dir.display()
         ));
         for r in &failed {
             let why = r.error.as_deref().unwrap_or("no error recorded");
@@ -651,25 +664,36 @@ pub fn write_reports(store: &Store, spread: Spread) -> anyhow::Result<String> {
             ));
         }
     }
-    if let Some(only) = target_test_only(&results) {
+    if let Some(only) = target_test_only(results) {
         table.push_str(&format!(
             "\nThe target test states alone (the paper's protocol):\n\n{}",
             markdown_table(&summarise(&only), &Measured::of(&only), spread)
         ));
     }
-    let json = serde_json::to_string_pretty(&rows)? + "\n";
-    write_atomic(&store.dir.join("summary.json"), json.as_bytes())?;
-    write_atomic(&store.dir.join("summary.csv"), csv(&rows).as_bytes())?;
-    write_atomic(&store.dir.join("table.md"), table.as_bytes())?;
+    Ok(Reports {
+        json: serde_json::to_string_pretty(&rows)? + "\n",
+        csv: csv(&rows),
+        table,
+        diagnostics: diagnostics_table(results),
+    })
+}
+
+/// Writes `summary.json`, `summary.csv`, `table.md` (`±` being `spread`) and, when jobs
+/// recorded training diagnostics, `diagnostics.md` of a store; returns the table.
+pub fn write_reports(store: &Store, spread: Spread) -> anyhow::Result<String> {
+    let r = reports(&store.all()?, &store.dir, spread)?;
+    write_atomic(&store.dir.join("summary.json"), r.json.as_bytes())?;
+    write_atomic(&store.dir.join("summary.csv"), r.csv.as_bytes())?;
+    write_atomic(&store.dir.join("table.md"), r.table.as_bytes())?;
     let diagnostics = store.dir.join("diagnostics.md");
-    match diagnostics_table(&results) {
+    match r.diagnostics {
         Some(d) => write_atomic(&diagnostics, d.as_bytes())?,
         None => match std::fs::remove_file(&diagnostics) {
             Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e.into()),
             _ => {}
         },
     }
-    Ok(table)
+    Ok(r.table)
 }
 
 #[cfg(test)]

@@ -286,6 +286,9 @@ fn unquoted(label: &str) -> String {
     }
 }
 
+/// A table's rows: (sweep point with unquoted labels, method) and their jobs.
+type Rows<'a> = Vec<((Vec<String>, MethodName), Vec<&'a JobResult>)>;
+
 /// Compares every row with its `baseline` row at every sweep point, checkpoint and
 /// metric of `metrics`, pairing successful runs by seed index. Ordered by metric,
 /// checkpoint, then the table's row order. Errors when no row is a baseline row.
@@ -294,73 +297,12 @@ pub fn compare(
     baseline: &Baseline,
     metrics: &[Metric],
 ) -> Result<Vec<Comparison>, String> {
-    // (point, method) -> seed index -> that seed's checkpoints; points unquoted.
-    let rows: Vec<_> = groups(results)
+    let rows: Rows = groups(results)
         .into_iter()
         .map(|((p, m), rs)| ((p.iter().map(|l| unquoted(l)).collect::<Vec<_>>(), m), rs))
         .collect();
-    // A baseline label names a point's value as the point does when the numbers are equal
-    // (`loss.sup=1` is the point `loss.sup=1.0`).
-    let numeric_match = |label: &String| -> String {
-        let l = unquoted(label);
-        let Some((k, v)) = l.split_once('=') else {
-            return l.clone();
-        };
-        let same = |p: &&String| {
-            p.split_once('=').is_some_and(|(pk, pv)| {
-                let (a, b) = (pv.parse::<f64>(), v.parse::<f64>());
-                pk == k && matches!((a, b), (Ok(a), Ok(b)) if a == b)
-            })
-        };
-        let found = rows.iter().flat_map(|((p, _), _)| p.iter()).find(same);
-        found.cloned().unwrap_or_else(|| l.clone())
-    };
-    let matched;
-    let baseline = match baseline {
-        Baseline::Point(labels) => {
-            matched = Baseline::Point(labels.iter().map(numeric_match).collect());
-            &matched
-        }
-        b => b,
-    };
-    let by_seed = |rs: &[&JobResult]| -> BTreeMap<u64, Vec<EvalMetrics>> {
-        rs.iter()
-            .filter(|r| r.status == "ok")
-            .map(|r| (r.config.seed_index, r.checkpoints.clone()))
-            .collect()
-    };
-    match baseline {
-        Baseline::Method(b) if !rows.iter().any(|((_, m), _)| m == b) => {
-            let found: Vec<&str> = rows.iter().map(|((_, m), _)| m.as_str()).collect();
-            return Err(format!(
-                "baseline {} has no jobs here; the methods found are {}",
-                b.as_str(),
-                if found.is_empty() {
-                    "none".to_string()
-                } else {
-                    found.join(", ")
-                }
-            ));
-        }
-        Baseline::Point(labels)
-            if !rows
-                .iter()
-                .any(|((p, _), _)| labels.iter().all(|l| p.contains(&unquoted(l)))) =>
-        {
-            let mut found: Vec<String> = rows.iter().map(|((p, _), _)| p.join(", ")).collect();
-            found.dedup();
-            return Err(format!(
-                "no sweep point here has {}; the points found are {}",
-                labels.join(", "),
-                if found.iter().all(|p| p.is_empty()) {
-                    "none (no sweep)".to_string()
-                } else {
-                    found.join("; ")
-                }
-            ));
-        }
-        _ => {}
-    }
+    let baseline = &resolve_baseline(baseline, &rows);
+    check_baseline(baseline, &rows)?;
     let mut out = Vec::new();
     for &metric in metrics {
         let mut steps: Vec<usize> = results
@@ -370,27 +312,12 @@ pub fn compare(
         steps.sort_unstable();
         steps.dedup();
         for step in steps {
-            let at = |seeds: &BTreeMap<u64, Vec<EvalMetrics>>, s: u64| {
-                seeds
-                    .get(&s)
-                    .and_then(|cs| cs.iter().find(|c| c.step == step))
-                    .and_then(|c| metric.value(c))
-            };
+            // One family of tests (Holm-adjusted together) per sweep point.
             let mut family: Vec<Comparison> = Vec::new();
-            let mut flush = |family: &mut Vec<Comparison>| {
-                let t: Vec<Option<f64>> =
-                    family.iter().map(|c| c.t_test.and_then(|t| t.p)).collect();
-                let s: Vec<Option<f64>> = family.iter().map(|c| c.p_sign_flip).collect();
-                for ((c, t), s) in family.iter_mut().zip(holm_some(&t)).zip(holm_some(&s)) {
-                    c.p_t_holm = t;
-                    c.p_sign_flip_holm = s;
-                }
-                out.append(family);
-            };
             let mut current_point: Option<&Vec<String>> = None;
             for ((point, method), rs) in &rows {
                 if current_point != Some(point) {
-                    flush(&mut family);
+                    out.append(&mut holm_adjusted(std::mem::take(&mut family)));
                     current_point = Some(point);
                 }
                 let Some((base_point, base_method)) = baseline.row_of(point, *method) else {
@@ -410,36 +337,140 @@ pub fn compare(
                     }
                     continue;
                 };
-                let (mine, base) = (by_seed(rs), by_seed(base_rs));
-                let pairs: Vec<(u64, f64, f64)> = mine
-                    .keys()
-                    .filter_map(|&s| Some((s, at(&mine, s)?, at(&base, s)?)))
-                    .collect();
-                if pairs.is_empty() {
-                    continue;
-                }
-                let n = pairs.len() as f64;
-                let diffs: Vec<f64> = pairs.iter().map(|(_, a, b)| a - b).collect();
-                family.push(Comparison {
-                    metric,
-                    step,
-                    point: point.clone(),
-                    method: method.as_str().into(),
-                    baseline: baseline.name(),
-                    seeds: pairs.iter().map(|p| p.0).collect(),
-                    method_mean: pairs.iter().map(|p| p.1).sum::<f64>() / n,
-                    baseline_mean: pairs.iter().map(|p| p.2).sum::<f64>() / n,
-                    diff: diffs.iter().sum::<f64>() / n,
-                    t_test: paired_t(&diffs),
-                    p_t_holm: None,
-                    p_sign_flip: sign_flip_p(&diffs),
-                    p_sign_flip_holm: None,
-                });
+                let at = Checkpoint { metric, step };
+                family.extend(at.paired(point, *method, baseline, rs, base_rs));
             }
-            flush(&mut family);
+            out.append(&mut holm_adjusted(family));
         }
     }
     Ok(out)
+}
+
+/// A baseline whose point labels name the points' values as the points do when the
+/// numbers are equal (`loss.sup=1` is the point `loss.sup=1.0`).
+fn resolve_baseline(baseline: &Baseline, rows: &Rows) -> Baseline {
+    let numeric_match = |label: &String| -> String {
+        let l = unquoted(label);
+        let Some((k, v)) = l.split_once('=') else {
+            return l.clone();
+        };
+        let same = |p: &&String| {
+            p.split_once('=').is_some_and(|(pk, pv)| {
+                let (a, b) = (pv.parse::<f64>(), v.parse::<f64>());
+                pk == k && matches!((a, b), (Ok(a), Ok(b)) if a == b)
+            })
+        };
+        let found = rows.iter().flat_map(|((p, _), _)| p.iter()).find(same);
+        found.cloned().unwrap_or_else(|| l.clone())
+    };
+    match baseline {
+        Baseline::Point(labels) => Baseline::Point(labels.iter().map(numeric_match).collect()),
+        b => b.clone(),
+    }
+}
+
+/// Fails when no row is the baseline's, saying which methods or points there are.
+fn check_baseline(baseline: &Baseline, rows: &Rows) -> Result<(), String> {
+    match baseline {
+        Baseline::Method(b) if !rows.iter().any(|((_, m), _)| m == b) => {
+            let found: Vec<&str> = rows.iter().map(|((_, m), _)| m.as_str()).collect();
+            Err(format!(
+                "baseline {} has no jobs here; the methods found are {}",
+                b.as_str(),
+                if found.is_empty() {
+                    "none".to_string()
+                } else {
+                    found.join(", ")
+                }
+            ))
+        }
+        Baseline::Point(labels)
+            if !rows
+                .iter()
+                .any(|((p, _), _)| labels.iter().all(|l| p.contains(&unquoted(l)))) =>
+        {
+            let mut found: Vec<String> = rows.iter().map(|((p, _), _)| p.join(", ")).collect();
+            found.dedup();
+            Err(format!(
+                "no sweep point here has {}; the points found are {}",
+                labels.join(", "),
+                if found.iter().all(|p| p.is_empty()) {
+                    "none (no sweep)".to_string()
+                } else {
+                    found.join("; ")
+                }
+            ))
+        }
+        _ => Ok(()),
+    }
+}
+
+/// One metric at one checkpoint.
+#[derive(Clone, Copy)]
+struct Checkpoint {
+    metric: Metric,
+    step: usize,
+}
+
+impl Checkpoint {
+    /// The successful runs of `rs`, by seed index, with this checkpoint's value.
+    fn by_seed(self, rs: &[&JobResult]) -> BTreeMap<u64, f64> {
+        rs.iter()
+            .filter(|r| r.status == "ok")
+            .filter_map(|r| {
+                let c = r.checkpoints.iter().find(|c| c.step == self.step)?;
+                Some((r.config.seed_index, self.metric.value(c)?))
+            })
+            .collect()
+    }
+
+    /// The row `(point, method)` of jobs `rs` against its baseline row's jobs `base_rs`,
+    /// paired by seed; `None` when no seed has both.
+    fn paired(
+        self,
+        point: &[String],
+        method: MethodName,
+        baseline: &Baseline,
+        rs: &[&JobResult],
+        base_rs: &[&JobResult],
+    ) -> Option<Comparison> {
+        let (mine, base) = (self.by_seed(rs), self.by_seed(base_rs));
+        let pairs: Vec<(u64, f64, f64)> = mine
+            .iter()
+            .filter_map(|(&s, &a)| Some((s, a, *base.get(&s)?)))
+            .collect();
+        if pairs.is_empty() {
+            return None;
+        }
+        let n = pairs.len() as f64;
+        let diffs: Vec<f64> = pairs.iter().map(|(_, a, b)| a - b).collect();
+        Some(Comparison {
+            metric: self.metric,
+            step: self.step,
+            point: point.to_vec(),
+            method: method.as_str().into(),
+            baseline: baseline.name(),
+            seeds: pairs.iter().map(|p| p.0).collect(),
+            method_mean: pairs.iter().map(|p| p.1).sum::<f64>() / n,
+            baseline_mean: pairs.iter().map(|p| p.2).sum::<f64>() / n,
+            diff: diffs.iter().sum::<f64>() / n,
+            t_test: paired_t(&diffs),
+            p_t_holm: None,
+            p_sign_flip: sign_flip_p(&diffs),
+            p_sign_flip_holm: None,
+        })
+    }
+}
+
+/// A family of comparisons with Holm's adjustment of both tests' p-values over it.
+fn holm_adjusted(mut family: Vec<Comparison>) -> Vec<Comparison> {
+    let t: Vec<Option<f64>> = family.iter().map(|c| c.t_test.and_then(|t| t.p)).collect();
+    let s: Vec<Option<f64>> = family.iter().map(|c| c.p_sign_flip).collect();
+    for ((c, t), s) in family.iter_mut().zip(holm_some(&t)).zip(holm_some(&s)) {
+        c.p_t_holm = t;
+        c.p_sign_flip_holm = s;
+    }
+    family
 }
 
 /// A p-value with three decimals (`< 0.001` below), `-` when not computed.

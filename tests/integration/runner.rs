@@ -768,6 +768,71 @@ fn verify_tells_same_differing_and_stale_job_files() {
     );
 }
 
+/// `verify` also rebuilds a folder's derived files from its job files: a table or
+/// comparison that is not what they give today (edited, or left from other jobs) fails it.
+#[test]
+fn verify_tells_derived_files_that_are_not_what_the_jobs_give() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let s = spec(d, "tiny.toml", TINY);
+    let run = dqaas(d, &["run", s.to_str().unwrap(), "--out", "res"], &[]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let compare = dqaas(
+        d,
+        &[
+            "compare",
+            "res/tiny",
+            "--baseline",
+            "DQN",
+            "--metric",
+            "reward",
+        ],
+        &[],
+    );
+    assert!(compare.status.success(), "{}", stderr(&compare));
+    let verify = || {
+        let v = dqaas(d, &["verify", "res/tiny"], &[]);
+        (
+            v.status.code(),
+            String::from_utf8_lossy(&v.stdout).into_owned(),
+        )
+    };
+    let (code, out) = verify();
+    assert_eq!(code, Some(0), "{out}");
+    assert!(!out.contains("STALE"), "{out}");
+    let edit = |name: &str, from: &str, to: &str| {
+        let path = d.join("res/tiny").join(name);
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.contains(from), "{text}");
+        std::fs::write(&path, text.replacen(from, to, 1)).unwrap();
+        text
+    };
+    let md = edit("compare_DQN_reward.md", "| DQAAS", "| DQAAS ");
+    let table = edit("table.md", "DQN", "DQN*");
+    let (code, out) = verify();
+    assert_eq!(code, Some(1), "{out}");
+    assert!(
+        out.contains("STALE   res/tiny/compare_DQN_reward.md: not what the job files give today"),
+        "{out}"
+    );
+    assert!(out.contains("STALE   res/tiny/table.md"), "{out}");
+    assert!(!out.contains("compare_DQN_reward.csv"), "{out}");
+    std::fs::write(d.join("res/tiny/compare_DQN_reward.md"), md).unwrap();
+    std::fs::write(d.join("res/tiny/table.md"), table).unwrap();
+    // A comparison whose file name says one metric and whose rows hold two.
+    std::fs::rename(
+        d.join("res/tiny/compare_DQN_reward.csv"),
+        d.join("res/tiny/compare_DQN_dtw.csv"),
+    )
+    .unwrap();
+    let (code, out) = verify();
+    assert_eq!(code, Some(1), "{out}");
+    assert!(
+        out.contains("STALE   res/tiny/compare_DQN_dtw.csv"),
+        "{out}"
+    );
+}
+
 /// `train.pretraining = "shared"`: every seed of a pre-training method starts target
 /// training from seed index 0's pre-trained networks (the same first checkpoint), then
 /// goes its own way; DQN, which does not pre-train, keeps its own networks; seed index 0
