@@ -18,7 +18,8 @@ pub(super) const INF: f64 = f64::INFINITY;
 /// each new cell needs only values produced in the last two steps, kept in registers.
 /// Cells are stored *skewed* (`[q][r]`), so every step writes one contiguous chunk, and a
 /// step's local costs vectorise across the strip's rows. The arithmetic is the textbook
-/// recurrence in dtaidistance's order, so results are bit-identical.
+/// recurrence in dtaidistance's order, so results are bit-identical. Kept in one piece:
+/// the strip's registers live across the whole wavefront.
 pub(super) fn sweep(
     a: Series,
     b: Series,

@@ -419,7 +419,8 @@ impl CdsLearner {
     }
 
     /// The update's total loss (with gradient) and what it measured, or the first
-    /// non-finite term.
+    /// non-finite term. Kept in one piece: it is the update's forward pass, step by step
+    /// in the order of the module doc, each step a call.
     fn loss(&self, b: &EpisodeBatch, sup: Option<&Supervised>) -> Result<Forward, NumericError> {
         let cfg = &self.cfg;
         let (n, t_max, k) = (b.episodes, b.steps, b.agents);

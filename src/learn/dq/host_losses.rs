@@ -122,6 +122,10 @@ impl RowMaxima {
 /// some transition's next state, but is read on every row after the first: the others
 /// must be finite, e.g. zero, since their weight 0 multiplies them), and their gradient
 /// with respect to `q`, into `out`.
+///
+/// Kept in one piece: it is the one pass over the rows the module doc describes, each
+/// term's value and gradient taken in burn's order while the row is in the cache; split by
+/// term it would walk the batch once per term.
 pub fn losses(
     q: &[f32],
     target: &[f32],

@@ -550,6 +550,8 @@ impl HostNet {
     /// streamed the batch's gradient and activation matrices through the cache twice
     /// each. Rows are independent in the input gradients, and the weight gradients and
     /// bias sums take their rows in order, so the sums are those of a layer at a time.
+    /// Kept in one piece for that reason: every layer's step runs inside the one loop
+    /// over parts.
     pub fn backward<'a>(
         &self,
         inputs: &'a [Vec<f32>],

@@ -451,7 +451,9 @@ impl Football {
         }
     }
 
-    /// Advances the episode by one joint action; returns whether it ended.
+    /// Advances the episode by one joint action; returns whether it ended. Kept in one
+    /// piece: the step's phases (moves, the holder's kick, the ball's flight, possession,
+    /// the outcome) read and write the same state in that order.
     fn advance(&mut self, actions: &[usize], rewards: &mut [f32]) -> bool {
         let n = self.n();
         rewards[..n].fill(0.0);

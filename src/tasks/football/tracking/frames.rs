@@ -207,6 +207,8 @@ impl<'de> Visitor<'de> for FrameSeed<'_, '_> {
     fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
         f.write_str("a frame record (an object)")
     }
+    /// One arm per key of a frame record, each with its own error; kept in one piece, as
+    /// serde's derived visitors are.
     fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Frame, A::Error> {
         let ctx = self.0;
         let (mut frame, mut period, mut time, mut possession, mut data) =
