@@ -418,46 +418,16 @@ pub fn run(jobs: &[JobConfig], opts: &SlurmOptions) -> anyhow::Result<SlurmSumma
     // one's arrays in `submissions.json` and submits only what they do not hold.
     let mut locks = Vec::new();
     for j in jobs {
-        let e = match by_name.get(j.experiment.as_str()) {
-            Some(&e) => e,
-            None => {
-                let dir = absolute(&opts.out.join(&j.experiment))?;
-                let store = Store { dir: dir.clone() };
-                locks.push(super::claim::claim_waiting(
-                    &store,
-                    "slurm-submission",
-                    &mut |pid| {
-                        eprintln!(
-                            "waiting for another run (pid {pid}) to finish submitting {}",
-                            j.experiment
-                        )
-                    },
-                )?);
-                experiments.push(Experiment {
-                    subs: submissions(&dir)?,
-                    store: Store { dir },
-                });
-                by_name.insert(&j.experiment, experiments.len() - 1);
-                experiments.len() - 1
-            }
-        };
+        let e = open_experiment(j, &opts.out, &mut experiments, &mut by_name, &mut locks)?;
         let exp = &experiments[e];
-        // The latest array task of this job, and its state now.
-        let latest = exp.subs.iter().enumerate().rev().find_map(|(s, sub)| {
-            let task = sub.ids.iter().position(|id| *id == j.id)?;
-            Some((s, task))
-        });
-        let state = match latest {
-            Some((s, task)) => Some(current_state(&exp.subs[s], task, &mut arrays)?),
-            None => None,
-        };
-        if let (Some((s, task)), Some(state)) = (latest, &state) {
+        let latest = latest_attempt(exp, j, &mut arrays)?;
+        if let Some((s, task, state)) = &latest {
             if state.active() {
                 summary.in_flight += 1;
                 tracked.push(Tracked {
                     experiment: e,
-                    submission: s,
-                    task,
+                    submission: *s,
+                    task: *task,
                     job: j.clone(),
                     state: Some(state.clone()),
                 });
@@ -468,7 +438,7 @@ pub fn run(jobs: &[JobConfig], opts: &SlurmOptions) -> anyhow::Result<SlurmSumma
             summary.skipped += 1;
             continue;
         }
-        if let (Some((s, task)), Some(state)) = (latest, state) {
+        if let Some((s, task, state)) = latest {
             let sub = &exp.subs[s];
             eprintln!(
                 "earlier attempt of {}: Slurm task {} {}; log: {}",
@@ -495,60 +465,133 @@ pub fn run(jobs: &[JobConfig], opts: &SlurmOptions) -> anyhow::Result<SlurmSumma
             .filter(|(x, _)| *x == e)
             .map(|(_, j)| *j)
             .collect();
-        if mine.is_empty() {
-            continue;
-        }
-        for j in &mine {
-            exp.store.save_config(j)?;
-        }
-        std::fs::create_dir_all(log_dir(&exp.store.dir))?;
-        let experiment = &mine[0].experiment;
-        let ids: Vec<&str> = mine.iter().map(|j| j.id.as_str()).collect();
-        let text = script(&exp.store.dir, experiment, &ids, &cache, opts)?;
-        let path = slurm_dir(&exp.store.dir).join(format!("submit-{}.sbatch", exp.subs.len() + 1));
-        write_atomic(&path, text.as_bytes())?;
-        let array = sbatch(&path)?;
-        eprintln!(
-            "submitted {} jobs of {experiment} as Slurm array {array}: {}; logs in {}",
-            ids.len(),
-            path.display(),
-            log_dir(&exp.store.dir).display()
-        );
-        exp.subs.push(Submission {
-            array: array.clone(),
-            script: path,
-            ids: ids.iter().map(|s| s.to_string()).collect(),
-            outcomes: BTreeMap::new(),
-        });
-        save_submissions(&exp.store.dir, &exp.subs)?;
-        for (task, j) in mine.iter().enumerate() {
-            tracked.push(Tracked {
+        if !mine.is_empty() {
+            let array = submit(exp, &mine, &cache, opts)?;
+            tracked.extend(mine.iter().enumerate().map(|(task, j)| Tracked {
                 experiment: e,
                 submission: exp.subs.len() - 1,
                 task,
                 job: (*j).clone(),
                 state: None,
-            });
+            }));
+            summary.submitted += mine.len();
+            summary.arrays.push(array);
         }
-        summary.submitted += ids.len();
-        summary.arrays.push(array);
     }
     drop(locks);
     if summary.in_flight > 0 {
+        let then = if opts.wait {
+            "waiting for them"
+        } else {
+            "not resubmitted"
+        };
         eprintln!(
-            "{} jobs are queued or running in earlier arrays: {}",
-            summary.in_flight,
-            if opts.wait {
-                "waiting for them"
-            } else {
-                "not resubmitted"
-            }
+            "{} jobs are queued or running in earlier arrays: {then}",
+            summary.in_flight
         );
     }
     if opts.wait {
         wait(&mut experiments, &mut tracked, opts.poll_s, &mut summary)?;
     }
     Ok(summary)
+}
+
+/// The latest array task of `j` in its experiment's submissions, as (submission, task),
+/// with its state now.
+fn latest_attempt(
+    exp: &Experiment,
+    j: &JobConfig,
+    arrays: &mut Arrays,
+) -> anyhow::Result<Option<(usize, usize, TaskState)>> {
+    let latest = exp.subs.iter().enumerate().rev().find_map(|(s, sub)| {
+        let task = sub.ids.iter().position(|id| *id == j.id)?;
+        Some((s, task))
+    });
+    match latest {
+        Some((s, task)) => Ok(Some((s, task, current_state(&exp.subs[s], task, arrays)?))),
+        None => Ok(None),
+    }
+}
+
+/// The index in `experiments` of `j`'s experiment, opened the first time: its
+/// submission lock taken (waiting for another run's) into `locks`, its submissions read.
+fn open_experiment<'a>(
+    j: &'a JobConfig,
+    out: &Path,
+    experiments: &mut Vec<Experiment>,
+    by_name: &mut BTreeMap<&'a str, usize>,
+    locks: &mut Vec<super::claim::Claim>,
+) -> anyhow::Result<usize> {
+    if let Some(&e) = by_name.get(j.experiment.as_str()) {
+        return Ok(e);
+    }
+    let dir = absolute(&out.join(&j.experiment))?;
+    let store = Store { dir: dir.clone() };
+    locks.push(super::claim::claim_waiting(
+        &store,
+        "slurm-submission",
+        &mut |pid| {
+            eprintln!(
+                "waiting for another run (pid {pid}) to finish submitting {}",
+                j.experiment
+            )
+        },
+    )?);
+    experiments.push(Experiment {
+        subs: submissions(&dir)?,
+        store: Store { dir },
+    });
+    by_name.insert(&j.experiment, experiments.len() - 1);
+    Ok(experiments.len() - 1)
+}
+
+/// Submits the jobs `mine` of the experiment `exp` as one array (their configs saved,
+/// the script written beside the earlier ones) and records it in `submissions.json`;
+/// returns the array's id.
+fn submit(
+    exp: &mut Experiment,
+    mine: &[&JobConfig],
+    cache: &Path,
+    opts: &SlurmOptions,
+) -> anyhow::Result<String> {
+    for j in mine {
+        exp.store.save_config(j)?;
+    }
+    std::fs::create_dir_all(log_dir(&exp.store.dir))?;
+    let experiment = &mine[0].experiment;
+    let ids: Vec<&str> = mine.iter().map(|j| j.id.as_str()).collect();
+    let text = script(&exp.store.dir, experiment, &ids, cache, opts)?;
+    let path = slurm_dir(&exp.store.dir).join(format!("submit-{}.sbatch", exp.subs.len() + 1));
+    write_atomic(&path, text.as_bytes())?;
+    let array = sbatch(&path)?;
+    eprintln!(
+        "submitted {} jobs of {experiment} as Slurm array {array}: {}; logs in {}",
+        ids.len(),
+        path.display(),
+        log_dir(&exp.store.dir).display()
+    );
+    exp.subs.push(Submission {
+        array: array.clone(),
+        script: path,
+        ids: ids.iter().map(|s| s.to_string()).collect(),
+        outcomes: BTreeMap::new(),
+    });
+    save_submissions(&exp.store.dir, &exp.subs)?;
+    Ok(array)
+}
+
+/// A bar of the `n` tasks ended, on a terminal only.
+fn progress_bar(n: usize) -> Option<ProgressBar> {
+    std::io::stderr().is_terminal().then(|| {
+        let b = ProgressBar::new(n as u64);
+        b.set_style(
+            ProgressStyle::with_template(
+                "[{bar:30}] {pos}/{len} Slurm tasks ended, {elapsed} {msg}",
+            )
+            .expect("template"),
+        );
+        b
+    })
 }
 
 /// Waits until every tracked task has ended, with a progress bar of ended tasks; keeps
@@ -559,16 +602,7 @@ fn wait(
     poll_s: f64,
     summary: &mut SlurmSummary,
 ) -> anyhow::Result<()> {
-    let bar = std::io::stderr().is_terminal().then(|| {
-        let b = ProgressBar::new(tracked.len() as u64);
-        b.set_style(
-            ProgressStyle::with_template(
-                "[{bar:30}] {pos}/{len} Slurm tasks ended, {elapsed} {msg}",
-            )
-            .expect("template"),
-        );
-        b
-    });
+    let bar = progress_bar(tracked.len());
     let say = |line: String| match &bar {
         Some(b) => b.println(line),
         None => eprintln!("{line}"),
