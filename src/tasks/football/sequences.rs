@@ -544,6 +544,8 @@ pub fn sequence(
     Some(build(m, pos, index, lp, sizes, r))
 }
 
+/// The sequence of possession `index` from its last pass `lp` on: the agents chosen,
+/// cut where it ends, leaves the view or reaches the step limit; tracks and ball cleaned.
 fn build(
     m: &Match,
     pos: &Possession,
@@ -557,9 +559,67 @@ fn build(
     let passer = player_at(m, s, lp.passer, sign).ok_or(Skip::PasserOutOfView)?;
     player_at(m, s, lp.receiver, sign).ok_or(Skip::ReceiverOutOfView)?;
     let ball0 = ball_seen(m, s, s, sign, r)[0].pos.unwrap_or(passer);
-    // Identified players in view at the start, nearest to the ball first (ties by id).
+    let agents = choose_agents(m, pos, lp, ball0, sizes)?;
+    let (mut end, mut ending, target) = natural_end(m, pos, s, r);
+    let mut tracks: Vec<Vec<Option<[f64; 2]>>> = agents
+        .iter()
+        .map(|&id| (s..=end).map(|fi| player_at(m, fi, id, sign)).collect())
+        .collect();
+    let valid = in_view(&tracks, end - s, r.max_gap_frames);
+    if valid < end - s {
+        end = s + valid;
+        ending = Ending::OutOfView;
+    }
+    let len = end - s;
+    if len < r.min_steps {
+        return Err(Skip::ShortInView(r.min_steps));
+    }
+    for t in &mut tracks {
+        t.truncate(len + 1);
+        fill(t);
+    }
+    let tracks: Vec<Vec<[f64; 2]>> = tracks
+        .into_iter()
+        .map(|t| smooth(t.into_iter().map(Option::unwrap).collect(), r.smooth_frames))
+        .collect();
+    let seen = ball_seen(m, s, end, sign, r);
+    let (ball, mut holder) = ball_track(pos, &agents, &tracks, &seen, s, r);
+    let pass = last_pass_kind(m, lp, seen[0].pos.unwrap_or(passer), sign, r);
+    let shot_step =
+        (matches!(ending, Ending::Shot | Ending::Goal) && pos.shot.is_some()).then_some(len - 1);
+    let n = agents.len();
+    let mut positions = Vec::with_capacity((len + 1) * n);
+    for t in 0..=len {
+        positions.extend(tracks.iter().map(|tr| pitch.normalise(tr[t][0], tr[t][1])));
+    }
+    holder[0] = Some(0);
+    Ok(Sequence {
+        possession: index,
+        agents,
+        attackers: sizes.attackers,
+        len,
+        positions,
+        ball: ball.iter().map(|b| pitch.normalise(b[0], b[1])).collect(),
+        holder,
+        pass,
+        shot_step,
+        ending,
+        target,
+    })
+}
+
+/// The passer, the receiver, then the identified teammates and opponents in view at the
+/// pass, nearest to the ball (`ball0`) first (ties by id), as many as `sizes` asks.
+fn choose_agents(
+    m: &Match,
+    pos: &Possession,
+    lp: &LastPass,
+    ball0: [f64; 2],
+    sizes: Sizes,
+) -> Result<Vec<u32>, Skip> {
+    let sign = pos.sign;
     let nearest = |own: bool| -> Vec<u32> {
-        let mut v: Vec<(f64, u32)> = m.frames[s]
+        let mut v: Vec<(f64, u32)> = m.frames[lp.start]
             .detections
             .iter()
             .filter_map(|d| match d.object {
@@ -584,8 +644,12 @@ fn build(
     let mut agents = vec![lp.passer, lp.receiver];
     agents.extend_from_slice(&mates[..sizes.attackers - 2]);
     agents.extend_from_slice(&opponents[..sizes.defenders]);
+    Ok(agents)
+}
 
-    // Where the sequence would end without visibility limits.
+/// Where a sequence starting at frame `s` would end without visibility limits, how, and
+/// whether it is a target sequence (a goal or shot within the step limit).
+fn natural_end(m: &Match, pos: &Possession, s: usize, r: &Rules) -> (usize, Ending, bool) {
     let (mut end, mut ending) = match (pos.outcome, pos.shot) {
         (Outcome::Goal, Some(rel)) => (rel + 1, Ending::Goal),
         (Outcome::Shot, Some(rel)) => (rel + 1, Ending::Shot),
@@ -600,20 +664,21 @@ fn build(
         end = s + r.max_steps;
         ending = Ending::TimeLimit;
     }
-    // Tracks: gaps up to max_gap_frames interpolated; a longer one, or one running to
-    // the end, cuts the sequence at the last frame before it.
-    let mut tracks: Vec<Vec<Option<[f64; 2]>>> = agents
-        .iter()
-        .map(|&id| (s..=end).map(|fi| player_at(m, fi, id, sign)).collect())
-        .collect();
-    let mut valid = end - s;
-    for t in &tracks {
+    (end, ending, target)
+}
+
+/// The last step (of `steps`) up to which every track is in view: gaps up to `max_gap`
+/// frames are interpolated later; a longer one, or one running to the end, cuts the
+/// sequence at the last frame before it.
+fn in_view(tracks: &[Vec<Option<[f64; 2]>>], steps: usize, max_gap: usize) -> usize {
+    let mut valid = steps;
+    for t in tracks {
         let mut k = 0;
         while k <= valid {
             if t[k].is_none() {
                 let next = (k..t.len()).find(|&j| t[j].is_some());
                 match next {
-                    Some(j) if j - k <= r.max_gap_frames => k = j,
+                    Some(j) if j - k <= max_gap => k = j,
                     _ => {
                         valid = valid.min(k.saturating_sub(1));
                         break;
@@ -623,27 +688,23 @@ fn build(
             k += 1;
         }
     }
-    if valid < end - s {
-        end = s + valid;
-        ending = Ending::OutOfView;
-    }
-    let len = end - s;
-    if len < r.min_steps {
-        return Err(Skip::ShortInView(r.min_steps));
-    }
-    for t in &mut tracks {
-        t.truncate(len + 1);
-        fill(t);
-    }
-    let tracks: Vec<Vec<[f64; 2]>> = tracks
-        .into_iter()
-        .map(|t| smooth(t.into_iter().map(Option::unwrap).collect(), r.smooth_frames))
-        .collect();
-    // The ball: cleaned detections, short gaps interpolated, longer ones at the holder.
-    let seen = ball_seen(m, s, end, sign, r);
+    valid
+}
+
+/// The ball's track from its cleaned detections `seen` (from frame `s`): short gaps
+/// interpolated, longer ones at the holder, smoothed; with the holder (an agent index)
+/// at every step.
+fn ball_track(
+    pos: &Possession,
+    agents: &[u32],
+    tracks: &[Vec<[f64; 2]>],
+    seen: &[BallSeen],
+    s: usize,
+    r: &Rules,
+) -> (Vec<[f64; 2]>, Vec<Option<usize>>) {
     let mut ball: Vec<Option<[f64; 2]>> = seen.iter().map(|b| b.pos).collect();
     interpolate_short(&mut ball, r.ball_gap_frames);
-    let holder: Vec<Option<usize>> = (s..=end)
+    let holder: Vec<Option<usize>> = (s..s + seen.len())
         .map(|fi| {
             pos.holder(fi)
                 .and_then(|h| agents.iter().position(|&a| a == h))
@@ -662,15 +723,20 @@ fn build(
         ball.into_iter().map(Option::unwrap).collect(),
         r.smooth_frames,
     );
-    // The last pass's flight: from the start to the reception.
+    (ball, holder)
+}
+
+/// The last pass's kind from its flight, from the start (the ball at `from`) to the
+/// reception.
+fn last_pass_kind(m: &Match, lp: &LastPass, from: [f64; 2], sign: f64, r: &Rules) -> u8 {
+    let s = lp.start;
     let flight = ball_seen(m, s + 1, lp.reception.max(s + 1), sign, r);
-    let from = seen[0].pos.unwrap_or(passer);
     let to = flight
         .last()
         .and_then(|b| b.pos)
         .or_else(|| player_at(m, lp.reception, lp.receiver, sign))
         .unwrap_or(from);
-    let pass = super::labels::pass(
+    super::labels::pass(
         &super::labels::Flight {
             max_z: flight.iter().filter_map(|b| b.z).reduce(f64::max),
             off_pitch: flight.iter().any(|b| b.off_pitch),
@@ -678,29 +744,7 @@ fn build(
         },
         r.high_pass_z_m,
         r.high_pass_length_m,
-    );
-    let shot_step =
-        (matches!(ending, Ending::Shot | Ending::Goal) && pos.shot.is_some()).then_some(len - 1);
-    let n = agents.len();
-    let mut positions = Vec::with_capacity((len + 1) * n);
-    for t in 0..=len {
-        positions.extend(tracks.iter().map(|tr| pitch.normalise(tr[t][0], tr[t][1])));
-    }
-    let mut holder = holder;
-    holder[0] = Some(0);
-    Ok(Sequence {
-        possession: index,
-        agents,
-        attackers: sizes.attackers,
-        len,
-        positions,
-        ball: ball.iter().map(|b| pitch.normalise(b[0], b[1])).collect(),
-        holder,
-        pass,
-        shot_step,
-        ending,
-        target,
-    })
+    )
 }
 
 /// Linear interpolation over gaps of at most `max` values.
