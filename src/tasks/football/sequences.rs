@@ -403,7 +403,6 @@ fn player_at(m: &Match, fi: usize, id: u32, sign: f64) -> Option<[f64; 2]> {
 /// Finds the possessions of a match with their holders, last passes and outcomes.
 pub fn analyse(m: &Match, r: &Rules) -> Analysis {
     let home_sign = attack_directions(m);
-    let hx = m.info.pitch_length / 2.0;
     let window = (r.shot_window_s * FPS).round() as usize;
     let mut possessions = Vec::new();
     for run in runs(&m.frames) {
@@ -411,44 +410,8 @@ pub fn analyse(m: &Match, r: &Rules) -> Analysis {
             continue;
         };
         let sign = if run.side == Side::Home { hs } else { -hs };
-        let ball = ball_seen(m, run.start, run.end, sign, r);
-        let mut holders = Vec::with_capacity(run.end + 1 - run.start);
-        let mut file_holders: Vec<u32> = Vec::new();
-        for (k, fi) in (run.start..=run.end).enumerate() {
-            let f = &m.frames[fi];
-            let own = |id: u32| m.info.player(id).is_some_and(|p| p.side == run.side);
-            let h = match f.holder.filter(|&h| own(h)) {
-                Some(h) => {
-                    if file_holders.last() != Some(&h) {
-                        file_holders.push(h);
-                    }
-                    Some(h)
-                }
-                None => ball[k].pos.and_then(|b| {
-                    f.detections
-                        .iter()
-                        .filter_map(|d| match d.object {
-                            Object::Player { id, side } if side == run.side => {
-                                Some((dist([sign * d.x, sign * d.y], b), id))
-                            }
-                            _ => None,
-                        })
-                        .filter(|&(dd, _)| dd <= r.holder_radius_m)
-                        .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
-                        .map(|(_, id)| id)
-                }),
-            };
-            holders.push(h);
-        }
-        // Segments of one holder (unknown frames between two equal holders join them).
-        let mut segs: Vec<(u32, usize, usize)> = Vec::new();
-        for (k, h) in holders.iter().enumerate() {
-            let Some(h) = *h else { continue };
-            match segs.last_mut() {
-                Some(s) if s.0 == h => s.2 = run.start + k,
-                _ => segs.push((h, run.start + k, run.start + k)),
-            }
-        }
+        let (holders, file_pass) = holders(m, &run, sign, r);
+        let segs = holder_segments(&run, &holders);
         let last_pass = (segs.len() >= 2).then(|| {
             let (p, q) = (segs[segs.len() - 2], segs[segs.len() - 1]);
             LastPass {
@@ -459,51 +422,10 @@ pub fn analyse(m: &Match, r: &Rules) -> Analysis {
                 across_gap: (p.2..q.1).any(|fi| m.frames[fi].detections.is_empty()),
             }
         });
-        // Shot: the ball leaves the last holder fast towards the goal mouth, or is seen
-        // beyond the goal line near it.
-        let goal_c = [hx, 0.0];
-        let shot = segs.last().and_then(|&(h, _, release)| {
-            let after = ball_seen(m, release, release + window, sign, r);
-            let from = after[0]
-                .pos
-                .or_else(|| player_at(m, release, h, sign))
-                .or_else(|| after.iter().find_map(|b| b.pos))?;
-            if dist(from, goal_c) > r.shot_range_m {
-                return None;
-            }
-            let pts: Vec<(usize, [f64; 2])> = after
-                .iter()
-                .enumerate()
-                .filter_map(|(k, b)| b.pos.map(|p| (k, p)))
-                .collect();
-            let crossed = pts
-                .iter()
-                .any(|(_, p)| p[0] >= hx && p[1].abs() <= r.shot_width_m);
-            let fast = pts.windows(2).any(|w| {
-                let ((k1, p1), (k2, p2)) = (w[0], w[1]);
-                let t = (k2 - k1) as f64 * DT;
-                let v = [(p2[0] - p1[0]) / t, (p2[1] - p1[1]) / t];
-                let y_line = p1[1] + v[1] * (hx - p1[0]) / v[0];
-                k2 - k1 <= 3
-                    && v[0] > 0.0
-                    && v[0].hypot(v[1]) >= r.shot_speed_m_s
-                    && y_line.abs() <= r.shot_width_m
-            });
-            (crossed || fast).then_some(release)
-        });
-        let from = run.start.max(run.end.saturating_sub(window));
-        let goal_by_ball = ball_seen(m, from, run.end + 2 * window, sign, r)
-            .iter()
-            .filter_map(|b| b.pos.map(|p| (p, b.z)))
-            .any(|(p, z)| p[0] >= hx && p[1].abs() <= r.goal_mouth_m && z.is_none_or(|z| z <= 3.0));
-        let goal_by_restart = !run.turnover
-            && run.next.is_some_and(|n| {
-                let gap = f64::from(m.frames[n].frame - m.frames[run.end].frame) / FPS;
-                let horizon = (n + (10.0 * FPS) as usize).min(m.frames.len() - 1);
-                let first_ball = m.frames[n..=horizon].iter().find_map(Frame::ball);
-                gap >= r.restart_stoppage_s
-                    && first_ball.is_none_or(|b| b.x.abs() <= hx - r.restart_set_piece_m)
-            });
+        let shot = segs
+            .last()
+            .and_then(|&(h, _, release)| shot(m, h, release, sign, window, r));
+        let (goal_by_ball, goal_by_restart) = goal(m, &run, sign, window, r);
         let outcome = if goal_by_ball || goal_by_restart {
             Outcome::Goal
         } else if shot.is_some() {
@@ -517,7 +439,7 @@ pub fn analyse(m: &Match, r: &Rules) -> Analysis {
             run,
             sign,
             holders,
-            file_pass: file_holders.len() >= 2,
+            file_pass,
             last_pass,
             shot,
             goal_by_ball,
@@ -529,6 +451,111 @@ pub fn analyse(m: &Match, r: &Rules) -> Analysis {
         home_sign,
         possessions,
     }
+}
+
+/// The holder of every frame of `run`: the file's when it names one of the side's
+/// players, else the side's player nearest the ball within the holder radius; and
+/// whether the file's own holders change (a pass the file records).
+fn holders(m: &Match, run: &Run, sign: f64, r: &Rules) -> (Vec<Option<u32>>, bool) {
+    let ball = ball_seen(m, run.start, run.end, sign, r);
+    let mut holders = Vec::with_capacity(run.end + 1 - run.start);
+    let mut file_holders: Vec<u32> = Vec::new();
+    for (k, fi) in (run.start..=run.end).enumerate() {
+        let f = &m.frames[fi];
+        let own = |id: u32| m.info.player(id).is_some_and(|p| p.side == run.side);
+        let h = match f.holder.filter(|&h| own(h)) {
+            Some(h) => {
+                if file_holders.last() != Some(&h) {
+                    file_holders.push(h);
+                }
+                Some(h)
+            }
+            None => ball[k].pos.and_then(|b| {
+                f.detections
+                    .iter()
+                    .filter_map(|d| match d.object {
+                        Object::Player { id, side } if side == run.side => {
+                            Some((dist([sign * d.x, sign * d.y], b), id))
+                        }
+                        _ => None,
+                    })
+                    .filter(|&(dd, _)| dd <= r.holder_radius_m)
+                    .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
+                    .map(|(_, id)| id)
+            }),
+        };
+        holders.push(h);
+    }
+    (holders, file_holders.len() >= 2)
+}
+
+/// Segments `(holder, first frame, last frame)` of one holder (unknown frames between
+/// two equal holders join them).
+fn holder_segments(run: &Run, holders: &[Option<u32>]) -> Vec<(u32, usize, usize)> {
+    let mut segs: Vec<(u32, usize, usize)> = Vec::new();
+    for (k, h) in holders.iter().enumerate() {
+        let Some(h) = *h else { continue };
+        match segs.last_mut() {
+            Some(s) if s.0 == h => s.2 = run.start + k,
+            _ => segs.push((h, run.start + k, run.start + k)),
+        }
+    }
+    segs
+}
+
+/// The frame of a shot by the last holder `h`, released at `release`: the ball leaves
+/// them fast towards the goal mouth, or is seen beyond the goal line near it, within
+/// `window` frames.
+fn shot(m: &Match, h: u32, release: usize, sign: f64, window: usize, r: &Rules) -> Option<usize> {
+    let hx = m.info.pitch_length / 2.0;
+    let goal_c = [hx, 0.0];
+    let after = ball_seen(m, release, release + window, sign, r);
+    let from = after[0]
+        .pos
+        .or_else(|| player_at(m, release, h, sign))
+        .or_else(|| after.iter().find_map(|b| b.pos))?;
+    if dist(from, goal_c) > r.shot_range_m {
+        return None;
+    }
+    let pts: Vec<(usize, [f64; 2])> = after
+        .iter()
+        .enumerate()
+        .filter_map(|(k, b)| b.pos.map(|p| (k, p)))
+        .collect();
+    let crossed = pts
+        .iter()
+        .any(|(_, p)| p[0] >= hx && p[1].abs() <= r.shot_width_m);
+    let fast = pts.windows(2).any(|w| {
+        let ((k1, p1), (k2, p2)) = (w[0], w[1]);
+        let t = (k2 - k1) as f64 * DT;
+        let v = [(p2[0] - p1[0]) / t, (p2[1] - p1[1]) / t];
+        let y_line = p1[1] + v[1] * (hx - p1[0]) / v[0];
+        k2 - k1 <= 3
+            && v[0] > 0.0
+            && v[0].hypot(v[1]) >= r.shot_speed_m_s
+            && y_line.abs() <= r.shot_width_m
+    });
+    (crossed || fast).then_some(release)
+}
+
+/// Whether `run` ends in a goal, seen by the ball (in the goal mouth, low, near the run's
+/// end) and by the restart (a long stoppage, then the ball at the centre).
+fn goal(m: &Match, run: &Run, sign: f64, window: usize, r: &Rules) -> (bool, bool) {
+    let hx = m.info.pitch_length / 2.0;
+    let from = run.start.max(run.end.saturating_sub(window));
+    let goal_by_ball = ball_seen(m, from, run.end + 2 * window, sign, r)
+        .iter()
+        .filter_map(|b| b.pos.map(|p| (p, b.z)))
+        .any(|(p, z)| p[0] >= hx && p[1].abs() <= r.goal_mouth_m && z.is_none_or(|z| z <= 3.0));
+    let goal_by_restart = !run.turnover
+        && run.next.is_some_and(|n| {
+            let gap = f64::from(m.frames[n].frame - m.frames[run.end].frame) / FPS;
+            let horizon = (n + (10.0 * FPS) as usize).min(m.frames.len() - 1);
+            let first_ball = m.frames[n..=horizon].iter().find_map(Frame::ball);
+            gap >= r.restart_stoppage_s
+                && first_ball.is_none_or(|b| b.x.abs() <= hx - r.restart_set_piece_m)
+        });
+    (goal_by_ball, goal_by_restart)
 }
 
 /// Builds the sequence of possession `index`'s last pass for a task, or says why not.
