@@ -275,37 +275,13 @@ fn read_rows(
         .headers()
         .map_err(|e| TrackingError::file(file, format!("header: {e}")))?
         .clone();
-    let col = |name: &str| header.iter().position(|h| h == name);
-    let mut fixed = [0usize; FIXED.len()];
-    for (k, name) in FIXED.iter().enumerate() {
-        fixed[k] =
-            col(name).ok_or_else(|| row_error(file, 0, None, name, "missing column".into()))?;
-    }
-    let mut player_cols = Vec::new();
-    for h in header.iter().skip(FIXED.len()) {
-        let Some(id) = h.strip_suffix("_x") else {
-            continue;
-        };
-        let Some(&pid) = ids.get(id) else {
-            return Err(row_error(
-                file,
-                0,
-                None,
-                h,
-                format!("player {id:?} is not in {META_FILE}'s players"),
-            ));
-        };
-        let y = col(&format!("{id}_y"))
-            .ok_or_else(|| row_error(file, 0, None, &format!("{id}_y"), "missing column".into()))?;
-        let side = info.player(pid).expect("every id is a player").side;
-        player_cols.push((col(h).expect("found"), y, pid, side));
-    }
+    let cols = Columns::of(file, &header, info, ids)?;
     let mut frames: Vec<Frame> = Vec::new();
     let mut frame_ids: Vec<i64> = Vec::new();
     for (r, record) in csv.records().enumerate() {
         let row = r + 1;
         let rec = record.map_err(|e| row_error(file, row, None, "-", e.to_string()))?;
-        let field = |k: usize| rec.get(fixed[k]).unwrap_or("").trim();
+        let field = |k: usize| rec.get(cols.fixed[k]).unwrap_or("").trim();
         let frame_no: i64 = field(2).parse().map_err(|_| {
             row_error(
                 file,
@@ -315,65 +291,29 @@ fn read_rows(
                 format!("{:?}; expected a whole number", field(2)),
             )
         })?;
-        let at =
-            |column: &str, message: String| row_error(file, row, Some(frame_no), column, message);
-        let number = |column: &str, text: &str| -> Result<Option<f64>, TrackingError> {
-            if text.is_empty() {
-                return Ok(None);
-            }
-            match text.parse::<f64>() {
-                Ok(v) if v.is_finite() => Ok(Some(v)),
-                _ => Err(at(
-                    column,
-                    format!("{text:?}; expected a finite number or an empty field"),
-                )),
-            }
+        let at = Row {
+            file,
+            row,
+            frame: frame_no,
         };
         let period: u8 = field(0)
             .parse()
-            .map_err(|_| at("period", format!("{:?}; expected a period id", field(0))))?;
-        let time = number("time", field(1))?
-            .ok_or_else(|| at("time", "empty; expected seconds".into()))?;
+            .map_err(|_| at.err("period", format!("{:?}; expected a period id", field(0))))?;
+        let time = at
+            .number("time", field(1))?
+            .ok_or_else(|| at.err("time", "empty; expected seconds".into()))?;
         let clock = time + period_offset(period);
         if let Some(prev) = frames.last() {
             let same = prev.period == Some(period);
             if (same && clock < prev.time.unwrap_or(0.0)) || prev.period > Some(period) {
-                return Err(at("time", format!("{time} s in period {period} comes after a later frame; expected rows ordered by period, then time")));
+                return Err(at.err("time", format!("{time} s in period {period} comes after a later frame; expected rows ordered by period, then time")));
             }
         }
-        let mut detections = Vec::with_capacity(player_cols.len() + 1);
-        if let (Some(x), Some(y)) = (number("ball_x", field(4))?, number("ball_y", field(5))?) {
-            detections.push(Detection {
-                object: Object::Ball,
-                x,
-                y,
-                z: number("ball_z", field(6))?,
-            });
-        }
-        for &(cx, cy, id, side) in &player_cols {
-            let (hx, hy) = (&header[cx], &header[cy]);
-            let x = number(hx, rec.get(cx).unwrap_or("").trim())?;
-            let y = number(hy, rec.get(cy).unwrap_or("").trim())?;
-            match (x, y) {
-                (Some(x), Some(y)) => detections.push(Detection {
-                    object: Object::Player { id, side },
-                    x,
-                    y,
-                    z: None,
-                }),
-                (None, None) => {}
-                _ => {
-                    return Err(at(
-                        hx,
-                        "one coordinate without the other; expected both or neither".into(),
-                    ))
-                }
-            }
-        }
+        let detections = cols.detections(&at, &rec, &header)?;
         let team = match field(7) {
             "" => None,
             t => Some(*teams.get(t).ok_or_else(|| {
-                at(
+                at.err(
                     "ball_owner_team",
                     format!("{t:?} is not one of the teams' ids"),
                 )
@@ -382,7 +322,7 @@ fn read_rows(
         let holder = match field(8) {
             "" => None,
             p => Some(*ids.get(p).ok_or_else(|| {
-                at(
+                at.err(
                     "ball_owner_player",
                     format!("{p:?} is not in {META_FILE}'s players"),
                 )
@@ -390,7 +330,7 @@ fn read_rows(
         };
         let same_period = frames.last().is_some_and(|f| f.period == Some(period));
         if same_period && frame_ids.last().is_some_and(|&prev| prev >= frame_no) {
-            return Err(at("frame", format!("{frame_no} does not follow the previous row's frame; expected increasing frame ids")));
+            return Err(at.err("frame", format!("{frame_no} does not follow the previous row's frame; expected increasing frame ids")));
         }
         frame_ids.push(frame_no);
         frames.push(Frame {
@@ -403,6 +343,121 @@ fn read_rows(
         });
     }
     Ok((frames, frame_ids))
+}
+
+/// A row of a frames file, for its errors.
+struct Row<'a> {
+    file: &'a Path,
+    row: usize,
+    frame: i64,
+}
+
+impl Row<'_> {
+    fn err(&self, column: &str, message: String) -> TrackingError {
+        row_error(self.file, self.row, Some(self.frame), column, message)
+    }
+
+    /// A finite number, or `None` for an empty field.
+    fn number(&self, column: &str, text: &str) -> Result<Option<f64>, TrackingError> {
+        if text.is_empty() {
+            return Ok(None);
+        }
+        match text.parse::<f64>() {
+            Ok(v) if v.is_finite() => Ok(Some(v)),
+            _ => Err(self.err(
+                column,
+                format!("{text:?}; expected a finite number or an empty field"),
+            )),
+        }
+    }
+}
+
+/// Where a frames file's columns are: the fixed ones ([`FIXED`]) and each player's
+/// `<id>_x`, `<id>_y`, with the player's id and side.
+struct Columns {
+    fixed: [usize; FIXED.len()],
+    players: Vec<(usize, usize, u32, Side)>,
+}
+
+impl Columns {
+    fn of(
+        file: &Path,
+        header: &csv::StringRecord,
+        info: &MatchInfo,
+        ids: &HashMap<String, u32>,
+    ) -> Result<Self, TrackingError> {
+        let col = |name: &str| header.iter().position(|h| h == name);
+        let mut fixed = [0usize; FIXED.len()];
+        for (k, name) in FIXED.iter().enumerate() {
+            fixed[k] =
+                col(name).ok_or_else(|| row_error(file, 0, None, name, "missing column".into()))?;
+        }
+        let mut players = Vec::new();
+        for h in header.iter().skip(FIXED.len()) {
+            let Some(id) = h.strip_suffix("_x") else {
+                continue;
+            };
+            let Some(&pid) = ids.get(id) else {
+                return Err(row_error(
+                    file,
+                    0,
+                    None,
+                    h,
+                    format!("player {id:?} is not in {META_FILE}'s players"),
+                ));
+            };
+            let y = col(&format!("{id}_y")).ok_or_else(|| {
+                row_error(file, 0, None, &format!("{id}_y"), "missing column".into())
+            })?;
+            let side = info.player(pid).expect("every id is a player").side;
+            players.push((col(h).expect("found"), y, pid, side));
+        }
+        Ok(Self { fixed, players })
+    }
+
+    /// The ball (when both its coordinates are given) and every player with coordinates
+    /// in the record `rec`.
+    fn detections(
+        &self,
+        at: &Row,
+        rec: &csv::StringRecord,
+        header: &csv::StringRecord,
+    ) -> Result<Vec<Detection>, TrackingError> {
+        let field = |k: usize| rec.get(self.fixed[k]).unwrap_or("").trim();
+        let mut detections = Vec::with_capacity(self.players.len() + 1);
+        if let (Some(x), Some(y)) = (
+            at.number("ball_x", field(4))?,
+            at.number("ball_y", field(5))?,
+        ) {
+            detections.push(Detection {
+                object: Object::Ball,
+                x,
+                y,
+                z: at.number("ball_z", field(6))?,
+            });
+        }
+        for &(cx, cy, id, side) in &self.players {
+            let (hx, hy) = (&header[cx], &header[cy]);
+            let x = at.number(hx, rec.get(cx).unwrap_or("").trim())?;
+            let y = at.number(hy, rec.get(cy).unwrap_or("").trim())?;
+            match (x, y) {
+                (Some(x), Some(y)) => detections.push(Detection {
+                    object: Object::Player { id, side },
+                    x,
+                    y,
+                    z: None,
+                }),
+                (None, None) => {}
+                _ => {
+                    return Err(at.err(
+                        hx,
+                        "one coordinate without the other; expected both or neither".into(),
+                    ))
+                }
+            }
+        }
+        Ok(detections)
+    }
 }
 
 /// 10 Hz `frames` numbered by the provider's `ids` when these count tenths of a second
