@@ -527,6 +527,33 @@ pub fn describe(data: &Dataset) -> Result<String, String> {
             m.id, m.name, m.dir, m.frames, m.in_play_frames, m.in_play_frames_empty, m.possessions, m.lost, m.stoppages, m.file_passes, m.last_passes, m.last_passes_across_gap, m.shots, m.goals
         );
     }
+    s.push_str(&split_line(data));
+    let mut endings: BTreeMap<String, usize> = BTreeMap::new();
+    for r in &prov.sequences {
+        let name = serde_json::to_value(r.ending)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_string));
+        *endings.entry(name.unwrap_or_default()).or_insert(0) += 1;
+    }
+    let _ = writeln!(s, "endings: {}", join(&endings));
+    let _ = writeln!(
+        s,
+        "skipped last passes: {}",
+        if prov.skipped.is_empty() {
+            "none".into()
+        } else {
+            join(&prov.skipped)
+        }
+    );
+    s.push_str(&action_frequencies(data, &prov));
+    s.push_str(&goals(&prov));
+    Ok(s)
+}
+
+/// The split's sequence counts and lengths, a line.
+fn split_line(data: &Dataset) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
     let sp = &data.split;
     let lens = |idx: &[usize]| -> String {
         if idx.is_empty() {
@@ -556,23 +583,14 @@ pub fn describe(data: &Dataset) -> Result<String, String> {
         pre.len(), sp.pretrain_train.len(), sp.pretrain_valid.len(), sp.pretrain_test.len(), lens(&pre),
         tgt.len(), sp.target_train.len(), sp.target_test.len(), lens(&tgt)
     );
-    let mut endings: BTreeMap<String, usize> = BTreeMap::new();
-    for r in &prov.sequences {
-        let name = serde_json::to_value(r.ending)
-            .ok()
-            .and_then(|v| v.as_str().map(str::to_string));
-        *endings.entry(name.unwrap_or_default()).or_insert(0) += 1;
-    }
-    let _ = writeln!(s, "endings: {}", join(&endings));
-    let _ = writeln!(
-        s,
-        "skipped last passes: {}",
-        if prov.skipped.is_empty() {
-            "none".into()
-        } else {
-            join(&prov.skipped)
-        }
-    );
+    s
+}
+
+/// Each role's action frequencies (passer, receiver, other attackers, defenders), a line
+/// each, and the actions' names.
+fn action_frequencies(data: &Dataset, prov: &Provenance) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
     let spec = data.meta.spec;
     let na = prov.config.task.sizes().attackers;
     // Agent index ranges of the roles: passer, receiver, other attackers, defenders.
@@ -613,6 +631,13 @@ pub fn describe(data: &Dataset) -> Result<String, String> {
             .collect::<Vec<_>>()
             .join(", ")
     );
+    s
+}
+
+/// The goals found, a line each, with the episode each became.
+fn goals(prov: &Provenance) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
     let _ = writeln!(s, "goals found: {}", prov.goals.len());
     for g in &prov.goals {
         let how = match (g.by_ball, g.by_restart) {
@@ -641,7 +666,7 @@ pub fn describe(data: &Dataset) -> Result<String, String> {
             if g.shot_seen { ", shot seen" } else { "" }
         );
     }
-    Ok(s)
+    s
 }
 
 fn join(m: &BTreeMap<String, usize>) -> String {
