@@ -58,6 +58,70 @@ impl Json<'_> {
             .map(Vec::as_slice)
             .ok_or_else(|| self.err(path, format!("expected an array, found {}", kind(v))))
     }
+
+    /// The players (each on the home or away side by `teams`' ids, with an id apart
+    /// from the ball's and the referees') and their index by id.
+    fn players(
+        &self,
+        root: &Value,
+        [home_id, away_id]: [u64; 2],
+        ball: u32,
+        referees: &[u32],
+    ) -> Result<(Vec<Player>, HashMap<u32, usize>), TrackingError> {
+        let j = self;
+        let mut players = Vec::new();
+        let mut index = HashMap::new();
+        for (i, p) in j
+            .array(j.get(root, "players", "players")?, "players")?
+            .iter()
+            .enumerate()
+        {
+            let key = |k: &str| format!("players[{i}].{k}");
+            let id = j.u32(
+                j.get(p, "trackable_object", &key("trackable_object"))?,
+                &key("trackable_object"),
+            )?;
+            let team_id = j.u64(j.get(p, "team_id", &key("team_id"))?, &key("team_id"))?;
+            let side = if team_id == home_id {
+                Side::Home
+            } else if team_id == away_id {
+                Side::Away
+            } else {
+                return Err(j.err(
+                    &key("team_id"),
+                    format!("team {team_id} is neither the home team ({home_id}) nor the away team ({away_id})"),
+                ));
+            };
+            let number = match p.get("number") {
+                None | Some(Value::Null) => None,
+                Some(n) => Some(j.u32(n, &key("number"))?),
+            };
+            let role = match p.get("player_role").and_then(|r| r.get("acronym")) {
+                None | Some(Value::Null) => String::new(),
+                Some(a) => j.str(a, &key("player_role.acronym"))?,
+            };
+            let part = |k: &str| p.get(k).and_then(Value::as_str).unwrap_or("");
+            let name = format!("{} {}", part("first_name"), part("last_name"))
+                .trim()
+                .to_string();
+            if id == ball || referees.contains(&id) || index.insert(id, players.len()).is_some() {
+                return Err(j.err(
+                    &key("trackable_object"),
+                    format!(
+                        "id {id} is used twice (players, referees and the ball need distinct ids)"
+                    ),
+                ));
+            }
+            players.push(Player {
+                id,
+                side,
+                number,
+                role,
+                name,
+            });
+        }
+        Ok((players, index))
+    }
 }
 
 /// Reads `match_data.json` (plain or `.zst`).
@@ -107,55 +171,7 @@ pub fn read_match_info(path: &Path) -> Result<MatchInfo, TrackingError> {
             referees.push(j.u32(j.get(r, "trackable_object", &key)?, &key)?);
         }
     }
-    let mut players = Vec::new();
-    let mut index = HashMap::new();
-    for (i, p) in j
-        .array(j.get(&root, "players", "players")?, "players")?
-        .iter()
-        .enumerate()
-    {
-        let key = |k: &str| format!("players[{i}].{k}");
-        let id = j.u32(
-            j.get(p, "trackable_object", &key("trackable_object"))?,
-            &key("trackable_object"),
-        )?;
-        let team_id = j.u64(j.get(p, "team_id", &key("team_id"))?, &key("team_id"))?;
-        let side = if team_id == home_id {
-            Side::Home
-        } else if team_id == away_id {
-            Side::Away
-        } else {
-            return Err(j.err(
-                &key("team_id"),
-                format!("team {team_id} is neither the home team ({home_id}) nor the away team ({away_id})"),
-            ));
-        };
-        let number = match p.get("number") {
-            None | Some(Value::Null) => None,
-            Some(n) => Some(j.u32(n, &key("number"))?),
-        };
-        let role = match p.get("player_role").and_then(|r| r.get("acronym")) {
-            None | Some(Value::Null) => String::new(),
-            Some(a) => j.str(a, &key("player_role.acronym"))?,
-        };
-        let part = |k: &str| p.get(k).and_then(Value::as_str).unwrap_or("");
-        let name = format!("{} {}", part("first_name"), part("last_name"))
-            .trim()
-            .to_string();
-        if id == ball || referees.contains(&id) || index.insert(id, players.len()).is_some() {
-            return Err(j.err(
-                &key("trackable_object"),
-                format!("id {id} is used twice (players, referees and the ball need distinct ids)"),
-            ));
-        }
-        players.push(Player {
-            id,
-            side,
-            number,
-            role,
-            name,
-        });
-    }
+    let (players, index) = j.players(&root, [home_id, away_id], ball, &referees)?;
     let pitch_length = j.f64(
         j.get(&root, "pitch_length", "pitch_length")?,
         "pitch_length",
