@@ -131,39 +131,20 @@ fn parse_meta(file: &Path) -> Result<Meta, TrackingError> {
 /// the teams' sides by their ids, and the frame rate.
 type MetaParts = (MatchInfo, HashMap<String, u32>, HashMap<String, Side>, f64);
 
-/// Reads `meta.json` ([`MetaParts`]).
-fn read_meta(file: &Path) -> Result<MetaParts, TrackingError> {
-    let meta = parse_meta(file)?;
-    let fps = meta.frame_rate_hz;
-    if !(fps.is_finite() && fps >= FPS) {
-        return Err(meta_error(
-            file,
-            "frame_rate_hz",
-            format!("{fps}; expected a frame rate of at least {FPS} Hz"),
-        ));
-    }
-    let teams: HashMap<String, Side> = meta.teams.iter().map(|t| (t.id.clone(), t.side)).collect();
-    let name = |side| {
-        meta.teams
-            .iter()
-            .find(|t| t.side == side)
-            .map(|t| t.name.clone())
-    };
-    let (Some(home), Some(away)) = (name(Side::Home), name(Side::Away)) else {
-        return Err(meta_error(
-            file,
-            "teams",
-            "expected a home and an away team".into(),
-        ));
-    };
+/// The players of a meta file, with each one's id in the frames (numeric ids, as
+/// SkillCorner's, kept; others numbered in order) by the file's id.
+fn meta_players(
+    file: &Path,
+    players_in: &[MetaPlayer],
+    teams: &HashMap<String, Side>,
+) -> Result<(Vec<Player>, HashMap<String, u32>), TrackingError> {
     // Numeric ids are kept (SkillCorner's, say); others are numbered in order.
-    let numeric = meta
-        .players
+    let numeric = players_in
         .iter()
         .all(|p| p.id.parse::<u32>().is_ok_and(|i| i != BALL));
     let mut ids = HashMap::new();
     let mut players = Vec::new();
-    for (i, p) in meta.players.iter().enumerate() {
+    for (i, p) in players_in.iter().enumerate() {
         let id = if numeric {
             p.id.parse().expect("checked")
         } else {
@@ -196,20 +177,17 @@ fn read_meta(file: &Path) -> Result<MetaParts, TrackingError> {
             name: p.name.clone().unwrap_or_default(),
         });
     }
-    let game = meta
-        .game_id
-        .as_deref()
-        .and_then(|g| g.parse().ok())
-        .unwrap_or(0);
-    let mut info = MatchInfo::new(
-        game,
-        meta.date.clone().unwrap_or_default(),
-        (home, away),
-        (meta.pitch_length_m, meta.pitch_width_m),
-        BALL,
-        players,
-    );
-    for (i, p) in meta.periods.iter().enumerate() {
+    Ok((players, ids))
+}
+
+/// Each period's attack direction of the home team into `info.attack`, from the meta
+/// file's `home_attacks` or `away_attacks`.
+fn stated_attack(
+    file: &Path,
+    periods: &[MetaPeriod],
+    info: &mut MatchInfo,
+) -> Result<(), TrackingError> {
+    for (i, p) in periods.iter().enumerate() {
         let sign = |s: &Option<String>, key: &str| -> Result<Option<f64>, TrackingError> {
             match s.as_deref() {
                 None => Ok(None),
@@ -242,6 +220,49 @@ fn read_meta(file: &Path) -> Result<MetaParts, TrackingError> {
             (None, None) => {}
         }
     }
+    Ok(())
+}
+
+/// Reads `meta.json` ([`MetaParts`]).
+fn read_meta(file: &Path) -> Result<MetaParts, TrackingError> {
+    let meta = parse_meta(file)?;
+    let fps = meta.frame_rate_hz;
+    if !(fps.is_finite() && fps >= FPS) {
+        return Err(meta_error(
+            file,
+            "frame_rate_hz",
+            format!("{fps}; expected a frame rate of at least {FPS} Hz"),
+        ));
+    }
+    let teams: HashMap<String, Side> = meta.teams.iter().map(|t| (t.id.clone(), t.side)).collect();
+    let name = |side| {
+        meta.teams
+            .iter()
+            .find(|t| t.side == side)
+            .map(|t| t.name.clone())
+    };
+    let (Some(home), Some(away)) = (name(Side::Home), name(Side::Away)) else {
+        return Err(meta_error(
+            file,
+            "teams",
+            "expected a home and an away team".into(),
+        ));
+    };
+    let (players, ids) = meta_players(file, &meta.players, &teams)?;
+    let game = meta
+        .game_id
+        .as_deref()
+        .and_then(|g| g.parse().ok())
+        .unwrap_or(0);
+    let mut info = MatchInfo::new(
+        game,
+        meta.date.clone().unwrap_or_default(),
+        (home, away),
+        (meta.pitch_length_m, meta.pitch_width_m),
+        BALL,
+        players,
+    );
+    stated_attack(file, &meta.periods, &mut info)?;
     Ok((info, ids, teams, fps))
 }
 
