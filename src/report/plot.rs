@@ -763,112 +763,9 @@ fn draw_curves<DB: DrawingBackend>(
     let (body, foot) = root.split_vertically(root.dim_in_pixel().1 - 50);
     let (plots, side) = body.split_horizontally(body.dim_in_pixel().0 - 250);
     let halves = plots.split_evenly((1, 2));
-    let max_step = curves
-        .iter()
-        .flat_map(|(_, _, s)| s.iter().map(|p| p.0))
-        .max()
-        .unwrap_or(1)
-        .max(1) as f64;
-    // Colour by method; the sweep points of one method get lighter shades of it.
-    let mut seen = std::collections::BTreeMap::<MethodName, usize>::new();
-    let colours: Vec<RGBColor> = curves
-        .iter()
-        .map(|(_, method, _)| {
-            let shade = seen.entry(*method).or_insert(0);
-            // A method's colour is its place in its family: CDS+AAS is coloured as DQAAS.
-            let base = METHOD_COLOURS[MethodName::ALL
-                .iter()
-                .position(|m| m == method)
-                .unwrap_or(0)
-                % METHOD_COLOURS.len()];
-            let f = 0.55 * (1.0 - 0.6f64.powi(*shade as i32));
-            *shade += 1;
-            let lighten = |c: u8| (f64::from(c) + (255.0 - f64::from(c)) * f).round() as u8;
-            RGBColor(lighten(base.0), lighten(base.1), lighten(base.2))
-        })
-        .collect();
+    let colours = curve_colours(curves);
     for (half, dtw) in halves.iter().zip([false, true]) {
-        let value = |p: &(usize, Stat, Option<Stat>)| if dtw { p.2 } else { Some(p.1) };
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for (_, _, s) in curves {
-            for st in s.iter().filter_map(value) {
-                let e = st.se.unwrap_or(0.0);
-                lo = lo.min(st.mean - e);
-                hi = hi.max(st.mean + e);
-            }
-        }
-        if !lo.is_finite() {
-            (lo, hi) = (0.0, 1.0);
-        }
-        let pad = (hi - lo).max(1e-3) * 0.08;
-        let (title, y_desc) = if dtw {
-            (
-                "DTW distance to the demonstrations".to_string(),
-                "DTW distance".to_string(),
-            )
-        } else {
-            (
-                format!("Reward ({})", figure.reward),
-                format!("reward ({})", figure.reward),
-            )
-        };
-        let mut chart = ChartBuilder::on(half)
-            .caption(&title, ("sans-serif", 18))
-            .margin(14)
-            .x_label_area_size(44)
-            .y_label_area_size(64)
-            .build_cartesian_2d(0.0..max_step, (lo - pad)..(hi + pad))
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc("target steps")
-            .y_desc(y_desc)
-            .axis_desc_style(("sans-serif", 14))
-            .x_label_formatter(&|x| step_label(*x, max_step))
-            .draw()
-            .map_err(err)?;
-        for (i, ((_, _, series), &colour)) in curves.iter().zip(&colours).enumerate() {
-            let pts: Vec<(f64, Stat)> = series
-                .iter()
-                .filter_map(|p| value(p).map(|v| (p.0 as f64, v)))
-                .collect();
-            let mut band: Vec<(f64, f64)> = pts
-                .iter()
-                .map(|(x, s)| (*x, s.mean + s.se.unwrap_or(0.0)))
-                .collect();
-            band.extend(
-                pts.iter()
-                    .rev()
-                    .map(|(x, s)| (*x, s.mean - s.se.unwrap_or(0.0))),
-            );
-            chart
-                .draw_series(std::iter::once(Polygon::new(band, colour.mix(0.15))))
-                .map_err(err)?;
-            let line: Vec<(f64, f64)> = pts.iter().map(|(x, s)| (*x, s.mean)).collect();
-            // Every other method dashed and each with its own marker, so that methods
-            // with the same numbers (DQfD and DQfAD after pre-training) stay visible.
-            if i % 2 == 1 {
-                chart
-                    .draw_series(DashedLineSeries::new(
-                        line.clone(),
-                        8,
-                        5,
-                        colour.stroke_width(2),
-                    ))
-                    .map_err(err)?;
-            } else {
-                chart
-                    .draw_series(LineSeries::new(line.clone(), colour.stroke_width(2)))
-                    .map_err(err)?;
-            }
-            chart
-                .draw_series(
-                    line.iter().map(|&p| {
-                        EmptyElement::at(p) + Polygon::new(marker_shape(i), colour.filled())
-                    }),
-                )
-                .map_err(err)?;
-        }
+        draw_curve_panel(half, figure, &colours, dtw)?;
     }
     // One legend for both panels, beside them, so that it covers no data.
     for (i, ((label, _, _), &colour)) in curves.iter().zip(&colours).enumerate() {
@@ -885,6 +782,125 @@ fn draw_curves<DB: DrawingBackend>(
     }
     caption(&foot, &figure.caption)?;
     root.present().map_err(err)?;
+    Ok(())
+}
+
+/// Each curve's colour: its method's (a method's place in its family: CDS+AAS is coloured
+/// as DQAAS), the sweep points of one method in lighter shades of it.
+fn curve_colours(curves: &Curves) -> Vec<RGBColor> {
+    let mut seen = std::collections::BTreeMap::<MethodName, usize>::new();
+    curves
+        .iter()
+        .map(|(_, method, _)| {
+            let shade = seen.entry(*method).or_insert(0);
+            let base = METHOD_COLOURS[MethodName::ALL
+                .iter()
+                .position(|m| m == method)
+                .unwrap_or(0)
+                % METHOD_COLOURS.len()];
+            let f = 0.55 * (1.0 - 0.6f64.powi(*shade as i32));
+            *shade += 1;
+            let lighten = |c: u8| (f64::from(c) + (255.0 - f64::from(c)) * f).round() as u8;
+            RGBColor(lighten(base.0), lighten(base.1), lighten(base.2))
+        })
+        .collect()
+}
+
+/// One panel of the curves: reward, or with `dtw` the DTW distance, against target
+/// steps, each curve with a band of its spread.
+fn draw_curve_panel<DB: DrawingBackend>(
+    half: &DrawingArea<DB, Shift>,
+    figure: &CurveFigure,
+    colours: &[RGBColor],
+    dtw: bool,
+) -> anyhow::Result<()> {
+    let curves = &figure.rows;
+    let max_step = curves
+        .iter()
+        .flat_map(|(_, _, s)| s.iter().map(|p| p.0))
+        .max()
+        .unwrap_or(1)
+        .max(1) as f64;
+    let value = |p: &(usize, Stat, Option<Stat>)| if dtw { p.2 } else { Some(p.1) };
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for (_, _, s) in curves {
+        for st in s.iter().filter_map(value) {
+            let e = st.se.unwrap_or(0.0);
+            lo = lo.min(st.mean - e);
+            hi = hi.max(st.mean + e);
+        }
+    }
+    if !lo.is_finite() {
+        (lo, hi) = (0.0, 1.0);
+    }
+    let pad = (hi - lo).max(1e-3) * 0.08;
+    let (title, y_desc) = if dtw {
+        (
+            "DTW distance to the demonstrations".to_string(),
+            "DTW distance".to_string(),
+        )
+    } else {
+        (
+            format!("Reward ({})", figure.reward),
+            format!("reward ({})", figure.reward),
+        )
+    };
+    let mut chart = ChartBuilder::on(half)
+        .caption(&title, ("sans-serif", 18))
+        .margin(14)
+        .x_label_area_size(44)
+        .y_label_area_size(64)
+        .build_cartesian_2d(0.0..max_step, (lo - pad)..(hi + pad))
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("target steps")
+        .y_desc(y_desc)
+        .axis_desc_style(("sans-serif", 14))
+        .x_label_formatter(&|x| step_label(*x, max_step))
+        .draw()
+        .map_err(err)?;
+    for (i, ((_, _, series), &colour)) in curves.iter().zip(colours).enumerate() {
+        let pts: Vec<(f64, Stat)> = series
+            .iter()
+            .filter_map(|p| value(p).map(|v| (p.0 as f64, v)))
+            .collect();
+        let mut band: Vec<(f64, f64)> = pts
+            .iter()
+            .map(|(x, s)| (*x, s.mean + s.se.unwrap_or(0.0)))
+            .collect();
+        band.extend(
+            pts.iter()
+                .rev()
+                .map(|(x, s)| (*x, s.mean - s.se.unwrap_or(0.0))),
+        );
+        chart
+            .draw_series(std::iter::once(Polygon::new(band, colour.mix(0.15))))
+            .map_err(err)?;
+        let line: Vec<(f64, f64)> = pts.iter().map(|(x, s)| (*x, s.mean)).collect();
+        // Every other method dashed and each with its own marker, so that methods
+        // with the same numbers (DQfD and DQfAD after pre-training) stay visible.
+        if i % 2 == 1 {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    line.clone(),
+                    8,
+                    5,
+                    colour.stroke_width(2),
+                ))
+                .map_err(err)?;
+        } else {
+            chart
+                .draw_series(LineSeries::new(line.clone(), colour.stroke_width(2)))
+                .map_err(err)?;
+        }
+        chart
+            .draw_series(
+                line.iter()
+                    .map(|&p| EmptyElement::at(p) + Polygon::new(marker_shape(i), colour.filled())),
+            )
+            .map_err(err)?;
+    }
     Ok(())
 }
 
