@@ -268,6 +268,66 @@ fn trim(x: f64) -> String {
     s.trim_end_matches('0').trim_end_matches('.').to_string()
 }
 
+/// Row `r`'s statistic of the column `col` at checkpoint `step`.
+fn stat_at(r: &Row, step: usize, col: &str) -> Option<Stat> {
+    r.checkpoints
+        .iter()
+        .find(|c| c.step == step)
+        .and_then(|c| match col {
+            "DTW distance" => c.dtw,
+            "Goals x 10" => c.goals,
+            _ => c.reward,
+        })
+}
+
+/// A Markdown table of `rows` with a column per `(name, lower is better)` of `columns`
+/// and checkpoint of `steps`, each cell written by `cell` (`-` where a row has none).
+fn grid(rows: &[Row], columns: &[(&str, bool)], steps: &[usize], cell: &CellFn) -> String {
+    let mut b = Builder::default();
+    let mut header = vec!["Method".to_string(), "n".to_string()];
+    for (name, _) in columns {
+        for &s in steps {
+            header.push(format!("{name} ({})", step_label(s)));
+        }
+    }
+    b.push_record(header);
+    for r in rows {
+        let mut rec = vec![
+            r.label(),
+            if r.failed > 0 {
+                format!("{} ({} failed)", r.n, r.failed)
+            } else {
+                r.n.to_string()
+            },
+        ];
+        for &col in columns {
+            for &s in steps {
+                rec.push(stat_at(r, s, col.0).map_or("-".into(), |st| cell(st, s, col)));
+            }
+        }
+        b.push_record(rec);
+    }
+    let mut t = b.build();
+    t.with(Style::markdown());
+    t.to_string()
+}
+
+/// The note under a table with an interval clipped at the values its metric can take.
+fn clipped_note(what: &Measured, has_goals: bool) -> String {
+    format!(
+        "\n† An interval clipped at the values the metric can take: {}{}DTW >= 0.\n",
+        match what.reward_range {
+            (lo, hi) if hi.is_finite() => format!("a {} lies in [{lo}, {hi}]; ", what.reward),
+            _ => String::new(),
+        },
+        if has_goals {
+            "goals x 10 in [0, 10]; "
+        } else {
+            ""
+        }
+    )
+}
+
 /// The Markdown table: Reward and DTW-distance columns per checkpoint, `mean ± spread`,
 /// the best of each column in bold (highest reward, lowest DTW distance), n per row; a
 /// caption saying what ± means; then the same columns as 95% confidence intervals.
@@ -286,20 +346,10 @@ pub fn markdown_table(rows: &[Row], what: &Measured, spread: Spread) -> String {
     if has_goals {
         columns.insert(1, ("Goals x 10", false));
     }
-    let get = |r: &Row, step: usize, col: &str| -> Option<Stat> {
-        r.checkpoints
-            .iter()
-            .find(|c| c.step == step)
-            .and_then(|c| match col {
-                "DTW distance" => c.dtw,
-                "Goals x 10" => c.goals,
-                _ => c.reward,
-            })
-    };
     let best = |step: usize, col: &str, lower: bool| -> Option<f64> {
         let vals = rows
             .iter()
-            .filter_map(|r| get(r, step, col))
+            .filter_map(|r| stat_at(r, step, col))
             .map(|s| s.mean);
         if lower {
             vals.reduce(f64::min)
@@ -307,35 +357,7 @@ pub fn markdown_table(rows: &[Row], what: &Measured, spread: Spread) -> String {
             vals.reduce(f64::max)
         }
     };
-    let table = |cell: &CellFn| {
-        let mut b = Builder::default();
-        let mut header = vec!["Method".to_string(), "n".to_string()];
-        for (name, _) in &columns {
-            for &s in &steps {
-                header.push(format!("{name} ({})", step_label(s)));
-            }
-        }
-        b.push_record(header);
-        for r in rows {
-            let mut rec = vec![
-                r.label(),
-                if r.failed > 0 {
-                    format!("{} ({} failed)", r.n, r.failed)
-                } else {
-                    r.n.to_string()
-                },
-            ];
-            for &col in &columns {
-                for &s in &steps {
-                    rec.push(get(r, s, col.0).map_or("-".into(), |st| cell(st, s, col)));
-                }
-            }
-            b.push_record(rec);
-        }
-        let mut t = b.build();
-        t.with(Style::markdown());
-        t.to_string()
-    };
+    let table = |cell: &CellFn| grid(rows, &columns, &steps, cell);
     let paper = table(&|st, s, (col, lower)| {
         if Some(st.mean) == best(s, col, lower) {
             format!("**{}**", st.cell_with(spread))
@@ -353,18 +375,7 @@ pub fn markdown_table(rows: &[Row], what: &Measured, spread: Spread) -> String {
         st.ci_cell(range, &clipped)
     });
     let note = if clipped.get() {
-        format!(
-            "\n† An interval clipped at the values the metric can take: {}{}DTW >= 0.\n",
-            match what.reward_range {
-                (lo, hi) if hi.is_finite() => format!("a {} lies in [{lo}, {hi}]; ", what.reward),
-                _ => String::new(),
-            },
-            if has_goals {
-                "goals x 10 in [0, 10]; "
-            } else {
-                ""
-            }
-        )
+        clipped_note(what, has_goals)
     } else {
         String::new()
     };
