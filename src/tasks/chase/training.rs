@@ -140,19 +140,9 @@ struct SnapshotPointer {
 const POINTER: &str = "snapshot.json";
 const CURVE_FILE: &str = "curve.postcard";
 
-/// Trains the chase expert: independent Double DQNs for both predators and the prey in
-/// the source environment `cfg`, from random initial states, for `steps` steps. With
-/// `out`, logs the learning curve there, snapshots every `snapshot_every` steps and, when
-/// a snapshot of the same expert is there, resumes from it (same final networks as an
-/// uninterrupted run). `note` hears a progress line every tenth of the steps.
-pub fn train_chase_expert(
-    cfg: ChaseConfig,
-    steps: usize,
-    seed: u64,
-    out: Option<&ExpertOutput>,
-    note: &mut dyn FnMut(&str),
-) -> anyhow::Result<(LearnedChase, ExpertReport)> {
-    let key = expert_key(&cfg, steps, seed);
+/// A DQN trainer of the expert: every agent learns, from scratch, epsilon decaying over
+/// the first half of `steps`, evaluated on 100 initial states of its own.
+fn expert_trainer(cfg: ChaseConfig, steps: usize, seed: u64) -> Trainer<'static, Chase, DqFamily> {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
     let env = Chase::new(cfg);
     let eval_initials = (0..100).map(|_| env.sample_initial(&mut rng)).collect();
@@ -180,34 +170,62 @@ pub fn train_chase_expert(
         ..DqConfig::default()
     };
     let method = Method::new(DqMethodName::Dqn, LossWeights::default());
-    let mut trainer = DqFamily::trainer(config, method, task, seed);
-    let mut curve = Vec::new();
-    if let Some(o) = out {
-        o.check().map_err(|e| anyhow::anyhow!(e))?;
-        if let Some(p) = read_pointer(&o.dir)? {
-            if p.key == key {
-                let snap = o.dir.join(&p.dir);
-                trainer.restore(&snap)?;
-                let file = snap.join(CURVE_FILE);
-                let bytes = std::fs::read(&file)
-                    .map_err(|e| anyhow::anyhow!("reading {}: {e}", file.display()))?;
-                curve = postcard::from_bytes(&bytes).map_err(|e| {
-                    anyhow::anyhow!("{}: expected a learning curve: {e}", file.display())
-                })?;
-                note(&format!(
-                    "  DQN expert: resuming from the snapshot at step {} in {}",
-                    p.step,
-                    o.dir.display()
-                ));
-            } else {
-                note(&format!(
-                    "  DQN expert: the snapshot in {} is of another expert ({}); starting afresh",
-                    o.dir.display(),
-                    p.key
-                ));
-            }
-        }
+    DqFamily::trainer(config, method, task, seed)
+}
+
+/// Restores `trainer` from the snapshot in `o.dir` when it is of the expert `key`, and
+/// returns the learning curve so far (empty when starting afresh).
+fn resume(
+    trainer: &mut Trainer<'static, Chase, DqFamily>,
+    o: &ExpertOutput,
+    key: &str,
+    note: &mut dyn FnMut(&str),
+) -> anyhow::Result<Vec<CurvePoint>> {
+    o.check().map_err(|e| anyhow::anyhow!(e))?;
+    let Some(p) = read_pointer(&o.dir)? else {
+        return Ok(Vec::new());
+    };
+    if p.key != key {
+        note(&format!(
+            "  DQN expert: the snapshot in {} is of another expert ({}); starting afresh",
+            o.dir.display(),
+            p.key
+        ));
+        return Ok(Vec::new());
     }
+    let snap = o.dir.join(&p.dir);
+    trainer.restore(&snap)?;
+    let file = snap.join(CURVE_FILE);
+    let bytes =
+        std::fs::read(&file).map_err(|e| anyhow::anyhow!("reading {}: {e}", file.display()))?;
+    let curve = postcard::from_bytes(&bytes)
+        .map_err(|e| anyhow::anyhow!("{}: expected a learning curve: {e}", file.display()))?;
+    note(&format!(
+        "  DQN expert: resuming from the snapshot at step {} in {}",
+        p.step,
+        o.dir.display()
+    ));
+    Ok(curve)
+}
+
+/// Trains the chase expert: independent Double DQNs for both predators and the prey in
+/// the source environment `cfg`, from random initial states, for `steps` steps. With
+/// `out`, logs the learning curve there, snapshots every `snapshot_every` steps and, when
+/// a snapshot of the same expert is there, resumes from it (same final networks as an
+/// uninterrupted run). `note` hears a progress line every tenth of the steps.
+pub fn train_chase_expert(
+    cfg: ChaseConfig,
+    steps: usize,
+    seed: u64,
+    out: Option<&ExpertOutput>,
+    note: &mut dyn FnMut(&str),
+) -> anyhow::Result<(LearnedChase, ExpertReport)> {
+    let key = expert_key(&cfg, steps, seed);
+    let mut trainer = expert_trainer(cfg, steps, seed);
+    let mut curve = match out {
+        Some(o) => resume(&mut trainer, o, &key, note)?,
+        None => Vec::new(),
+    };
     let resumed_from = trainer.steps();
     let start = std::time::Instant::now();
     // Progress lines every tenth, rounded to whole rounds of parallel episodes.
