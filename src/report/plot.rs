@@ -297,7 +297,6 @@ impl Visit for Panels<'_> {
             task.demonstrations(&settings.demos, self.cache, &mut note_on_stderr)?;
         let tests = &data.split.target_test;
         let episode = self.episode;
-        let point = &self.jobs[0].config.point;
         let idx = *tests.get(episode).ok_or_else(|| {
             anyhow!(
                 "--episode {episode}: there are {} held-out initial states (0..{})",
@@ -320,61 +319,105 @@ impl Visit for Panels<'_> {
             q: None,
             actions: demo.actions.iter().map(|&a| usize::from(a)).collect(),
         }];
+        let demo_run = DemoRun {
+            data: &data,
+            file: &demo_file,
+            episode: demo,
+            positions: &demo_pos,
+        };
         for job in &self.jobs {
-            let s = &job.config.settings;
-            let last = job.checkpoints.last().map_or(0, |c| c.step);
-            let file = self
-                .dir
-                .join("checkpoints")
-                .join(&job.config.id)
-                .join(format!("step-{last}.bpk"));
-            let mut target = task.target(&data, &demo_file)?;
-            let (k, d) = (target.learners.len(), spec.obs_dim + spec.n_actions);
-            let nets = s
-                .network
-                .load(&file, k, d, spec.n_actions)
-                .map_err(|e| anyhow!(e))?;
-            let roll = rollouts(
-                &nets,
-                &mut target,
-                std::slice::from_ref(&demo.initial),
-                None,
-            )
-            .remove(0);
-            let mut env = target.env.clone();
-            env.reset(&demo.initial);
-            let input = inputs_by_agent(&[&env], &[vec![None; spec.n_agents]], &target.learners);
-            let q = nets
-                .q_values(&input)
-                .chunks_exact(spec.n_actions)
-                .map(<[f32]>::to_vec)
-                .collect();
-            let dist = crate::dtw::distance(
-                crate::dtw::Series::new(&roll.positions, row),
-                crate::dtw::Series::new(&demo_pos, row),
-                crate::dtw::Window::Full,
-            );
-            panels.push(Panel {
-                title: format!(
-                    "{}{} (target, {} steps{}), DTW {dist:.2}",
-                    job.config.method.as_str(),
-                    if point.is_empty() {
-                        String::new()
-                    } else {
-                        format!(" [{}]", point.join(", "))
-                    },
-                    roll.len,
-                    if roll.success {
-                        format!(", {}", task.info().success)
-                    } else {
-                        String::new()
-                    }
-                ),
-                states: to_states(&roll.positions),
-                q: Some(q),
-                actions: roll.actions,
-            });
+            panels.push(self.learned_panel(task, job, &demo_run, &to_states)?);
         }
+        let caption = self.caption(episode, tests.len());
+        Ok(Figure {
+            info: task.info(),
+            panels,
+            caption,
+        })
+    }
+}
+
+/// A demonstration a figure sets learned rollouts against.
+struct DemoRun<'a> {
+    data: &'a crate::demo::Dataset,
+    file: &'a Path,
+    episode: &'a crate::demo::Episode,
+    /// Its trajectory, the rows of `to_states`' states.
+    positions: &'a [f64],
+}
+
+impl Panels<'_> {
+    /// The panel of `job`'s networks of its last checkpoint, played greedily in the target
+    /// environment from the demonstration's initial state, with their Q-values at the first
+    /// step and the DTW distance to the demonstration.
+    fn learned_panel<T: TaskDef>(
+        &self,
+        task: &T,
+        job: &JobResult,
+        run: &DemoRun,
+        to_states: &dyn Fn(&[f64]) -> Vec<Vec<(f64, f64)>>,
+    ) -> anyhow::Result<Panel> {
+        let spec = run.data.meta.spec;
+        let point = &self.jobs[0].config.point;
+        let row = (spec.n_agents + spec.n_objects) * spec.pos_dim;
+        let s = &job.config.settings;
+        let last = job.checkpoints.last().map_or(0, |c| c.step);
+        let file = self
+            .dir
+            .join("checkpoints")
+            .join(&job.config.id)
+            .join(format!("step-{last}.bpk"));
+        let mut target = task.target(run.data, run.file)?;
+        let (k, d) = (target.learners.len(), spec.obs_dim + spec.n_actions);
+        let nets = s
+            .network
+            .load(&file, k, d, spec.n_actions)
+            .map_err(|e| anyhow!(e))?;
+        let roll = rollouts(
+            &nets,
+            &mut target,
+            std::slice::from_ref(&run.episode.initial),
+            None,
+        )
+        .remove(0);
+        let mut env = target.env.clone();
+        env.reset(&run.episode.initial);
+        let input = inputs_by_agent(&[&env], &[vec![None; spec.n_agents]], &target.learners);
+        let q = nets
+            .q_values(&input)
+            .chunks_exact(spec.n_actions)
+            .map(<[f32]>::to_vec)
+            .collect();
+        let dist = crate::dtw::distance(
+            crate::dtw::Series::new(&roll.positions, row),
+            crate::dtw::Series::new(run.positions, row),
+            crate::dtw::Window::Full,
+        );
+        Ok(Panel {
+            title: format!(
+                "{}{} (target, {} steps{}), DTW {dist:.2}",
+                job.config.method.as_str(),
+                if point.is_empty() {
+                    String::new()
+                } else {
+                    format!(" [{}]", point.join(", "))
+                },
+                roll.len,
+                if roll.success {
+                    format!(", {}", task.info().success)
+                } else {
+                    String::new()
+                }
+            ),
+            states: to_states(&roll.positions),
+            q: Some(q),
+            actions: roll.actions,
+        })
+    }
+
+    /// The figure's caption: the held-out state `episode` of `n_tests`, and the seed
+    /// indices and checkpoints of the models (each value once: they usually share them).
+    fn caption(&self, episode: usize, n_tests: usize) -> String {
         // The models usually share their seed index and checkpoint: say each value once.
         let distinct = |values: Vec<usize>| {
             let set: std::collections::BTreeSet<usize> = values.into_iter().collect();
@@ -395,18 +438,13 @@ impl Visit for Panels<'_> {
                 .map(|j| j.checkpoints.last().map_or(0, |c| c.step))
                 .collect(),
         );
-        let caption = format!(
+        format!(
             "Held-out initial state {episode} of {} (--episode). Models: the jobs of seed index {seeds} \
              (of {} seeds), networks of the last checkpoint (target step {steps}), played greedily in \
              the target environment.",
-            tests.len(),
+            n_tests,
             self.seeds,
-        );
-        Ok(Figure {
-            info: task.info(),
-            panels,
-            caption,
-        })
+        )
     }
 }
 
