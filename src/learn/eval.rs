@@ -156,6 +156,38 @@ fn push_state<E: MultiAgentEnv>(env: &E, scratch: &mut [f64], out: &mut Vec<f64>
     out.extend_from_slice(scratch);
 }
 
+impl Rollout {
+    /// A rollout of no step yet from `env`'s state (`scratch` holds a state's positions).
+    fn start<E: MultiAgentEnv>(env: &E, scratch: &mut [f64]) -> Self {
+        let mut positions = Vec::new();
+        push_state(env, scratch, &mut positions);
+        Rollout {
+            positions,
+            success: false,
+            team_return: 0.0,
+            len: 0,
+            actions: Vec::new(),
+        }
+    }
+}
+
+/// Replaces each greedy action of `chosen` (episode-major, `(learners, episodes,
+/// actions)` = `shape`) by a random allowed one (`masks` agent-major) with probability
+/// `eps`, one draw per action in order.
+fn epsilon_greedy(
+    chosen: &mut [usize],
+    masks: &[bool],
+    (eps, rng): &mut (f64, ChaCha8Rng),
+    (k, n, a): (usize, usize, usize),
+) {
+    for (i, c) in chosen.iter_mut().enumerate() {
+        if rng.random::<f64>() < *eps {
+            let at = ((i % k) * n + i / k) * a;
+            *c = random_allowed(rng, &masks[at..at + a]);
+        }
+    }
+}
+
 /// Plays greedy episodes of the learners' networks `nets` (with the task's fixed policy
 /// for the other agents) from every initial state in `initials`, all at once so the
 /// networks see one batch per step; recurrent networks start every episode afresh.
@@ -180,17 +212,7 @@ pub fn rollouts<E: MultiAgentEnv + Clone, N: QValues>(
         .collect();
     let mut out: Vec<Rollout> = envs
         .iter()
-        .map(|e| {
-            let mut positions = Vec::new();
-            push_state(e, &mut scratch, &mut positions);
-            Rollout {
-                positions,
-                success: false,
-                team_return: 0.0,
-                len: 0,
-                actions: Vec::new(),
-            }
-        })
+        .map(|e| Rollout::start(e, &mut scratch))
         .collect();
     let mut last: Vec<Vec<Option<usize>>> = vec![vec![None; na]; envs.len()];
     let mut running: Vec<usize> = (0..envs.len()).collect();
@@ -204,15 +226,9 @@ pub fn rollouts<E: MultiAgentEnv + Clone, N: QValues>(
         let inputs = inputs_by_agent(&refs, &lasts, &task.learners);
         let masks = masks_by_agent(&refs, &task.learners);
         let mut chosen = greedy_by_episode(nets, &inputs, &masks, &mut memory, running.len());
-        if let Some((eps, rng)) = explore.as_deref_mut() {
-            let (k, n, a) = (task.learners.len(), running.len(), spec.n_actions);
-            for (i, c) in chosen.iter_mut().enumerate() {
-                if rng.random::<f64>() < *eps {
-                    // `chosen` is episode-major, `masks` agent-major.
-                    let at = ((i % k) * n + i / k) * a;
-                    *c = random_allowed(rng, &masks[at..at + a]);
-                }
-            }
+        if let Some(explore) = explore.as_deref_mut() {
+            let shape = (task.learners.len(), running.len(), spec.n_actions);
+            epsilon_greedy(&mut chosen, &masks, explore, shape);
         }
         let mut joint = vec![0usize; running.len() * na];
         joint_actions(
