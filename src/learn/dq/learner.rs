@@ -260,7 +260,8 @@ impl Learner {
 
     /// [`Learner::update`], calling `mark` at the end of each of its passes (in the order
     /// of [`UpdatePass::ALL`]; a failed finiteness check ends the update after
-    /// [`UpdatePass::Losses`]).
+    /// [`UpdatePass::Losses`]). Kept in one piece: it is the update's passes in order, each
+    /// ending at a `mark` (the boundaries `dqaas bench profile` times).
     pub fn update_marked(
         &mut self,
         batch: &Batch,

@@ -415,14 +415,10 @@ fn velocities(p: &[[f64; 2]], rows: usize, width: usize) -> Vec<[f64; 2]> {
     v
 }
 
-/// The episode of a sequence: labels, rewards, observations, initial state.
-fn episode(seq: &Sequence, m: &Match, r: &Rules) -> Episode {
-    let n = seq.agents.len();
-    let na = seq.attackers;
-    let rows = seq.len + 1;
-    let pitch = Pitch::new(m.info.pitch_length, m.info.pitch_width);
-    let vel = velocities(&seq.positions, rows, n);
-    let bvel = velocities(&seq.ball, rows, 1);
+/// Every agent's action label at every step: the first step's pass by the passer, the
+/// shot by the receiver at its step, else each move's direction.
+fn action_labels(seq: &Sequence, pitch: &Pitch, r: &Rules) -> Vec<u8> {
+    let (n, na) = (seq.agents.len(), seq.attackers);
     let mut actions = Vec::with_capacity(seq.len * n);
     for t in 0..seq.len {
         for i in 0..n {
@@ -437,6 +433,13 @@ fn episode(seq: &Sequence, m: &Match, r: &Rules) -> Episode {
             actions.push(a);
         }
     }
+    actions
+}
+
+/// The rewards, all at the last step: +1 to the attackers for a shot, +-10 for a goal,
+/// -+1 for a lost ball.
+fn rewards(seq: &Sequence) -> Vec<f32> {
+    let (n, na) = (seq.agents.len(), seq.attackers);
     let mut rewards = vec![0.0f32; seq.len * n];
     let last = &mut rewards[(seq.len - 1) * n..];
     let mut give = |att: f32, def: f32| {
@@ -452,6 +455,13 @@ fn episode(seq: &Sequence, m: &Match, r: &Rules) -> Episode {
         Ending::Lost => give(-1.0, 1.0),
         _ => {}
     }
+    rewards
+}
+
+/// Every agent's observation at every state: its position and velocity, the others' and
+/// the ball's relative to it, and the one-hot holder.
+fn observations(seq: &Sequence, vel: &[[f64; 2]], bvel: &[[f64; 2]]) -> Vec<f32> {
+    let (n, rows) = (seq.agents.len(), seq.len + 1);
     let obs_dim = 5 * n + 4;
     let mut observations = Vec::with_capacity(rows * n * obs_dim);
     for t in 0..rows {
@@ -476,6 +486,20 @@ fn episode(seq: &Sequence, m: &Match, r: &Rules) -> Episode {
             observations.extend(o.iter().map(|&x| x as f32));
         }
     }
+    observations
+}
+
+/// The episode of a sequence: labels, rewards, observations, initial state.
+fn episode(seq: &Sequence, m: &Match, r: &Rules) -> Episode {
+    let n = seq.agents.len();
+    let na = seq.attackers;
+    let rows = seq.len + 1;
+    let pitch = Pitch::new(m.info.pitch_length, m.info.pitch_width);
+    let vel = velocities(&seq.positions, rows, n);
+    let bvel = velocities(&seq.ball, rows, 1);
+    let actions = action_labels(seq, &pitch, r);
+    let rewards = rewards(seq);
+    let observations = observations(seq, &vel, &bvel);
     let mut initial = vec![na as f64, (n - na) as f64];
     for i in 0..n {
         initial.extend([
