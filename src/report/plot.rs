@@ -20,6 +20,7 @@ use crate::runner::job::{note_on_stderr, row_label, JobResult};
 use crate::runner::store::Store;
 use crate::tasks::{with_task, TaskDef, TaskInfo, Visit};
 use anyhow::anyhow;
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
@@ -844,6 +845,52 @@ fn curve_colours(curves: &Curves) -> Vec<RGBColor> {
         .collect()
 }
 
+/// Curve `i` (its marker the `i`-th, every other one dashed): the mean at each
+/// checkpoint `pts` with a band of one spread either side.
+fn draw_curve<DB: DrawingBackend>(
+    chart: &mut ChartContext<DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    i: usize,
+    pts: &[(f64, Stat)],
+    colour: RGBColor,
+) -> anyhow::Result<()> {
+    let mut band: Vec<(f64, f64)> = pts
+        .iter()
+        .map(|(x, s)| (*x, s.mean + s.se.unwrap_or(0.0)))
+        .collect();
+    band.extend(
+        pts.iter()
+            .rev()
+            .map(|(x, s)| (*x, s.mean - s.se.unwrap_or(0.0))),
+    );
+    chart
+        .draw_series(std::iter::once(Polygon::new(band, colour.mix(0.15))))
+        .map_err(err)?;
+    let line: Vec<(f64, f64)> = pts.iter().map(|(x, s)| (*x, s.mean)).collect();
+    // Every other method dashed and each with its own marker, so that methods
+    // with the same numbers (DQfD and DQfAD after pre-training) stay visible.
+    if i % 2 == 1 {
+        chart
+            .draw_series(DashedLineSeries::new(
+                line.clone(),
+                8,
+                5,
+                colour.stroke_width(2),
+            ))
+            .map_err(err)?;
+    } else {
+        chart
+            .draw_series(LineSeries::new(line.clone(), colour.stroke_width(2)))
+            .map_err(err)?;
+    }
+    chart
+        .draw_series(
+            line.iter()
+                .map(|&p| EmptyElement::at(p) + Polygon::new(marker_shape(i), colour.filled())),
+        )
+        .map_err(err)?;
+    Ok(())
+}
+
 /// One panel of the curves: reward, or with `dtw` the DTW distance, against target
 /// steps, each curve with a band of its spread.
 fn draw_curve_panel<DB: DrawingBackend>(
@@ -903,41 +950,7 @@ fn draw_curve_panel<DB: DrawingBackend>(
             .iter()
             .filter_map(|p| value(p).map(|v| (p.0 as f64, v)))
             .collect();
-        let mut band: Vec<(f64, f64)> = pts
-            .iter()
-            .map(|(x, s)| (*x, s.mean + s.se.unwrap_or(0.0)))
-            .collect();
-        band.extend(
-            pts.iter()
-                .rev()
-                .map(|(x, s)| (*x, s.mean - s.se.unwrap_or(0.0))),
-        );
-        chart
-            .draw_series(std::iter::once(Polygon::new(band, colour.mix(0.15))))
-            .map_err(err)?;
-        let line: Vec<(f64, f64)> = pts.iter().map(|(x, s)| (*x, s.mean)).collect();
-        // Every other method dashed and each with its own marker, so that methods
-        // with the same numbers (DQfD and DQfAD after pre-training) stay visible.
-        if i % 2 == 1 {
-            chart
-                .draw_series(DashedLineSeries::new(
-                    line.clone(),
-                    8,
-                    5,
-                    colour.stroke_width(2),
-                ))
-                .map_err(err)?;
-        } else {
-            chart
-                .draw_series(LineSeries::new(line.clone(), colour.stroke_width(2)))
-                .map_err(err)?;
-        }
-        chart
-            .draw_series(
-                line.iter()
-                    .map(|&p| EmptyElement::at(p) + Polygon::new(marker_shape(i), colour.filled())),
-            )
-            .map_err(err)?;
+        draw_curve(&mut chart, i, &pts, colour)?;
     }
     Ok(())
 }
