@@ -190,6 +190,38 @@ pub fn plot(dir: &Path, opts: &PlotOptions) -> anyhow::Result<Vec<PathBuf>> {
     Ok(files)
 }
 
+/// The sweep point `wanted` (`--point`, labels in any order) among `points`, or the
+/// first point when none is wanted.
+fn chosen_point(
+    dir: &Path,
+    points: &[&Vec<String>],
+    wanted: &[String],
+) -> anyhow::Result<Vec<String>> {
+    if wanted.is_empty() {
+        return Ok(points[0].clone());
+    }
+    let mut want = wanted.to_vec();
+    want.sort();
+    points
+        .iter()
+        .find(|p| {
+            let mut have: Vec<String> = p.to_vec();
+            have.sort();
+            have == want
+        })
+        .map(|p| p.to_vec())
+        .ok_or_else(|| {
+            let mut known: Vec<String> = points.iter().map(|p| p.join(",")).collect();
+            known.dedup();
+            anyhow!(
+                "--point {}: no such sweep point in {}; the points are: {}",
+                wanted.join(","),
+                dir.display(),
+                known.join("; ")
+            )
+        })
+}
+
 /// The demonstration and the chosen methods' panels (see [`PlotOptions`]).
 fn trajectory_panels(
     dir: &Path,
@@ -198,30 +230,7 @@ fn trajectory_panels(
 ) -> anyhow::Result<Figure> {
     let rows = groups(results);
     let points: Vec<&Vec<String>> = rows.iter().map(|((p, _), _)| p).collect();
-    let point = if opts.point.is_empty() {
-        points[0].clone()
-    } else {
-        let mut want = opts.point.clone();
-        want.sort();
-        points
-            .iter()
-            .find(|p| {
-                let mut have: Vec<String> = p.to_vec();
-                have.sort();
-                have == want
-            })
-            .map(|p| p.to_vec())
-            .ok_or_else(|| {
-                let mut known: Vec<String> = points.iter().map(|p| p.join(",")).collect();
-                known.dedup();
-                anyhow!(
-                    "--point {}: no such sweep point in {}; the points are: {}",
-                    opts.point.join(","),
-                    dir.display(),
-                    known.join("; ")
-                )
-            })?
-    };
+    let point = chosen_point(dir, &points, &opts.point)?;
     let at_point: Vec<&str> = rows
         .iter()
         .filter(|((p, _), _)| *p == point)
