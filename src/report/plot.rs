@@ -347,6 +347,9 @@ impl Visit for Panels<'_> {
     }
 }
 
+/// A trajectory's positions, a row per state, as each entity's `(x, y)` per state.
+type ToStates<'a> = dyn Fn(&[f64]) -> Vec<Vec<(f64, f64)>> + 'a;
+
 /// A demonstration a figure sets learned rollouts against.
 struct DemoRun<'a> {
     data: &'a crate::demo::Dataset,
@@ -365,7 +368,7 @@ impl Panels<'_> {
         task: &T,
         job: &JobResult,
         run: &DemoRun,
-        to_states: &dyn Fn(&[f64]) -> Vec<Vec<(f64, f64)>>,
+        to_states: &ToStates,
     ) -> anyhow::Result<Panel> {
         let spec = run.data.meta.spec;
         let point = &self.jobs[0].config.point;

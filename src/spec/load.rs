@@ -295,13 +295,13 @@ fn load_layers(path: Option<&Path>, sets: &[String], max_jobs: u128) -> Result<L
     Ok(loaded)
 }
 
+/// The layers, the warnings so far and each `--set`'s key with its text.
+type Assembled<'s> = (Layers, Vec<String>, Vec<(String, &'s String)>);
+
 /// The spec's layers, lowest first: the defaults, its `extends` chain (or the
 /// quickstart), `DQAAS_*` variables and `--set`s; with the warnings about ignored
 /// variables and each `--set`'s key.
-fn assemble<'s>(
-    path: Option<&Path>,
-    sets: &'s [String],
-) -> Result<(Layers, Vec<String>, Vec<(String, &'s String)>), SpecError> {
+fn assemble<'s>(path: Option<&Path>, sets: &'s [String]) -> Result<Assembled<'s>, SpecError> {
     let mut layers = Layers {
         figment: Figment::new(),
         origins: Vec::new(),

@@ -428,7 +428,7 @@ fn action_labels(seq: &Sequence, pitch: &Pitch, r: &Rules) -> Vec<u8> {
                 labels::SHOT
             } else {
                 let (p, q) = (seq.positions[t * n + i], seq.positions[(t + 1) * n + i]);
-                labels::movement(p, q, labels::goal_of(i < na), &pitch, DT, r.idle_speed_m_s)
+                labels::movement(p, q, labels::goal_of(i < na), pitch, DT, r.idle_speed_m_s)
             };
             actions.push(a);
         }
