@@ -459,25 +459,14 @@ pub fn run(jobs: &[JobConfig], opts: &SlurmOptions) -> anyhow::Result<SlurmSumma
         );
     }
     shared_inputs(todo.iter().map(|(_, j)| *j), &cache)?;
-    for (e, exp) in experiments.iter_mut().enumerate() {
-        let mine: Vec<&JobConfig> = todo
-            .iter()
-            .filter(|(x, _)| *x == e)
-            .map(|(_, j)| *j)
-            .collect();
-        if !mine.is_empty() {
-            let array = submit(exp, &mine, &cache, opts)?;
-            tracked.extend(mine.iter().enumerate().map(|(task, j)| Tracked {
-                experiment: e,
-                submission: exp.subs.len() - 1,
-                task,
-                job: (*j).clone(),
-                state: None,
-            }));
-            summary.submitted += mine.len();
-            summary.arrays.push(array);
-        }
-    }
+    submit_todo(
+        &mut experiments,
+        &todo,
+        &cache,
+        opts,
+        &mut tracked,
+        &mut summary,
+    )?;
     drop(locks);
     if summary.in_flight > 0 {
         let then = if opts.wait {
@@ -494,6 +483,38 @@ pub fn run(jobs: &[JobConfig], opts: &SlurmOptions) -> anyhow::Result<SlurmSumma
         wait(&mut experiments, &mut tracked, opts.poll_s, &mut summary)?;
     }
     Ok(summary)
+}
+
+/// Submits one array per experiment for its jobs in `todo` (experiment index, job),
+/// tracking each task.
+fn submit_todo(
+    experiments: &mut [Experiment],
+    todo: &[(usize, &JobConfig)],
+    cache: &Path,
+    opts: &SlurmOptions,
+    tracked: &mut Vec<Tracked>,
+    summary: &mut SlurmSummary,
+) -> anyhow::Result<()> {
+    for (e, exp) in experiments.iter_mut().enumerate() {
+        let mine: Vec<&JobConfig> = todo
+            .iter()
+            .filter(|(x, _)| *x == e)
+            .map(|(_, j)| *j)
+            .collect();
+        if !mine.is_empty() {
+            let array = submit(exp, &mine, cache, opts)?;
+            tracked.extend(mine.iter().enumerate().map(|(task, j)| Tracked {
+                experiment: e,
+                submission: exp.subs.len() - 1,
+                task,
+                job: (*j).clone(),
+                state: None,
+            }));
+            summary.submitted += mine.len();
+            summary.arrays.push(array);
+        }
+    }
+    Ok(())
 }
 
 /// The latest array task of `j` in its experiment's submissions, as (submission, task),

@@ -230,16 +230,8 @@ fn clock(t: Option<f64>) -> String {
 
 /// Makes the demonstration dataset of a configuration: same config, same bytes.
 pub fn demos(cfg: &FootballDemoConfig) -> Result<Dataset, FootballError> {
-    if cfg.matches.is_empty() {
-        return Err(FootballError::Config("no match directory given".into()));
-    }
+    check_config(cfg)?;
     let r = &cfg.rules;
-    if r.max_steps == 0 || r.min_steps == 0 || r.min_steps > r.max_steps {
-        return Err(FootballError::Config(format!(
-            "rules: need 0 < min_steps <= max_steps, found {} and {}",
-            r.min_steps, r.max_steps
-        )));
-    }
     let matches = super::matches::read_matches(&cfg.matches)?;
     let sizes = cfg.task.sizes();
     let n = sizes.attackers + sizes.defenders;
@@ -275,16 +267,7 @@ pub fn demos(cfg: &FootballDemoConfig) -> Result<Dataset, FootballError> {
                 None => None,
             };
             if pos.outcome == Outcome::Goal {
-                goals.push(GoalRecord {
-                    match_id: m.info.id,
-                    period: pos.run.period,
-                    clock: clock(m.frames[pos.run.end].time),
-                    team: m.info.team(pos.run.side).to_string(),
-                    by_ball: pos.goal_by_ball,
-                    by_restart: pos.goal_by_restart,
-                    shot_seen: pos.shot.is_some(),
-                    episode,
-                });
+                goals.push(goal_record(m, pos, episode));
             }
         }
     }
@@ -310,6 +293,36 @@ pub fn demos(cfg: &FootballDemoConfig) -> Result<Dataset, FootballError> {
         episodes,
         split,
     })
+}
+
+/// A configuration `demos` can build from: a match, and `0 < min_steps <= max_steps`.
+fn check_config(cfg: &FootballDemoConfig) -> Result<(), FootballError> {
+    if cfg.matches.is_empty() {
+        return Err(FootballError::Config("no match directory given".into()));
+    }
+    let r = &cfg.rules;
+    if r.max_steps == 0 || r.min_steps == 0 || r.min_steps > r.max_steps {
+        return Err(FootballError::Config(format!(
+            "rules: need 0 < min_steps <= max_steps, found {} and {}",
+            r.min_steps, r.max_steps
+        )));
+    }
+    Ok(())
+}
+
+/// The provenance record of a goal scored in possession `pos` of match `m`, with the
+/// episode it became (if any).
+fn goal_record(m: &Match, pos: &sequences::Possession, episode: Option<usize>) -> GoalRecord {
+    GoalRecord {
+        match_id: m.info.id,
+        period: pos.run.period,
+        clock: clock(m.frames[pos.run.end].time),
+        team: m.info.team(pos.run.side).to_string(),
+        by_ball: pos.goal_by_ball,
+        by_restart: pos.goal_by_restart,
+        shot_seen: pos.shot.is_some(),
+        episode,
+    }
 }
 
 /// Target sequences (shot or goal) are split into target-train and target-test initial

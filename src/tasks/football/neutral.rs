@@ -331,24 +331,7 @@ fn read_rows(
             }
         }
         let detections = cols.detections(&at, &rec, &header)?;
-        let team = match field(7) {
-            "" => None,
-            t => Some(*teams.get(t).ok_or_else(|| {
-                at.err(
-                    "ball_owner_team",
-                    format!("{t:?} is not one of the teams' ids"),
-                )
-            })?),
-        };
-        let holder = match field(8) {
-            "" => None,
-            p => Some(*ids.get(p).ok_or_else(|| {
-                at.err(
-                    "ball_owner_player",
-                    format!("{p:?} is not in {META_FILE}'s players"),
-                )
-            })?),
-        };
+        let (team, holder) = at.owner(field(7), field(8), teams, ids)?;
         let same_period = frames.last().is_some_and(|f| f.period == Some(period));
         if same_period && frame_ids.last().is_some_and(|&prev| prev >= frame_no) {
             return Err(at.err("frame", format!("{frame_no} does not follow the previous row's frame; expected increasing frame ids")));
@@ -376,6 +359,36 @@ struct Row<'a> {
 impl Row<'_> {
     fn err(&self, column: &str, message: String) -> TrackingError {
         row_error(self.file, self.row, Some(self.frame), column, message)
+    }
+
+    /// The ball owner's team and player from the row's `ball_owner_team` and
+    /// `ball_owner_player` cells (each empty when nobody holds the ball).
+    fn owner(
+        &self,
+        team: &str,
+        player: &str,
+        teams: &HashMap<String, Side>,
+        ids: &HashMap<String, u32>,
+    ) -> Result<(Option<Side>, Option<u32>), TrackingError> {
+        let team = match team {
+            "" => None,
+            t => Some(*teams.get(t).ok_or_else(|| {
+                self.err(
+                    "ball_owner_team",
+                    format!("{t:?} is not one of the teams' ids"),
+                )
+            })?),
+        };
+        let holder = match player {
+            "" => None,
+            p => Some(*ids.get(p).ok_or_else(|| {
+                self.err(
+                    "ball_owner_player",
+                    format!("{p:?} is not in {META_FILE}'s players"),
+                )
+            })?),
+        };
+        Ok((team, holder))
     }
 
     /// A finite number, or `None` for an empty field.
