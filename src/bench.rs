@@ -2,6 +2,7 @@
 //! measure exactly the same code.
 
 pub mod anchor;
+pub mod cds_profile;
 pub mod machine;
 pub mod profile;
 
@@ -477,6 +478,17 @@ pub enum CdsShapes {
 }
 
 impl CdsShapes {
+    /// Both, in the order the anchor reports them.
+    pub const ALL: [Self; 2] = [Self::Football4v8, Self::Football2v2];
+
+    /// The anchor's name of the preset (`4v8`, `2v2`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Football4v8 => "4v8",
+            Self::Football2v2 => "2v2",
+        }
+    }
+
     /// `(agents, obs_dim, state_dim)`.
     pub fn dims(self) -> (usize, usize, usize) {
         match self {
@@ -552,6 +564,18 @@ impl CdsUpdateWorkload {
         self.learner
             .update(&self.batch, None)
             .expect("finite losses");
+    }
+
+    /// Median milliseconds of one acting step of `envs` parallel episodes (every agent's
+    /// Q-values and the GRU states advanced), over about `seconds`.
+    pub fn acting_ms(&self, envs: usize, seconds: f64) -> f64 {
+        let (k, d) = (self.batch.agents, self.batch.input_dim);
+        let inputs: Vec<f32> = self.batch.inputs[..k * envs * d].to_vec();
+        let mut hidden = self.learner.recurrent_state(envs);
+        median_ms(seconds, || {
+            std::hint::black_box(self.learner.q_values(&inputs, &mut hidden));
+            1
+        })
     }
 
     /// One epoch of predictor training (minibatches of 256 over all the batch's agent

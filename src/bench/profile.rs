@@ -79,14 +79,16 @@ impl UpdateShapes {
     }
 }
 
-/// A matrix product of the update: `batch` products of `[m, k] x [k, n]`, the left or right
-/// operand read transposed (as the backward pass reads its saved operands).
+/// A matrix product of an update: `batch` products of `[m, k] x [k, n]`, the left or right
+/// operand read transposed (as the backward pass reads its saved operands), in pass `P`
+/// of the update (the DQN family's [`UpdatePass`] unless said).
 #[derive(Clone, Debug, PartialEq)]
-pub struct Product {
+pub struct Product<P = UpdatePass> {
     /// `fc1 X W`, `fc1 dW = X^T dY`, ...
     pub label: String,
-    /// The pass it belongs to (the forward products run in both forward passes).
-    pub pass: UpdatePass,
+    /// The pass it belongs to (the DQN family's forward products run in both forward
+    /// passes).
+    pub pass: P,
     /// Products (one per agent).
     pub batch: usize,
     /// Rows of the result.
@@ -101,7 +103,7 @@ pub struct Product {
     pub rhs_t: bool,
 }
 
-impl Product {
+impl<P> Product<P> {
     /// `2 m k n` per product.
     pub fn flop(&self) -> f64 {
         2.0 * (self.batch * self.m * self.k * self.n) as f64
@@ -198,9 +200,9 @@ pub fn pass_work(s: &UpdateShapes, pass: UpdatePass) -> (f64, f64) {
 /// One product timed through burn's matmul (the output allocated each call, as in the
 /// update) and through `gemm` directly into a kept buffer: GFLOP/s of each.
 #[derive(Clone, Debug, PartialEq)]
-pub struct ProductRate {
+pub struct ProductRate<P = UpdatePass> {
     /// What was multiplied.
-    pub product: Product,
+    pub product: Product<P>,
     /// GFLOP/s through `Tensor::matmul` on the CPU backend.
     pub burn_gflops: f64,
     /// GFLOP/s through `gemm::gemm`, one thread.
@@ -211,7 +213,7 @@ pub struct ProductRate {
 }
 
 /// Times `p` for about `seconds` each way.
-pub fn product_rate(p: &Product, seconds: f64) -> ProductRate {
+pub fn product_rate<P: Clone>(p: &Product<P>, seconds: f64) -> ProductRate<P> {
     let (b, m, k, n) = (p.batch, p.m, p.k, p.n);
     let fill = |len: usize, seed: f32| -> Vec<f32> {
         (0..len)
@@ -280,7 +282,7 @@ pub fn product_rate(p: &Product, seconds: f64) -> ProductRate {
 /// Milliseconds of `p` through our kernels, as the update calls them: the weight
 /// gradient through [`kernels::transpose_times`], the others through [`kernels::linear`]
 /// (a transposed right operand transposed once beforehand, as the update does per layer).
-fn kernel_ms(p: &Product, lhs: &[f32], rhs: &[f32], seconds: f64) -> f64 {
+fn kernel_ms<P>(p: &Product<P>, lhs: &[f32], rhs: &[f32], seconds: f64) -> f64 {
     use crate::learn::kernels::{self, padded, Epilogue};
     let (b, m, k, n) = (p.batch, p.m, p.k, p.n);
     let pn = padded(n);
@@ -366,28 +368,18 @@ pub struct Profile {
 pub fn profile(seconds: f64) -> Profile {
     let mut w = UpdateWorkload::new(32 * 150);
     let shapes = UpdateShapes::of(&w);
-    for _ in 0..3 {
-        w.run();
-    }
-    let mut times: Vec<Vec<f64>> = vec![Vec::new(); UpdatePass::ALL.len()];
-    let mut totals = Vec::new();
-    let start = Instant::now();
-    while start.elapsed().as_secs_f64() < seconds || totals.len() < 10 {
-        let t0 = Instant::now();
-        let mut last = t0;
+    let (mut times, mut totals) = time_passes(seconds, UpdatePass::ALL.len(), |mark| {
         w.learner
             .update_marked(&w.batch, &w.method, 0.9, &mut |pass| {
-                let now = Instant::now();
-                let i = UpdatePass::ALL
-                    .iter()
-                    .position(|&p| p == pass)
-                    .expect("pass");
-                times[i].push((now - last).as_secs_f64() * 1e3);
-                last = now;
+                mark(
+                    UpdatePass::ALL
+                        .iter()
+                        .position(|&p| p == pass)
+                        .expect("pass"),
+                )
             })
             .expect("finite losses");
-        totals.push(t0.elapsed().as_secs_f64() * 1e3);
-    }
+    });
     let each = (seconds / 10.0).max(0.05);
     let rates: Vec<ProductRate> = products(&shapes)
         .iter()
@@ -436,8 +428,35 @@ pub fn profile(seconds: f64) -> Profile {
     }
 }
 
+/// Milliseconds of each of an update's `passes` and of the whole, per update: `update`
+/// runs one update, calling its mark with a pass's index as the pass ends; it runs three
+/// times unmeasured, then for about `seconds` (at least 10 times).
+pub(super) fn time_passes(
+    seconds: f64,
+    passes: usize,
+    mut update: impl FnMut(&mut dyn FnMut(usize)),
+) -> (Vec<Vec<f64>>, Vec<f64>) {
+    for _ in 0..3 {
+        update(&mut |_| {});
+    }
+    let mut times: Vec<Vec<f64>> = vec![Vec::new(); passes];
+    let mut totals = Vec::new();
+    let start = Instant::now();
+    while start.elapsed().as_secs_f64() < seconds || totals.len() < 10 {
+        let t0 = Instant::now();
+        let mut last = t0;
+        update(&mut |i| {
+            let now = Instant::now();
+            times[i].push((now - last).as_secs_f64() * 1e3);
+            last = now;
+        });
+        totals.push(t0.elapsed().as_secs_f64() * 1e3);
+    }
+    (times, totals)
+}
+
 /// The median of `v` (sorted in place).
-fn median(v: &mut [f64]) -> f64 {
+pub(super) fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     match v.len() {
         0 => f64::NAN,

@@ -3,15 +3,16 @@
 //! `--python`, the Python anchors measured in the same run beside them.
 
 use super::CliResult;
-use dqaas::bench::anchor::{self, Anchors, UpdateShape};
+use dqaas::bench::anchor::{self, Anchors, CdsAnchor, UpdateShape};
 use dqaas::bench::machine::{Cpu, MATMUL_KERNELS};
-use dqaas::bench::profile::{profile, Profile};
 use dqaas::bench::{
     cds_update_ms, dtw_us_per_call, env_steps_per_s, football_env_steps_per_s,
     football_read_export, parallel_jobs, streaming_speedup, update_4vs8_ms, update_ms, CdsShapes,
     PARALLEL_ROUNDS,
 };
 use serde_json::{json, Value};
+
+mod profile;
 
 /// What to time.
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -24,7 +25,9 @@ enum Target {
     /// four on the football 4vs8 shapes (8 episodes x 85 steps), ms.
     Update,
     /// The episode-batch update pass by pass: FLOP, time, GFLOP/s, share of the rate gemm
-    /// attains on the same matrix products.
+    /// attains on the same matrix products. With `--family cds`: the CDS update part by
+    /// part at both football shapes against gemm's rate on its products, and a job's
+    /// acting and predictor training per update.
     Profile,
     /// Two quickstart jobs one after the other, then on two threads, best of five rounds
     /// each: the speed-up, beside the machine's own on a loop streaming through 1 MiB and
@@ -40,7 +43,7 @@ enum Target {
     Scaling,
 }
 
-/// Which learner family `update` times.
+/// Which learner family `update` and `profile` time.
 #[derive(Clone, Copy, clap::ValueEnum)]
 enum UpdateFamily {
     /// The DQN family: two chase agents.
@@ -55,7 +58,7 @@ enum UpdateFamily {
 pub struct Args {
     /// The hot path to time.
     target: Target,
-    /// Learner family of `update`.
+    /// Learner family of `update` and `profile`.
     #[arg(long, value_enum, default_value = "dq")]
     family: UpdateFamily,
     /// Seconds to measure each figure of `env`, `dtw`, `update`, `profile` and
@@ -90,7 +93,9 @@ fn anchor_of(
     match (target, family) {
         (Target::Env, _) => Some((&["numpy"], anchor::ENV_SCRIPT)),
         (Target::Dtw, _) => Some((&["numpy", "dtaidistance"], anchor::DTW_SCRIPT)),
-        (Target::Update, UpdateFamily::Cds) => Some((&["numpy", "torch"], anchor::CDS_SCRIPT)),
+        (Target::Update | Target::Profile, UpdateFamily::Cds) => {
+            Some((&["numpy", "torch"], anchor::CDS_SCRIPT))
+        }
         (Target::Update | Target::Profile, _) => Some((&["torch"], anchor::UPDATE_SCRIPT)),
         (Target::Parallel | Target::Football | Target::FootballEnv | Target::Scaling, _) => None,
     }
@@ -205,7 +210,10 @@ pub fn run(args: Args) -> CliResult {
             cds_update(&args, &anchors, &mut out, &mut fields)?
         }
         Target::Update => dq_update(&args, &anchors, &mut out, &mut fields)?,
-        Target::Profile => profile_update(&args, &cpu, &anchors, &mut out, &mut fields)?,
+        Target::Profile if matches!(args.family, UpdateFamily::Cds) => {
+            profile::cds(&args, &anchors, &mut out, &mut fields)?
+        }
+        Target::Profile => profile::dq(&args, &cpu, &anchors, &mut out, &mut fields)?,
         Target::Scaling => scaling(&args, &mut out, &mut fields),
         Target::FootballEnv => football_env(&args, &mut out, &mut fields)?,
         Target::Parallel => parallel(&mut out, &mut fields)?,
@@ -301,6 +309,16 @@ fn dtw(
     Ok(())
 }
 
+/// The anchor's row of CDS preset `name`, or why there is none.
+fn cds_anchor(theirs: &Result<Vec<CdsAnchor>, String>, name: &str) -> Result<CdsAnchor, String> {
+    theirs.as_ref().map_err(Clone::clone).and_then(|rows| {
+        rows.iter()
+            .find(|r| r.preset == name)
+            .cloned()
+            .ok_or_else(|| format!("has no {name} row"))
+    })
+}
+
 /// `bench update --family cds`: the CDS update and predictor step at both football shapes beside PyTorch.
 fn cds_update(
     args: &Args,
@@ -308,24 +326,15 @@ fn cds_update(
     out: &mut Vec<String>,
     fields: &mut serde_json::Map<String, Value>,
 ) -> CliResult {
-    let presets = [
-        ("4v8", CdsShapes::Football4v8),
-        ("2v2", CdsShapes::Football2v2),
-    ];
-    let ours: Vec<(f64, f64)> = presets
+    let ours: Vec<(f64, f64)> = CdsShapes::ALL
         .iter()
-        .map(|&(_, s)| cds_update_ms(s, args.seconds))
+        .map(|&s| cds_update_ms(s, args.seconds))
         .collect();
     let theirs = anchors.run(|a| a.cds(20));
     let mut rows = Vec::new();
-    for (&(name, shapes), &(update, predictor)) in presets.iter().zip(&ours) {
-        let (k, od, sd) = shapes.dims();
-        let row = theirs.as_ref().map_err(Clone::clone).and_then(|rows| {
-            rows.iter()
-                .find(|r| r.preset == name)
-                .cloned()
-                .ok_or_else(|| format!("has no {name} row"))
-        });
+    for (&shapes, &(update, predictor)) in CdsShapes::ALL.iter().zip(&ours) {
+        let (name, (k, od, sd)) = (shapes.name(), shapes.dims());
+        let row = cds_anchor(&theirs, name);
         let (tu, tp) = (
             row.as_ref().map(|r| r.update_ms).map_err(Clone::clone),
             row.as_ref().map(|r| r.predictor_ms).map_err(Clone::clone),
@@ -424,38 +433,6 @@ fn dq_update(
     Ok(())
 }
 
-/// `bench profile`: the episode-batch update pass by pass, beside PyTorch's whole update.
-fn profile_update(
-    args: &Args,
-    cpu: &Cpu,
-    anchors: &AnchorRun,
-    out: &mut Vec<String>,
-    fields: &mut serde_json::Map<String, Value>,
-) -> CliResult {
-    let p = profile(args.seconds);
-    let theirs = anchors.run(|a| {
-        a.update(&[UpdateShape {
-            episodes: 32,
-            steps: 150,
-            agents: 2,
-            obs: 18,
-            actions: 13,
-            reps: 20,
-        }])
-    });
-    out.extend(profile_table(&p, cpu));
-    out.push(beside(
-        "whole update vs PyTorch",
-        p.update_ms,
-        &theirs.as_ref().map(|v| v[0]).map_err(Clone::clone),
-        "ms",
-        2,
-        false,
-    ));
-    fields.insert("profile".into(), profile_json(&p));
-    Ok(())
-}
-
 /// `bench football-env`: NFootball 2vs2 and 4vs8 steps per second.
 fn football_env(
     args: &Args,
@@ -508,97 +485,6 @@ fn football(
         args.match_dir.display()
     ));
     Ok(())
-}
-
-/// The profile as text: shapes, the pass table, the products' rates.
-fn profile_table(p: &Profile, cpu: &Cpu) -> Vec<String> {
-    let s = &p.shapes;
-    let dims: Vec<String> = s
-        .layers
-        .iter()
-        .map(|l| format!("{} {}x{}", l.name, l.d_in, l.d_out))
-        .collect();
-    let mut out = vec![
-        format!(
-            "update of {} agents, {} rows each (32 episodes x 150 steps + next states), layers {} (output with the dueling combination folded in), one thread",
-            s.agents,
-            s.rows,
-            dims.join(", ")
-        ),
-        String::new(),
-        "| pass | FLOP (matmul + other) | time | GFLOP/s | share of gemm's rate on its products |".into(),
-        "|---|---|---|---|---|".into(),
-    ];
-    let mflop = |f: f64| format!("{:.1} M", f / 1e6);
-    for r in &p.passes {
-        out.push(format!(
-            "| {} | {} + {} | {:.2} ms | {:.1} | {} |",
-            r.pass.name(),
-            mflop(r.matmul_flop),
-            mflop(r.other_flop),
-            r.ms,
-            r.gflops(),
-            r.share_of_gemm()
-                .map_or("-".into(), |x| format!("{:.0}%", 100.0 * x)),
-        ));
-    }
-    let (mm, other): (f64, f64) = p.passes.iter().fold((0.0, 0.0), |(a, b), r| {
-        (a + r.matmul_flop, b + r.other_flop)
-    });
-    let floor: f64 = p.passes.iter().map(|r| r.gemm_floor_ms).sum();
-    out.push(format!(
-        "| whole update | {} + {} | {:.2} ms | {:.1} | {:.0}% |",
-        mflop(mm),
-        mflop(other),
-        p.update_ms,
-        (mm + other) / p.update_ms / 1e6,
-        100.0 * floor / p.update_ms
-    ));
-    out.push(String::new());
-    out.push(format!(
-        "| product (per agent) | m x k x n | burn matmul GFLOP/s | gemm GFLOP/s | dqaas kernels ({}) GFLOP/s |",
-        dqaas::simd::level()
-    ));
-    out.push("|---|---|---|---|---|".into());
-    for r in &p.products {
-        let q = &r.product;
-        out.push(format!(
-            "| {} | {} x {} x {} | {:.1} | {:.1} | {:.1} |",
-            q.label, q.m, q.k, q.n, r.burn_gflops, r.gemm_gflops, r.kernel_gflops
-        ));
-    }
-    out.push(String::new());
-    let peak = cpu.avx2_fma_peak_gflops();
-    out.push(format!(
-        "gemm on 512 x 512 x 512: {:.1} GFLOP/s; AVX2+FMA at 32 FLOP per cycle: {peak:.1} GFLOP/s at the nominal {:.0} MHz{}",
-        p.square_gflops,
-        cpu.mhz,
-        if p.square_gflops > peak {
-            " (the core runs above its nominal clock)"
-        } else {
-            ""
-        },
-    ));
-    out
-}
-
-fn profile_json(p: &Profile) -> Value {
-    json!({
-        "agents": p.shapes.agents,
-        "rows": p.shapes.rows,
-        "update_ms": p.update_ms,
-        "square_512_gemm_gflops": p.square_gflops,
-        "passes": p.passes.iter().map(|r| json!({
-            "pass": r.pass.name(), "matmul_flop": r.matmul_flop, "other_flop": r.other_flop,
-            "ms": r.ms, "gflops": r.gflops(), "gemm_floor_ms": r.gemm_floor_ms,
-            "share_of_gemm": r.share_of_gemm(),
-        })).collect::<Vec<_>>(),
-        "products": p.products.iter().map(|r| json!({
-            "product": r.product.label, "m": r.product.m, "k": r.product.k, "n": r.product.n,
-            "batch": r.product.batch, "burn_gflops": r.burn_gflops, "gemm_gflops": r.gemm_gflops,
-            "kernel_gflops": r.kernel_gflops,
-        })).collect::<Vec<_>>(),
-    })
 }
 
 /// Team sizes `bench scaling` measures, from one a side to the full game.

@@ -1,8 +1,8 @@
 //! The CDS family: QMIX monotonicity, masking of padded steps and of disallowed actions,
 //! the recurrent state (in acting and in evaluation rollouts), the permutation mean of
-//! the policy term, every method's update, learning, and the spec's `[cds]` table and
-//! methods. (`tests/quick_preset.rs` runs the five CDS methods through pre-training and
-//! target training on the quick 4vs8 preset.)
+//! the policy term, every method's update, its parts as a profiler sees them, learning,
+//! and the spec's `[cds]` table and methods. (`quick_preset.rs` runs the five CDS
+//! methods through pre-training and target training on the quick 4vs8 preset.)
 
 use burn::tensor::activation::softmax;
 use burn::tensor::{Device, Tensor, TensorData};
@@ -10,7 +10,7 @@ use dqaas::learn::cds::agent::CdsAgent;
 use dqaas::learn::cds::batch::EpisodeBatch;
 use dqaas::learn::cds::config::{CdsConfig, NewPriority, PredictorSample};
 use dqaas::learn::cds::intrinsic::policy_divergence;
-use dqaas::learn::cds::learner::CdsLearner;
+use dqaas::learn::cds::learner::{CdsLearner, CdsPass};
 use dqaas::learn::cds::method::{CdsMethod, CdsMethodName};
 use dqaas::learn::cds::mixer::QMixer;
 use dqaas::learn::dq::losses::double_q_next;
@@ -321,6 +321,39 @@ fn every_method_updates_with_finite_losses() {
             }
         }
     }
+}
+
+#[test]
+fn the_marked_update_reports_every_part_in_order_and_changes_no_number() {
+    let (k, obs, a, sd) = (3, 6, 5, 4);
+    let method = CdsMethod::new(CdsMethodName::CdsAas, weights());
+    let sup = method.supervised();
+    let b = batch(&mut ChaCha8Rng::seed_from_u64(4), &[9, 5], k, obs, a, sd);
+    let fresh = || {
+        CdsLearner::new(
+            &small_cfg(),
+            k,
+            obs,
+            sd,
+            a,
+            &mut ChaCha8Rng::seed_from_u64(3),
+        )
+    };
+    let (mut plain, mut marked) = (fresh(), fresh());
+    let mut seen = Vec::new();
+    for _ in 0..2 {
+        let s = plain.update(&b, sup.as_ref()).unwrap();
+        let m = marked
+            .update_marked(&b, sup.as_ref(), &mut |pass| seen.push(pass))
+            .unwrap();
+        assert_eq!(s, m);
+    }
+    assert_eq!(seen, [CdsPass::ALL, CdsPass::ALL].concat());
+    let bits = |l: &CdsLearner| -> Vec<u32> {
+        let g = l.flat_gradients(&b, sup.as_ref()).unwrap();
+        g.iter().map(|x| x.to_bits()).collect()
+    };
+    assert_eq!(bits(&plain), bits(&marked));
 }
 
 #[test]

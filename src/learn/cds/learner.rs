@@ -125,6 +125,64 @@ impl CdsConfig {
     }
 }
 
+/// The parts of [`CdsLearner::update`], in order: [`CdsLearner::update_marked`] reports
+/// the end of each, so a profiler can time them (the CPU backend runs every tensor
+/// operation eagerly, so a part's work is done when its mark is called).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum CdsPass {
+    /// The online (taped) and target GRU unrolls over every episode.
+    Unroll,
+    /// Every agent's Q-values from the hidden states, online and target, the taken
+    /// actions' values and the double-Q next-state values.
+    Heads,
+    /// The online and target QMIX mixers.
+    Mixer,
+    /// The intrinsic reward: both target predictors' log-likelihoods and every head on
+    /// every agent's hidden state.
+    Intrinsic,
+    /// The TD target, the losses, the statistics read back and the priorities.
+    Losses,
+    /// Autodiff from the loss down to the hidden states (losses, mixer, heads).
+    Backward,
+    /// The hand-written pass back through time (GRU, `fc1`).
+    Through,
+    /// The global gradient clip, the RMSprop step and the acting copy.
+    Optimizer,
+}
+
+impl CdsPass {
+    /// Every part, in the order they run.
+    pub const ALL: [Self; 8] = [
+        Self::Unroll,
+        Self::Heads,
+        Self::Mixer,
+        Self::Intrinsic,
+        Self::Losses,
+        Self::Backward,
+        Self::Through,
+        Self::Optimizer,
+    ];
+
+    /// Its place in [`Self::ALL`].
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// Short lower-case name (`unroll`, ...).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Unroll => "GRU unrolls",
+            Self::Heads => "heads, double-Q",
+            Self::Mixer => "mixers",
+            Self::Intrinsic => "intrinsic reward",
+            Self::Losses => "losses, statistics",
+            Self::Backward => "autodiff backward",
+            Self::Through => "backward through time",
+            Self::Optimizer => "clip, RMSprop",
+        }
+    }
+}
+
 /// What one update measured.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct CdsStats {
@@ -404,7 +462,8 @@ impl CdsLearner {
         batch: &EpisodeBatch,
         sup: Option<&Supervised>,
     ) -> Result<Vec<f32>, NumericError> {
-        let (grads, _) = self.gradients(self.loss(batch, sup)?, batch.episodes);
+        let forward = self.loss(batch, sup, &mut |_| {})?;
+        let (grads, _) = self.gradients(forward, batch.episodes, &mut |_| {});
         let mut out = Vec::new();
         for (id, rank) in self.online.param_ids() {
             let g = match rank {
@@ -421,7 +480,12 @@ impl CdsLearner {
     /// The update's total loss (with gradient) and what it measured, or the first
     /// non-finite term. Kept in one piece: it is the update's forward pass, step by step
     /// in the order of the module doc, each step a call.
-    fn loss(&self, b: &EpisodeBatch, sup: Option<&Supervised>) -> Result<Forward, NumericError> {
+    fn loss(
+        &self,
+        b: &EpisodeBatch,
+        sup: Option<&Supervised>,
+        mark: &mut dyn FnMut(CdsPass),
+    ) -> Result<Forward, NumericError> {
         let cfg = &self.cfg;
         let (n, t_max, k) = (b.episodes, b.steps, b.agents);
         assert!(t_max > 0, "an episode batch has a transition");
@@ -433,10 +497,11 @@ impl CdsLearner {
         // from the hidden states on) and target unroll.
         let x = self.step_inputs(b, dev);
         let (h_steps, tape) = self.acting.agent.unroll_taped(x.clone());
+        let h_target = self.per_agent(self.target.agent.unroll(x), n);
+        mark(CdsPass::Unroll);
         let h_inner = self.per_agent(h_steps, n);
         let h = Tensor::from_inner(h_inner.clone()).require_grad();
         let (q, local) = self.online.agent.q_values(h.clone());
-        let h_target = self.per_agent(self.target.agent.unroll(x), n);
         let (q_target, _) = self.target.agent.q_values(h_target);
 
         let actions = taken_actions(b, &ad);
@@ -453,6 +518,7 @@ impl CdsLearner {
             self.disallowed_next(b, dev),
         )
         .swap_dims(0, 1);
+        mark(CdsPass::Heads);
 
         let states = states_time_major(b, &ad);
         let q_tot = self
@@ -463,8 +529,10 @@ impl CdsLearner {
             .target
             .mixer
             .forward(next, states.inner().narrow(0, n, rows));
+        mark(CdsPass::Mixer);
 
         let r_int = self.intrinsic(b, h_inner, q_inner.clone().narrow(1, 0, rows), dev);
+        mark(CdsPass::Intrinsic);
 
         let mask_host = b.time_major(&b.mask);
         let mask = t1(mask_host.clone(), dev);
@@ -492,6 +560,7 @@ impl CdsLearner {
             q_inner.narrow(1, 0, rows).argmax(2).equal(actions.inner()),
         )?;
         let priorities = priorities(b, sq.inner(), dev);
+        mark(CdsPass::Losses);
 
         let mut loss = td + l1 * cfg.head_l1;
         if let (Some(s), Some(l)) = (sup, sup_loss) {
@@ -588,12 +657,18 @@ impl CdsLearner {
 
     /// The gradients of the forward pass's loss for every online parameter: autodiff down
     /// to the hidden states, then back through time by hand.
-    fn gradients(&self, f: Forward, episodes: usize) -> (GradientsParams, CdsStats) {
+    fn gradients(
+        &self,
+        f: Forward,
+        episodes: usize,
+        mark: &mut dyn FnMut(CdsPass),
+    ) -> (GradientsParams, CdsStats) {
         let mut grads = f.loss.backward();
         let dh = f
             .hidden
             .grad_remove(&mut grads)
             .expect("gradient of the hidden states");
+        mark(CdsPass::Backward);
         let [k, rows, hd] = dh.dims();
         let l = rows / episodes;
         let dh = dh
@@ -604,6 +679,7 @@ impl CdsLearner {
         for (id, g) in self.online.agent.backward(f.tape, dh) {
             params.register(id, g);
         }
+        mark(CdsPass::Through);
         (params, f.stats)
     }
 
@@ -668,12 +744,24 @@ impl CdsLearner {
         batch: &EpisodeBatch,
         sup: Option<&Supervised>,
     ) -> Result<CdsStats, NumericError> {
-        let forward = self.loss(batch, sup)?;
+        self.update_marked(batch, sup, &mut |_| {})
+    }
+
+    /// [`Self::update`], calling `mark` at the end of each of its parts, in the order of
+    /// [`CdsPass::ALL`] (a non-finite term ends it after [`CdsPass::Losses`]).
+    pub fn update_marked(
+        &mut self,
+        batch: &EpisodeBatch,
+        sup: Option<&Supervised>,
+        mark: &mut dyn FnMut(CdsPass),
+    ) -> Result<CdsStats, NumericError> {
+        let forward = self.loss(batch, sup, mark)?;
         self.updates += 1;
-        let (mut grads, mut stats) = self.gradients(forward, batch.episodes);
+        let (mut grads, mut stats) = self.gradients(forward, batch.episodes, mark);
         stats.grad_norm = clip_grad_norm(&mut grads, &self.online.param_ids(), self.cfg.grad_clip);
         self.online = self.optim.step(self.cfg.lr, self.online.clone(), grads);
         self.acting = self.online.valid();
+        mark(CdsPass::Optimizer);
         Ok(stats)
     }
 
