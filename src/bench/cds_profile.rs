@@ -60,66 +60,26 @@ impl CdsSizes {
     }
 }
 
+/// How a product reads its operands: as stored, the left one transposed (a weight
+/// gradient `X^T dY`) or the right one (an input gradient `dY W^T`).
+#[derive(Clone, Copy)]
+enum Read {
+    Plain,
+    LhsT,
+    RhsT,
+}
+
 /// The update's matrix products, part by part (`batch` counts the online and the target
 /// network's alike where both run).
 pub fn products(s: &CdsSizes) -> Vec<Product<CdsPass>> {
+    use CdsPass::*;
+    use Read::*;
     let (k, b, t) = (s.agents, s.episodes, s.steps);
     let (l, n, d, h, a) = (t + 1, k * b, s.obs + s.actions, s.hidden, s.actions);
-    let (all, rows, (sd, e, y)) = (l * n, t * b, (s.state, s.embed, s.hyper));
-    let (p, f) = (s.predictor, h + s.obs + a);
-    let m = |label: &str, pass, batch, mkn: (usize, usize, usize), lhs_t, rhs_t| Product {
-        label: label.into(),
-        pass,
-        batch,
-        m: mkn.0,
-        k: mkn.1,
-        n: mkn.2,
-        lhs_t,
-        rhs_t,
-    };
-    use CdsPass::*;
-    let mut out = vec![
-        m(
-            "fc1 X W (online, target)",
-            Unroll,
-            2,
-            (all, d, h),
-            false,
-            false,
-        ),
-        m(
-            "GRU X W_ih (online, target)",
-            Unroll,
-            2,
-            (all, h, 3 * h),
-            false,
-            false,
-        ),
-        m(
-            "GRU h W_hh, per step (online, target)",
-            Unroll,
-            2 * l,
-            (n, h, 3 * h),
-            false,
-            false,
-        ),
-        m(
-            "fc2 h W, per agent (online, target)",
-            Heads,
-            2 * k,
-            (l * b, h, a),
-            false,
-            false,
-        ),
-        m(
-            "head_i h W_i (online, target)",
-            Heads,
-            2 * k,
-            (l * b, h, a),
-            false,
-            false,
-        ),
-    ];
+    let (all, rows, kr, (sd, e, y)) = (l * n, t * b, k * t * b, (s.state, s.embed, s.hyper));
+    let (p, f, o) = (s.predictor, h + s.obs + a, s.obs);
+    // Each mixer layer: name, input and output widths, and whether its input needs a
+    // gradient (the hypernetworks' first layers read the state, which needs none).
     let mixer = [
         ("w1 hidden", sd, y, false),
         ("w1 out", y, e * k, true),
@@ -129,116 +89,67 @@ pub fn products(s: &CdsSizes) -> Vec<Product<CdsPass>> {
         ("v hidden", sd, e, false),
         ("v out", e, 1, true),
     ];
-    for &(name, d_in, d_out, _) in &mixer {
-        let label = format!("mixer {name} (online, target)");
-        out.push(m(&label, Mixer, 2, (rows, d_in, d_out), false, false));
-    }
-    let kr = k * rows;
-    out.extend([
-        m("predictor p l1", Intrinsic, 1, (kr, f, p), false, false),
-        m("predictor p l2", Intrinsic, 1, (kr, p, p), false, false),
-        m(
-            "predictor p out",
-            Intrinsic,
-            1,
-            (kr, p, s.obs),
-            false,
-            false,
-        ),
-        m(
-            "predictor q l1 (with ids)",
-            Intrinsic,
-            1,
-            (kr, f + k, p),
-            false,
-            false,
-        ),
-        m(
-            "predictor q l2 (with ids)",
-            Intrinsic,
-            1,
-            (kr, p + k, p),
-            false,
-            false,
-        ),
-        m(
-            "predictor q out",
-            Intrinsic,
-            1,
-            (kr, p, s.obs),
-            false,
-            false,
-        ),
-        m(
-            "every head on every h",
-            Intrinsic,
-            k,
-            (kr, h, a),
-            false,
-            false,
-        ),
-        m("fc2 on every h", Intrinsic, k, (rows, h, a), false, false),
-        m(
-            "fc2, head_i dW = h^T dQ",
+    // A table, a product a line.
+    #[rustfmt::skip]
+    let mut list: Vec<(String, CdsPass, usize, [usize; 3], Read)> = [
+        ("fc1 X W (online, target)", Unroll, 2, [all, d, h], Plain),
+        ("GRU X W_ih (online, target)", Unroll, 2, [all, h, 3 * h], Plain),
+        ("GRU h W_hh, per step (online, target)", Unroll, 2 * l, [n, h, 3 * h], Plain),
+        ("fc2 h W, per agent (online, target)", Heads, 2 * k, [l * b, h, a], Plain),
+        ("head_i h W_i (online, target)", Heads, 2 * k, [l * b, h, a], Plain),
+        ("predictor p l1", Intrinsic, 1, [kr, f, p], Plain),
+        ("predictor p l2", Intrinsic, 1, [kr, p, p], Plain),
+        ("predictor p out", Intrinsic, 1, [kr, p, o], Plain),
+        ("predictor q l1 (with ids)", Intrinsic, 1, [kr, f + k, p], Plain),
+        ("predictor q l2 (with ids)", Intrinsic, 1, [kr, p + k, p], Plain),
+        ("predictor q out", Intrinsic, 1, [kr, p, o], Plain),
+        ("every head on every h", Intrinsic, k, [kr, h, a], Plain),
+        ("fc2 on every h", Intrinsic, k, [rows, h, a], Plain),
+        ("fc2, head_i dW = h^T dQ", Backward, 2 * k, [h, l * b, a], LhsT),
+        ("fc2, head_i dh = dQ W^T", Backward, 2 * k, [l * b, a, h], RhsT),
+        ("GRU dh W_hh^T, per step", Through, l, [n, 3 * h, h], RhsT),
+        ("GRU da1 = dG W_ih^T", Through, 1, [all, 3 * h, h], RhsT),
+        ("GRU dW_ih = a1^T dG", Through, 1, [h, all, 3 * h], LhsT),
+        ("GRU dW_hh = h^T dG", Through, 1, [h, all, 3 * h], LhsT),
+        ("fc1 dW = X^T dA", Through, 1, [d, all, h], LhsT),
+    ]
+    .into_iter()
+    .map(|(label, pass, batch, mkn, read)| (label.to_string(), pass, batch, mkn, read))
+    .collect();
+    for (name, d_in, d_out, input_grad) in mixer {
+        let mixed = format!("mixer {name} (online, target)");
+        list.push((mixed, Mixer, 2, [rows, d_in, d_out], Plain));
+        list.push((
+            format!("mixer {name} dW"),
             Backward,
-            2 * k,
-            (h, l * b, a),
-            true,
-            false,
-        ),
-        m(
-            "fc2, head_i dh = dQ W^T",
-            Backward,
-            2 * k,
-            (l * b, a, h),
-            false,
-            true,
-        ),
-    ]);
-    for &(name, d_in, d_out, input_grad) in &mixer {
-        let label = format!("mixer {name} dW");
-        out.push(m(&label, Backward, 1, (d_in, rows, d_out), true, false));
+            1,
+            [d_in, rows, d_out],
+            LhsT,
+        ));
         if input_grad {
-            let label = format!("mixer {name} dX");
-            out.push(m(&label, Backward, 1, (rows, d_out, d_in), false, true));
+            list.push((
+                format!("mixer {name} dX"),
+                Backward,
+                1,
+                [rows, d_out, d_in],
+                RhsT,
+            ));
         }
     }
-    out.extend([
-        m(
-            "GRU dh W_hh^T, per step",
-            Through,
-            l,
-            (n, 3 * h, h),
-            false,
-            true,
-        ),
-        m(
-            "GRU da1 = dG W_ih^T",
-            Through,
-            1,
-            (all, 3 * h, h),
-            false,
-            true,
-        ),
-        m(
-            "GRU dW_ih = a1^T dG",
-            Through,
-            1,
-            (h, all, 3 * h),
-            true,
-            false,
-        ),
-        m(
-            "GRU dW_hh = h^T dG",
-            Through,
-            1,
-            (h, all, 3 * h),
-            true,
-            false,
-        ),
-        m("fc1 dW = X^T dA", Through, 1, (d, all, h), true, false),
-    ]);
-    out
+    // In update order, as the parts run.
+    list.sort_by_key(|p| p.1.index());
+    list.into_iter()
+        .map(|(label, pass, batch, [m, k, n], read)| Product {
+            label,
+            pass,
+            batch,
+            m,
+            k,
+            n,
+            lhs_t: matches!(read, LhsT),
+            rhs_t: matches!(read, RhsT),
+        })
+        .collect()
 }
 
 /// One part of the update.

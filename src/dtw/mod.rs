@@ -158,6 +158,17 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_series_is_rows_of_its_dimension() {
+        let v = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
+        let s = Series::new(&v, 3);
+        assert_eq!((s.len(), s.dim(), s.is_empty()), (2, 3, false));
+        assert_eq!(s.row(0), &[1.0, 2.0, 3.0]);
+        assert_eq!(s.row(1), &[4.0, 5.0, 6.0]);
+        let empty = Series::new(&[], 2);
+        assert_eq!((empty.len(), empty.is_empty()), (0, true));
+    }
+
+    #[test]
     fn window_band_contains_both_corners() {
         for (n, m, w) in [(5, 9, 1), (9, 5, 1), (7, 7, 2), (3, 10, 4)] {
             assert_eq!(Window::Band(w).columns(0, n, m).0, 0);

@@ -325,6 +325,17 @@ mod tests {
     }
 
     #[test]
+    fn the_regulariser_sums_over_every_layer() {
+        // One agent, two layers: a 2 x 1 weight and its bias, a 1 x 2 weight and its bias.
+        let params = [vec![1., -2.], vec![3.], vec![-1., 2.], vec![0.5, -0.5]];
+        let rows = [2, 1, 1, 1];
+        let (squares, _) = l2_regulariser(&params, &rows, 1, L2Form::SumSquares, 1.0);
+        close(squares[0], 1. + 4. + 9. + 1. + 4. + 0.25 + 0.25);
+        let (abs, _) = l2_regulariser(&params, &rows, 1, L2Form::MeanAbs, 1.0);
+        close(abs[0], (1. + 2. + 3. + 1. + 2. + 0.5 + 0.5) / 7.0);
+    }
+
+    #[test]
     fn total_loss_weights_each_term() {
         let w = crate::learn::dq::method::LossWeights {
             td: 1.0,
