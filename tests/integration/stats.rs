@@ -45,6 +45,8 @@ fn paired_t_test_matches_scipy() {
     let t = paired_t(&d7).unwrap();
     close(t.t.unwrap(), 2.4963323882588546);
     close(t.p.unwrap(), 0.046759705265946826);
+    // (t.ppf(0.975, 6) + t.ppf(0.80, 6)) * se: the difference 80% power would detect.
+    close(t.detectable, 1.3238303720775677);
     // No spread (identical methods, or a constant shift): no t and no p-value, at any n;
     // the sign-flip test answers instead.
     assert_eq!(paired_t(&[0.0; 5]).unwrap().p, None);
