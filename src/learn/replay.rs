@@ -108,8 +108,9 @@ impl SumTree {
         }
     }
 
-    /// The leaf where the prefix sum of priorities passes `u` (`0 <= u < total`). Never
-    /// returns a zero-priority leaf while the total is positive.
+    /// The leaf where the prefix sum of priorities passes `u` (`u >= 0`). Never returns a
+    /// zero-priority leaf while the total is positive: a `u` at or past the total (a
+    /// stratified draw's last rounding) gives the last positive leaf.
     pub fn find(&self, mut u: f64) -> usize {
         let mut k = 1;
         while k < self.leaves {
@@ -375,7 +376,7 @@ impl Replay {
         let mut max_w = 0.0f64;
         for i in 0..n {
             let u = (i as f64 + rng.random::<f64>()) * seg;
-            let leaf = self.tree.find(u.min(total * (1.0 - 1e-12)));
+            let leaf = self.tree.find(u);
             let w = (count as f64 * self.tree.get(leaf) / total).powf(-beta);
             max_w = max_w.max(w);
             picks.push((leaf, w));
@@ -533,10 +534,7 @@ impl<T> EpisodeReplay<T> {
         assert!(total > 0.0, "sampling from an empty episode replay");
         let seg = total / n as f64;
         (0..n)
-            .map(|i| {
-                let u = (i as f64 + rng.random::<f64>()) * seg;
-                self.tree.find(u.min(total * (1.0 - 1e-12)))
-            })
+            .map(|i| self.tree.find((i as f64 + rng.random::<f64>()) * seg))
             .collect()
     }
 
@@ -651,6 +649,50 @@ mod tests {
     }
 
     #[test]
+    fn an_episode_replay_is_empty_until_it_holds_an_episode() {
+        let mut r = EpisodeReplay::new(2, 1.0, NewPriority::One, Vec::new());
+        assert!(r.is_empty());
+        r.push('a');
+        assert!(!r.is_empty());
+        assert!(!EpisodeReplay::new(2, 1.0, NewPriority::One, vec!['d']).is_empty());
+    }
+
+    #[test]
+    fn the_latest_episodes_go_back_round_the_ring() {
+        let mut r = EpisodeReplay::new(3, 1.0, NewPriority::One, vec!['d']);
+        for c in ['a', 'b', 'c', 'e'] {
+            r.push(c);
+        }
+        let latest: Vec<char> = r.latest(3).into_iter().map(|s| *r.get(s)).collect();
+        assert_eq!(latest, ['e', 'c', 'b']);
+    }
+
+    #[test]
+    fn episode_priorities_are_the_new_values_above_a_floor_to_the_alpha() {
+        let mut r = EpisodeReplay::new(2, 0.5, NewPriority::One, Vec::new());
+        r.push('a');
+        r.push('b');
+        r.update_priorities(&[0, 1], &[0.0, 3.0]);
+        assert_eq!(
+            [r.tree.get(0), r.tree.get(1)],
+            [1e-6f64.powf(0.5), (3.0f64 + 1e-6).powf(0.5)]
+        );
+    }
+
+    #[test]
+    fn priority_draws_cover_the_whole_total() {
+        let mut r = EpisodeReplay::new(2, 1.0, NewPriority::One, Vec::new());
+        r.push('a');
+        r.push('b');
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        let mut counts = [0usize; 2];
+        for _ in 0..200 {
+            counts[r.sample(&mut rng, 1)[0]] += 1;
+        }
+        assert!(counts.iter().all(|&n| n > 70), "{counts:?}");
+    }
+
+    #[test]
     fn episode_replay_draws_by_priority_and_keeps_demonstrations() {
         let mut r = EpisodeReplay::new(2, 1.0, NewPriority::Max, vec!['d']);
         for c in ['a', 'b', 'c'] {
@@ -709,5 +751,160 @@ mod tests {
         assert_eq!(t.find(2.99), 2);
         assert_eq!(t.find(3.0), 3);
         assert_eq!(t.find(9.99), 4);
+    }
+
+    #[test]
+    fn an_overwritten_episode_leaves_no_priority_behind() {
+        let cfg = ReplayConfig {
+            capacity: 1,
+            ..ReplayConfig::default()
+        };
+        let mut r = Replay::new(cfg, 1, 2, 4, vec![episode(1, true)], 0);
+        r.push(episode(4, false));
+        assert_eq!((r.transitions(), r.tree.total()), (5, 5.0));
+        // A shorter episode in the same slot: its leaves at priority 1, the rest at 0.
+        r.push(episode(2, false));
+        assert_eq!((r.transitions(), r.tree.total()), (3, 3.0));
+        let leaves: Vec<f64> = (0..8).map(|i| r.tree.get(i)).collect();
+        assert_eq!(leaves, [1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn episode_sampling_draws_whole_episodes_uniformly() {
+        let cfg = ReplayConfig {
+            batch_size: 3,
+            sampling: Sampling::Episodes,
+            ..ReplayConfig::default()
+        };
+        let mut r = Replay::new(cfg, 1, 2, 4, vec![episode(2, true)], 0);
+        r.push(episode(3, false));
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut drawn = [0usize; 2];
+        for _ in 0..200 {
+            let b = r.sample(&mut rng, 0.6);
+            assert!(b.leaves.is_empty(), "episodes carry no priority leaves");
+            // Every episode's states back to back: its steps carry transitions at weight
+            // 1, its last state none; the terminal step does not bootstrap.
+            let (mut row, mut transitions) = (0, 0);
+            while row < b.rows() {
+                let len = if b.weights[row + 2] == 0.0 { 2 } else { 3 };
+                drawn[len - 2] += 1;
+                assert_eq!(
+                    b.inputs[0][2 * row],
+                    0.0,
+                    "an episode starts at its state 0"
+                );
+                let weights = &b.weights[row..=row + len];
+                assert_eq!(weights.iter().filter(|&&w| w == 1.0).count(), len);
+                assert_eq!((weights[len], b.not_done[row + len - 1]), (0.0, 0.0));
+                transitions += len;
+                row += len + 1;
+            }
+            assert_eq!((row, b.transitions), (b.rows(), transitions));
+        }
+        assert!(drawn.iter().all(|&n| (250..350).contains(&n)), "{drawn:?}");
+    }
+
+    #[test]
+    fn new_priorities_add_the_demonstrations_or_the_agents_epsilon() {
+        let cfg = ReplayConfig {
+            capacity: 2,
+            alpha: 0.5,
+            ..ReplayConfig::default()
+        };
+        let (eps_demo, eps_agent) = (cfg.eps_demo, cfg.eps_agent);
+        let mut r = Replay::new(cfg, 1, 2, 2, vec![episode(2, true)], 0);
+        r.push(episode(2, false));
+        // Leaf 1 is the demonstration's second step, leaf 2 the agent episode's first.
+        r.update_priorities(&[(0, 1), (1, 2)], &[3.0, 8.0]);
+        let want = [(3.0 + eps_demo).powf(0.5), (8.0 + eps_agent).powf(0.5)];
+        assert_eq!([r.tree.get(1), r.tree.get(2)], want);
+        assert_eq!((r.tree.get(0), r.tree.get(3)), (1.0, 1.0));
+        // The next episode starts at the largest priority so far.
+        r.push(episode(1, false));
+        assert_eq!(r.tree.get(4), want[1]);
+    }
+
+    #[test]
+    fn agent_episodes_overwrite_the_oldest_in_a_ring() {
+        let cfg = ReplayConfig {
+            capacity: 3,
+            ..ReplayConfig::default()
+        };
+        let mut r = Replay::new(cfg, 1, 2, 4, Vec::new(), 0);
+        for len in 1..=4 {
+            r.push(episode(len, false));
+        }
+        let lens: Vec<usize> = r.slots.iter().flatten().map(|e| e.len).collect();
+        assert_eq!((lens, r.transitions()), (vec![4, 2, 3], 9));
+    }
+
+    /// Two agents, two steps, two inputs and three actions each, every value distinct.
+    fn two_agent_episode(masks: bool) -> StoredEpisode {
+        StoredEpisode {
+            len: 2,
+            inputs: (0..12).map(|i| i as f32).collect(),
+            actions: vec![0, 1, 2, 1],
+            rewards: vec![0.5, 1.5, 2.5, 3.5],
+            targets: vec![1, NO_TARGET, 2, 0],
+            terminal: true,
+            demo: false,
+            masks: if masks {
+                (0..18).map(|i| i % 4 == 0).collect()
+            } else {
+                Vec::new()
+            },
+        }
+    }
+
+    #[test]
+    fn a_batch_row_holds_each_agents_state_transition_and_allowed_actions() {
+        let ep = two_agent_episode(true);
+        let mut b = Batch::with_capacity(2, 4, 2);
+        b.push_row(&ep, 1, 0.5);
+        b.push_row(&ep, 2, 0.0);
+        assert_eq!(b.inputs, [[4.0, 5.0, 8.0, 9.0], [6.0, 7.0, 10.0, 11.0]]);
+        assert_eq!(b.actions, [[2, 0], [1, 0]]);
+        assert_eq!(b.rewards, [[2.5, 0.0], [3.5, 0.0]]);
+        assert_eq!(b.targets, [[2, NO_TARGET], [0, NO_TARGET]]);
+        // The last step of a terminal episode does not bootstrap.
+        assert_eq!(
+            (b.not_done.as_slice(), b.weights.as_slice()),
+            (&[0.0, 1.0][..], &[0.5, 0.0][..])
+        );
+        assert_eq!((b.rows(), b.transitions), (2, 1));
+        let (f, t) = (false, true);
+        assert_eq!(b.masks, [[f, f, t, t, f, f], [f, f, f, f, t, f]]);
+
+        // Rows of an episode without masks allow every action, before or after masked rows.
+        let plain = two_agent_episode(false);
+        let mut b = Batch::with_capacity(2, 4, 2);
+        b.push_row(&plain, 0, 1.0);
+        assert_eq!(b.masks, [Vec::<bool>::new(), Vec::new()]);
+        b.push_row(&ep, 0, 1.0);
+        b.push_row(&plain, 1, 1.0);
+        assert_eq!(
+            b.masks,
+            [[t, t, t, t, f, f, t, t, t], [t, t, t, f, t, f, t, t, t]]
+        );
+        assert_eq!(b.not_done, [1.0, 1.0, 0.0]);
+    }
+
+    #[test]
+    fn sum_tree_never_finds_a_zero_priority_leaf_at_either_end() {
+        // `u = 0` with zero leaves in front, and `u = total` (a rounding's worth past the
+        // last prefix sum) with zero leaves behind: both must land on a positive leaf.
+        let mut t = SumTree::new(4);
+        for (i, p) in [0.0, 0.0, 2.0, 0.0].into_iter().enumerate() {
+            t.set(i, p);
+        }
+        assert_eq!(t.find(0.0), 2);
+        assert_eq!(t.find(t.total()), 2);
+        let mut t = SumTree::new(2);
+        t.set(0, 1.0);
+        assert_eq!((t.find(0.0), t.find(1.0)), (0, 0));
+        t.set(0, 0.0);
+        t.set(1, 1.0);
+        assert_eq!((t.find(0.0), t.find(1.0)), (1, 1));
     }
 }

@@ -182,12 +182,10 @@ pub(super) fn locate(text: &str, path: &[&str]) -> Option<(usize, usize)> {
             }
             continue;
         }
+        // A comment's left-hand side starts with `#`, which no key does: it never matches.
         let Some((lhs, _)) = trimmed.split_once('=') else {
             continue;
         };
-        if trimmed.starts_with('#') {
-            continue;
-        }
         let mut full = table.clone();
         full.extend(lhs.split('.').map(clean));
         let matches_prefix = full.len() <= path.len()
@@ -200,4 +198,158 @@ pub(super) fn locate(text: &str, path: &[&str]) -> Option<(usize, usize)> {
         }
     }
     None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use figment::error::Actual;
+
+    fn error() -> SpecError {
+        SpecError::new(None, None, "expected a number, found a list".into())
+    }
+
+    #[test]
+    fn an_error_reads_file_line_origin_key_message_spec_and_hint_in_that_order() {
+        let mut e = error();
+        assert_eq!(e.to_string(), "expected a number, found a list");
+        e.file = Some("base.toml".into());
+        assert_eq!(e.to_string(), "base.toml: expected a number, found a list");
+        e.at = Some((3, 7));
+        e.origin = Some("--set train.lr=x".into());
+        e.key = Some("train.lr".into());
+        assert_eq!(
+            e.to_string(),
+            "base.toml:3:7: --set train.lr=x: key `train.lr`: expected a number, found a list"
+        );
+        // The spec is named only when the problem is in another file.
+        e.spec = Some("base.toml".into());
+        assert!(!e.to_string().contains("in spec"));
+        e.spec = Some("child.toml".into());
+        e = e.with_hint(Some("write a number".into()));
+        assert_eq!(
+            e.to_string(),
+            "base.toml:3:7: --set train.lr=x: key `train.lr`: expected a number, found a list\n  in spec child.toml\n  hint: write a number"
+        );
+        // A place without a file is not printed (there is nothing to place it in).
+        let mut e = error();
+        e.at = Some((1, 1));
+        e.spec = Some("child.toml".into());
+        assert_eq!(
+            e.to_string(),
+            "expected a number, found a list\n  in spec child.toml"
+        );
+    }
+
+    #[test]
+    fn serde_types_and_found_values_read_as_a_spec_writes_them() {
+        for (rust, plain) in [
+            ("f32", "a number"),
+            ("f64", "a number"),
+            ("u8", "a whole number >= 0"),
+            ("u64", "a whole number >= 0"),
+            ("usize", "a whole number >= 0"),
+            ("i32", "a whole number"),
+            ("isize", "a whole number"),
+            ("a boolean", "true or false"),
+            ("a sequence", "a list"),
+            ("a map", "a table"),
+            ("struct Train", "a table"),
+            ("enum TaskKind", "a name (a string)"),
+            ("one of the variants", "a name (a string)"),
+            ("a path", "a path"),
+        ] {
+            assert_eq!(plain_type(rust), plain, "{rust}");
+        }
+        for (actual, plain) in [
+            (Actual::Bool(true), "true"),
+            (Actual::Unsigned(7), "7"),
+            (Actual::Signed(-5), "-5"),
+            (Actual::Float(0.5), "0.5"),
+            (Actual::Str("five".into()), "the string \"five\""),
+            (Actual::Seq, "a list"),
+            (Actual::Map, "a table"),
+            (Actual::Unit, "unit"),
+        ] {
+            assert_eq!(plain_actual(&actual), plain, "{actual:?}");
+        }
+    }
+
+    #[test]
+    fn offsets_are_one_based_lines_and_columns() {
+        let text = "ab\ncde\n";
+        assert_eq!(line_col(text, 0), (1, 1));
+        assert_eq!(line_col(text, 1), (1, 2));
+        assert_eq!(line_col(text, 3), (2, 1));
+        assert_eq!(line_col(text, 5), (2, 3));
+        // Past the end: the end.
+        assert_eq!(line_col(text, 99), (3, 1));
+    }
+
+    #[test]
+    fn a_syntax_error_is_placed_where_toml_stops() {
+        let text = "name = \"x\"\n[loss\n";
+        let err = toml::from_str::<toml::Table>(text).unwrap_err();
+        let e = syntax_error(Path::new("bad.toml"), text, &err);
+        assert_eq!(e.file.as_deref(), Some(Path::new("bad.toml")));
+        assert_eq!(e.at.map(|(line, _)| line), Some(2));
+        assert!(e.message.starts_with("invalid TOML: "), "{}", e.message);
+        assert_eq!((e.key, e.hint, e.origin), (None, None, None));
+    }
+
+    #[test]
+    fn moved_keys_are_found_with_or_without_the_field_in_the_path() {
+        let path = |p: &[&str]| p.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        assert_eq!(
+            moved(&path(&["task"]), "source_ratio"),
+            Some("task.chase.source_ratio")
+        );
+        assert_eq!(
+            moved(&path(&["task", "max_steps"]), "max_steps"),
+            Some("task.chase.max_steps")
+        );
+        assert_eq!(
+            moved(&path(&["demos"]), "expert_steps"),
+            Some("task.chase.expert_steps")
+        );
+        assert_eq!(moved(&path(&["demos"]), "episodes"), None);
+        assert_eq!(moved(&path(&["train"]), "source_ratio"), None);
+    }
+
+    #[test]
+    fn the_nearest_name_ignores_case_and_needs_to_be_close() {
+        let names: Vec<String> = ["pretrain_updates", "target_steps", "lr"]
+            .map(String::from)
+            .to_vec();
+        assert_eq!(
+            nearest("pretrain_update", &names).as_deref(),
+            Some("pretrain_updates")
+        );
+        assert_eq!(
+            nearest("TARGET_STEP", &names).as_deref(),
+            Some("target_steps")
+        );
+        assert_eq!(nearest("zzzz", &names), None);
+        assert_eq!(nearest("x", &[]), None);
+        assert!(method_names().contains(&"DQAAS".to_string()));
+        assert_eq!(method_names().len(), MethodName::ALL.len());
+    }
+
+    #[test]
+    fn keys_are_located_under_headers_dotted_keys_and_indents() {
+        let text = "name = \"x\"\n# train.lr = 9\n[train]\n  lr = 0.1\n[[sweep.zip]]\n\"train.lr\" = [1]\n[overrides.DQAS]\n";
+        assert_eq!(locate(text, &["train", "lr"]), Some((4, 3)));
+        assert_eq!(locate(text, &["train"]), Some((3, 1)));
+        assert_eq!(locate(text, &["sweep", "zip", "train", "lr"]), Some((6, 1)));
+        assert_eq!(locate(text, &["overrides", "DQAS"]), Some((7, 1)));
+        // A key under a dotted key's table is found at the dotted key.
+        assert_eq!(
+            locate("loss = { sup = 1 }\n", &["loss", "sup"]),
+            Some((1, 1))
+        );
+        assert_eq!(locate(text, &["train", "gamma"]), None);
+        assert_eq!(locate(text, &["seeds"]), None);
+        // A header that never closes ends the search.
+        assert_eq!(locate("[train\nlr = 1\n", &["lr"]), None);
+    }
 }

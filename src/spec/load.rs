@@ -747,38 +747,4 @@ fn parse_set(set: &str) -> Result<(String, toml::Value), SpecError> {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn locates_keys_under_headers_and_dotted() {
-        let text =
-            "name = \"x\"\n[loss]\nsup = 1\n[train]\nlr = 0.1\n[overrides.DQAS]\nloss.sup = 5\n";
-        assert_eq!(locate(text, &["loss", "sup"]), Some((3, 1)));
-        assert_eq!(locate(text, &["train", "lr"]), Some((5, 1)));
-        assert_eq!(
-            locate(text, &["overrides", "DQAS", "loss", "sup"]),
-            Some((7, 1))
-        );
-        assert_eq!(locate(text, &["name"]), Some((1, 1)));
-    }
-
-    #[test]
-    fn set_values_use_toml_syntax() {
-        assert_eq!(parse_set("loss.sup=5").unwrap().1, toml::Value::Integer(5));
-        assert_eq!(
-            parse_set("a.b = [1, 2]")
-                .unwrap()
-                .1
-                .as_array()
-                .unwrap()
-                .len(),
-            2
-        );
-        assert_eq!(
-            parse_set("demos.expert=scripted").unwrap().1,
-            toml::Value::String("scripted".into())
-        );
-        assert!(parse_set("novalue").is_err());
-    }
-}
+mod tests;
