@@ -888,6 +888,21 @@ mod tests {
             [[t, t, t, t, f, f, t, t, t], [t, t, t, f, t, f, t, t, t]]
         );
         assert_eq!(b.not_done, [1.0, 1.0, 0.0]);
+
+        // Three actions of two agents over four states, where `(len + 1) + k` would read 4.
+        let long = StoredEpisode {
+            len: 3,
+            inputs: vec![0.0; 16],
+            actions: vec![0; 6],
+            rewards: vec![0.0; 6],
+            targets: vec![0; 6],
+            terminal: false,
+            demo: false,
+            masks: vec![true; 24],
+        };
+        let mut b = Batch::with_capacity(2, 1, 2);
+        b.push_row(&long, 0, 1.0);
+        assert_eq!(b.masks, [[true; 3], [true; 3]]);
     }
 
     #[test]
