@@ -338,6 +338,17 @@ fn a_bases_value_is_blamed_on_the_base_and_names_the_spec() {
             .ends_with(&format!("\n  in spec {}", child.display())),
         "{e}"
     );
+    // The file the value came from, not the last file that writes its table.
+    let child = write(
+        dir.path(),
+        "inline.toml",
+        &format!("extends = \"base.toml\"\n{MINI}train = {{ gamma = 0.3 }}\n"),
+    );
+    let e = load(Some(&child), &[]).unwrap_err();
+    assert_eq!(
+        placed(&e),
+        (Some(base.as_path()), Some((2, 1)), Some("train.lr"))
+    );
 }
 
 #[test]
@@ -389,6 +400,15 @@ fn extends_chains_layer_in_order_and_refuse_cycles_and_missing_files() {
         format!(
             "{} is already in the extends chain (a cycle)",
             d.join("x.toml").display()
+        )
+    );
+    // The same file spelt another way is the same file.
+    std::fs::create_dir_all(d.join("sub")).unwrap();
+    assert_eq!(
+        refused("extends = \"sub/../x.toml\"\n"),
+        format!(
+            "{} is already in the extends chain (a cycle)",
+            d.join("sub/../x.toml").display()
         )
     );
     assert_eq!(
@@ -467,6 +487,16 @@ fn data_folders_resolve_against_the_spec_file_when_they_are_there() {
     assert_eq!(spec_relative(&base, "missing"), "missing");
     assert_eq!(spec_relative(Path::new(""), "data/x"), "data/x");
     assert_eq!(spec_relative(&base, &want), want);
+    // An absolute path is taken as written, even where it could be shortened.
+    let long = format!("{}/exp/../data/x", dir.path().display());
+    assert_eq!(spec_relative(&base, &long), long);
+    // A `..` with nothing before it to cancel stays.
+    let here = std::env::current_dir().unwrap();
+    let crate_dir = here.file_name().unwrap().to_str().unwrap();
+    assert_eq!(
+        spec_relative(Path::new(".."), &format!("{crate_dir}/src")),
+        format!("../{crate_dir}/src")
+    );
     // A relative base keeps the path relative to the working directory.
     assert_eq!(spec_relative(Path::new("src"), "../src/spec"), "src/spec");
 }
@@ -512,4 +542,8 @@ fn the_resolved_spec_leaves_out_what_its_methods_and_task_do_not_use() {
         "{football}"
     );
     assert!(!football.contains("\nepisodes = "), "{football}");
+    assert!(
+        football.contains("\n[demos]\n"),
+        "the rest of [demos] stays: {football}"
+    );
 }
