@@ -547,3 +547,21 @@ fn the_resolved_spec_leaves_out_what_its_methods_and_task_do_not_use() {
         "the rest of [demos] stays: {football}"
     );
 }
+
+#[test]
+fn the_quickstarts_values_are_placed_in_the_quickstart() {
+    let e = load(None, &sets(&["task.kind=football_2vs2"])).unwrap_err();
+    assert_eq!(
+        placed(&e),
+        (
+            Some(Path::new(QUICKSTART_NAME)),
+            Some((10, 1)),
+            Some("task.chase")
+        )
+    );
+    assert_eq!(e.origin, None);
+    assert_eq!(
+        e.message,
+        "this table is for the task chase_2vs1, but task.kind = \"football_2vs2\""
+    );
+}
