@@ -596,7 +596,26 @@ pub fn compare_csv(comparisons: &[Comparison]) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::p_cell;
+    use super::{p_cell, paired_t, sign_flip_p};
+
+    #[test]
+    fn sign_flips_that_tie_but_for_rounding_count_as_ties() {
+        // Every sign vector is at least as extreme as the observed one in exact arithmetic
+        // (flipping both 4092.2s leaves |6.6|), but the sums round differently at this
+        // magnitude: the tolerance, relative to the differences' size, keeps them ties.
+        assert_eq!(sign_flip_p(&[6.6, 4092.2, -4092.2]), Some(1.0));
+    }
+
+    #[test]
+    fn a_spread_of_rounding_noise_gives_no_t_at_any_scale() {
+        // Two differences of 1000 apart by a few units in the last place: a spread of about
+        // 1e-13, below 1e-12 times the largest difference (1e-9).
+        let noisy = paired_t(&[1000.0, 1000.0 + 4.0 * 1000.0 * f64::EPSILON]).unwrap();
+        assert!(noisy.se > 0.0 && noisy.se < 1e-9, "{noisy:?}");
+        assert_eq!((noisy.t, noisy.p), (None, None));
+        // A real spread at the same scale is evidence.
+        assert!(paired_t(&[1000.0, 1001.0]).unwrap().t.is_some());
+    }
 
     #[test]
     fn p_cells_have_three_decimals_and_a_floor() {
