@@ -322,33 +322,29 @@ fn sweep_and_override_values_are_blamed_on_their_entry() {
 fn a_bases_value_is_blamed_on_the_base_and_names_the_spec() {
     let dir = tempfile::tempdir().unwrap();
     let base = write(dir.path(), "base.toml", "[train]\nlr = -1.0\n");
-    let child = write(
-        dir.path(),
-        "child.toml",
-        &format!("extends = \"base.toml\"\n{MINI}"),
-    );
-    let e = load(Some(&child), &[]).unwrap_err();
-    assert_eq!(
-        placed(&e),
-        (Some(base.as_path()), Some((2, 1)), Some("train.lr"))
-    );
-    assert_eq!(e.spec.as_deref(), Some(child.as_path()));
-    assert!(
-        e.to_string()
-            .ends_with(&format!("\n  in spec {}", child.display())),
-        "{e}"
-    );
-    // The file the value came from, not the last file that writes its table.
-    let child = write(
-        dir.path(),
-        "inline.toml",
-        &format!("extends = \"base.toml\"\n{MINI}train = {{ gamma = 0.3 }}\n"),
-    );
-    let e = load(Some(&child), &[]).unwrap_err();
-    assert_eq!(
-        placed(&e),
-        (Some(base.as_path()), Some((2, 1)), Some("train.lr"))
-    );
+    // The second child writes the value's table inline: the blame goes to the file the
+    // value came from, not to the last file that writes its table.
+    for (name, extra) in [
+        ("child.toml", ""),
+        ("inline.toml", "train = { gamma = 0.3 }\n"),
+    ] {
+        let child = write(
+            dir.path(),
+            name,
+            &format!("extends = \"base.toml\"\n{MINI}{extra}"),
+        );
+        let e = load(Some(&child), &[]).unwrap_err();
+        assert_eq!(
+            placed(&e),
+            (Some(base.as_path()), Some((2, 1)), Some("train.lr"))
+        );
+        assert_eq!(e.spec.as_deref(), Some(child.as_path()));
+        assert!(
+            e.to_string()
+                .ends_with(&format!("\n  in spec {}", child.display())),
+            "{e}"
+        );
+    }
 }
 
 #[test]
