@@ -101,6 +101,12 @@ pub fn exp_shifted(qs: &[f32], shift: f32, out: &mut [f32]) {
     exp_shifted_body(qs, shift, out);
 }
 
+/// `out[i] = exp(xs[i])` for every `i`: [`exp_shifted`] by zero (`x - 0 = x` for every
+/// `f32`, `-0` included).
+pub fn exp_each(xs: &[f32], out: &mut [f32]) {
+    exp_shifted(xs, 0.0, out);
+}
+
 /// [`exp_shifted`] with hardware fused multiply-adds (else `f64::mul_add` calls libm's
 /// `fma`, for the same bits, slower).
 #[cfg(target_arch = "x86_64")]

@@ -16,7 +16,7 @@
 //! stay with burn.
 
 use crate::learn::kernels::{self, Epilogue};
-use burn::tensor::{Tensor, TensorData};
+use burn::tensor::{activation, Device, Tensor, TensorData};
 
 pub use crate::learn::kernels::ROW_BLOCK;
 
@@ -95,6 +95,21 @@ impl Weights {
         }
     }
 
+    /// [`Self::times`] on host rows: `x` is `rows x k` values, the result `rows x n`.
+    pub fn times_values(&self, x: &[f32], rows: usize) -> Vec<f32> {
+        let [k, n] = self.w.dims();
+        assert_eq!(x.len(), rows * k, "x is rows x k values");
+        match &self.host {
+            Some((w, b)) if packed_by_gemm(rows, n, k) => {
+                kernel_values(x, rows, k, w, b.as_deref(), n)
+            }
+            _ => {
+                let x = Tensor::from_data(TensorData::new(x.to_vec(), [rows, k]), &self.w.device());
+                values(&self.times(&x))
+            }
+        }
+    }
+
     /// `x w (+ b)` (see [`times`]).
     pub fn times(&self, x: &Tensor<2>) -> Tensor<2> {
         let [k, n] = self.w.dims();
@@ -145,15 +160,24 @@ pub fn transpose_times(x: Tensor<2>, d: Tensor<2>) -> Tensor<2> {
 /// without packing per call.
 fn kernel_times(x: &Tensor<2>, w: &[f32], b: Option<&[f32]>, n: usize) -> Tensor<2> {
     let [rows, k] = x.dims();
+    let out = kernel_values(&values(x), rows, k, w, b, n);
+    Tensor::from_data(TensorData::new(out, [rows, n]), &x.device())
+}
+
+/// [`kernel_times`] on host rows `x` (`rows x k`), giving `rows x n` values.
+fn kernel_values(
+    x: &[f32],
+    rows: usize,
+    k: usize,
+    w: &[f32],
+    b: Option<&[f32]>,
+    n: usize,
+) -> Vec<f32> {
     let p = kernels::padded(n);
-    let xv = values(x);
     let mut out = vec![0.0; rows * p];
     let epi = b.map_or(Epilogue::Plain, Epilogue::Bias);
-    kernels::linear(&xv, k, rows, k, w, p, epi, &mut out);
-    Tensor::from_data(
-        TensorData::new(unpadded_columns(out, n), [rows, n]),
-        &x.device(),
-    )
+    kernels::linear(x, k, rows, k, w, p, epi, &mut out);
+    unpadded_columns(out, n)
 }
 
 /// [`transpose_times`] by [`kernels::transpose_times`], over blocks of [`ROW_BLOCK`] rows
@@ -162,18 +186,93 @@ fn kernel_times(x: &Tensor<2>, w: &[f32], b: Option<&[f32]>, n: usize) -> Tensor
 fn kernel_transpose_times(x: &Tensor<2>, d: &Tensor<2>) -> Tensor<2> {
     let ([rows, a], b) = (x.dims(), d.dims()[1]);
     assert_eq!(d.dims()[0], rows, "x and d have the same rows");
+    let out = kernel_transpose_values(&values(x), rows, a, &values(d), b);
+    Tensor::from_data(TensorData::new(out, [a, b]), &x.device())
+}
+
+/// [`kernel_transpose_times`] on host rows: `x` `rows x a`, `d` `rows x b`.
+fn kernel_transpose_values(x: &[f32], rows: usize, a: usize, d: &[f32], b: usize) -> Vec<f32> {
     let p = kernels::padded(b);
-    let (xv, dv) = (values(x), padded_columns(values(d), b));
+    let d = padded(d, b);
     let blocks: Vec<_> = (0..rows)
         .step_by(ROW_BLOCK)
         .map(|r| r..(r + ROW_BLOCK).min(rows))
         .collect();
     let mut out = vec![0.0; a * p];
-    kernels::transpose_times(&xv, a, a, &dv, p, &blocks, &mut out);
-    Tensor::from_data(
-        TensorData::new(unpadded_columns(out, b), [a, b]),
-        &x.device(),
-    )
+    kernels::transpose_times(x, a, a, &d, p, &blocks, &mut out);
+    unpadded_columns(out, b)
+}
+
+/// `relu(x w + b)` (with `relu`) or `x w + b` on host rows: `x` `rows x k`, `w` `k x n`,
+/// `b` `n` values; the bits of burn's [`times`] (and `relu`) on tensors.
+pub fn affine_values(x: &[f32], rows: usize, w: &[f32], b: &[f32], relu: bool) -> Vec<f32> {
+    let n = b.len();
+    let k = w.len() / n;
+    if !(packed_by_gemm(rows, n, k) && k <= ROW_BLOCK) {
+        let dev = Device::default();
+        let y = times(
+            &host_tensor(x, [rows, k], &dev),
+            &host_tensor(w, [k, n], &dev),
+            Some(&host_tensor(b, [1, n], &dev)),
+        );
+        return values(&if relu { activation::relu(y) } else { y });
+    }
+    let (w, b) = (padded(w, n), padded(b, n));
+    let epi = if relu {
+        Epilogue::BiasRelu(&b)
+    } else {
+        Epilogue::Bias(&b)
+    };
+    let mut out = vec![0.0; rows * kernels::padded(n)];
+    kernels::linear(x, k, rows, k, &w, kernels::padded(n), epi, &mut out);
+    unpadded_columns(out, n)
+}
+
+/// `d w^T` on host rows (an input gradient): `d` `rows x n`, `w` `k x n`, giving `rows x
+/// k`; the bits of burn's `d.matmul(w.transpose())`.
+pub fn times_transposed_values(d: &[f32], rows: usize, w: &[f32], k: usize) -> Vec<f32> {
+    let n = w.len() / k;
+    if !(packed_by_gemm(rows, k, n) && n <= ROW_BLOCK) {
+        let dev = Device::default();
+        let w = host_tensor(w, [k, n], &dev).transpose();
+        return values(&host_tensor(d, [rows, n], &dev).matmul(w));
+    }
+    let mut wt = vec![0.0; n * k];
+    for (i, row) in w.chunks_exact(n).enumerate() {
+        for (j, &v) in row.iter().enumerate() {
+            wt[j * k + i] = v;
+        }
+    }
+    let (wt, p) = (padded(&wt, k), kernels::padded(k));
+    let mut out = vec![0.0; rows * p];
+    kernels::linear(d, n, rows, n, &wt, p, Epilogue::Plain, &mut out);
+    unpadded_columns(out, k)
+}
+
+/// [`transpose_times`] on host rows: `x` `rows x a`, `d` `rows x b`, giving `a x b`.
+pub fn transpose_times_values(x: &[f32], rows: usize, a: usize, d: &[f32], b: usize) -> Vec<f32> {
+    if packed_by_gemm(a, b, rows) {
+        return kernel_transpose_values(x, rows, a, d, b);
+    }
+    let dev = Device::default();
+    values(&transpose_times(
+        host_tensor(x, [rows, a], &dev),
+        host_tensor(d, [rows, b], &dev),
+    ))
+}
+
+/// Host values as a tensor on `dev`.
+fn host_tensor(v: &[f32], shape: [usize; 2], dev: &Device) -> Tensor<2> {
+    Tensor::from_data(TensorData::new(v.to_vec(), shape), dev)
+}
+
+/// `v` (`n` columns) with rows widened to `padded(n)` columns, borrowed when they are.
+fn padded(v: &[f32], n: usize) -> std::borrow::Cow<'_, [f32]> {
+    if kernels::padded(n) == n {
+        std::borrow::Cow::Borrowed(v)
+    } else {
+        std::borrow::Cow::Owned(padded_columns(v.to_vec(), n))
+    }
 }
 
 /// A tensor's values, row-major.

@@ -22,14 +22,16 @@ use super::losses::{head_l1_loss, td_loss, td_target};
 use super::method::Supervised;
 use super::mixer::QMixer;
 use super::predictor::Predictors;
+use super::predictor_fit::{FitData, HostPredictors};
 use crate::learn::acting::QValues;
 use crate::learn::diagnostics::NumericError;
 use crate::learn::dq::losses::double_q_next;
 use crate::learn::dq::losses::{action_supervision_loss, margin_loss};
+use crate::learn::linalg::values;
 use crate::learn::replay::NO_TARGET;
 use crate::learn::supervision::Supervision;
 use burn::module::{Module, ParamId};
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer, RmsPropConfig};
+use burn::optim::{GradientsParams, ModuleOptimizer, RmsPropConfig};
 use burn::tensor::{Bool, Device, Int, Tensor, TensorData};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
@@ -231,10 +233,10 @@ pub struct CdsLearner {
     /// intrinsic reward's heads.
     acting: CdsNets,
     target: CdsNets,
-    predictors: Predictors,
+    /// The predictors trained between updates, with their Adam state.
+    predictors: HostPredictors,
     target_predictors: Predictors,
     optim: ModuleOptimizer,
-    predictor_optim: ModuleOptimizer,
     /// Drives the predictors' minibatch order.
     rng: rand_chacha::ChaCha8Rng,
     agents: usize,
@@ -264,23 +266,21 @@ impl CdsLearner {
         let device = Device::flex();
         let ad = device.clone().autodiff();
         let online = cfg.init(n_agents, obs_dim, state_dim, n_actions, rng, &ad);
-        let predictors = cfg.init_predictors(n_agents, obs_dim, n_actions, rng, &ad);
+        let predictors = cfg.init_predictors(n_agents, obs_dim, n_actions, rng, &device);
         let acting = online.valid();
         Self {
             cfg: *cfg,
             target: acting.clone(),
             acting,
             online,
-            target_predictors: predictors.valid(),
-            predictors,
+            predictors: HostPredictors::new(&predictors),
+            target_predictors: predictors,
             // PyTorch's RMSprop has no momentum; burn's default has 0.9.
             optim: RmsPropConfig::new()
                 .with_alpha(cfg.rms_alpha)
                 .with_epsilon(cfg.rms_eps)
                 .with_momentum(0.0)
                 .init(),
-            // PyTorch's Adam epsilon (burn's default is 1e-5).
-            predictor_optim: AdamConfig::new().with_epsilon(1e-8).init(),
             rng: rand_chacha::ChaCha8Rng::seed_from_u64(rng.random()),
             agents: n_agents,
             obs_dim,
@@ -334,7 +334,7 @@ impl CdsLearner {
     /// Copies the online networks and predictors into their targets (hard update).
     pub fn sync_target(&mut self) {
         self.target = self.acting.clone();
-        self.target_predictors = self.predictors.valid();
+        self.target_predictors = self.predictors.modules(&self.device);
     }
 
     /// The code's schedule: copies the targets when `episode` (episodes played so far) is
@@ -768,53 +768,34 @@ impl CdsLearner {
     /// Trains both predictors on `batch` (the code's `train_predict`): `predictor_epochs`
     /// passes over its transitions (every agent's), in shuffled minibatches of
     /// `predictor_batch` (the last one smaller); each minibatch with real transitions
-    /// takes one Adam step per predictor after clipping its gradient norm.
+    /// takes one Adam step per predictor after clipping its gradient norm
+    /// ([`HostPredictors::step`]).
     pub fn train_predictors(&mut self, batch: &EpisodeBatch) -> PredictorStats {
         let (n, k) = (batch.episodes, batch.agents);
-        let ad = self.device.clone().autodiff();
         let x = self.step_inputs(batch, &self.device);
         let h = self.per_agent(self.acting.agent.unroll(x), n);
-        let (features, next_obs, ids) = self.predictor_data(batch, h, &ad);
-        let mask_host: Vec<f32> = (0..k).flat_map(|_| batch.time_major(&batch.mask)).collect();
-        let mask = t1(mask_host.clone(), &ad);
-        let m = mask_host.len();
+        let (features, next_obs, ids) = self.predictor_data(batch, h, &self.device);
+        let mask: Vec<f32> = (0..k).flat_map(|_| batch.time_major(&batch.mask)).collect();
+        let (features, next_obs, ids) = (values(&features), values(&next_obs), values(&ids));
+        let data = FitData {
+            features: &features,
+            next_obs: &next_obs,
+            ids: &ids,
+            mask: &mask,
+        };
         let (mut sum, mut count) = ([0.0f32; 2], 0usize);
-        let no_id = self.predictors.no_id.param_ids();
-        let with_id = self.predictors.with_id.param_ids();
-        let mut order: Vec<usize> = (0..m).collect();
+        let mut order: Vec<usize> = (0..mask.len()).collect();
         for _ in 0..self.cfg.predictor_epochs {
             order.shuffle(&mut self.rng);
             for chunk in order.chunks(self.cfg.predictor_batch.max(1)) {
-                if chunk.iter().all(|&i| mask_host[i] == 0.0) {
+                if chunk.iter().all(|&i| mask[i] == 0.0) {
                     continue;
                 }
-                let idx: Vec<i64> = chunk.iter().map(|&i| i as i64).collect();
-                let idx = Tensor::<1, Int>::from_data(TensorData::new(idx, [chunk.len()]), &ad);
-                let pick = |t: &Tensor<2>| t.clone().select(0, idx.clone());
-                let mk = mask.clone().select(0, idx.clone());
-                let p = &self.predictors;
-                let l_no = p
-                    .no_id
-                    .loss(pick(&features), pick(&next_obs), None, mk.clone());
-                let l_id = p
-                    .with_id
-                    .loss(pick(&features), pick(&next_obs), Some(pick(&ids)), mk);
-                let both = Tensor::cat(vec![l_no.clone(), l_id.clone()], 0)
-                    .inner()
-                    .into_data()
-                    .try_into_vec::<f32>()
-                    .expect("f32 losses");
-                sum[0] += both[0];
-                sum[1] += both[1];
+                let (lr, clip) = (self.cfg.predictor_lr, self.cfg.predictor_clip);
+                let losses = self.predictors.step(&data, chunk, lr, clip);
+                sum[0] += losses[0];
+                sum[1] += losses[1];
                 count += 1;
-                let mut grads = GradientsParams::from_grads((l_no + l_id).backward(), p);
-                clip_grad_norm(&mut grads, &no_id, self.cfg.predictor_clip);
-                clip_grad_norm(&mut grads, &with_id, self.cfg.predictor_clip);
-                self.predictors = self.predictor_optim.step(
-                    self.cfg.predictor_lr,
-                    self.predictors.clone(),
-                    grads,
-                );
             }
         }
         let c = count.max(1) as f32;
@@ -875,7 +856,11 @@ fn priorities(b: &EpisodeBatch, sq: Tensor<1>, dev: &Device) -> Vec<f32> {
 /// Rescales the gradients of the parameters `ids` (with their ranks) together to an L2
 /// norm of at most `max_norm`, as `torch.nn.utils.clip_grad_norm_`; returns the norm
 /// before clipping.
-fn clip_grad_norm(grads: &mut GradientsParams, ids: &[(ParamId, usize)], max_norm: f32) -> f32 {
+pub(super) fn clip_grad_norm(
+    grads: &mut GradientsParams,
+    ids: &[(ParamId, usize)],
+    max_norm: f32,
+) -> f32 {
     let squared = ids
         .iter()
         .filter_map(|&(id, rank)| match rank {

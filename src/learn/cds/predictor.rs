@@ -5,7 +5,7 @@
 //! unit-variance Gaussian's up to a constant: `-sum (pred - o')^2`.
 
 use super::dense::{Dense, Init};
-use burn::module::{Module, ParamId};
+use burn::module::Module;
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor};
 use rand::Rng;
@@ -42,6 +42,11 @@ impl Predictor {
         Self { l1, l2, out }
     }
 
+    /// Its layers, `l1`, `l2`, `out`.
+    pub fn layers(&self) -> [&Dense; 3] {
+        [&self.l1, &self.l2, &self.out]
+    }
+
     /// Predicted next observations `[R, obs]` from features `x` `[R, input]` and, for `q`,
     /// the one-hot agent ids `[R, agents]`.
     pub fn forward(&self, x: Tensor<2>, id: Option<Tensor<2>>) -> Tensor<2> {
@@ -59,32 +64,9 @@ impl Predictor {
         let err = self.forward(x, id) - next_obs;
         err.powi_scalar(2).sum_dim(1).reshape([rows]).neg()
     }
-
-    /// The reference's predictor loss: the summed squared error of each row, averaged over
-    /// the rows with `mask = 1`.
-    pub fn loss(
-        &self,
-        x: Tensor<2>,
-        next_obs: Tensor<2>,
-        id: Option<Tensor<2>>,
-        mask: Tensor<1>,
-    ) -> Tensor<1> {
-        let n = mask.clone().sum().clamp_min(1.0);
-        (self.log_lik(x, next_obs, id).neg() * mask).sum() / n
-    }
-
-    /// The ids of every parameter tensor (all of rank 2).
-    pub fn param_ids(&self) -> Vec<(ParamId, usize)> {
-        [&self.l1, &self.l2, &self.out]
-            .iter()
-            .flat_map(|d| d.param_ids())
-            .map(|id| (id, 2))
-            .collect()
-    }
 }
 
-/// Both predictors, trained together (their parameters are disjoint, so one backward
-/// pass of the summed losses gives each its own gradient).
+/// Both predictors (trained together by [`super::predictor_fit::HostPredictors`]).
 #[derive(Module, Debug)]
 pub struct Predictors {
     /// `p(o'|h, o, a)`.

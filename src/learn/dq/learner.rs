@@ -4,7 +4,7 @@
 use super::host_losses::{self, RowMaxima};
 use super::losses::l2_regulariser;
 use super::method::{L2Form, Method};
-use super::optim::{clip_per_agent, Adam};
+use super::optim::{clip_per_agent, Adam, EPSILON};
 use super::qnet::{HostNet, Passes, QNet, QNetConfig};
 use crate::learn::diagnostics::{DiagnosticCounts, NumericError};
 use crate::learn::replay::{Batch, NO_TARGET};
@@ -339,7 +339,7 @@ impl Learner {
         mark(UpdatePass::Backward);
         clip_per_agent(&mut grads, &rows, k, MAX_GRAD_NORM);
         mark(UpdatePass::Clip);
-        self.optim.step(self.lr, &mut self.params, &grads);
+        self.optim.step(self.lr, EPSILON, &mut self.params, &grads);
         self.acting = self.acting.with_values(&self.params);
         mark(UpdatePass::Optimizer);
         Ok(UpdateOutcome {

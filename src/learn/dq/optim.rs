@@ -6,10 +6,11 @@
 
 use serde::{Deserialize, Serialize};
 
-/// Adam's `beta_1`, `beta_2` and `epsilon` (burn's `AdamConfig` defaults).
+/// Adam's `beta_1` and `beta_2` (burn's `AdamConfig` defaults).
 const BETA_1: f32 = 0.9;
 const BETA_2: f32 = 0.999;
-const EPSILON: f32 = 1e-5;
+/// Adam's `epsilon`, burn's `AdamConfig` default (the DQN family's).
+pub const EPSILON: f32 = 1e-5;
 
 /// Rescales each agent's whole gradient (all its parameter tensors together) to an L2
 /// norm of at most `max_norm`, as `torch.nn.utils.clip_grad_norm_` does per network.
@@ -62,9 +63,10 @@ pub struct Adam {
 }
 
 impl Adam {
-    /// One Adam step with learning rate `lr` on every parameter tensor of `params`, whose
-    /// gradients are `grads` (same order and lengths).
-    pub fn step(&mut self, lr: f64, params: &mut [Vec<f32>], grads: &[Vec<f32>]) {
+    /// One Adam step with learning rate `lr` and epsilon `epsilon` ([`EPSILON`]: burn's
+    /// default) on every parameter tensor of `params`, whose gradients are `grads` (same
+    /// order and lengths).
+    pub fn step(&mut self, lr: f64, epsilon: f32, params: &mut [Vec<f32>], grads: &[Vec<f32>]) {
         let (f1, f2) = (1.0 - BETA_1, 1.0 - BETA_2);
         let first = self.time == 0;
         if first {
@@ -74,7 +76,7 @@ impl Adam {
         self.time += 1;
         let bias_correction2_sqrt = (1.0 - BETA_2.powi(self.time)).sqrt();
         let combined = bias_correction2_sqrt / (1.0 - BETA_1.powi(self.time));
-        let eps = EPSILON * bias_correction2_sqrt;
+        let eps = epsilon * bias_correction2_sqrt;
         let coefs = [f1, f2, combined, eps, lr as f32];
         for (((w, g), m), v) in params
             .iter_mut()
@@ -148,7 +150,7 @@ mod tests {
     fn adam_moves_against_the_gradient_by_about_the_learning_rate() {
         let mut adam = Adam::default();
         let mut params = vec![vec![1.0, -1.0, 0.5]];
-        adam.step(0.01, &mut params, &[vec![2.0, -3.0, 0.0]]);
+        adam.step(0.01, EPSILON, &mut params, &[vec![2.0, -3.0, 0.0]]);
         let p = &params[0];
         assert!(
             (p[0] - 0.99).abs() < 1e-4 && (p[1] + 0.99).abs() < 1e-4,

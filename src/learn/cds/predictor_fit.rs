@@ -1,0 +1,342 @@
+//! The observation predictors' training step by hand on host rows: forward, the loss's
+//! gradient, back-propagation, clipping and Adam for a minibatch, each operation the one
+//! autodiff through [`super::predictor::Predictor::loss`] runs, in its order (burn's
+//! backward formulas, burn-flex's sequential sums, the kernels' products, [`Adam`]), so
+//! the numbers are the same bit for bit, without a tensor operation, a graph node and an
+//! allocation per step of the formula.
+
+use super::dense::Dense;
+use super::predictor::{Predictor, Predictors};
+use crate::learn::dq::optim::Adam;
+use crate::learn::linalg::{
+    affine_values, times_transposed_values, transpose_times_values, values,
+};
+use burn::tensor::Device;
+
+/// PyTorch's Adam epsilon, the reference's (burn's default is 1e-5).
+const EPSILON: f32 = 1e-8;
+
+/// A minibatch's source: every transition's predictor features, next observation,
+/// one-hot agent id and mask, row-major.
+pub struct FitData<'a> {
+    /// `[m, input]`: `[h_{t-1}, o_t, a_t]`.
+    pub features: &'a [f32],
+    /// `[m, obs]`.
+    pub next_obs: &'a [f32],
+    /// `[m, agents]`.
+    pub ids: &'a [f32],
+    /// `[m]`: 1 for a real transition.
+    pub mask: &'a [f32],
+}
+
+/// Both predictors' parameters on the host (`p`'s then `q`'s, each layer's weight
+/// `[in, out]` and bias, in [`Predictor::param_ids`]'s order) and their Adam state.
+pub struct HostPredictors {
+    params: Vec<Vec<f32>>,
+    /// `q`'s id columns (the number of agents).
+    agents: usize,
+    adam: Adam,
+}
+
+/// One predictor's activations on a minibatch.
+struct Forward {
+    in1: Vec<f32>,
+    a1: Vec<f32>,
+    in2: Vec<f32>,
+    a2: Vec<f32>,
+    pred: Vec<f32>,
+}
+
+impl HostPredictors {
+    /// The values of `nets`, with a fresh optimiser.
+    pub fn new(nets: &Predictors) -> Self {
+        let params = [&nets.no_id, &nets.with_id]
+            .into_iter()
+            .flat_map(|p| p.layers())
+            .flat_map(|d| [values(&d.weight.val()), values(&d.bias.val())])
+            .collect::<Vec<_>>();
+        let d_in = |p: &Predictor| p.layers()[0].weight.val().dims()[0];
+        let agents = d_in(&nets.with_id) - d_in(&nets.no_id);
+        Self {
+            params,
+            agents,
+            adam: Adam::default(),
+        }
+    }
+
+    /// The predictors as modules on `device`.
+    pub fn modules(&self, device: &Device) -> Predictors {
+        let net = |p: &[Vec<f32>]| {
+            let layer = |w: &Vec<f32>, b: &Vec<f32>| {
+                Dense::from_values(w.clone(), b.clone(), w.len() / b.len(), b.len(), device)
+            };
+            Predictor::from_layers(
+                layer(&p[0], &p[1]),
+                layer(&p[2], &p[3]),
+                layer(&p[4], &p[5]),
+            )
+        };
+        Predictors {
+            no_id: net(&self.params[..6]),
+            with_id: net(&self.params[6..]),
+        }
+    }
+
+    /// One Adam step of both predictors on the transitions `rows` of `data` (learning
+    /// rate `lr`, each predictor's gradient clipped to norm `clip`); returns both losses.
+    pub fn step(&mut self, data: &FitData, rows: &[usize], lr: f64, clip: f32) -> [f32; 2] {
+        let (r, mask) = (rows.len(), pick(data.mask, 1, rows));
+        let (x, next, ids) = (
+            pick(data.features, data.features.len() / data.mask.len(), rows),
+            pick(data.next_obs, data.next_obs.len() / data.mask.len(), rows),
+            pick(data.ids, self.agents, rows),
+        );
+        let n = mask.iter().fold(0.0f32, |s, &m| s + m).max(1.0);
+        let mut losses = [0.0; 2];
+        let mut grads = Vec::with_capacity(12);
+        for (net, with_id) in [(0, false), (1, true)] {
+            let id = with_id.then_some(&ids[..]);
+            let p = &self.params[6 * net..6 * net + 6];
+            let f = forward(p, &x, id, self.agents, r);
+            let (loss, d_pred) = loss_gradient(&f.pred, &next, &mask, n);
+            losses[net] = loss;
+            let mut g = backward(p, &f, d_pred, r);
+            clip_norm(&mut g, clip);
+            grads.extend(g);
+        }
+        self.adam.step(lr, EPSILON, &mut self.params, &grads);
+        losses
+    }
+}
+
+/// The rows `rows` of `v` (rows of `w` values).
+fn pick(v: &[f32], w: usize, rows: &[usize]) -> Vec<f32> {
+    let mut out = Vec::with_capacity(rows.len() * w);
+    for &i in rows {
+        out.extend_from_slice(&v[i * w..(i + 1) * w]);
+    }
+    out
+}
+
+/// Rows of `x` (`w` values) with the rows of `id` (`k` values) after each: burn's
+/// `cat([x, id], 1)`.
+fn with_ids(x: &[f32], w: usize, id: &[f32], k: usize) -> Vec<f32> {
+    let mut out = Vec::with_capacity(x.len() / w * (w + k));
+    for (x, id) in x.chunks_exact(w).zip(id.chunks_exact(k)) {
+        out.extend_from_slice(x);
+        out.extend_from_slice(id);
+    }
+    out
+}
+
+/// A predictor's forward pass on `rows` rows `x`, the id columns `id` beside its input
+/// and its first hidden layer for `q` ([`Predictor::forward`]).
+fn forward(p: &[Vec<f32>], x: &[f32], id: Option<&[f32]>, k: usize, rows: usize) -> Forward {
+    let cat = |v: &[f32], w: usize| match id {
+        Some(id) => with_ids(v, w, id, k),
+        None => v.to_vec(),
+    };
+    let in1 = cat(x, x.len() / rows);
+    let a1 = affine_values(&in1, rows, &p[0], &p[1], true);
+    let in2 = cat(&a1, p[1].len());
+    let a2 = affine_values(&in2, rows, &p[2], &p[3], true);
+    let pred = affine_values(&a2, rows, &p[4], &p[5], false);
+    Forward {
+        in1,
+        a1,
+        in2,
+        a2,
+        pred,
+    }
+}
+
+/// The reference's predictor loss `sum_r m_r sum_c (pred - o')^2 / n` and its gradient
+/// in `pred`, as autodiff through [`Predictor::loss`] forms both: per row the squares
+/// summed in order, `1 / n` then the mask, and the two terms of `err * err`'s derivative
+/// added.
+fn loss_gradient(pred: &[f32], next: &[f32], mask: &[f32], n: f32) -> (f32, Vec<f32>) {
+    let w = pred.len() / mask.len();
+    let g = 1.0 / n;
+    let mut sum = 0.0f32;
+    let mut d = vec![0.0; pred.len()];
+    for (r, &m) in mask.iter().enumerate() {
+        let gm = g * m;
+        let mut sq = 0.0f32;
+        for c in r * w..(r + 1) * w {
+            let err = pred[c] - next[c];
+            sq += err * err;
+            d[c] = gm * err + gm * err;
+        }
+        sum += sq * m;
+    }
+    (sum / n, d)
+}
+
+/// The gradients of a predictor's six parameters from the loss gradient `d_pred` of its
+/// prediction: through each layer the bias's column sums, the weight's `in^T d`, and the
+/// input's `d W^T` masked by the ReLU (the id columns' dropped).
+fn backward(p: &[Vec<f32>], f: &Forward, d_pred: Vec<f32>, rows: usize) -> Vec<Vec<f32>> {
+    let h = p[1].len();
+    let d_a2 = times_transposed_values(&d_pred, rows, &p[4], h);
+    let d_z2 = relu_backward(&f.a2, d_a2);
+    let d_in2 = times_transposed_values(&d_z2, rows, &p[2], p[2].len() / h);
+    let mut d_a1 = Vec::with_capacity(rows * h);
+    for row in d_in2.chunks_exact(p[2].len() / h) {
+        d_a1.extend_from_slice(&row[..h]);
+    }
+    let d_z1 = relu_backward(&f.a1, d_a1);
+    let layer = |x: &[f32], d: &[f32], n: usize| {
+        let a = x.len() / rows;
+        [transpose_times_values(x, rows, a, d, n), column_sums(d, n)]
+    };
+    let [w1, b1] = layer(&f.in1, &d_z1, h);
+    let [w2, b2] = layer(&f.in2, &d_z2, h);
+    let [w3, b3] = layer(&f.a2, &d_pred, p[5].len());
+    vec![w1, b1, w2, b2, w3, b3]
+}
+
+/// burn-flex's `relu_backward`: the gradient where the layer's output is positive or NaN
+/// (not at most zero).
+fn relu_backward(out: &[f32], mut grad: Vec<f32>) -> Vec<f32> {
+    for (g, &o) in grad.iter_mut().zip(out) {
+        *g = if o <= 0.0 { 0.0 } else { *g };
+    }
+    grad
+}
+
+/// Each column's sum over the rows of `d` (`n` columns), rows in order from zero
+/// (burn-flex's `sum_dim(0)`, a bias gradient).
+fn column_sums(d: &[f32], n: usize) -> Vec<f32> {
+    let mut sums = vec![0.0f32; n];
+    for row in d.chunks_exact(n) {
+        for (s, v) in sums.iter_mut().zip(row) {
+            *s += v;
+        }
+    }
+    sums
+}
+
+/// Rescales the gradients `g` together to an L2 norm of at most `max_norm`, as
+/// `torch.nn.utils.clip_grad_norm_`: each tensor's squares summed in order, the tensors'
+/// sums added in order, then burn's `clamp_max(max_norm / (norm + 1e-6), 1)`.
+fn clip_norm(g: &mut [Vec<f32>], max_norm: f32) {
+    let squared = g
+        .iter()
+        .map(|t| t.iter().fold(0.0f32, |s, v| s + v * v))
+        .reduce(|a, b| a + b)
+        .unwrap_or(0.0);
+    let scale = (squared.sqrt() + 1e-6).recip() * max_norm;
+    let scale = if scale.is_nan() || scale < 1.0 {
+        scale
+    } else {
+        1.0
+    };
+    for v in g.iter_mut().flatten() {
+        *v *= scale;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::cds::learner::clip_grad_norm;
+    use burn::module::{Module, ParamId};
+    use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+    use burn::tensor::{Int, Tensor, TensorData};
+    use rand::{Rng, SeedableRng};
+
+    /// The reference's predictor loss as tensor operations (autodiff's graph): the
+    /// summed squared error of each row, averaged over the rows with `mask = 1`.
+    fn tensor_loss(
+        p: &Predictor,
+        x: Tensor<2>,
+        next: Tensor<2>,
+        id: Option<Tensor<2>>,
+        mask: Tensor<1>,
+    ) -> Tensor<1> {
+        let n = mask.clone().sum().clamp_min(1.0);
+        (p.log_lik(x, next, id).neg() * mask).sum() / n
+    }
+
+    fn ids_of(p: &Predictor) -> Vec<(ParamId, usize)> {
+        p.layers()
+            .iter()
+            .flat_map(|d| d.param_ids())
+            .map(|id| (id, 2))
+            .collect()
+    }
+
+    fn bits(p: &Predictors) -> Vec<u32> {
+        [&p.no_id, &p.with_id]
+            .iter()
+            .flat_map(|p| p.layers())
+            .flat_map(|d| [values(&d.weight.val()), values(&d.bias.val())])
+            .flatten()
+            .map(f32::to_bits)
+            .collect()
+    }
+
+    #[test]
+    fn steps_give_autodiffs_bits() {
+        let ad = Device::flex().autodiff();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        // 4vs8's and 2vs2's shapes (GRU 64, observations 64 or 24, 13 actions, width 128,
+        // minibatches of 256 and a last smaller one), and one small enough for burn's own
+        // products in every layer (chunks of 1 to 3 rows).
+        for (agents, obs, width, m, batch) in [
+            (4, 64, 128, 600, 256),
+            (2, 24, 128, 300, 256),
+            (2, 2, 3, 7, 3),
+        ] {
+            let input = 64 + obs + 13;
+            let mut nets = Predictors::init(agents, obs, 13, 64, width, &mut rng, &ad);
+            let mut host = HostPredictors::new(&nets.valid());
+            let mut v = |len: usize| -> Vec<f32> {
+                (0..len).map(|_| rng.random_range(-1.0..1.0)).collect()
+            };
+            let (features, next_obs) = (v(m * input), v(m * obs));
+            let ids: Vec<f32> = (0..m)
+                .flat_map(|r| (0..agents).map(move |a| f32::from(u8::from(r % agents == a))))
+                .collect();
+            let mask: Vec<f32> = (0..m).map(|r| f32::from(u8::from(r % 5 != 3))).collect();
+            let data = FitData {
+                features: &features,
+                next_obs: &next_obs,
+                ids: &ids,
+                mask: &mask,
+            };
+            let t = |v: &[f32], w: usize| {
+                Tensor::<2>::from_data(TensorData::new(v.to_vec(), [v.len() / w, w]), &ad)
+            };
+            let (tf, tn, ti) = (t(&features, input), t(&next_obs, obs), t(&ids, agents));
+            let tm = Tensor::<1>::from_data(TensorData::new(mask.clone(), [m]), &ad);
+            let mut optim: ModuleOptimizer = AdamConfig::new().with_epsilon(1e-8).init();
+            let order: Vec<usize> = (0..m).rev().collect();
+            for chunk in order.chunks(batch).chain(order.chunks(batch.div_ceil(2))) {
+                let idx: Vec<i64> = chunk.iter().map(|&i| i as i64).collect();
+                let idx = Tensor::<1, Int>::from_data(TensorData::new(idx, [chunk.len()]), &ad);
+                let pick = |x: &Tensor<2>| x.clone().select(0, idx.clone());
+                let mk = tm.clone().select(0, idx.clone());
+                let l_no = tensor_loss(&nets.no_id, pick(&tf), pick(&tn), None, mk.clone());
+                let l_id = tensor_loss(&nets.with_id, pick(&tf), pick(&tn), Some(pick(&ti)), mk);
+                let want = [values(&l_no)[0], values(&l_id)[0]];
+                let mut grads = GradientsParams::from_grads((l_no + l_id).backward(), &nets);
+                clip_grad_norm(&mut grads, &ids_of(&nets.no_id), 0.5);
+                clip_grad_norm(&mut grads, &ids_of(&nets.with_id), 0.5);
+                nets = optim.step(3e-2, nets, grads);
+                let got = host.step(&data, chunk, 3e-2, 0.5);
+                assert_eq!(
+                    got.map(f32::to_bits),
+                    want.map(f32::to_bits),
+                    "losses, {obs} x {width}, {} rows",
+                    chunk.len()
+                );
+                assert!(
+                    bits(&host.modules(&Device::flex())) == bits(&nets.valid()),
+                    "parameters, {obs} x {width}, {} rows",
+                    chunk.len()
+                );
+            }
+        }
+    }
+}
