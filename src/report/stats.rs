@@ -596,7 +596,7 @@ pub fn compare_csv(comparisons: &[Comparison]) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::{p_cell, paired_t, sign_flip_p};
+    use super::{p_cell, paired_t, sign_flip_p, unquoted};
 
     #[test]
     fn sign_flips_that_tie_but_for_rounding_count_as_ties() {
@@ -615,6 +615,15 @@ mod tests {
         assert_eq!((noisy.t, noisy.p), (None, None));
         // A real spread at the same scale is evidence.
         assert!(paired_t(&[1000.0, 1001.0]).unwrap().t.is_some());
+    }
+
+    #[test]
+    fn labels_lose_only_a_pair_of_quotes() {
+        assert_eq!(unquoted("loss.rows=\"all\""), "loss.rows=all");
+        assert_eq!(unquoted("loss.rows=\"\""), "loss.rows=");
+        for kept in ["x=\"all", "x=all\"", "x=\"", "x=all", "no key"] {
+            assert_eq!(unquoted(kept), kept);
+        }
     }
 
     #[test]

@@ -7,7 +7,9 @@
 use dqaas::learn::dq::method::DqMethodName;
 use dqaas::learn::eval::EvalMetrics;
 use dqaas::learn::method::MethodName;
-use dqaas::report::stats::{ci95, holm, paired_t, sign_flip_p, Metric};
+use dqaas::report::stats::{
+    ci95, compare, compare_markdown, holm, paired_t, sign_flip_p, Baseline, Metric,
+};
 use dqaas::runner::job::{JobConfig, JobResult};
 use std::path::Path;
 use std::process::Output;
@@ -368,6 +370,71 @@ fn compare_pairs_each_method_with_itself_at_a_baseline_point() {
             && e.contains("every key of the zip"),
         "{e}"
     );
+}
+
+#[test]
+fn compare_holm_corrects_within_each_sweep_point() {
+    let [dqn, dqas, dqaas_] =
+        [DqMethodName::Dqn, DqMethodName::Dqas, DqMethodName::Dqaas].map(MethodName::Dq);
+    let mut results = Vec::new();
+    for s in 0..5 {
+        for point in [["train.lr=1"], ["train.lr=2"]] {
+            results.push(result_at(dqn, s as u64, B[s], &point));
+            // DQAS gains 1 by the second checkpoint: each checkpoint pairs its own values.
+            let mut later = result_at(dqas, s as u64, A[s], &point);
+            later.checkpoints[1].reward += 1.0;
+            results.push(later);
+            results.push(result_at(dqaas_, s as u64, A[s] + 0.05 * s as f64, &point));
+        }
+    }
+    let cs = compare(&results, &Baseline::Method(dqn), &[Metric::Reward]).unwrap();
+    assert_eq!(cs.len(), 8, "2 methods x 2 points x 2 checkpoints");
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    for c in &cs {
+        let gain = if c.method == "DQAS" && c.step == 1000 {
+            1.0
+        } else {
+            0.0
+        };
+        let spread = if c.method == "DQAAS" { 0.1 } else { 0.0 };
+        close(c.method_mean, mean(&A) + gain + spread);
+        close(c.baseline_mean, mean(&B));
+        close(c.diff, mean(&A) + gain + spread - mean(&B));
+    }
+    // Each checkpoint's table holds that checkpoint's rows.
+    let md = compare_markdown(&cs);
+    let (pre, later) = md
+        .split_once("Reward (1k steps)")
+        .expect("a table per checkpoint");
+    let dqas_row = |table: &str| {
+        table
+            .lines()
+            .find(|l| l.starts_with("| DQAS [train.lr=1]"))
+            .expect("a DQAS row")
+            .to_string()
+    };
+    assert!(
+        pre.contains("Reward (pre-trained)") && dqas_row(pre).contains("| 0.72 "),
+        "{md}"
+    );
+    assert!(dqas_row(later).contains("| 1.72 "), "{md}");
+    for step in [0, 1000] {
+        for point in ["train.lr=1", "train.lr=2"] {
+            // One family per point: Holm over its two comparisons, not the four of the step.
+            let family: Vec<_> = cs
+                .iter()
+                .filter(|c| c.step == step && c.point == [point])
+                .collect();
+            assert_eq!(family.len(), 2);
+            let p: Vec<f64> = family
+                .iter()
+                .map(|c| c.t_test.as_ref().unwrap().p.unwrap())
+                .collect();
+            for (c, want) in family.iter().zip(holm(&p)) {
+                close(c.p_t_holm.unwrap(), want);
+            }
+        }
+    }
 }
 
 #[test]

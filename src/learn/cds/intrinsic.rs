@@ -43,7 +43,8 @@ pub fn intrinsic_reward(obs_div: Tensor<2>, pi_div: Tensor<2>, beta2: f32) -> Te
 mod tests {
     use super::*;
     use crate::learn::cds::dense::Dense;
-    use crate::learn::cds::predictor::Predictor;
+    use crate::learn::cds::predictor::{Predictor, Predictors};
+    use crate::learn::cds::predictor_fit::{PredictorParams, PredictorRows};
     use burn::tensor::{Device, TensorData};
 
     fn t<const D: usize>(v: &[f32], shape: [usize; D]) -> Tensor<D> {
@@ -71,11 +72,18 @@ mod tests {
             d(&[1., 0., 2.], &[0.], 3, 1),
             d(&[1.], &[0.], 1, 1),
         );
-        let x = t(&[0.5, 0.5], [2, 1]);
-        let next = t(&[1.0, 1.0], [2, 1]);
-        let ids = t(&[1., 0., 0., 1.], [2, 2]);
-        let log_p = p.log_lik(x.clone(), next.clone(), None).reshape([2, 1]);
-        let log_q = q.log_lik(x, next, Some(ids)).reshape([2, 1]);
+        // One transition per agent: features [0.5], next observation [1], ids one-hot.
+        let rows = PredictorRows {
+            features: vec![0.5, 0.5],
+            next_obs: vec![1.0, 1.0],
+            ids: vec![1., 0., 0., 1.],
+        };
+        let [log_p, log_q] = PredictorParams::new(&Predictors {
+            no_id: p,
+            with_id: q,
+        })
+        .log_liks(&rows)
+        .map(|v| t(&v, [2, 1]));
         // Agent 0: q pred = relu(0.5 + 1) = 1.5 -> log q = -0.25.
         // Agent 1: h1 = relu(0.5 - 1) = 0, h2 = 2 -> log q = -1.
         let obs = obs_divergence(log_q, log_p, 0.5);

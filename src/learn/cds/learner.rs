@@ -22,7 +22,7 @@ use super::losses::{head_l1_loss, td_loss, td_target};
 use super::method::Supervised;
 use super::mixer::QMixer;
 use super::predictor::Predictors;
-use super::predictor_fit::{FitData, HostPredictors};
+use super::predictor_fit::{HostPredictors, PredictorParams, PredictorRows};
 use crate::learn::acting::QValues;
 use crate::learn::diagnostics::NumericError;
 use crate::learn::dq::losses::double_q_next;
@@ -235,7 +235,7 @@ pub struct CdsLearner {
     target: CdsNets,
     /// The predictors trained between updates, with their Adam state.
     predictors: HostPredictors,
-    target_predictors: Predictors,
+    target_predictors: PredictorParams,
     optim: ModuleOptimizer,
     /// Drives the predictors' minibatch order.
     rng: rand_chacha::ChaCha8Rng,
@@ -274,7 +274,7 @@ impl CdsLearner {
             acting,
             online,
             predictors: HostPredictors::new(&predictors),
-            target_predictors: predictors,
+            target_predictors: PredictorParams::new(&predictors),
             // PyTorch's RMSprop has no momentum; burn's default has 0.9.
             optim: RmsPropConfig::new()
                 .with_alpha(cfg.rms_alpha)
@@ -334,7 +334,7 @@ impl CdsLearner {
     /// Copies the online networks and predictors into their targets (hard update).
     pub fn sync_target(&mut self) {
         self.target = self.acting.clone();
-        self.target_predictors = self.predictors.modules(&self.device);
+        self.target_predictors = self.predictors.params().clone();
     }
 
     /// The code's schedule: copies the targets when `episode` (episodes played so far) is
@@ -373,15 +373,9 @@ impl CdsLearner {
             .reshape([k, l * episodes, hd])
     }
 
-    /// The predictors' features `[agents * T * B, H + obs + A]` (`[h_{t-1}, o_t, a_t]`),
-    /// next observations `[agents * T * B, obs]` and one-hot agent ids, without gradient,
-    /// from the hidden states `h` `[agents, (T + 1) * B, H]` of the online network.
-    fn predictor_data(
-        &self,
-        b: &EpisodeBatch,
-        h: Tensor<3>,
-        device: &Device,
-    ) -> (Tensor<2>, Tensor<2>, Tensor<2>) {
+    /// The predictors' rows ([`PredictorRows`], without gradient) from the hidden states
+    /// `h` `[agents, (T + 1) * B, H]` of the online network.
+    fn predictor_data(&self, b: &EpisodeBatch, h: Tensor<3>) -> PredictorRows {
         let (n, t_max, k, d, od, a) = (
             b.episodes,
             b.steps,
@@ -391,40 +385,38 @@ impl CdsLearner {
             self.n_actions,
         );
         let hd = h.dims()[2];
-        let rows = t_max * n;
-        // h_{t-1}: the hidden state after step t - 1, zero before the first step.
-        let zeros = Tensor::zeros([k, n, hd], device);
-        let h_prev = if t_max > 1 {
-            Tensor::cat(vec![zeros, h.narrow(1, 0, (t_max - 1) * n)], 1)
-        } else {
-            zeros
-        };
-        let (mut obs, mut next, mut act) = (
-            Vec::with_capacity(k * rows * od),
-            Vec::with_capacity(k * rows * od),
-            vec![0.0f32; k * rows * a],
-        );
+        let (h, m) = (values(&h), k * t_max * n);
+        let mut features = Vec::with_capacity(m * (hd + od + a));
+        let mut next_obs = Vec::with_capacity(m * od);
         for ag in 0..k {
             for t in 0..t_max {
                 for e in 0..n {
+                    // h_{t-1}: the hidden state after step t - 1, zero before the first step.
+                    match t {
+                        0 => features.resize(features.len() + hd, 0.0),
+                        _ => {
+                            let at = ((ag * (t_max + 1) + t - 1) * n + e) * hd;
+                            features.extend_from_slice(&h[at..at + hd]);
+                        }
+                    }
                     let at = |s: usize| ((e * (t_max + 1) + s) * k + ag) * d;
-                    obs.extend_from_slice(&b.inputs[at(t)..at(t) + od]);
-                    next.extend_from_slice(&b.inputs[at(t + 1)..at(t + 1) + od]);
-                    let row = ag * rows + t * n + e;
-                    act[row * a + b.actions[(e * t_max + t) * k + ag] as usize] = 1.0;
+                    features.extend_from_slice(&b.inputs[at(t)..at(t) + od]);
+                    let act = features.len();
+                    features.resize(act + a, 0.0);
+                    features[act + b.actions[(e * t_max + t) * k + ag] as usize] = 1.0;
+                    next_obs.extend_from_slice(&b.inputs[at(t + 1)..at(t + 1) + od]);
                 }
             }
         }
-        let m = k * rows;
-        let obs = Tensor::<2>::from_data(TensorData::new(obs, [m, od]), device);
-        let act = Tensor::<2>::from_data(TensorData::new(act, [m, a]), device);
-        let features = Tensor::cat(vec![h_prev.reshape([m, hd]), obs, act], 1);
-        let next = Tensor::from_data(TensorData::new(next, [m, od]), device);
-        let ids: Vec<f32> = (0..m * k)
+        let rows = t_max * n;
+        let ids = (0..m * k)
             .map(|i| f32::from(u8::from(i % k == i / k / rows)))
             .collect();
-        let ids = Tensor::from_data(TensorData::new(ids, [m, k]), device);
-        (features, next, ids)
+        PredictorRows {
+            features,
+            next_obs,
+            ids,
+        }
     }
 
     /// The next states' masked actions as a penalty `[agents, T * B, A]` (rows as the
@@ -588,17 +580,10 @@ impl CdsLearner {
     /// states `h` `[agents, (T + 1) * B, H]` and Q-values `q` `[agents, T * B, A]`.
     fn intrinsic(&self, b: &EpisodeBatch, h: Tensor<3>, q: Tensor<3>, dev: &Device) -> Tensor<1> {
         let (k, rows, beta1) = (b.agents, b.steps * b.episodes, self.cfg.beta1);
-        let (features, next_obs, ids) = self.predictor_data(b, h.clone(), dev);
-        let log_p = self
+        let [log_p, log_q] = self
             .target_predictors
-            .no_id
-            .log_lik(features.clone(), next_obs.clone(), None)
-            .reshape([k, rows]);
-        let log_q = self
-            .target_predictors
-            .with_id
-            .log_lik(features, next_obs, Some(ids))
-            .reshape([k, rows]);
+            .log_liks(&self.predictor_data(b, h.clone()))
+            .map(|v| Tensor::<2>::from_data(TensorData::new(v, [k, rows]), dev));
         let obs_div = obs_divergence(log_q, log_p, beta1);
         let cross = self.acting.agent.cross_q(h.narrow(1, 0, rows));
         let pi_div = policy_divergence(q, cross, beta1);
@@ -774,15 +759,8 @@ impl CdsLearner {
         let (n, k) = (batch.episodes, batch.agents);
         let x = self.step_inputs(batch, &self.device);
         let h = self.per_agent(self.acting.agent.unroll(x), n);
-        let (features, next_obs, ids) = self.predictor_data(batch, h, &self.device);
+        let data = self.predictor_data(batch, h);
         let mask: Vec<f32> = (0..k).flat_map(|_| batch.time_major(&batch.mask)).collect();
-        let (features, next_obs, ids) = (values(&features), values(&next_obs), values(&ids));
-        let data = FitData {
-            features: &features,
-            next_obs: &next_obs,
-            ids: &ids,
-            mask: &mask,
-        };
         let (mut sum, mut count) = ([0.0f32; 2], 0usize);
         let mut order: Vec<usize> = (0..mask.len()).collect();
         for _ in 0..self.cfg.predictor_epochs {
@@ -792,7 +770,7 @@ impl CdsLearner {
                     continue;
                 }
                 let (lr, clip) = (self.cfg.predictor_lr, self.cfg.predictor_clip);
-                let losses = self.predictors.step(&data, chunk, lr, clip);
+                let losses = self.predictors.step(&data, &mask, chunk, lr, clip);
                 sum[0] += losses[0];
                 sum[1] += losses[1];
                 count += 1;

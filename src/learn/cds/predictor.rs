@@ -6,8 +6,7 @@
 
 use super::dense::{Dense, Init};
 use burn::module::Module;
-use burn::tensor::activation::relu;
-use burn::tensor::{Device, Tensor};
+use burn::tensor::Device;
 use rand::Rng;
 
 /// One predictor, with or without the agent id (see the module docs).
@@ -46,27 +45,10 @@ impl Predictor {
     pub fn layers(&self) -> [&Dense; 3] {
         [&self.l1, &self.l2, &self.out]
     }
-
-    /// Predicted next observations `[R, obs]` from features `x` `[R, input]` and, for `q`,
-    /// the one-hot agent ids `[R, agents]`.
-    pub fn forward(&self, x: Tensor<2>, id: Option<Tensor<2>>) -> Tensor<2> {
-        let with_id = |t: Tensor<2>| match &id {
-            Some(id) => Tensor::cat(vec![t, id.clone()], 1),
-            None => t,
-        };
-        let h = relu(self.l1.forward(with_id(x)));
-        self.out.forward(relu(self.l2.forward(with_id(h))))
-    }
-
-    /// CDS: `log p(o'|.) = -sum_d (pred_d - o'_d)^2` per row, `[R]`.
-    pub fn log_lik(&self, x: Tensor<2>, next_obs: Tensor<2>, id: Option<Tensor<2>>) -> Tensor<1> {
-        let rows = x.dims()[0];
-        let err = self.forward(x, id) - next_obs;
-        err.powi_scalar(2).sum_dim(1).reshape([rows]).neg()
-    }
 }
 
-/// Both predictors (trained together by [`super::predictor_fit::HostPredictors`]).
+/// Both predictors, as drawn; [`super::predictor_fit`] trains and evaluates them on host
+/// rows.
 #[derive(Module, Debug)]
 pub struct Predictors {
     /// `p(o'|h, o, a)`.

@@ -5,36 +5,78 @@
 //! the numbers are the same bit for bit, without a tensor operation, a graph node and an
 //! allocation per step of the formula.
 
-use super::dense::Dense;
 use super::predictor::{Predictor, Predictors};
 use crate::learn::dq::optim::Adam;
 use crate::learn::linalg::{
     affine_values, times_transposed_values, transpose_times_values, values,
 };
-use burn::tensor::Device;
 
 /// PyTorch's Adam epsilon, the reference's (burn's default is 1e-5).
 const EPSILON: f32 = 1e-8;
 
-/// A minibatch's source: every transition's predictor features, next observation,
-/// one-hot agent id and mask, row-major.
-pub struct FitData<'a> {
-    /// `[m, input]`: `[h_{t-1}, o_t, a_t]`.
-    pub features: &'a [f32],
-    /// `[m, obs]`.
-    pub next_obs: &'a [f32],
-    /// `[m, agents]`.
-    pub ids: &'a [f32],
-    /// `[m]`: 1 for a real transition.
-    pub mask: &'a [f32],
+/// Every transition's predictor inputs and targets, rows agent-major then time-major
+/// (`agent * T * B + t * B + e`).
+pub struct PredictorRows {
+    /// `[m, input]`: `[h_{t-1}, o_t, one-hot a_t]`.
+    pub features: Vec<f32>,
+    /// `[m, obs]`: `o_{t+1}`.
+    pub next_obs: Vec<f32>,
+    /// `[m, agents]`: one-hot agent ids.
+    pub ids: Vec<f32>,
 }
 
-/// Both predictors' parameters on the host (`p`'s then `q`'s, each layer's weight
-/// `[in, out]` and bias, in [`Predictor::param_ids`]'s order) and their Adam state.
-pub struct HostPredictors {
+/// Both predictors' parameters on the host: `p`'s then `q`'s, each layer's weight
+/// `[in, out]` and bias, `l1`, `l2`, `out`.
+#[derive(Clone, Debug)]
+pub struct PredictorParams {
     params: Vec<Vec<f32>>,
     /// `q`'s id columns (the number of agents).
     agents: usize,
+}
+
+impl PredictorParams {
+    /// The values of `nets`.
+    pub fn new(nets: &Predictors) -> Self {
+        let params = [&nets.no_id, &nets.with_id]
+            .into_iter()
+            .flat_map(|p| p.layers())
+            .flat_map(|d| [values(&d.weight.val()), values(&d.bias.val())])
+            .collect::<Vec<_>>();
+        let d_in = |p: &Predictor| p.layers()[0].weight.val().dims()[0];
+        let agents = d_in(&nets.with_id) - d_in(&nets.no_id);
+        Self { params, agents }
+    }
+
+    /// `log p(o'|.)` and `log q(o'|., id)` of every row of `data`: `-sum_c (pred_c -
+    /// o'_c)^2`, the squares summed in order (the tensor formulation's bits).
+    pub fn log_liks(&self, data: &PredictorRows) -> [Vec<f32>; 2] {
+        let m = data.ids.len() / self.agents;
+        let w = data.next_obs.len() / m;
+        [0, 1].map(|net| {
+            let id = (net == 1).then_some(&data.ids[..]);
+            let f = forward(
+                &self.params[6 * net..6 * net + 6],
+                &data.features,
+                id,
+                self.agents,
+                m,
+            );
+            f.pred
+                .chunks_exact(w)
+                .zip(data.next_obs.chunks_exact(w))
+                .map(|(p, o)| {
+                    -p.iter()
+                        .zip(o)
+                        .fold(0.0f32, |s, (p, o)| s + (p - o) * (p - o))
+                })
+                .collect()
+        })
+    }
+}
+
+/// The predictors in training: their parameters and Adam state.
+pub struct HostPredictors {
+    nets: PredictorParams,
     adam: Adam,
 }
 
@@ -50,61 +92,50 @@ struct Forward {
 impl HostPredictors {
     /// The values of `nets`, with a fresh optimiser.
     pub fn new(nets: &Predictors) -> Self {
-        let params = [&nets.no_id, &nets.with_id]
-            .into_iter()
-            .flat_map(|p| p.layers())
-            .flat_map(|d| [values(&d.weight.val()), values(&d.bias.val())])
-            .collect::<Vec<_>>();
-        let d_in = |p: &Predictor| p.layers()[0].weight.val().dims()[0];
-        let agents = d_in(&nets.with_id) - d_in(&nets.no_id);
         Self {
-            params,
-            agents,
+            nets: PredictorParams::new(nets),
             adam: Adam::default(),
         }
     }
 
-    /// The predictors as modules on `device`.
-    pub fn modules(&self, device: &Device) -> Predictors {
-        let net = |p: &[Vec<f32>]| {
-            let layer = |w: &Vec<f32>, b: &Vec<f32>| {
-                Dense::from_values(w.clone(), b.clone(), w.len() / b.len(), b.len(), device)
-            };
-            Predictor::from_layers(
-                layer(&p[0], &p[1]),
-                layer(&p[2], &p[3]),
-                layer(&p[4], &p[5]),
-            )
-        };
-        Predictors {
-            no_id: net(&self.params[..6]),
-            with_id: net(&self.params[6..]),
-        }
+    /// The current parameters.
+    pub fn params(&self) -> &PredictorParams {
+        &self.nets
     }
 
-    /// One Adam step of both predictors on the transitions `rows` of `data` (learning
-    /// rate `lr`, each predictor's gradient clipped to norm `clip`); returns both losses.
-    pub fn step(&mut self, data: &FitData, rows: &[usize], lr: f64, clip: f32) -> [f32; 2] {
-        let (r, mask) = (rows.len(), pick(data.mask, 1, rows));
-        let (x, next, ids) = (
-            pick(data.features, data.features.len() / data.mask.len(), rows),
-            pick(data.next_obs, data.next_obs.len() / data.mask.len(), rows),
-            pick(data.ids, self.agents, rows),
+    /// One Adam step of both predictors on the transitions `rows` of `data` (`mask` 1 for
+    /// the real ones; learning rate `lr`, each predictor's gradient clipped to norm
+    /// `clip`); returns both losses.
+    pub fn step(
+        &mut self,
+        data: &PredictorRows,
+        mask: &[f32],
+        rows: &[usize],
+        lr: f64,
+        clip: f32,
+    ) -> [f32; 2] {
+        let (r, k) = (rows.len(), self.nets.agents);
+        let m = mask.len();
+        let (x, next, ids, mask) = (
+            pick(&data.features, data.features.len() / m, rows),
+            pick(&data.next_obs, data.next_obs.len() / m, rows),
+            pick(&data.ids, k, rows),
+            pick(mask, 1, rows),
         );
         let n = mask.iter().fold(0.0f32, |s, &m| s + m).max(1.0);
         let mut losses = [0.0; 2];
         let mut grads = Vec::with_capacity(12);
-        for (net, with_id) in [(0, false), (1, true)] {
-            let id = with_id.then_some(&ids[..]);
-            let p = &self.params[6 * net..6 * net + 6];
-            let f = forward(p, &x, id, self.agents, r);
+        for net in [0, 1] {
+            let id = (net == 1).then_some(&ids[..]);
+            let p = &self.nets.params[6 * net..6 * net + 6];
+            let f = forward(p, &x, id, k, r);
             let (loss, d_pred) = loss_gradient(&f.pred, &next, &mask, n);
             losses[net] = loss;
             let mut g = backward(p, &f, d_pred, r);
             clip_norm(&mut g, clip);
             grads.extend(g);
         }
-        self.adam.step(lr, EPSILON, &mut self.params, &grads);
+        self.adam.step(lr, EPSILON, &mut self.nets.params, &grads);
         losses
     }
 }
@@ -237,16 +268,41 @@ fn clip_norm(g: &mut [Vec<f32>], max_norm: f32) {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::learn::cds::learner::clip_grad_norm;
     use burn::module::{Module, ParamId};
     use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
-    use burn::tensor::{Int, Tensor, TensorData};
+    use burn::tensor::activation::relu;
+    use burn::tensor::{Device, Int, Tensor, TensorData};
     use rand::{Rng, SeedableRng};
 
-    /// The reference's predictor loss as tensor operations (autodiff's graph): the
-    /// summed squared error of each row, averaged over the rows with `mask = 1`.
+    /// A predictor's prediction as tensor operations (autodiff's graph): `x` `[R, input]`
+    /// and, for `q`, the one-hot ids `[R, agents]` beside its input and its first layer.
+    fn tensor_forward(p: &Predictor, x: Tensor<2>, id: Option<Tensor<2>>) -> Tensor<2> {
+        let with_id = |t: Tensor<2>| match &id {
+            Some(id) => Tensor::cat(vec![t, id.clone()], 1),
+            None => t,
+        };
+        let [l1, l2, out] = p.layers();
+        let h = relu(l1.forward(with_id(x)));
+        out.forward(relu(l2.forward(with_id(h))))
+    }
+
+    /// `log p(o'|.) = -sum_d (pred_d - o'_d)^2` per row as tensor operations.
+    pub(crate) fn tensor_log_lik(
+        p: &Predictor,
+        x: Tensor<2>,
+        next: Tensor<2>,
+        id: Option<Tensor<2>>,
+    ) -> Tensor<1> {
+        let rows = x.dims()[0];
+        let err = tensor_forward(p, x, id) - next;
+        err.powi_scalar(2).sum_dim(1).reshape([rows]).neg()
+    }
+
+    /// The reference's predictor loss as tensor operations: the summed squared error of
+    /// each row, averaged over the rows with `mask = 1`.
     fn tensor_loss(
         p: &Predictor,
         x: Tensor<2>,
@@ -255,7 +311,7 @@ mod tests {
         mask: Tensor<1>,
     ) -> Tensor<1> {
         let n = mask.clone().sum().clamp_min(1.0);
-        (p.log_lik(x, next, id).neg() * mask).sum() / n
+        (tensor_log_lik(p, x, next, id).neg() * mask).sum() / n
     }
 
     fn ids_of(p: &Predictor) -> Vec<(ParamId, usize)> {
@@ -266,49 +322,83 @@ mod tests {
             .collect()
     }
 
-    fn bits(p: &Predictors) -> Vec<u32> {
-        [&p.no_id, &p.with_id]
-            .iter()
-            .flat_map(|p| p.layers())
-            .flat_map(|d| [values(&d.weight.val()), values(&d.bias.val())])
-            .flatten()
-            .map(f32::to_bits)
-            .collect()
+    fn bits(v: &[f32]) -> Vec<u32> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    /// Random rows for `agents` agents: features of `64 + obs + 13` values, next
+    /// observations, ids, and a mask with every fifth row padding.
+    fn rows(m: usize, agents: usize, obs: usize, rng: &mut impl Rng) -> (PredictorRows, Vec<f32>) {
+        let mut v =
+            |len: usize| -> Vec<f32> { (0..len).map(|_| rng.random_range(-1.0..1.0)).collect() };
+        let (features, next_obs) = (v(m * (64 + obs + 13)), v(m * obs));
+        let ids = (0..m)
+            .flat_map(|r| (0..agents).map(move |a| f32::from(u8::from(r % agents == a))))
+            .collect();
+        let mask = (0..m).map(|r| f32::from(u8::from(r % 5 != 3))).collect();
+        (
+            PredictorRows {
+                features,
+                next_obs,
+                ids,
+            },
+            mask,
+        )
+    }
+
+    /// 4vs8's and 2vs2's shapes (GRU 64, observations 64 or 24, 13 actions, width 128,
+    /// minibatches of 256 and a last smaller one), and one small enough for burn's own
+    /// products in every layer (minibatches of 1 to 3 rows): agents, observations, width,
+    /// rows, minibatch.
+    const SHAPES: [(usize, usize, usize, usize, usize); 3] = [
+        (4, 64, 128, 600, 256),
+        (2, 24, 128, 300, 256),
+        (2, 2, 3, 7, 3),
+    ];
+
+    #[test]
+    fn log_likelihoods_give_the_tensor_operations_bits() {
+        let dev = Device::flex();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        for (agents, obs, width, m, _) in SHAPES {
+            let nets = Predictors::init(agents, obs, 13, 64, width, &mut rng, &dev);
+            let (data, _) = rows(m, agents, obs, &mut rng);
+            let t = |v: &[f32], w: usize| {
+                Tensor::<2>::from_data(TensorData::new(v.to_vec(), [v.len() / w, w]), &dev)
+            };
+            let (x, next, ids) = (
+                t(&data.features, 64 + obs + 13),
+                t(&data.next_obs, obs),
+                t(&data.ids, agents),
+            );
+            let want = [
+                values(&tensor_log_lik(&nets.no_id, x.clone(), next.clone(), None)),
+                values(&tensor_log_lik(&nets.with_id, x, next, Some(ids))),
+            ];
+            let got = PredictorParams::new(&nets).log_liks(&data);
+            for (g, w) in got.iter().zip(&want) {
+                assert_eq!(bits(g), bits(w), "{obs} x {width}");
+            }
+        }
     }
 
     #[test]
     fn steps_give_autodiffs_bits() {
         let ad = Device::flex().autodiff();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-        // 4vs8's and 2vs2's shapes (GRU 64, observations 64 or 24, 13 actions, width 128,
-        // minibatches of 256 and a last smaller one), and one small enough for burn's own
-        // products in every layer (chunks of 1 to 3 rows).
-        for (agents, obs, width, m, batch) in [
-            (4, 64, 128, 600, 256),
-            (2, 24, 128, 300, 256),
-            (2, 2, 3, 7, 3),
-        ] {
+        for (agents, obs, width, m, batch) in SHAPES {
             let input = 64 + obs + 13;
             let mut nets = Predictors::init(agents, obs, 13, 64, width, &mut rng, &ad);
             let mut host = HostPredictors::new(&nets.valid());
-            let mut v = |len: usize| -> Vec<f32> {
-                (0..len).map(|_| rng.random_range(-1.0..1.0)).collect()
-            };
-            let (features, next_obs) = (v(m * input), v(m * obs));
-            let ids: Vec<f32> = (0..m)
-                .flat_map(|r| (0..agents).map(move |a| f32::from(u8::from(r % agents == a))))
-                .collect();
-            let mask: Vec<f32> = (0..m).map(|r| f32::from(u8::from(r % 5 != 3))).collect();
-            let data = FitData {
-                features: &features,
-                next_obs: &next_obs,
-                ids: &ids,
-                mask: &mask,
-            };
+            let (data, mask) = rows(m, agents, obs, &mut rng);
             let t = |v: &[f32], w: usize| {
                 Tensor::<2>::from_data(TensorData::new(v.to_vec(), [v.len() / w, w]), &ad)
             };
-            let (tf, tn, ti) = (t(&features, input), t(&next_obs, obs), t(&ids, agents));
+            let (tf, tn, ti) = (
+                t(&data.features, input),
+                t(&data.next_obs, obs),
+                t(&data.ids, agents),
+            );
             let tm = Tensor::<1>::from_data(TensorData::new(mask.clone(), [m]), &ad);
             let mut optim: ModuleOptimizer = AdamConfig::new().with_epsilon(1e-8).init();
             let order: Vec<usize> = (0..m).rev().collect();
@@ -324,17 +414,21 @@ mod tests {
                 clip_grad_norm(&mut grads, &ids_of(&nets.no_id), 0.5);
                 clip_grad_norm(&mut grads, &ids_of(&nets.with_id), 0.5);
                 nets = optim.step(3e-2, nets, grads);
-                let got = host.step(&data, chunk, 3e-2, 0.5);
+                let got = host.step(&data, &mask, chunk, 3e-2, 0.5);
+                let what = format!("{obs} x {width}, {} rows", chunk.len());
                 assert_eq!(
                     got.map(f32::to_bits),
                     want.map(f32::to_bits),
-                    "losses, {obs} x {width}, {} rows",
-                    chunk.len()
+                    "losses, {what}"
                 );
+                let now = PredictorParams::new(&nets.valid());
                 assert!(
-                    bits(&host.modules(&Device::flex())) == bits(&nets.valid()),
-                    "parameters, {obs} x {width}, {} rows",
-                    chunk.len()
+                    host.params()
+                        .params
+                        .iter()
+                        .zip(&now.params)
+                        .all(|(h, w)| bits(h) == bits(w)),
+                    "parameters, {what}"
                 );
             }
         }
