@@ -332,6 +332,18 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn a_fresh_cell_draws_within_pytorchs_bound() {
+        // U(-1/sqrt(H), 1/sqrt(H)) for every weight: H = 16, a bound of 0.25, which
+        // hundreds of draws come close to.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(6);
+        let cell = GruCell::init(8, 16, &mut rng, &Device::flex());
+        for w in [&cell.w_ih, &cell.w_hh] {
+            let largest = values(&w.val()).iter().fold(0.0f32, |m, v| m.max(v.abs()));
+            assert!((0.24..0.25).contains(&largest), "{largest}");
+        }
+    }
+
+    #[test]
     fn the_unroll_gives_the_tensor_operations_bits() {
         // The exponentials are glibc's FMA variant's bits (`expf`), burn's those of this
         // process's `f32::exp`: the same on x86-64 with FMA.
