@@ -1,6 +1,6 @@
 //! The observation predictors' training step by hand on host rows: forward, the loss's
 //! gradient, back-propagation, clipping and Adam for a minibatch, each operation the one
-//! autodiff through [`super::predictor::Predictor::loss`] runs, in its order (burn's
+//! autodiff through the loss as tensor operations runs (the tests' `tensor_loss`), in its order (burn's
 //! backward formulas, burn-flex's sequential sums, the kernels' products, [`Adam`]), so
 //! the numbers are the same bit for bit, without a tensor operation, a graph node and an
 //! allocation per step of the formula.
@@ -161,7 +161,7 @@ fn with_ids(x: &[f32], w: usize, id: &[f32], k: usize) -> Vec<f32> {
 }
 
 /// A predictor's forward pass on `rows` rows `x`, the id columns `id` beside its input
-/// and its first hidden layer for `q` ([`Predictor::forward`]).
+/// and its first hidden layer for `q` (the reference's `predict_net.py`).
 fn forward(p: &[Vec<f32>], x: &[f32], id: Option<&[f32]>, k: usize, rows: usize) -> Forward {
     let cat = |v: &[f32], w: usize| match id {
         Some(id) => with_ids(v, w, id, k),
@@ -182,7 +182,7 @@ fn forward(p: &[Vec<f32>], x: &[f32], id: Option<&[f32]>, k: usize, rows: usize)
 }
 
 /// The reference's predictor loss `sum_r m_r sum_c (pred - o')^2 / n` and its gradient
-/// in `pred`, as autodiff through [`Predictor::loss`] forms both: per row the squares
+/// in `pred`, as autodiff through the tensor form forms both: per row the squares
 /// summed in order, `1 / n` then the mask, and the two terms of `err * err`'s derivative
 /// added.
 fn loss_gradient(pred: &[f32], next: &[f32], mask: &[f32], n: f32) -> (f32, Vec<f32>) {
