@@ -6,7 +6,7 @@
 //! allocation per step of the formula.
 
 use super::predictor::{Predictor, Predictors};
-use crate::learn::dq::optim::Adam;
+use crate::learn::dq::optim::{clip_scale, Adam};
 use crate::learn::linalg::{
     affine_values, times_transposed_values, transpose_times_values, values,
 };
@@ -249,19 +249,14 @@ fn column_sums(d: &[f32], n: usize) -> Vec<f32> {
 
 /// Rescales the gradients `g` together to an L2 norm of at most `max_norm`, as
 /// `torch.nn.utils.clip_grad_norm_`: each tensor's squares summed in order, the tensors'
-/// sums added in order, then burn's `clamp_max(max_norm / (norm + 1e-6), 1)`.
+/// sums added in order, then [`clip_scale`].
 fn clip_norm(g: &mut [Vec<f32>], max_norm: f32) {
     let squared = g
         .iter()
         .map(|t| t.iter().fold(0.0f32, |s, v| s + v * v))
         .reduce(|a, b| a + b)
         .unwrap_or(0.0);
-    let scale = (squared.sqrt() + 1e-6).recip() * max_norm;
-    let scale = if scale.is_nan() || scale < 1.0 {
-        scale
-    } else {
-        1.0
-    };
+    let scale = clip_scale(squared, max_norm);
     for v in g.iter_mut().flatten() {
         *v *= scale;
     }

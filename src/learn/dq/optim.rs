@@ -39,18 +39,24 @@ pub fn clip_per_agent(grads: &mut [Vec<f32>], rows: &[usize], agents: usize, max
     }
     let Some(squared) = squared else { return };
     for (k, sq) in squared.into_iter().enumerate() {
-        let scale = (sq.sqrt() + 1e-6).recip() * max_norm;
-        let scale = if scale.is_nan() || scale < 1.0 {
-            scale
-        } else {
-            1.0
-        };
+        let scale = clip_scale(sq, max_norm);
         for g in grads.iter_mut() {
             let per_agent = g.len() / agents;
             for v in &mut g[k * per_agent..(k + 1) * per_agent] {
                 *v *= scale;
             }
         }
+    }
+}
+
+/// The factor that clips a gradient of squared L2 norm `squared` to norm `max_norm`, as
+/// burn computes `clamp_max(max_norm / (norm + 1e-6), 1)` (a NaN kept).
+pub fn clip_scale(squared: f32, max_norm: f32) -> f32 {
+    let scale = (squared.sqrt() + 1e-6).recip() * max_norm;
+    if scale.is_nan() || scale < 1.0 {
+        scale
+    } else {
+        1.0
     }
 }
 
