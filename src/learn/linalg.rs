@@ -261,6 +261,18 @@ pub fn transpose_times_values(x: &[f32], rows: usize, a: usize, d: &[f32], b: us
     ))
 }
 
+/// Each column's sum over the rows of `d` (`n` columns), rows in order from zero:
+/// burn-flex's `sum_dim(0)` (a bias gradient).
+pub fn column_sums(d: &[f32], n: usize) -> Vec<f32> {
+    let mut sums = vec![0.0f32; n];
+    for row in d.chunks_exact(n) {
+        for (s, v) in sums.iter_mut().zip(row) {
+            *s += v;
+        }
+    }
+    sums
+}
+
 /// Host values as a tensor on `dev`.
 fn host_tensor(v: &[f32], shape: [usize; 2], dev: &Device) -> Tensor<2> {
     Tensor::from_data(TensorData::new(v.to_vec(), shape), dev)

@@ -15,7 +15,9 @@
 
 use super::dense::uniform;
 use crate::learn::expf;
-use crate::learn::linalg::{times, transpose_times, values, Weights};
+use crate::learn::linalg::{
+    column_sums, times, times_transposed_values, transpose_times_values, values, Weights,
+};
 use burn::module::{Module, Param, ParamId};
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::Rng;
@@ -184,22 +186,34 @@ impl GruCell {
                 *c = gz + p;
             }
         }
-        let dev = x.device();
-        let block =
-            |v: Vec<f32>| Tensor::<2>::from_data(TensorData::new(v, [steps * rows, 3 * hd]), &dev);
-        let (dgi, dgh) = (block(dgi), block(dgh));
         let mut h_prev = zeros;
         h_prev.extend_from_slice(&tape.hs[..steps.saturating_sub(1) * size]);
-        let h_prev = Tensor::<2>::from_data(TensorData::new(h_prev, [steps * rows, hd]), &dev);
-        let input = times(&dgi, &self.w_ih.val().inner().transpose(), None);
+        let (all, d_in, dev) = (steps * rows, x.dims()[1], x.device());
+        let tensor = |v: Vec<f32>, shape: [usize; 2]| {
+            Tensor::<2>::from_data(TensorData::new(v, shape), &dev)
+        };
+        let w_ih = values(&self.w_ih.val());
+        let input = times_transposed_values(&dgi, all, &w_ih, d_in);
         GruGradients {
             params: vec![
-                (self.w_ih.id, transpose_times(x, dgi.clone())),
-                (self.b_ih.id, dgi.sum_dim(0)),
-                (self.w_hh.id, transpose_times(h_prev, dgh.clone())),
-                (self.b_hh.id, dgh.sum_dim(0)),
+                (
+                    self.w_ih.id,
+                    tensor(
+                        transpose_times_values(&values(&x), all, d_in, &dgi, 3 * hd),
+                        [d_in, 3 * hd],
+                    ),
+                ),
+                (self.b_ih.id, tensor(column_sums(&dgi, 3 * hd), [1, 3 * hd])),
+                (
+                    self.w_hh.id,
+                    tensor(
+                        transpose_times_values(&h_prev, all, hd, &dgh, 3 * hd),
+                        [hd, 3 * hd],
+                    ),
+                ),
+                (self.b_hh.id, tensor(column_sums(&dgh, 3 * hd), [1, 3 * hd])),
             ],
-            input,
+            input: tensor(input, [all, d_in]),
         }
     }
 

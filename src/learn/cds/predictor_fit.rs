@@ -8,7 +8,7 @@
 use super::predictor::{Predictor, Predictors};
 use crate::learn::dq::optim::{clip_scale, Adam};
 use crate::learn::linalg::{
-    affine_values, times_transposed_values, transpose_times_values, values,
+    affine_values, column_sums, times_transposed_values, transpose_times_values, values,
 };
 
 /// PyTorch's Adam epsilon, the reference's (burn's default is 1e-5).
@@ -233,18 +233,6 @@ fn relu_backward(out: &[f32], mut grad: Vec<f32>) -> Vec<f32> {
         *g = if o <= 0.0 { 0.0 } else { *g };
     }
     grad
-}
-
-/// Each column's sum over the rows of `d` (`n` columns), rows in order from zero
-/// (burn-flex's `sum_dim(0)`, a bias gradient).
-fn column_sums(d: &[f32], n: usize) -> Vec<f32> {
-    let mut sums = vec![0.0f32; n];
-    for row in d.chunks_exact(n) {
-        for (s, v) in sums.iter_mut().zip(row) {
-            *s += v;
-        }
-    }
-    sums
 }
 
 /// Rescales the gradients `g` together to an L2 norm of at most `max_norm`, as
