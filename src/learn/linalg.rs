@@ -103,10 +103,7 @@ impl Weights {
             Some((w, b)) if packed_by_gemm(rows, n, k) => {
                 kernel_values(x, rows, k, w, b.as_deref(), n)
             }
-            _ => {
-                let x = Tensor::from_data(TensorData::new(x.to_vec(), [rows, k]), &self.w.device());
-                values(&self.times(&x))
-            }
+            _ => values(&self.times(&host_tensor(x, [rows, k], &self.w.device()))),
         }
     }
 

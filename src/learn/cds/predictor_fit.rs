@@ -10,6 +10,7 @@ use crate::learn::dq::optim::{clip_scale, Adam};
 use crate::learn::linalg::{
     affine_values, column_sums, times_transposed_values, transpose_times_values, values,
 };
+use std::borrow::Cow;
 
 /// PyTorch's Adam epsilon, the reference's (burn's default is 1e-5).
 const EPSILON: f32 = 1e-8;
@@ -81,12 +82,21 @@ pub struct HostPredictors {
 }
 
 /// One predictor's activations on a minibatch.
-struct Forward {
-    in1: Vec<f32>,
+struct Forward<'a> {
+    /// The input, with the ids beside it for `q`.
+    in1: Cow<'a, [f32]>,
     a1: Vec<f32>,
-    in2: Vec<f32>,
+    /// `q`'s second input, `a1` with the ids beside it (`p`'s is `a1`).
+    a1_ids: Option<Vec<f32>>,
     a2: Vec<f32>,
     pred: Vec<f32>,
+}
+
+impl Forward<'_> {
+    /// The second layer's input.
+    fn in2(&self) -> &[f32] {
+        self.a1_ids.as_deref().unwrap_or(&self.a1)
+    }
 }
 
 impl HostPredictors {
@@ -162,20 +172,25 @@ fn with_ids(x: &[f32], w: usize, id: &[f32], k: usize) -> Vec<f32> {
 
 /// A predictor's forward pass on `rows` rows `x`, the id columns `id` beside its input
 /// and its first hidden layer for `q` (the reference's `predict_net.py`).
-fn forward(p: &[Vec<f32>], x: &[f32], id: Option<&[f32]>, k: usize, rows: usize) -> Forward {
-    let cat = |v: &[f32], w: usize| match id {
-        Some(id) => with_ids(v, w, id, k),
-        None => v.to_vec(),
+fn forward<'a>(
+    p: &[Vec<f32>],
+    x: &'a [f32],
+    id: Option<&[f32]>,
+    k: usize,
+    rows: usize,
+) -> Forward<'a> {
+    let in1 = match id {
+        Some(id) => Cow::Owned(with_ids(x, x.len() / rows, id, k)),
+        None => Cow::Borrowed(x),
     };
-    let in1 = cat(x, x.len() / rows);
     let a1 = affine_values(&in1, rows, &p[0], &p[1], true);
-    let in2 = cat(&a1, p[1].len());
-    let a2 = affine_values(&in2, rows, &p[2], &p[3], true);
+    let a1_ids = id.map(|id| with_ids(&a1, p[1].len(), id, k));
+    let a2 = affine_values(a1_ids.as_deref().unwrap_or(&a1), rows, &p[2], &p[3], true);
     let pred = affine_values(&a2, rows, &p[4], &p[5], false);
     Forward {
         in1,
         a1,
-        in2,
+        a1_ids,
         a2,
         pred,
     }
@@ -221,7 +236,7 @@ fn backward(p: &[Vec<f32>], f: &Forward, d_pred: Vec<f32>, rows: usize) -> Vec<V
         [transpose_times_values(x, rows, a, d, n), column_sums(d, n)]
     };
     let [w1, b1] = layer(&f.in1, &d_z1, h);
-    let [w2, b2] = layer(&f.in2, &d_z2, h);
+    let [w2, b2] = layer(f.in2(), &d_z2, h);
     let [w3, b3] = layer(&f.a2, &d_pred, p[5].len());
     vec![w1, b1, w2, b2, w3, b3]
 }
