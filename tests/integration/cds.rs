@@ -222,12 +222,13 @@ fn the_policy_term_averages_over_the_cyclic_permutations() {
     let (n, d, hd, a, l, b) = (3, 6, 8, 4, 5, 2);
     let agent = CdsAgent::init(n, d, hd, a, &mut rng, &device);
     let x = random(&mut rng, l * n * b * d, 1.0);
-    let per_agent = |h: Tensor<3>| {
-        h.reshape([l, n, b, hd])
+    let per_agent = |h: Vec<f32>| {
+        tensor(h, [l, n * b, hd], &device)
+            .reshape([l, n, b, hd])
             .swap_dims(0, 1)
             .reshape([n, l * b, hd])
     };
-    let h = per_agent(agent.unroll(tensor(x.clone(), [l, n * b, d], &device)));
+    let h = per_agent(agent.unroll(&x, l, n * b));
     let (q, _) = agent.q_values(h.clone());
     let beta1 = 0.5;
     let got = host(policy_divergence(q.clone(), agent.cross_q(h), beta1));
@@ -244,7 +245,7 @@ fn the_policy_term_averages_over_the_cyclic_permutations() {
                 }
             }
         }
-        let hp = per_agent(agent.unroll(tensor(xp, [l, n * b, d], &device)));
+        let hp = per_agent(agent.unroll(&xp, l, n * b));
         let p = host(softmax(agent.q_values(hp).0, 2));
         for (m, v) in mean.iter_mut().zip(p) {
             *m += f64::from(v) / n as f64;

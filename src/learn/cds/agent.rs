@@ -16,18 +16,38 @@
 
 use super::dense::{uniform, Dense, Init};
 use super::gru::{GruCell, GruTape};
-use crate::learn::linalg::{rows_times, transpose_times, values};
+use crate::learn::linalg::{
+    affine_values, column_sums, rows_times, times_transposed_values, transpose_times_values, values,
+};
 use burn::module::{Module, Param, ParamId};
+use burn::optim::GradientsParams;
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::Rng;
 
-/// What [`CdsAgent::backward`] needs of an unroll: the inputs, `fc1`'s activations and
-/// the GRU's tape.
+/// Agent `i`'s `len` values of per-agent rows `v`.
+fn agent_rows(v: &[f32], i: usize, len: usize) -> &[f32] {
+    &v[i * len..(i + 1) * len]
+}
+
+/// Host values as a tensor of `shape` on `dev`.
+fn tensor<const D: usize>(v: Vec<f32>, shape: [usize; D], dev: &Device) -> Tensor<D> {
+    Tensor::from_data(TensorData::new(v, shape), dev)
+}
+
+/// An unroll's hidden states and what [`CdsAgent::backward`] needs of it: the inputs,
+/// `fc1`'s activations (host rows) and the GRU's tape.
 pub struct UnrollTape {
-    x: Tensor<2>,
-    a1: Tensor<2>,
+    x: Vec<f32>,
+    a1: Vec<f32>,
     gru: GruTape,
+}
+
+impl UnrollTape {
+    /// The hidden state after every step, `[L, N, H]`.
+    pub fn hidden_states(&self) -> &[f32] {
+        self.gru.hidden_states()
+    }
 }
 
 /// The agent network of every agent (see the module docs).
@@ -99,45 +119,54 @@ impl CdsAgent {
     }
 
     /// Unrolls the network over whole episodes from a zero state, as the public code
-    /// does: `inputs` is `[L, N, input]` (steps, then rows); returns the hidden state
-    /// after every step, `[L, N, H]`.
-    pub fn unroll(&self, inputs: Tensor<3>) -> Tensor<3> {
-        self.unroll_with(inputs, false).0
+    /// does: `inputs` is `[L, N, input]` values (steps, then rows); returns the hidden
+    /// state after every step, `[L, N, H]`.
+    pub fn unroll(&self, inputs: &[f32], steps: usize, rows: usize) -> Vec<f32> {
+        let tape = self.unroll_with(inputs.to_vec(), steps, rows, false);
+        tape.gru.into_hidden_states()
     }
 
-    /// [`Self::unroll`] and its tape. `fc1` and the GRU's input product run once over all
-    /// steps; only the recurrence runs step by step ([`GruCell::unroll`]).
-    pub fn unroll_taped(&self, inputs: Tensor<3>) -> (Tensor<3>, UnrollTape) {
-        let (h, x, a1, gru) = self.unroll_with(inputs, true);
-        (h, UnrollTape { x, a1, gru })
+    /// [`Self::unroll`] with its tape. `fc1` and the GRU's input product run once over all
+    /// steps; only the recurrence runs step by step ([`GruCell::unroll`]). All on host
+    /// rows, through the products [`Dense::forward`] takes (the same bits).
+    pub fn unroll_taped(&self, inputs: Vec<f32>, steps: usize, rows: usize) -> UnrollTape {
+        self.unroll_with(inputs, steps, rows, true)
     }
 
-    /// The unroll: the hidden states `[L, N, H]`, the inputs as rows, `fc1`'s activations
-    /// and the GRU's tape (whole with `taped`).
-    fn unroll_with(
-        &self,
-        inputs: Tensor<3>,
-        taped: bool,
-    ) -> (Tensor<3>, Tensor<2>, Tensor<2>, GruTape) {
-        let [l, n, d] = inputs.dims();
-        let x = inputs.reshape([l * n, d]);
-        let a1 = relu(self.fc1.forward(x.clone()));
-        let gi = values(&self.gru.input_product(&a1));
-        let h0 = vec![0.0; n * self.hidden()];
-        let tape = self.gru.unroll(&gi, &h0, l, n, taped);
-        let hs = TensorData::new(tape.hidden_states().to_vec(), [l, n, self.hidden()]);
-        (Tensor::from_data(hs, &x.device()), x, a1, tape)
+    /// The unroll, its GRU tape whole with `taped`.
+    fn unroll_with(&self, x: Vec<f32>, steps: usize, rows: usize, taped: bool) -> UnrollTape {
+        let all = steps * rows;
+        assert_eq!(x.len(), all * self.input_dim(), "inputs are [L, N, input]");
+        let (w1, b1) = (values(&self.fc1.weight.val()), values(&self.fc1.bias.val()));
+        let a1 = affine_values(&x, all, &w1, &b1, true);
+        let gi = self.gru.input_product_values(&a1, all);
+        let h0 = vec![0.0; rows * self.hidden()];
+        let gru = self.gru.unroll(&gi, &h0, steps, rows, taped);
+        UnrollTape { x, a1, gru }
     }
 
-    /// Back-propagation through time of an unroll: the gradients of `fc1` and the GRU
-    /// (ids with `[.., ..]` tensors) given the loss gradient `dh` `[L, N, H]` of every
-    /// step's hidden state. Run on tensors without autodiff.
-    pub fn backward(&self, tape: UnrollTape, dh: Tensor<3>) -> Vec<(ParamId, Tensor<2>)> {
-        let gru = self.gru.backward(&tape.gru, tape.a1.clone(), &values(&dh));
-        let dpre1 = gru.input * tape.a1.greater_elem(0.0).float();
+    /// Back-propagation through time of a taped unroll: the gradients of `fc1` and the GRU
+    /// (ids with `[.., ..]` tensors) given the loss gradient `dh` (`[L, N, H]` values) of
+    /// every step's hidden state.
+    pub fn backward(&self, tape: &UnrollTape, dh: &[f32]) -> Vec<(ParamId, Tensor<2>)> {
+        let (d, hd) = (self.input_dim(), self.hidden());
+        let all = tape.a1.len() / hd;
+        let gru = self.gru.backward(&tape.gru, &tape.a1, dh);
+        // ReLU's gradient as burn's `grad * (a1 > 0).float()`.
+        let dpre1: Vec<f32> = gru
+            .input
+            .iter()
+            .zip(&tape.a1)
+            .map(|(&g, &a)| g * f32::from(u8::from(a > 0.0)))
+            .collect();
+        let dev = self.fc1.weight.val().device();
+        let dw = transpose_times_values(&tape.x, all, d, &dpre1, hd);
         let mut grads = vec![
-            (self.fc1.weight.id, transpose_times(tape.x, dpre1.clone())),
-            (self.fc1.bias.id, dpre1.sum_dim(0)),
+            (self.fc1.weight.id, tensor(dw, [d, hd], &dev)),
+            (
+                self.fc1.bias.id,
+                tensor(column_sums(&dpre1, hd), [1, hd], &dev),
+            ),
         ];
         grads.extend(gru.params);
         grads
@@ -150,6 +179,69 @@ impl CdsAgent {
         let shared = rows_times(h, self.fc2.weight.val().unsqueeze_dim(0))
             + self.fc2.bias.val().unsqueeze_dim(0);
         (shared + local.clone(), local)
+    }
+
+    /// [`Self::q_values`] on host rows, the same bits: the Q-values and the heads'
+    /// outputs (both `[agents, R, A]` values) of hidden states `h` (`[agents, R, H]`).
+    pub fn q_values_rows(&self, h: &[f32]) -> (Vec<f32>, Vec<f32>) {
+        let (k, hd) = (self.agents(), self.hidden());
+        let rows = h.len() / (k * hd);
+        let (w, b) = (values(&self.heads_w.val()), values(&self.heads_b.val()));
+        let (w2, b2) = (values(&self.fc2.weight.val()), values(&self.fc2.bias.val()));
+        let a = b2.len();
+        let (mut q, mut local) = (Vec::with_capacity(k * rows * a), Vec::new());
+        for (i, h_i) in h.chunks_exact(rows * hd).enumerate() {
+            let head = (&w[i * hd * a..(i + 1) * hd * a], &b[i * a..(i + 1) * a]);
+            let local_i = affine_values(h_i, rows, head.0, head.1, false);
+            let shared = affine_values(h_i, rows, &w2, &b2, false);
+            q.extend(shared.iter().zip(&local_i).map(|(s, l)| s + l));
+            local.extend(local_i);
+        }
+        (q, local)
+    }
+
+    /// Back-propagation through [`Self::q_values_rows`] of hidden states `h`, given the
+    /// loss gradients of the Q-values (`dq`) and of the heads' outputs other than through
+    /// the Q-values (`dlocal`), both `[agents, R, A]`: registers the gradients of `fc2`
+    /// and the heads in `grads` and returns that of `h`. Each sum is the one autodiff
+    /// through [`Self::q_values`] takes: per agent the products' bits, the agents' terms of
+    /// `fc2` added in agent order from zero, its bias summed over agents, then rows.
+    pub fn heads_backward(
+        &self,
+        h: &[f32],
+        dq: &[f32],
+        dlocal: &[f32],
+        grads: &mut GradientsParams,
+    ) -> Vec<f32> {
+        let (k, hd, a) = (self.agents(), self.hidden(), self.actions());
+        let rows = h.len() / (k * hd);
+        let (w, w2) = (values(&self.heads_w.val()), values(&self.fc2.weight.val()));
+        let (mut dh, mut dw, mut db) = (Vec::with_capacity(h.len()), Vec::new(), Vec::new());
+        let (mut dw2, mut dq_sum) = (vec![0.0f32; hd * a], vec![0.0f32; rows * a]);
+        for i in 0..k {
+            let (h_i, dq_i) = (agent_rows(h, i, rows * hd), agent_rows(dq, i, rows * a));
+            let dl_i: Vec<f32> = (dq_i.iter().zip(agent_rows(dlocal, i, rows * a)))
+                .map(|(q, l)| q + l)
+                .collect();
+            let via_fc2 = times_transposed_values(dq_i, rows, &w2, hd);
+            let via_head =
+                times_transposed_values(&dl_i, rows, &w[i * hd * a..(i + 1) * hd * a], hd);
+            dh.extend(via_fc2.iter().zip(&via_head).map(|(f, h)| f + h));
+            dw.extend(transpose_times_values(h_i, rows, hd, &dl_i, a));
+            db.extend(column_sums(&dl_i, a));
+            let fc2_i = transpose_times_values(h_i, rows, hd, dq_i, a);
+            dw2.iter_mut().zip(&fc2_i).for_each(|(s, v)| *s += v);
+            dq_sum.iter_mut().zip(dq_i).for_each(|(s, v)| *s += v);
+        }
+        let dev = self.heads_w.val().device();
+        grads.register(self.heads_w.id, tensor(dw, [k, hd, a], &dev));
+        grads.register(self.heads_b.id, tensor(db, [k, 1, a], &dev));
+        grads.register(self.fc2.weight.id, tensor(dw2, [hd, a], &dev));
+        grads.register(
+            self.fc2.bias.id,
+            tensor(column_sums(&dq_sum, a), [1, a], &dev),
+        );
+        dh
     }
 
     /// Every agent's head on every agent's hidden state, `[agents k, agents j, R, A]`:
@@ -291,6 +383,50 @@ mod tests {
     }
 
     #[test]
+    fn the_heads_by_hand_give_autodiffs_bits() {
+        let ad = Device::flex().autodiff();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        let vals =
+            |len: usize, f: f32| -> Vec<f32> { (0..len).map(|i| ((i as f32) * f).sin()).collect() };
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        // Per agent the 4vs8 and 2vs2 rows (87 steps of 8 episodes), and heads small
+        // enough for burn's own products.
+        for (k, hd, a, rows) in [(4, 64, 12, 696), (2, 64, 12, 696), (3, 5, 4, 7)] {
+            let agent = CdsAgent::init(k, 10, hd, a, &mut rng, &ad);
+            let h = vals(k * rows * hd, 0.37);
+            let (wq, wl) = (vals(k * rows * a, 0.91), vals(k * rows * a, 0.53));
+            // Loss sum(wq * Q) + sum(wl * local): the Q-values' gradient is wq, the heads'
+            // outputs' wl besides.
+            let h_t = tensor(h.clone(), [k, rows, hd], &ad).require_grad();
+            let (q, local) = agent.q_values(h_t.clone());
+            let loss = (q.clone() * tensor(wq.clone(), [k, rows, a], &ad)).sum()
+                + (local.clone() * tensor(wl.clone(), [k, rows, a], &ad)).sum();
+            let grads = loss.backward();
+            let valid = agent.valid();
+            let (q_rows, local_rows) = valid.q_values_rows(&h);
+            assert_eq!(
+                bits(&q_rows),
+                bits(&values(&q.inner())),
+                "Q {k} x {rows} x {hd}"
+            );
+            assert_eq!(bits(&local_rows), bits(&values(&local.inner())), "heads");
+            let mut by_hand = GradientsParams::new();
+            let dh = valid.heads_backward(&h, &wq, &wl, &mut by_hand);
+            let want = |t: Tensor<3>| values(&t.grad(&grads).expect("autodiff gradient"));
+            assert_eq!(bits(&dh), bits(&want(h_t)), "dh {k} x {rows} x {hd}");
+            for p in [&agent.heads_w, &agent.heads_b] {
+                let got = values(&by_hand.get::<3>(p.id).expect("a head gradient"));
+                assert_eq!(bits(&got), bits(&want(p.val())), "heads {k} x {rows}");
+            }
+            for p in [&agent.fc2.weight, &agent.fc2.bias] {
+                let got = values(&by_hand.get::<2>(p.id).expect("an fc2 gradient"));
+                let want = values(&p.val().grad(&grads).expect("autodiff gradient"));
+                assert_eq!(bits(&got), bits(&want), "fc2 {k} x {rows}");
+            }
+        }
+    }
+
+    #[test]
     fn the_hand_written_backward_pass_matches_autodiff() {
         let ad = Device::flex().autodiff();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
@@ -306,8 +442,8 @@ mod tests {
         let h = crate::learn::cds::gru::tests::tensor_unroll(&agent.gru, a1, l);
         let grads = (h * w.clone()).sum().backward();
         let valid = agent.valid();
-        let (_, tape) = valid.unroll_taped(x.inner());
-        for (id, got) in valid.backward(tape, w.inner()) {
+        let tape = valid.unroll_taped(values(&x.inner()), l, n);
+        for (id, got) in valid.backward(&tape, &values(&w.inner())) {
             let want = [
                 &agent.fc1.weight,
                 &agent.fc1.bias,

@@ -57,14 +57,19 @@ impl GruTape {
     pub fn hidden_states(&self) -> &[f32] {
         &self.hs
     }
+
+    /// [`Self::hidden_states`], taken.
+    pub fn into_hidden_states(self) -> Vec<f32> {
+        self.hs
+    }
 }
 
 /// The gradients [`GruCell::backward`] gives: the cell's, and its input's.
 pub struct GruGradients {
     /// `(id, gradient)` of `W_ih`, `b_ih`, `W_hh`, `b_hh`.
     pub params: Vec<(ParamId, Tensor<2>)>,
-    /// The loss gradient of the inputs, `[steps * rows, d_in]`.
-    pub input: Tensor<2>,
+    /// The loss gradient of the inputs, `[steps * rows, d_in]` values.
+    pub input: Vec<f32>,
 }
 
 impl GruCell {
@@ -93,6 +98,11 @@ impl GruCell {
     /// `x W_ih + b_ih` for inputs `x` `[R, d_in]`: every step's input product at once.
     pub fn input_product(&self, x: &Tensor<2>) -> Tensor<2> {
         times(x, &self.w_ih.val(), Some(&self.b_ih.val()))
+    }
+
+    /// [`Self::input_product`] on host rows: `x` is `rows x d_in` values.
+    pub fn input_product_values(&self, x: &[f32], rows: usize) -> Vec<f32> {
+        Weights::new(&self.w_ih.val(), Some(&self.b_ih.val())).times_values(x, rows)
     }
 
     /// The next hidden state `[N, H]` from the input `x` `[N, d_in]` and `h` `[N, H]`.
@@ -153,8 +163,8 @@ impl GruCell {
 
     /// Back-propagation through time of a taped unroll from a zero state, given the loss
     /// gradient `dh` of every step's hidden state (`[steps, rows, H]`) and the unroll's
-    /// inputs `x` (`[steps * rows, d_in]`).
-    pub fn backward(&self, tape: &GruTape, x: Tensor<2>, dh: &[f32]) -> GruGradients {
+    /// inputs `x` (`[steps * rows, d_in]` values).
+    pub fn backward(&self, tape: &GruTape, x: &[f32], dh: &[f32]) -> GruGradients {
         let (hd, rows, steps) = (self.hidden(), tape.rows, tape.steps);
         let size = rows * hd;
         assert_eq!(tape.rz.len(), steps * 2 * size, "a taped unroll");
@@ -188,7 +198,8 @@ impl GruCell {
         }
         let mut h_prev = zeros;
         h_prev.extend_from_slice(&tape.hs[..steps.saturating_sub(1) * size]);
-        let (all, d_in, dev) = (steps * rows, x.dims()[1], x.device());
+        let all = steps * rows;
+        let (d_in, dev) = (x.len() / all, self.w_ih.val().device());
         let tensor = |v: Vec<f32>, shape: [usize; 2]| {
             Tensor::<2>::from_data(TensorData::new(v, shape), &dev)
         };
@@ -199,7 +210,7 @@ impl GruCell {
                 (
                     self.w_ih.id,
                     tensor(
-                        transpose_times_values(&values(&x), all, d_in, &dgi, 3 * hd),
+                        transpose_times_values(x, all, d_in, &dgi, 3 * hd),
                         [d_in, 3 * hd],
                     ),
                 ),
@@ -213,7 +224,7 @@ impl GruCell {
                 ),
                 (self.b_hh.id, tensor(column_sums(&dgh, 3 * hd), [1, 3 * hd])),
             ],
-            input: tensor(input, [all, d_in]),
+            input,
         }
     }
 

@@ -14,7 +14,7 @@
 //! per-agent values (`[agents, (T + 1) * B, ..]`), so the next state of row `t * B + e` is
 //! row `(t + 1) * B + e`: one contiguous slice away.
 
-use super::agent::{CdsAgent, RecurrentState};
+use super::agent::{CdsAgent, RecurrentState, UnrollTape};
 use super::batch::EpisodeBatch;
 use super::config::CdsConfig;
 use super::intrinsic::{intrinsic_reward, obs_divergence, policy_divergence};
@@ -144,7 +144,8 @@ pub enum CdsPass {
     Intrinsic,
     /// The TD target, the losses, the statistics read back and the priorities.
     Losses,
-    /// Autodiff from the loss down to the hidden states (losses, mixer, heads).
+    /// Autodiff from the loss down to the Q-values (losses, mixer), then the heads by
+    /// hand.
     Backward,
     /// The hand-written pass back through time (GRU, `fc1`).
     Through,
@@ -216,13 +217,16 @@ pub struct PredictorStats {
     pub with_id: f32,
 }
 
-/// An update's forward pass: the loss (autodiff from the hidden states on), what it
-/// measured, the hidden states (the autodiff leaf) and the unroll's tape.
+/// An update's forward pass: the loss (autodiff from the Q-values and the heads'
+/// outputs on: its leaves), what it measured, the hidden states per agent and the
+/// unroll's tape.
 struct Forward {
     loss: Tensor<1>,
     stats: CdsStats,
-    hidden: Tensor<3>,
-    tape: super::agent::UnrollTape,
+    q: Tensor<3>,
+    local: Tensor<3>,
+    hidden: Vec<f32>,
+    tape: UnrollTape,
 }
 
 /// The CDS learning agents of one job (see the module docs).
@@ -349,8 +353,8 @@ impl CdsLearner {
     }
 
     /// The batch's network inputs `[T + 1, agents * B, input]` (steps, then agent-major
-    /// rows) on `device`, without gradient.
-    fn step_inputs(&self, b: &EpisodeBatch, device: &Device) -> Tensor<3> {
+    /// rows), as values.
+    fn step_inputs(&self, b: &EpisodeBatch) -> Vec<f32> {
         let (n, l, k, d) = (b.episodes, b.steps + 1, b.agents, b.input_dim);
         let mut x = Vec::with_capacity(l * k * n * d);
         for t in 0..l {
@@ -361,21 +365,55 @@ impl CdsLearner {
                 }
             }
         }
-        Tensor::from_data(TensorData::new(x, [l, k * n, d]), device)
+        x
+    }
+
+    /// The online and target unrolls of `b`'s inputs: the online one's tape, and the
+    /// target's hidden states per agent (`[agents, (T + 1) * B, H]` values).
+    fn unrolls(&self, b: &EpisodeBatch) -> (UnrollTape, Vec<f32>) {
+        let (l, rows) = (b.steps + 1, b.agents * b.episodes);
+        let x = self.step_inputs(b);
+        let target = self.target.agent.unroll(&x, l, rows);
+        let tape = self.acting.agent.unroll_taped(x, l, rows);
+        (tape, self.per_agent(&target, b.episodes))
     }
 
     /// Hidden states `[T + 1, agents * B, H]` to per-agent rows `[agents, (T + 1) * B, H]`.
-    fn per_agent(&self, h: Tensor<3>, episodes: usize) -> Tensor<3> {
-        let [l, _, hd] = h.dims();
-        let k = self.agents;
-        h.reshape([l, k, episodes, hd])
-            .swap_dims(0, 1)
-            .reshape([k, l * episodes, hd])
+    fn per_agent(&self, h: &[f32], episodes: usize) -> Vec<f32> {
+        let block = episodes * self.hidden();
+        let (k, l) = (self.agents, h.len() / (self.agents * block));
+        let mut out = Vec::with_capacity(h.len());
+        for a in 0..k {
+            for t in 0..l {
+                let at = (t * k + a) * block;
+                out.extend_from_slice(&h[at..at + block]);
+            }
+        }
+        out
+    }
+
+    /// The inverse of [`Self::per_agent`]: per-agent rows back to step-major ones.
+    fn per_step(&self, h: &[f32], episodes: usize) -> Vec<f32> {
+        let block = episodes * self.hidden();
+        let (k, l) = (self.agents, h.len() / (self.agents * block));
+        let mut out = Vec::with_capacity(h.len());
+        for t in 0..l {
+            for a in 0..k {
+                let at = (a * l + t) * block;
+                out.extend_from_slice(&h[at..at + block]);
+            }
+        }
+        out
+    }
+
+    /// The agent network's GRU width.
+    fn hidden(&self) -> usize {
+        self.acting.agent.hidden()
     }
 
     /// The predictors' rows ([`PredictorRows`], without gradient) from the hidden states
-    /// `h` `[agents, (T + 1) * B, H]` of the online network.
-    fn predictor_data(&self, b: &EpisodeBatch, h: Tensor<3>) -> PredictorRows {
+    /// `h` (`[agents, (T + 1) * B, H]` values) of the online network.
+    fn predictor_data(&self, b: &EpisodeBatch, h: &[f32]) -> PredictorRows {
         let (n, t_max, k, d, od, a) = (
             b.episodes,
             b.steps,
@@ -384,8 +422,7 @@ impl CdsLearner {
             self.obs_dim,
             self.n_actions,
         );
-        let hd = h.dims()[2];
-        let (h, m) = (values(&h), k * t_max * n);
+        let (hd, m) = (self.hidden(), k * t_max * n);
         let mut features = Vec::with_capacity(m * (hd + od + a));
         let mut next_obs = Vec::with_capacity(m * od);
         for ag in 0..k {
@@ -487,14 +524,18 @@ impl CdsLearner {
 
         // Online unroll (taped for the hand-written backward pass through time, autodiff
         // from the hidden states on) and target unroll.
-        let x = self.step_inputs(b, dev);
-        let (h_steps, tape) = self.acting.agent.unroll_taped(x.clone());
-        let h_target = self.per_agent(self.target.agent.unroll(x), n);
+        let (tape, h_target) = self.unrolls(b);
+        let l = t_max + 1;
+        let h_rows = self.per_agent(tape.hidden_states(), n);
         mark(CdsPass::Unroll);
-        let h_inner = self.per_agent(h_steps, n);
-        let h = Tensor::from_inner(h_inner.clone()).require_grad();
-        let (q, local) = self.online.agent.q_values(h.clone());
-        let (q_target, _) = self.target.agent.q_values(h_target);
+        // Autodiff starts at the Q-values and the heads' outputs (the heads' backward pass
+        // is by hand, [`CdsAgent::heads_backward`]).
+        let q_shape = [k, l * n, self.n_actions];
+        let (q, local) = self.acting.agent.q_values_rows(&h_rows);
+        let q = Tensor::<3>::from_data(TensorData::new(q, q_shape), &ad).require_grad();
+        let local = Tensor::<3>::from_data(TensorData::new(local, q_shape), &ad).require_grad();
+        let q_target = self.target.agent.q_values_rows(&h_target).0;
+        let q_target = Tensor::<3>::from_data(TensorData::new(q_target, q_shape), dev);
 
         let actions = taken_actions(b, &ad);
         let q_t = q.clone().narrow(1, 0, rows);
@@ -523,7 +564,11 @@ impl CdsLearner {
             .forward(next, states.inner().narrow(0, n, rows));
         mark(CdsPass::Mixer);
 
-        let r_int = self.intrinsic(b, h_inner, q_inner.clone().narrow(1, 0, rows), dev);
+        let h_inner = Tensor::from_data(
+            TensorData::new(h_rows.clone(), [k, l * n, self.hidden()]),
+            dev,
+        );
+        let r_int = self.intrinsic(b, &h_rows, h_inner, q_inner.clone().narrow(1, 0, rows), dev);
         mark(CdsPass::Intrinsic);
 
         let mask_host = b.time_major(&b.mask);
@@ -539,7 +584,7 @@ impl CdsLearner {
         );
         let mask_ad = Tensor::from_inner(mask.clone());
         let (td, sq) = td_loss(q_tot, Tensor::from_inner(y), mask_ad.clone());
-        let l1 = head_l1_loss(local.narrow(1, 0, rows), mask_ad);
+        let l1 = head_l1_loss(local.clone().narrow(1, 0, rows), mask_ad);
         let sup_loss = sup
             .filter(|s| s.kind != Supervision::None)
             .map(|s| self.supervised_loss(b, s, q_t.clone(), &ad));
@@ -571,18 +616,28 @@ impl CdsLearner {
         Ok(Forward {
             loss,
             stats,
-            hidden: h,
+            q,
+            local,
+            hidden: h_rows,
             tape,
         })
     }
 
     /// CDS's intrinsic reward `[T * B]` (without gradient) from the online hidden
-    /// states `h` `[agents, (T + 1) * B, H]` and Q-values `q` `[agents, T * B, A]`.
-    fn intrinsic(&self, b: &EpisodeBatch, h: Tensor<3>, q: Tensor<3>, dev: &Device) -> Tensor<1> {
+    /// states `h` `[agents, (T + 1) * B, H]` (`h_rows` their values) and Q-values `q`
+    /// `[agents, T * B, A]`.
+    fn intrinsic(
+        &self,
+        b: &EpisodeBatch,
+        h_rows: &[f32],
+        h: Tensor<3>,
+        q: Tensor<3>,
+        dev: &Device,
+    ) -> Tensor<1> {
         let (k, rows, beta1) = (b.agents, b.steps * b.episodes, self.cfg.beta1);
         let [log_p, log_q] = self
             .target_predictors
-            .log_liks(&self.predictor_data(b, h.clone()))
+            .log_liks(&self.predictor_data(b, h_rows))
             .map(|v| Tensor::<2>::from_data(TensorData::new(v, [k, rows]), dev));
         let obs_div = obs_divergence(log_q, log_p, beta1);
         let cross = self.acting.agent.cross_q(h.narrow(1, 0, rows));
@@ -649,19 +704,17 @@ impl CdsLearner {
         mark: &mut dyn FnMut(CdsPass),
     ) -> (GradientsParams, CdsStats) {
         let mut grads = f.loss.backward();
-        let dh = f
-            .hidden
-            .grad_remove(&mut grads)
-            .expect("gradient of the hidden states");
-        mark(CdsPass::Backward);
-        let [k, rows, hd] = dh.dims();
-        let l = rows / episodes;
-        let dh = dh
-            .reshape([k, l, episodes, hd])
-            .swap_dims(0, 1)
-            .reshape([l, k * episodes, hd]);
+        let mut leaf =
+            |t: &Tensor<3>| values(&t.grad_remove(&mut grads).expect("a leaf's gradient"));
+        let (dq, dlocal) = (leaf(&f.q), leaf(&f.local));
         let mut params = GradientsParams::from_grads(grads, &self.online);
-        for (id, g) in self.online.agent.backward(f.tape, dh) {
+        let dh = self
+            .acting
+            .agent
+            .heads_backward(&f.hidden, &dq, &dlocal, &mut params);
+        mark(CdsPass::Backward);
+        let dh = self.per_step(&dh, episodes);
+        for (id, g) in self.acting.agent.backward(&f.tape, &dh) {
             params.register(id, g);
         }
         mark(CdsPass::Through);
@@ -757,9 +810,9 @@ impl CdsLearner {
     /// ([`HostPredictors::step`]).
     pub fn train_predictors(&mut self, batch: &EpisodeBatch) -> PredictorStats {
         let (n, k) = (batch.episodes, batch.agents);
-        let x = self.step_inputs(batch, &self.device);
-        let h = self.per_agent(self.acting.agent.unroll(x), n);
-        let data = self.predictor_data(batch, h);
+        let x = self.step_inputs(batch);
+        let h = self.acting.agent.unroll(&x, batch.steps + 1, k * n);
+        let data = self.predictor_data(batch, &self.per_agent(&h, n));
         let mask: Vec<f32> = (0..k).flat_map(|_| batch.time_major(&batch.mask)).collect();
         let (mut sum, mut count) = ([0.0f32; 2], 0usize);
         let mut order: Vec<usize> = (0..mask.len()).collect();
