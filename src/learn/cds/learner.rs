@@ -20,7 +20,7 @@ use super::config::CdsConfig;
 use super::intrinsic::{intrinsic_reward, obs_divergence, policy_divergence};
 use super::losses::{head_l1_loss, td_loss, td_target};
 use super::method::Supervised;
-use super::mixer::QMixer;
+use super::mixer::{MixerTape, QMixer};
 use super::predictor::Predictors;
 use super::predictor_fit::{HostPredictors, PredictorParams, PredictorRows};
 use crate::learn::acting::QValues;
@@ -217,14 +217,21 @@ pub struct PredictorStats {
     pub with_id: f32,
 }
 
-/// An update's forward pass: the loss (autodiff from the Q-values and the heads'
-/// outputs on: its leaves), what it measured, the hidden states per agent and the
-/// unroll's tape.
+/// An update's forward pass: the loss (autodiff from the Q-values, the heads' outputs
+/// and `Q_tot` on: its leaves), what it measured, and what the hand-written backward
+/// passes need (the taken actions' places, the mixer's tape and states, the hidden
+/// states per agent, the unroll's tape).
 struct Forward {
     loss: Tensor<1>,
     stats: CdsStats,
     q: Tensor<3>,
     local: Tensor<3>,
+    q_tot: Tensor<1>,
+    /// Where in `q` each taken action's value is, `[T * B, agents]`.
+    chosen_at: Vec<usize>,
+    mixer: MixerTape,
+    /// The states the online mixer saw, `[T * B, state]`.
+    states: Vec<f32>,
     hidden: Vec<f32>,
     tape: UnrollTape,
 }
@@ -528,10 +535,13 @@ impl CdsLearner {
         let l = t_max + 1;
         let h_rows = self.per_agent(tape.hidden_states(), n);
         mark(CdsPass::Unroll);
-        // Autodiff starts at the Q-values and the heads' outputs (the heads' backward pass
-        // is by hand, [`CdsAgent::heads_backward`]).
+        // Autodiff starts at the Q-values, the heads' outputs and `Q_tot` (the heads' and
+        // the mixer's backward passes are by hand, [`CdsAgent::heads_backward`] and
+        // [`QMixer::backward_rows`]).
         let q_shape = [k, l * n, self.n_actions];
         let (q, local) = self.acting.agent.q_values_rows(&h_rows);
+        let chosen_at = chosen_positions(b, self.n_actions);
+        let chosen: Vec<f32> = chosen_at.iter().map(|&at| q[at]).collect();
         let q = Tensor::<3>::from_data(TensorData::new(q, q_shape), &ad).require_grad();
         let local = Tensor::<3>::from_data(TensorData::new(local, q_shape), &ad).require_grad();
         let q_target = self.target.agent.q_values_rows(&h_target).0;
@@ -539,11 +549,6 @@ impl CdsLearner {
 
         let actions = taken_actions(b, &ad);
         let q_t = q.clone().narrow(1, 0, rows);
-        let chosen = q_t
-            .clone()
-            .gather(2, actions.clone())
-            .reshape([k, rows])
-            .swap_dims(0, 1);
         let q_inner = q.clone().inner();
         let next = double_q_next(
             q_inner.clone().narrow(1, n, rows),
@@ -553,15 +558,16 @@ impl CdsLearner {
         .swap_dims(0, 1);
         mark(CdsPass::Heads);
 
-        let states = states_time_major(b, &ad);
-        let q_tot = self
-            .online
-            .mixer
-            .forward(chosen, states.clone().narrow(0, 0, rows));
+        let (states, sd) = (states_time_major(b), b.state_dim);
+        let (q_tot, mixer) = (self.acting.mixer).forward_rows(&chosen, &states[..rows * sd], true);
+        let q_tot = Tensor::<1>::from_data(TensorData::new(q_tot, [rows]), &ad).require_grad();
+        let next_states = &states[n * sd..(n + rows) * sd];
         let q_tot_next = self
             .target
             .mixer
-            .forward(next, states.inner().narrow(0, n, rows));
+            .forward_rows(&values(&next), next_states, false)
+            .0;
+        let q_tot_next = t1(q_tot_next, dev);
         mark(CdsPass::Mixer);
 
         let h_inner = Tensor::from_data(
@@ -583,7 +589,7 @@ impl CdsLearner {
             cfg.gamma,
         );
         let mask_ad = Tensor::from_inner(mask.clone());
-        let (td, sq) = td_loss(q_tot, Tensor::from_inner(y), mask_ad.clone());
+        let (td, sq) = td_loss(q_tot.clone(), Tensor::from_inner(y), mask_ad.clone());
         let l1 = head_l1_loss(local.clone().narrow(1, 0, rows), mask_ad);
         let sup_loss = sup
             .filter(|s| s.kind != Supervision::None)
@@ -618,6 +624,10 @@ impl CdsLearner {
             stats,
             q,
             local,
+            q_tot,
+            chosen_at,
+            mixer,
+            states: states[..rows * sd].to_vec(),
             hidden: h_rows,
             tape,
         })
@@ -704,14 +714,29 @@ impl CdsLearner {
         mark: &mut dyn FnMut(CdsPass),
     ) -> (GradientsParams, CdsStats) {
         let mut grads = f.loss.backward();
-        let mut leaf =
-            |t: &Tensor<3>| values(&t.grad_remove(&mut grads).expect("a leaf's gradient"));
-        let (dq, dlocal) = (leaf(&f.q), leaf(&f.local));
+        let d_tot = f
+            .q_tot
+            .grad_remove(&mut grads)
+            .expect("a gradient of Q_tot");
+        let dq_sup = f.q.grad_remove(&mut grads).map(|g| values(&g));
+        let dlocal = f
+            .local
+            .grad_remove(&mut grads)
+            .expect("a gradient of the heads");
         let mut params = GradientsParams::from_grads(grads, &self.online);
-        let dh = self
-            .acting
-            .agent
-            .heads_backward(&f.hidden, &dq, &dlocal, &mut params);
+        let mixer = &self.acting.mixer;
+        let d_chosen = mixer.backward_rows(&f.mixer, &f.states, &values(&d_tot), &mut params);
+        // The taken actions' gather: its backward pass scatters into zeros; then the
+        // supervised loss's gradient, if any.
+        let mut dq = vec![0.0f32; f.q.shape().num_elements()];
+        for (&at, &d) in f.chosen_at.iter().zip(&d_chosen) {
+            dq[at] += d;
+        }
+        if let Some(sup) = dq_sup {
+            dq.iter_mut().zip(sup).for_each(|(d, s)| *d += s);
+        }
+        let agent = &self.acting.agent;
+        let dh = agent.heads_backward(&f.hidden, &dq, &values(&dlocal), &mut params);
         mark(CdsPass::Backward);
         let dh = self.per_step(&dh, episodes);
         for (id, g) in self.acting.agent.backward(&f.tape, &dh) {
@@ -850,16 +875,30 @@ fn taken_actions(b: &EpisodeBatch, ad: &Device) -> Tensor<3, Int> {
     Tensor::from_data(TensorData::new(actions, [k, rows, 1]), ad)
 }
 
-/// The global states `[(T + 1) * B, state]`, time-major.
-fn states_time_major(b: &EpisodeBatch, ad: &Device) -> Tensor<2> {
+/// The global states `[(T + 1) * B, state]` values, time-major.
+fn states_time_major(b: &EpisodeBatch) -> Vec<f32> {
     let (n, t_max, sd) = (b.episodes, b.steps, b.state_dim);
-    let states: Vec<f32> = (0..(t_max + 1) * n)
+    (0..(t_max + 1) * n)
         .flat_map(|r| {
             let at = ((r % n) * (t_max + 1) + r / n) * sd;
             b.states[at..at + sd].iter().copied()
         })
-        .collect();
-    Tensor::from_data(TensorData::new(states, [(t_max + 1) * n, sd]), ad)
+        .collect()
+}
+
+/// Where each taken action's value is in the Q-values `[agents, (T + 1) * B, A]`, for
+/// the transitions' rows `[T * B, agents]` (time-major, agents side by side): the
+/// mixer's input.
+fn chosen_positions(b: &EpisodeBatch, actions: usize) -> Vec<usize> {
+    let (n, t_max, k) = (b.episodes, b.steps, b.agents);
+    let per_agent = (t_max + 1) * n;
+    (0..t_max * n * k)
+        .map(|i| {
+            let (r, ag) = (i / k, i % k);
+            let a = b.actions[((r % n) * t_max + r / n) * k + ag] as usize;
+            (ag * per_agent + r) * actions + a
+        })
+        .collect()
 }
 
 /// Each episode's replay priority: its summed squared TD error `sq` `[T * B]` over its
