@@ -355,16 +355,18 @@ fn time_ms(seconds: f64, mut f: impl FnMut()) -> f64 {
     t.elapsed().as_secs_f64() * 1e3 / calls as f64
 }
 
-/// Wall seconds of two copies of the quick chase job run one after the other, then side by
-/// side on two threads (as `dqaas run --jobs 2` does), the best of [`PARALLEL_ROUNDS`]
-/// rounds each: a job lasts about a second, so one round is at the mercy of the other
-/// tenants of a shared machine. Returns `(serial, parallel)`.
+/// Wall seconds of two copies of the quick chase job (at [`PARALLEL_STEPS`] target steps)
+/// run one after the other, then side by side on two threads (as `dqaas run --jobs 2`
+/// does), the best of [`PARALLEL_ROUNDS`] rounds each: a job lasts a few seconds, long
+/// enough that start-up (demonstrations, first allocations) does not weigh, short enough
+/// that one round is not at the mercy of the other tenants of a shared machine. Returns
+/// `(serial, parallel)`.
 pub fn parallel_jobs() -> anyhow::Result<(f64, f64)> {
     use crate::runner::job::{run_job, JobConfig, JobPaths};
     use crate::spec::load::load;
     let dir = tempfile::tempdir()?;
     let sets = [
-        "train.target_steps=20000".to_string(),
+        format!("train.target_steps={PARALLEL_STEPS}"),
         "train.curve_every=0".to_string(),
     ];
     let loaded = load(None, &sets).map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -419,6 +421,9 @@ fn best_of_rounds<T>(
     }
     (one, two)
 }
+
+/// Target steps of each of [`parallel_jobs`]' jobs.
+pub const PARALLEL_STEPS: usize = 100_000;
 
 /// Rounds of [`parallel_jobs`] and [`streaming_speedup`].
 pub const PARALLEL_ROUNDS: usize = 5;
