@@ -101,14 +101,14 @@ fn batch(
 
 #[test]
 fn qmix_is_monotone_in_every_agent_q() {
-    let device = Device::flex().autodiff();
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let (k, sd, rows) = (4, 6, 64);
-    let mixer = QMixer::init(k, sd, 8, 16, &mut rng, &device);
-    let qs = tensor(random(&mut rng, rows * k, 5.0), [rows, k], &device).require_grad();
-    let states = tensor(random(&mut rng, rows * sd, 2.0), [rows, sd], &device);
-    let grads = mixer.forward(qs.clone(), states).sum().backward();
-    let g = host(qs.grad(&grads).expect("gradient of the agents' Q"));
+    let mixer = QMixer::init(k, sd, 8, 16, &mut rng, &Device::flex());
+    let qs = random(&mut rng, rows * k, 5.0);
+    let states = random(&mut rng, rows * sd, 2.0);
+    let (_, tape) = mixer.forward_rows(&qs, &states, true);
+    let mut params = burn::optim::GradientsParams::new();
+    let g = mixer.backward_rows(&tape, &states, &vec![1.0; rows], &mut params);
     assert!(g.iter().all(|&v| v >= 0.0), "negative dQ_tot/dQ_i: {g:?}");
     assert!(g.iter().any(|&v| v > 0.0));
 }

@@ -10,9 +10,9 @@
 //! acting runs one step at a time from a hidden state the caller keeps per episode, and
 //! the training unroll runs without autodiff, keeps what its backward pass needs
 //! ([`UnrollTape`]), and [`CdsAgent::backward`] back-propagates through time by hand.
-//! Autodiff takes over at the hidden states (heads, mixer, losses). A test checks the
-//! hand-written gradients against autodiff through the cell's equations as tensor
-//! operations.
+//! In training the heads run by hand too ([`CdsAgent::q_values_rows`],
+//! [`CdsAgent::heads_backward`]), so autodiff starts at the Q-values. Tests check the
+//! hand-written gradients against autodiff through the tensor formulation.
 
 use super::dense::{uniform, Dense, Init};
 use super::gru::{GruCell, GruTape};

@@ -5,12 +5,15 @@
 //! `wf = |hyper_wf(s)|` (`embed`), two-layer hypernetworks `s -> hyper -> ..` (ReLU),
 //! `b1` linear in `s`, `V(s)` a two-layer MLP `s -> embed -> 1`. The absolute values make
 //! `Q_tot` non-decreasing in every agent's Q.
+//!
+//! The update runs [`QMixer::forward_rows`] and [`QMixer::backward_rows`] on host rows,
+//! each operation the one burn's tensor formulation (the tests' `tensor_forward`) or its
+//! autodiff runs, in its order.
 
 use super::dense::{Dense, Init};
 use burn::module::{Module, ParamId};
 use burn::optim::GradientsParams;
-use burn::tensor::activation::{elu, relu};
-use burn::tensor::{Device, Tensor};
+use burn::tensor::Device;
 use rand::Rng;
 
 /// What [`QMixer::backward_rows`] needs of a forward pass on host rows: the agents'
@@ -63,27 +66,7 @@ impl QMixer {
         }
     }
 
-    /// `Q_tot` `[R]` of the agents' Q-values `qs` `[R, agents]` in states `[R, state_dim]`.
-    pub fn forward(&self, qs: Tensor<2>, states: Tensor<2>) -> Tensor<1> {
-        let [rows, agents] = qs.dims();
-        let w1 = self
-            .w1_out
-            .forward(relu(self.w1_hidden.forward(states.clone())))
-            .abs();
-        let embed = w1.dims()[1] / agents;
-        let mixed = (qs.reshape([rows, agents, 1]) * w1.reshape([rows, agents, embed]))
-            .sum_dim(1)
-            .reshape([rows, embed]);
-        let hidden = elu(mixed + self.b1.forward(states.clone()), 1.0);
-        let wf = self
-            .wf_out
-            .forward(relu(self.wf_hidden.forward(states.clone())))
-            .abs();
-        let v = self.v_out.forward(relu(self.v_hidden.forward(states)));
-        ((hidden * wf).sum_dim(1) + v).reshape([rows])
-    }
-
-    /// [`Self::forward`] on host rows, the same bits: `Q_tot` (`R` values) of the
+    /// The tensor formulation's bits (the tests' `tensor_forward`): `Q_tot` (`R` values) of the
     /// agents' Q-values `qs` (`R x agents`) in states `states` (`R x state_dim`), and the
     /// activations [`Self::backward_rows`] needs. `tracked`: the products as autodiff
     /// runs them (the online mixer's; see [`Dense::forward_rows`]).
@@ -132,7 +115,7 @@ impl QMixer {
     /// Back-propagation through [`Self::forward_rows`] (tracked) in states `states`,
     /// given the loss gradient `g` of `Q_tot`: registers every parameter's gradient in
     /// `grads` and returns that of `qs` (`R x agents`). Each operation is the one
-    /// autodiff through [`Self::forward`] runs (burn-autodiff's backward formulas,
+    /// autodiff through the tensor formulation runs (burn-autodiff's backward formulas,
     /// burn-flex's sequential sums), so the bits are the same.
     pub fn backward_rows(
         &self,
@@ -240,8 +223,31 @@ impl QMixer {
 mod tests {
     use super::*;
     use crate::learn::linalg::values;
-    use burn::tensor::TensorData;
+    use burn::tensor::activation::{elu, relu};
+    use burn::tensor::{Tensor, TensorData};
     use rand::SeedableRng;
+
+    /// The mixer as burn tensor operations (the formulation whose bits
+    /// [`QMixer::forward_rows`] gives, and a graph for autodiff): `Q_tot` `[R]` of the
+    /// agents' Q-values `qs` `[R, agents]` in states `[R, state_dim]`.
+    fn tensor_forward(m: &QMixer, qs: Tensor<2>, states: Tensor<2>) -> Tensor<1> {
+        let [rows, agents] = qs.dims();
+        let w1 = m
+            .w1_out
+            .forward(relu(m.w1_hidden.forward(states.clone())))
+            .abs();
+        let embed = w1.dims()[1] / agents;
+        let mixed = (qs.reshape([rows, agents, 1]) * w1.reshape([rows, agents, embed]))
+            .sum_dim(1)
+            .reshape([rows, embed]);
+        let hidden = elu(mixed + m.b1.forward(states.clone()), 1.0);
+        let wf = m
+            .wf_out
+            .forward(relu(m.wf_hidden.forward(states.clone())))
+            .abs();
+        let v = m.v_out.forward(relu(m.v_hidden.forward(states)));
+        ((hidden * wf).sum_dim(1) + v).reshape([rows])
+    }
 
     #[test]
     fn the_mixer_by_hand_gives_autodiffs_bits() {
@@ -261,13 +267,13 @@ mod tests {
             let qs_t = Tensor::<2>::from_data(TensorData::new(qs.clone(), [rows, k]), &ad);
             let qs_t = qs_t.require_grad();
             let s_t = Tensor::<2>::from_data(TensorData::new(states.clone(), [rows, sd]), &ad);
-            let q_tot = mixer.forward(qs_t.clone(), s_t.clone());
+            let q_tot = tensor_forward(&mixer, qs_t.clone(), s_t.clone());
             let g_t = Tensor::<1>::from_data(TensorData::new(g.clone(), [rows]), &ad);
             let grads = (q_tot.clone() * g_t).sum().backward();
             let valid = mixer.valid();
             let (got, tape) = valid.forward_rows(&qs, &states, true);
             assert_eq!(bits(&got), bits(&values(&q_tot)), "Q_tot {k} x {rows}");
-            let untracked = valid.forward(qs_t.clone().inner(), s_t.inner());
+            let untracked = tensor_forward(&valid, qs_t.clone().inner(), s_t.inner());
             let got = valid.forward_rows(&qs, &states, false).0;
             assert_eq!(
                 bits(&got),
