@@ -388,29 +388,13 @@ impl CdsLearner {
     /// Hidden states `[T + 1, agents * B, H]` to per-agent rows `[agents, (T + 1) * B, H]`.
     fn per_agent(&self, h: &[f32], episodes: usize) -> Vec<f32> {
         let block = episodes * self.hidden();
-        let (k, l) = (self.agents, h.len() / (self.agents * block));
-        let mut out = Vec::with_capacity(h.len());
-        for a in 0..k {
-            for t in 0..l {
-                let at = (t * k + a) * block;
-                out.extend_from_slice(&h[at..at + block]);
-            }
-        }
-        out
+        swap_blocks(h, h.len() / (self.agents * block), self.agents, block)
     }
 
     /// The inverse of [`Self::per_agent`]: per-agent rows back to step-major ones.
     fn per_step(&self, h: &[f32], episodes: usize) -> Vec<f32> {
         let block = episodes * self.hidden();
-        let (k, l) = (self.agents, h.len() / (self.agents * block));
-        let mut out = Vec::with_capacity(h.len());
-        for t in 0..l {
-            for a in 0..k {
-                let at = (a * l + t) * block;
-                out.extend_from_slice(&h[at..at + block]);
-            }
-        }
-        out
+        swap_blocks(h, self.agents, h.len() / (self.agents * block), block)
     }
 
     /// The agent network's GRU width.
@@ -884,6 +868,18 @@ fn states_time_major(b: &EpisodeBatch) -> Vec<f32> {
             b.states[at..at + sd].iter().copied()
         })
         .collect()
+}
+
+/// `v` as `[outer, inner]` blocks of `block` values, reordered to `[inner, outer]`.
+fn swap_blocks(v: &[f32], outer: usize, inner: usize, block: usize) -> Vec<f32> {
+    let mut out = Vec::with_capacity(v.len());
+    for i in 0..inner {
+        for o in 0..outer {
+            let at = (o * inner + i) * block;
+            out.extend_from_slice(&v[at..at + block]);
+        }
+    }
+    out
 }
 
 /// Where each taken action's value is in the Q-values `[agents, (T + 1) * B, A]`, for
