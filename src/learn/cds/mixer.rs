@@ -133,34 +133,24 @@ impl QMixer {
                 1.0f32.copysign(x)
             }
         };
-        let relu_grad = |out: &[f32], d: Vec<f32>| -> Vec<f32> {
-            out.iter()
-                .zip(d)
-                .map(|(&o, g)| if o.is_nan() || o > 0.0 { g } else { 0.0 })
-                .collect()
-        };
         // `Q_tot = sum_dim(hidden wf, 1) + V`: both terms get `g`; a size-one sum, then
         // times ones, spreads it over the embedding.
         let dp: Vec<f32> = g
             .iter()
             .map(|&g| 1.0 * std::iter::once(g).sum::<f32>())
             .collect();
-        let d_av = self
-            .v_out
-            .backward_rows(&t.a_v, g, rows, true, grads)
-            .expect("an input gradient");
-        self.v_hidden
-            .backward_rows(states, &relu_grad(&t.a_v, d_av), rows, false, grads);
+        hypernet_backward([&self.v_hidden, &self.v_out], &t.a_v, g, states, grads);
         let spread = |i: usize| dp[i / e];
         let d_wf: Vec<f32> = (0..rows * e)
             .map(|i| spread(i) * t.hidden[i] * sign(t.wf_pre[i]))
             .collect();
-        let d_awf = self
-            .wf_out
-            .backward_rows(&t.a_wf, &d_wf, rows, true, grads)
-            .expect("an input gradient");
-        self.wf_hidden
-            .backward_rows(states, &relu_grad(&t.a_wf, d_awf), rows, false, grads);
+        hypernet_backward(
+            [&self.wf_hidden, &self.wf_out],
+            &t.a_wf,
+            &d_wf,
+            states,
+            grads,
+        );
         // elu: the kept branch's gradient where `x > 0`, the exponential's elsewhere.
         let d_pre: Vec<f32> = (0..rows * e)
             .map(|i| {
@@ -192,12 +182,13 @@ impl QMixer {
                 }
             }
         }
-        let d_aw1 = self
-            .w1_out
-            .backward_rows(&t.a_w1, &d_w1, rows, true, grads)
-            .expect("an input gradient");
-        self.w1_hidden
-            .backward_rows(states, &relu_grad(&t.a_w1, d_aw1), rows, false, grads);
+        hypernet_backward(
+            [&self.w1_hidden, &self.w1_out],
+            &t.a_w1,
+            &d_w1,
+            states,
+            grads,
+        );
         d_qs
     }
 
@@ -217,6 +208,28 @@ impl QMixer {
         .map(|id| (id, 2))
         .collect()
     }
+}
+
+/// Back-propagation through a two-layer network of the states, `[hidden, out]` with a
+/// ReLU between (a hypernetwork or `V(s)`), given its hidden activations `a` and the
+/// loss gradient `d` of its output: registers both layers' gradients in `grads` (the
+/// states need none).
+fn hypernet_backward(
+    [hidden, out]: [&Dense; 2],
+    a: &[f32],
+    d: &[f32],
+    states: &[f32],
+    grads: &mut GradientsParams,
+) {
+    let rows = states.len() / hidden.weight.dims()[0];
+    let d_a = out
+        .backward_rows(a, d, rows, true, grads)
+        .expect("an input gradient");
+    // ReLU's gradient as burn-flex's: kept where the output is positive or NaN.
+    let d_pre: Vec<f32> = (a.iter().zip(d_a))
+        .map(|(&o, g)| if o.is_nan() || o > 0.0 { g } else { 0.0 })
+        .collect();
+    hidden.backward_rows(states, &d_pre, rows, false, grads);
 }
 
 #[cfg(test)]
