@@ -1,8 +1,8 @@
 //! `dqaas verify [DIR...]`: are the committed job files what today's binary computes?
 
 use super::{CliError, CliResult};
-use dqaas::report::derived::stale_files;
-use dqaas::runner::verify::{sample, verify};
+use dqaas::report::derived::{rebuild_files, stale_files};
+use dqaas::runner::verify::{sample, verify, Depth};
 use std::path::{Path, PathBuf};
 
 /// Arguments of `dqaas verify`.
@@ -14,10 +14,18 @@ pub struct Args {
     /// `<DIR>/../cache/demos`).
     #[arg(long)]
     demo_cache: Option<PathBuf>,
+    /// Rerun each sampled job to its end and compare every checkpoint and every point of
+    /// its learning curve (default: the first checkpoint alone).
+    #[arg(long)]
+    whole: bool,
+    /// Write today's tables and comparisons over those not what the job files give
+    /// (default: name them and fail).
+    #[arg(long)]
+    rebuild: bool,
 }
 
-/// Reruns the first checkpoint of one job per learner family in every directory and
-/// prints a line per job; fails when any differs from its job file.
+/// Reruns the first checkpoint (or the whole, `--whole`) of one job per learner family in
+/// every directory and prints a line per job; fails when any differs from its job file.
 pub fn run(args: Args) -> CliResult {
     let dirs = if args.dirs.is_empty() {
         experiment_dirs(Path::new("results"))?
@@ -25,6 +33,11 @@ pub fn run(args: Args) -> CliResult {
         args.dirs
     };
     let scratch = tempfile::tempdir().map_err(|e| CliError::Failed(e.into()))?;
+    let depth = if args.whole {
+        Depth::Whole
+    } else {
+        Depth::First
+    };
     let (mut differ, mut stale, mut stale_files_n) = (0, 0, 0);
     for dir in &dirs {
         let (jobs, old) = sample(dir).map_err(|e| CliError::Input(format!("{e:#}")))?;
@@ -40,22 +53,28 @@ pub fn run(args: Args) -> CliResult {
             out.join("cache").join("demos")
         });
         for r in &jobs {
-            let v = verify(r, &cache, scratch.path());
+            let v = verify(r, depth, &cache, scratch.path());
             let word = if v.same() { "same   " } else { "DIFFERS" };
             outln!("{word} {}  {:<24} ({:.0} s)", v.job, v.label, v.seconds)?;
-            if !v.same() {
+            if let Some((committed, today)) = v.first_difference() {
                 differ += 1;
                 let show = |m: &dqaas::learn::eval::EvalMetrics| {
                     format!(
-                        "reward {} dtw {:?} length {} episodes {}",
-                        m.reward, m.dtw, m.length, m.episodes
+                        "step {}: reward {} dtw {:?} length {} episodes {}",
+                        m.step, m.reward, m.dtw, m.length, m.episodes
                     )
                 };
-                outln!("        committed: {}", show(&v.committed))?;
-                match &v.recomputed {
-                    Ok(m) => outln!("        today:     {}", show(m))?,
-                    Err(e) => outln!("        today:     failed: {e}")?,
+                outln!("        committed: {}", show(committed))?;
+                match (&v.recomputed, today) {
+                    (Err(e), _) => outln!("        today:     failed: {e}")?,
+                    (Ok(_), Some(m)) => outln!("        today:     {}", show(m))?,
+                    (Ok(_), None) => outln!("        today:     no such evaluation")?,
                 }
+            }
+        }
+        if args.rebuild {
+            for file in rebuild_files(dir).map_err(|e| CliError::Input(format!("{e:#}")))? {
+                outln!("REBUILT {}", dir.join(&file).display())?;
             }
         }
         for (file, why) in stale_files(dir).map_err(|e| CliError::Input(format!("{e:#}")))? {
@@ -65,7 +84,7 @@ pub fn run(args: Args) -> CliResult {
     }
     if differ > 0 {
         return Err(CliError::Failed(anyhow::anyhow!(
-            "{differ} jobs' first checkpoints differ from their job files: the code changed \
+            "{differ} jobs' evaluations differ from their job files: the code changed \
              their numbers (bump the family's numerics version and rerun them) or the files \
              are stale"
         )));
@@ -79,8 +98,7 @@ pub fn run(args: Args) -> CliResult {
     if stale_files_n > 0 {
         return Err(CliError::Failed(anyhow::anyhow!(
             "{stale_files_n} derived files are not what the job files give today: rebuild \
-             them with `dqaas table DIR` and the `dqaas compare` commands beside them, or \
-             delete those no README refers to"
+             them with `dqaas verify --rebuild DIR`, or delete those no README refers to"
         )));
     }
     Ok(())

@@ -43,31 +43,65 @@ pub fn comparison_files(
 /// `table.md` (with either `±`) and each `compare_*.md`/`.csv` pair, whose baseline is
 /// read from the CSV's `baseline` column and metric from the file name.
 pub fn stale_files(dir: &Path) -> anyhow::Result<Vec<(String, String)>> {
+    let (files, mut unreadable) = derived_files(dir)?;
+    let mut stale = Vec::new();
+    for (name, today) in files {
+        let why = match (committed(dir, &name), today) {
+            (None, _) => "missing, though the job files give it",
+            (Some(_), None) => "the job files give no such file",
+            (Some(c), Some(t)) if c != t => "not what the job files give today",
+            _ => continue,
+        };
+        stale.push((name, why.to_string()));
+    }
+    stale.append(&mut unreadable);
+    Ok(stale)
+}
+
+/// Writes today's text over every derived file of `dir` that [`stale_files`] would
+/// name and the job files give, and returns their names; a comparison that cannot be
+/// rebuilt is an error naming it.
+pub fn rebuild_files(dir: &Path) -> anyhow::Result<Vec<String>> {
+    let (files, unreadable) = derived_files(dir)?;
+    if let Some((name, why)) = unreadable.first() {
+        anyhow::bail!("{}: {why}", dir.join(name).display());
+    }
+    let mut written = Vec::new();
+    for (name, today) in files {
+        let Some(today) = today else { continue };
+        if committed(dir, &name).as_deref() != Some(today.as_str()) {
+            let path = dir.join(&name);
+            std::fs::write(&path, today)
+                .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+            written.push(name);
+        }
+    }
+    Ok(written)
+}
+
+/// The text of `dir/name`, if any.
+fn committed(dir: &Path, name: &str) -> Option<String> {
+    std::fs::read_to_string(dir.join(name)).ok()
+}
+
+/// Each derived file of `dir` with today's text (`None`: the job files give no such
+/// file), and the comparisons that cannot be rebuilt, with why. `table.md` keeps the
+/// spread it is committed with.
+type Derived = (Vec<(String, Option<String>)>, Vec<(String, String)>);
+fn derived_files(dir: &Path) -> anyhow::Result<Derived> {
     let results = Store {
         dir: dir.to_path_buf(),
     }
     .all()?;
-    let (mut stale, mut unreadable) = (Vec::new(), Vec::new());
-    let committed = |name: &str| std::fs::read_to_string(dir.join(name)).ok();
-    let mut check = |name: &str, today: Option<&str>| {
-        if committed(name).as_deref() != today {
-            let why = match (committed(name), today) {
-                (None, _) => "missing, though the job files give it",
-                (Some(_), None) => "the job files give no such file",
-                _ => "not what the job files give today",
-            };
-            stale.push((name.to_string(), why.to_string()));
-        }
-    };
+    let (mut files, mut unreadable) = (Vec::new(), Vec::new());
     let se = reports(&results, dir, Spread::StandardError)?;
     let sd = reports(&results, dir, Spread::StandardDeviation)?;
-    check("summary.json", Some(&se.json));
-    check("summary.csv", Some(&se.csv));
-    check("diagnostics.md", se.diagnostics.as_deref());
-    let table = committed("table.md");
-    if table.as_ref() != Some(&sd.table) {
-        check("table.md", Some(&se.table));
-    }
+    let sd_table = committed(dir, "table.md").is_some_and(|t| t == sd.table);
+    let table = if sd_table { sd.table } else { se.table };
+    files.push(("summary.json".to_string(), Some(se.json)));
+    files.push(("summary.csv".to_string(), Some(se.csv)));
+    files.push(("diagnostics.md".to_string(), se.diagnostics));
+    files.push(("table.md".to_string(), Some(table)));
     let mut stems: Vec<String> = std::fs::read_dir(dir)?
         .flatten()
         .filter_map(|e| e.file_name().to_str().map(str::to_string))
@@ -76,17 +110,16 @@ pub fn stale_files(dir: &Path) -> anyhow::Result<Vec<(String, String)>> {
         .collect();
     stems.sort();
     for stem in stems {
-        let csv = committed(&format!("{stem}.csv")).unwrap_or_default();
+        let csv = committed(dir, &format!("{stem}.csv")).unwrap_or_default();
         match rebuild_comparison(&results, &stem, &csv) {
             Ok((md, csv)) => {
-                check(&format!("{stem}.md"), Some(&md));
-                check(&format!("{stem}.csv"), Some(&csv));
+                files.push((format!("{stem}.md"), Some(md)));
+                files.push((format!("{stem}.csv"), Some(csv)));
             }
             Err(e) => unreadable.push((format!("{stem}.csv"), e)),
         }
     }
-    stale.append(&mut unreadable);
-    Ok(stale)
+    Ok((files, unreadable))
 }
 
 /// Today's Markdown and CSV of the comparison committed as `<stem>.csv` (text `csv`).

@@ -121,7 +121,8 @@ impl Store {
         Ok(ids.len())
     }
 
-    /// Every job result in the directory, sorted by id.
+    /// Every job result in the directory, by seed index and then id: a table's means
+    /// then add the same seeds in the same order in every experiment that holds them.
     pub fn all(&self) -> anyhow::Result<Vec<JobResult>> {
         let dir = self.dir.join("jobs");
         let mut out = Vec::new();
@@ -140,7 +141,9 @@ impl Store {
                 out.push(r);
             }
         }
-        out.sort_by(|a, b| a.config.id.cmp(&b.config.id));
+        out.sort_by(|a, b| {
+            (a.config.seed_index, &a.config.id).cmp(&(b.config.seed_index, &b.config.id))
+        });
         Ok(out)
     }
 }

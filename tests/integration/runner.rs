@@ -320,6 +320,28 @@ fn runs_resume_are_deterministic_and_tables_rebuild_byte_for_byte() {
     }
 }
 
+/// Two experiments that hold the same jobs (here all copied) give the same means to the
+/// last bit: a table adds its seeds in seed order, not in the order of the job ids, which
+/// differ between experiments.
+#[test]
+fn experiments_with_the_same_jobs_give_the_same_means() {
+    let dir = tempfile::tempdir().unwrap();
+    let many = TINY.replace("seeds = 2", "seeds = 8");
+    spec(dir.path(), "tiny.toml", &many);
+    spec(dir.path(), "copy.toml", "extends = \"tiny.toml\"\nname = \"tiny_copy\"\n");
+    for s in ["tiny.toml", "copy.toml"] {
+        let out = dqaas(dir.path(), &["run", s, "--out", "a"], &[]);
+        assert!(out.status.success(), "{}", stderr(&out));
+    }
+    let means = |exp: &str| -> Vec<String> {
+        let text = std::fs::read_to_string(dir.path().join("a").join(exp).join("summary.csv"));
+        text.unwrap().lines().map(str::to_string).collect()
+    };
+    let (a, b) = (means("tiny"), means("tiny_copy"));
+    assert!(a.len() > 2, "{a:?}");
+    assert_eq!(a, b);
+}
+
 #[test]
 fn an_ablation_reuses_identical_finished_jobs_of_another_experiment() {
     let dir = tempfile::tempdir().unwrap();
@@ -722,8 +744,9 @@ fn empty_specs_short_budgets_and_misspelt_baselines_are_told() {
     );
 }
 
-/// `dqaas verify` reruns a finished job's first checkpoint and says whether it is the job
-/// file's; an altered number or a job file of another numerics version makes it fail.
+/// `dqaas verify` reruns a finished job's first checkpoint (or the whole job, `--whole`)
+/// and says whether it is the job file's; an altered number or a job file of another
+/// numerics version makes it fail.
 #[test]
 fn verify_tells_same_differing_and_stale_job_files() {
     let dir = tempfile::tempdir().unwrap();
@@ -736,27 +759,52 @@ fn verify_tells_same_differing_and_stale_job_files() {
     let out = String::from_utf8_lossy(&ok.stdout).into_owned();
     assert!(ok.status.success(), "{out}{}", stderr(&ok));
     assert!(out.starts_with("same"), "{out}");
-    // The job verify picks (the first by id) with its first reward altered.
-    let mut files: Vec<PathBuf> = std::fs::read_dir(d.join("res/tiny/jobs"))
+    // The job verify picks (the first by seed index, then id) with a reward altered:
+    // its last checkpoint's, which only `--whole` reruns, then its first.
+    let mut files: Vec<(u64, PathBuf)> = std::fs::read_dir(d.join("res/tiny/jobs"))
         .unwrap()
         .map(|e| e.unwrap().path())
+        .map(|p| {
+            let job: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+            (job["config"]["seed_index"].as_u64().unwrap(), p)
+        })
         .collect();
     files.sort();
-    let text = std::fs::read_to_string(&files[0]).unwrap();
+    let file = &files[0].1;
+    let text = std::fs::read_to_string(file).unwrap();
     let mut job: serde_json::Value = serde_json::from_str(&text).unwrap();
-    let reward = job["checkpoints"][0]["reward"].as_f64().unwrap();
-    job["checkpoints"][0]["reward"] = serde_json::json!(reward + 0.5);
-    std::fs::write(&files[0], job.to_string()).unwrap();
+    let last = job["checkpoints"].as_array().unwrap().len() - 1;
+    assert!(last > 0, "{text}");
+    let altered = |job: &mut serde_json::Value, i: usize| {
+        let reward = job["checkpoints"][i]["reward"].as_f64().unwrap();
+        job["checkpoints"][i]["reward"] = serde_json::json!(reward + 0.5);
+        std::fs::write(file, job.to_string()).unwrap();
+    };
+    altered(&mut job, last);
+    // The first checkpoint alone is still the job file's (the tables are not).
+    let first = String::from_utf8_lossy(&verify().stdout).into_owned();
+    assert!(first.starts_with("same") && !first.contains("DIFFERS"), "{first}");
+    let whole = dqaas(d, &["verify", "res/tiny", "--whole"], &[]);
+    let out = String::from_utf8_lossy(&whole.stdout).into_owned();
+    assert_eq!(whole.status.code(), Some(1), "{out}");
+    let step = job["checkpoints"][last]["step"].as_u64().unwrap();
+    assert!(
+        out.contains(&format!("committed: step {step}: reward")),
+        "{out}"
+    );
+    let mut job: serde_json::Value = serde_json::from_str(&text).unwrap();
+    altered(&mut job, 0);
     let bad = verify();
     let out = String::from_utf8_lossy(&bad.stdout).into_owned();
     assert_eq!(bad.status.code(), Some(1), "{out}");
     assert!(
-        out.contains("DIFFERS") && out.contains("committed: reward"),
+        out.contains("DIFFERS") && out.contains("committed: step 0: reward"),
         "{out}"
     );
     // A job file whose id is not the one today's code gives its content.
     job["config"]["id"] = serde_json::json!("0000000000000000");
-    std::fs::write(&files[0], job.to_string()).unwrap();
+    std::fs::write(file, job.to_string()).unwrap();
     let old = verify();
     let out = String::from_utf8_lossy(&old.stdout).into_owned();
     assert_eq!(old.status.code(), Some(1), "{out}");
@@ -769,7 +817,8 @@ fn verify_tells_same_differing_and_stale_job_files() {
 }
 
 /// `verify` also rebuilds a folder's derived files from its job files: a table or
-/// comparison that is not what they give today (edited, or left from other jobs) fails it.
+/// comparison that is not what they give today (edited, or left from other jobs) fails it,
+/// and `--rebuild` writes today's back.
 #[test]
 fn verify_tells_derived_files_that_are_not_what_the_jobs_give() {
     let dir = tempfile::tempdir().unwrap();
@@ -817,8 +866,14 @@ fn verify_tells_derived_files_that_are_not_what_the_jobs_give() {
     );
     assert!(out.contains("STALE   res/tiny/table.md"), "{out}");
     assert!(!out.contains("compare_DQN_reward.csv"), "{out}");
-    std::fs::write(d.join("res/tiny/compare_DQN_reward.md"), md).unwrap();
-    std::fs::write(d.join("res/tiny/table.md"), table).unwrap();
+    // `--rebuild` writes today's files back.
+    let rebuilt = dqaas(d, &["verify", "res/tiny", "--rebuild"], &[]);
+    let out = String::from_utf8_lossy(&rebuilt.stdout).into_owned();
+    assert!(rebuilt.status.success(), "{out}{}", stderr(&rebuilt));
+    assert!(out.contains("REBUILT res/tiny/table.md"), "{out}");
+    let read = |name: &str| std::fs::read_to_string(d.join("res/tiny").join(name)).unwrap();
+    assert_eq!(read("compare_DQN_reward.md"), md);
+    assert_eq!(read("table.md"), table);
     // A comparison whose file name says one metric and whose rows hold two.
     std::fs::rename(
         d.join("res/tiny/compare_DQN_reward.csv"),
