@@ -376,6 +376,7 @@ pub fn parallel_jobs() -> anyhow::Result<(f64, f64)> {
     let paths = |k: usize| JobPaths {
         demo_cache: dir.path().join("demos"),
         checkpoints: dir.path().join(format!("ckpt-{k}")),
+        pretrained: None,
     };
     // Generate the shared demonstrations before timing.
     crate::runner::job::demonstrations(&pick[0].settings, &paths(0).demo_cache, &mut |_| {})?;

@@ -108,6 +108,10 @@ pub struct JobArgs {
     /// Directory of generated demonstrations (shared by jobs; written atomically).
     #[arg(long, default_value = "results/cache/demos")]
     demo_cache: PathBuf,
+    /// Directory of the pre-trainings seeds share (`train.pretraining = "shared"`),
+    /// computed by the first job that needs one and read by the others.
+    #[arg(long, default_value = "results/cache/pretrained")]
+    pretrained_cache: PathBuf,
     /// Directory for the network checkpoints [default: beside the result, as `dqaas run`
     /// lays them out: `<experiment>/checkpoints/<id>/` for `--out <experiment>/jobs/<id>.json`,
     /// else `<out without .json>.checkpoints/`, so concurrent jobs never share a file].
@@ -181,6 +185,7 @@ pub fn job(args: JobArgs) -> CliResult {
         checkpoints: args
             .checkpoints
             .unwrap_or_else(|| default_checkpoints(&args.out, &job.id)),
+        pretrained: Some(args.pretrained_cache),
     };
     let r = run_job(&job, &paths, &mut |_| {});
     let json = serde_json::to_string_pretty(&r).expect("serialises") + "\n";

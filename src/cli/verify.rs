@@ -2,11 +2,11 @@
 
 use super::{CliError, CliResult};
 use dqaas::report::derived::{rebuild_files, stale_files};
-use dqaas::runner::verify::{sample, verify, Depth};
+use dqaas::runner::verify::{sample, verify, Depth, Difference};
 use std::path::{Path, PathBuf};
 
 /// Arguments of `dqaas verify`.
-#[derive(clap::Args)]
+#[derive(clap::Args, Clone)]
 pub struct Args {
     /// Experiment results directories (default: every one under `results/`).
     dirs: Vec<PathBuf>,
@@ -24,83 +24,140 @@ pub struct Args {
     rebuild: bool,
 }
 
+/// What verifying the folders found.
+#[derive(Default)]
+struct Found {
+    /// Jobs whose rerun differs from their job file.
+    differ: usize,
+    /// Job files of an earlier numerics version or id rule.
+    stale: usize,
+    /// Derived files that are not what the job files give.
+    stale_files: usize,
+}
+
 /// Reruns the first checkpoint (or the whole, `--whole`) of one job per learner family in
 /// every directory and prints a line per job; fails when any differs from its job file.
 pub fn run(args: Args) -> CliResult {
     let dirs = if args.dirs.is_empty() {
         experiment_dirs(Path::new("results"))?
     } else {
-        args.dirs
+        args.dirs.clone()
     };
     let scratch = tempfile::tempdir().map_err(|e| CliError::Failed(e.into()))?;
+    let mut found = Found::default();
+    for dir in &dirs {
+        verify_jobs(&args, dir, scratch.path(), &mut found)?;
+        verify_files(&args, dir, &mut found)?;
+    }
+    if found.differ > 0 {
+        return Err(CliError::Failed(anyhow::anyhow!(
+            "{} jobs' evaluations differ from their job files: the code changed their \
+             numbers (bump the family's numerics version and rerun them) or the files are \
+             stale",
+            found.differ
+        )));
+    }
+    if found.stale > 0 {
+        return Err(CliError::Failed(anyhow::anyhow!(
+            "{} job files are of an earlier numerics version or id rule: rerun their \
+             specs (a run sets such files aside in <experiment>/stale/)",
+            found.stale
+        )));
+    }
+    if found.stale_files > 0 {
+        let fix = if args.rebuild {
+            "they are comparisons that cannot be rebuilt: delete those no README refers to"
+        } else {
+            "rebuild them with `dqaas verify --rebuild DIR`, or delete those no README refers to"
+        };
+        return Err(CliError::Failed(anyhow::anyhow!(
+            "{} derived files are not what the job files give today: {fix}",
+            found.stale_files
+        )));
+    }
+    Ok(())
+}
+
+/// Reruns the sampled jobs of `dir` and prints a line per job (and where one differs).
+fn verify_jobs(args: &Args, dir: &Path, scratch: &Path, found: &mut Found) -> CliResult {
     let depth = if args.whole {
         Depth::Whole
     } else {
         Depth::First
     };
-    let (mut differ, mut stale, mut stale_files_n) = (0, 0, 0);
-    for dir in &dirs {
-        let (jobs, old) = sample(dir).map_err(|e| CliError::Input(format!("{e:#}")))?;
-        for job in &old {
-            outln!("STALE   {job}: written under another numerics version or id rule")?;
-        }
-        stale += old.len();
-        if jobs.is_empty() {
-            outln!("{}: no finished job to verify", dir.display())?;
-        }
-        let cache = args.demo_cache.clone().unwrap_or_else(|| {
-            let out = dir.parent().unwrap_or(Path::new("."));
-            out.join("cache").join("demos")
-        });
-        for r in &jobs {
-            let v = verify(r, depth, &cache, scratch.path());
-            let word = if v.same() { "same   " } else { "DIFFERS" };
-            outln!("{word} {}  {:<24} ({:.0} s)", v.job, v.label, v.seconds)?;
-            if let Some((committed, today)) = v.first_difference() {
-                differ += 1;
-                let show = |m: &dqaas::learn::eval::EvalMetrics| {
-                    format!(
-                        "step {}: reward {} dtw {:?} length {} episodes {}",
-                        m.step, m.reward, m.dtw, m.length, m.episodes
-                    )
-                };
-                outln!("        committed: {}", show(committed))?;
-                match (&v.recomputed, today) {
-                    (Err(e), _) => outln!("        today:     failed: {e}")?,
-                    (Ok(_), Some(m)) => outln!("        today:     {}", show(m))?,
-                    (Ok(_), None) => outln!("        today:     no such evaluation")?,
-                }
-            }
-        }
-        if args.rebuild {
-            for file in rebuild_files(dir).map_err(|e| CliError::Input(format!("{e:#}")))? {
-                outln!("REBUILT {}", dir.join(&file).display())?;
-            }
-        }
-        for (file, why) in stale_files(dir).map_err(|e| CliError::Input(format!("{e:#}")))? {
-            outln!("STALE   {}: {why}", dir.join(&file).display())?;
-            stale_files_n += 1;
+    let (jobs, old) = sample(dir).map_err(|e| CliError::Input(format!("{e:#}")))?;
+    for job in &old {
+        outln!("STALE   {job}: written under another numerics version or id rule")?;
+    }
+    found.stale += old.len();
+    if jobs.is_empty() {
+        outln!("{}: no finished job to verify", dir.display())?;
+    }
+    let cache = args.demo_cache.clone().unwrap_or_else(|| {
+        let out = dir.parent().unwrap_or(Path::new("."));
+        out.join("cache").join("demos")
+    });
+    for r in &jobs {
+        let v = verify(r, depth, &cache, scratch);
+        let difference = v.difference();
+        let word = if difference.is_none() {
+            "same   "
+        } else {
+            "DIFFERS"
+        };
+        outln!("{word} {}  {:<24} ({:.0} s)", v.job, v.label, v.seconds)?;
+        if let Some(d) = difference {
+            found.differ += 1;
+            print_difference(&d)?;
         }
     }
-    if differ > 0 {
-        return Err(CliError::Failed(anyhow::anyhow!(
-            "{differ} jobs' evaluations differ from their job files: the code changed \
-             their numbers (bump the family's numerics version and rerun them) or the files \
-             are stale"
-        )));
+    Ok(())
+}
+
+/// The two lines under a `DIFFERS`: the committed evaluation and today's.
+fn print_difference(d: &Difference) -> CliResult {
+    let show = |kind: &str, m: Option<&dqaas::learn::eval::EvalMetrics>| match m {
+        Some(m) => format!(
+            "{}step {}: reward {} dtw {:?} length {} episodes {}",
+            if kind == "curve" { "curve " } else { "" },
+            m.step,
+            m.reward,
+            m.dtw,
+            m.length,
+            m.episodes
+        ),
+        None => format!("no such {kind} evaluation"),
+    };
+    match d {
+        Difference::Failed(e) => outln!("        today:     failed: {e}"),
+        Difference::Differs {
+            kind,
+            committed,
+            today,
+        } => {
+            outln!("        committed: {}", show(kind, *committed))?;
+            outln!("        today:     {}", show(kind, *today))
+        }
     }
-    if stale > 0 {
-        return Err(CliError::Failed(anyhow::anyhow!(
-            "{stale} job files are of an earlier numerics version or id rule: rerun their \
-             specs (a run sets such files aside in <experiment>/stale/)"
-        )));
+}
+
+/// Names the derived files of `dir` that are not what its job files give (rebuilding
+/// them first with `--rebuild`).
+fn verify_files(args: &Args, dir: &Path, found: &mut Found) -> CliResult {
+    let input = |e: anyhow::Error| CliError::Input(format!("{e:#}"));
+    let stale = if args.rebuild {
+        let (changed, left) = rebuild_files(dir).map_err(input)?;
+        for file in changed {
+            outln!("REBUILT {}", dir.join(&file).display())?;
+        }
+        left
+    } else {
+        stale_files(dir).map_err(input)?
+    };
+    for (file, why) in &stale {
+        outln!("STALE   {}: {why}", dir.join(file).display())?;
     }
-    if stale_files_n > 0 {
-        return Err(CliError::Failed(anyhow::anyhow!(
-            "{stale_files_n} derived files are not what the job files give today: rebuild \
-             them with `dqaas verify --rebuild DIR`, or delete those no README refers to"
-        )));
-    }
+    found.stale_files += stale.len();
     Ok(())
 }
 

@@ -230,6 +230,8 @@ pub struct Trainer<'a, E, F: Family> {
     steps: usize,
     /// Whether target training has begun (the family's fine-tuning switch made).
     target_started: bool,
+    /// Whether pre-training is done (run, or read by [`Trainer::pretrain_cached`]).
+    pretrained: bool,
     /// The episodes in progress, kept between calls of [`Trainer::train_to`].
     slots: Option<Vec<Slot<E>>>,
     episodes: EpisodeStats,
@@ -303,6 +305,38 @@ impl<'a, E: MultiAgentEnv + Clone, F: Resumable> Trainer<'a, E, F> {
         Ok(())
     }
 
+    /// Pre-trains from the snapshot in `dir` if one is there, else here, saving the
+    /// result there for the jobs that share it ([`TrainConfig::pretraining`]); returns
+    /// whether it was read. [`Trainer::run`] then goes straight to the first evaluation;
+    /// the numbers are the same either way, only the time differs.
+    pub fn pretrain_cached(&mut self, dir: &Path) -> anyhow::Result<bool> {
+        if dir.join(STATE_FILE).is_file() {
+            self.restore(dir).map_err(|e| {
+                anyhow::anyhow!(
+                    "{e:#}; it is a cached pre-training: delete {} and the job computes it again",
+                    dir.display()
+                )
+            })?;
+            self.pretrained = true;
+            return Ok(true);
+        }
+        self.pretrain()?;
+        // Written beside `dir` and renamed into place, so that a job reading it never
+        // sees half a snapshot; of two jobs writing it at once, the first rename wins.
+        let parent = dir.parent().unwrap_or(Path::new("."));
+        std::fs::create_dir_all(parent)
+            .map_err(|e| anyhow::anyhow!("creating {}: {e}", parent.display()))?;
+        let part = tempfile::Builder::new()
+            .prefix(".part-")
+            .tempdir_in(parent)
+            .map_err(|e| anyhow::anyhow!("creating a folder in {}: {e}", parent.display()))?;
+        self.snapshot(part.path())?;
+        if std::fs::rename(part.path(), dir).is_err() && !dir.join(STATE_FILE).is_file() {
+            anyhow::bail!("cannot move a pre-training snapshot to {}", dir.display());
+        }
+        Ok(false)
+    }
+
     /// A slot whose environment has replayed the snapshot's episode in progress.
     fn replayed_slot(&self, state: SlotState) -> Slot<E> {
         let mut slot = self.empty_slot();
@@ -342,6 +376,7 @@ impl<'a, E: MultiAgentEnv + Clone, F: Family> Trainer<'a, E, F> {
             updates: 0,
             steps: 0,
             target_started: false,
+            pretrained: false,
             slots: None,
             episodes: EpisodeStats::default(),
             timings: Timings::default(),
@@ -421,16 +456,7 @@ impl<'a, E: MultiAgentEnv + Clone, F: Family> Trainer<'a, E, F> {
     ) -> Result<TrainOutcome, TrainError> {
         let start = Instant::now();
         let (mut checkpoints, mut curve) = (Vec::new(), Vec::new());
-        if self.task.demos.is_some() && self.family.uses_demos() {
-            for _ in 0..self.cfg.pretrain_updates {
-                let t0 = Instant::now();
-                self.family
-                    .pretrain(&mut self.rng)
-                    .map_err(|source| self.error("pre-training", source))?;
-                self.updates += 1;
-                self.timings.update += t0.elapsed().as_secs_f64();
-            }
-        }
+        self.pretrain()?;
         let mut evaluation = |t: &mut Self, is_checkpoint: bool| {
             let t0 = Instant::now();
             let mut m = t.evaluate_now();
@@ -455,6 +481,24 @@ impl<'a, E: MultiAgentEnv + Clone, F: Family> Trainer<'a, E, F> {
             target_steps_per_s: self.steps as f64 / target_s.max(1e-9),
             updates: self.updates,
         })
+    }
+
+    /// Pre-training on the demonstrations, once (nothing for a method without them).
+    fn pretrain(&mut self) -> Result<(), TrainError> {
+        if std::mem::replace(&mut self.pretrained, true) {
+            return Ok(());
+        }
+        if self.task.demos.is_some() && self.family.uses_demos() {
+            for _ in 0..self.cfg.pretrain_updates {
+                let t0 = Instant::now();
+                self.family
+                    .pretrain(&mut self.rng)
+                    .map_err(|source| self.error("pre-training", source))?;
+                self.updates += 1;
+                self.timings.update += t0.elapsed().as_secs_f64();
+            }
+        }
+        Ok(())
     }
 
     fn error(&self, phase: &'static str, source: NumericError) -> TrainError {

@@ -38,45 +38,49 @@ pub fn comparison_files(
     Ok((compare_markdown(&comparisons), compare_csv(&comparisons)))
 }
 
+/// A derived file's name and why it is not what the job files give.
+pub type StaleFile = (String, String);
+
 /// Every derived file of the results folder `dir` that is not what today's code gives
 /// from its job files, with why: `summary.json`, `summary.csv`, `diagnostics.md`,
 /// `table.md` (with either `±`) and each `compare_*.md`/`.csv` pair, whose baseline is
 /// read from the CSV's `baseline` column and metric from the file name.
-pub fn stale_files(dir: &Path) -> anyhow::Result<Vec<(String, String)>> {
-    let (files, mut unreadable) = derived_files(dir)?;
+pub fn stale_files(dir: &Path) -> anyhow::Result<Vec<StaleFile>> {
+    let derived = Derived::of(dir)?;
     let mut stale = Vec::new();
-    for (name, today) in files {
+    for (name, today) in derived.files {
         let why = match (committed(dir, &name), today) {
-            (None, _) => "missing, though the job files give it",
+            (None, Some(_)) => "missing, though the job files give it",
             (Some(_), None) => "the job files give no such file",
             (Some(c), Some(t)) if c != t => "not what the job files give today",
             _ => continue,
         };
         stale.push((name, why.to_string()));
     }
-    stale.append(&mut unreadable);
+    stale.extend(derived.unreadable);
     Ok(stale)
 }
 
-/// Writes today's text over every derived file of `dir` that [`stale_files`] would
-/// name and the job files give, and returns their names; a comparison that cannot be
-/// rebuilt is an error naming it.
-pub fn rebuild_files(dir: &Path) -> anyhow::Result<Vec<String>> {
-    let (files, unreadable) = derived_files(dir)?;
-    if let Some((name, why)) = unreadable.first() {
-        anyhow::bail!("{}: {why}", dir.join(name).display());
-    }
-    let mut written = Vec::new();
-    for (name, today) in files {
-        let Some(today) = today else { continue };
-        if committed(dir, &name).as_deref() != Some(today.as_str()) {
-            let path = dir.join(&name);
-            std::fs::write(&path, today)
-                .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
-            written.push(name);
+/// Brings the derived files of `dir` to what the job files give today, as a run writes
+/// them: each that differs is written (atomically), one they no longer give removed.
+/// Returns the names changed, and what [`stale_files`] would still name: the
+/// comparisons that cannot be rebuilt, with why.
+pub fn rebuild_files(dir: &Path) -> anyhow::Result<(Vec<String>, Vec<StaleFile>)> {
+    let derived = Derived::of(dir)?;
+    let mut changed = Vec::new();
+    for (name, today) in derived.files {
+        let path = dir.join(&name);
+        match (committed(dir, &name), today) {
+            (c, Some(t)) if c.as_deref() != Some(t.as_str()) => {
+                crate::fsio::write_atomic(&path, t.as_bytes())?
+            }
+            (Some(_), None) => std::fs::remove_file(&path)
+                .map_err(|e| anyhow::anyhow!("cannot remove {}: {e}", path.display()))?,
+            _ => continue,
         }
+        changed.push(name);
     }
-    Ok(written)
+    Ok((changed, derived.unreadable))
 }
 
 /// The text of `dir/name`, if any.
@@ -84,42 +88,51 @@ fn committed(dir: &Path, name: &str) -> Option<String> {
     std::fs::read_to_string(dir.join(name)).ok()
 }
 
-/// Each derived file of `dir` with today's text (`None`: the job files give no such
-/// file), and the comparisons that cannot be rebuilt, with why. `table.md` keeps the
-/// spread it is committed with.
-type Derived = (Vec<(String, Option<String>)>, Vec<(String, String)>);
-fn derived_files(dir: &Path) -> anyhow::Result<Derived> {
-    let results = Store {
-        dir: dir.to_path_buf(),
-    }
-    .all()?;
-    let (mut files, mut unreadable) = (Vec::new(), Vec::new());
-    let se = reports(&results, dir, Spread::StandardError)?;
-    let sd = reports(&results, dir, Spread::StandardDeviation)?;
-    let sd_table = committed(dir, "table.md").is_some_and(|t| t == sd.table);
-    let table = if sd_table { sd.table } else { se.table };
-    files.push(("summary.json".to_string(), Some(se.json)));
-    files.push(("summary.csv".to_string(), Some(se.csv)));
-    files.push(("diagnostics.md".to_string(), se.diagnostics));
-    files.push(("table.md".to_string(), Some(table)));
-    let mut stems: Vec<String> = std::fs::read_dir(dir)?
-        .flatten()
-        .filter_map(|e| e.file_name().to_str().map(str::to_string))
-        .filter_map(|n| Some(n.strip_suffix(".csv")?.to_string()))
-        .filter(|n| n.starts_with("compare_"))
-        .collect();
-    stems.sort();
-    for stem in stems {
-        let csv = committed(dir, &format!("{stem}.csv")).unwrap_or_default();
-        match rebuild_comparison(&results, &stem, &csv) {
-            Ok((md, csv)) => {
-                files.push((format!("{stem}.md"), Some(md)));
-                files.push((format!("{stem}.csv"), Some(csv)));
-            }
-            Err(e) => unreadable.push((format!("{stem}.csv"), e)),
+/// What the job files of a results folder give today.
+struct Derived {
+    /// Each derived file with today's text (`None`: the job files give no such file).
+    files: Vec<(String, Option<String>)>,
+    /// The committed comparisons that cannot be rebuilt, with why.
+    unreadable: Vec<StaleFile>,
+}
+
+impl Derived {
+    /// The derived files of `dir`: the reports (`table.md` with the spread its caption
+    /// names) and every committed comparison.
+    fn of(dir: &Path) -> anyhow::Result<Self> {
+        let results = Store {
+            dir: dir.to_path_buf(),
         }
+        .all()?;
+        let spread =
+            committed(dir, "table.md").map_or(Spread::StandardError, |t| Spread::of_table(&t));
+        let r = reports(&results, dir, spread)?;
+        let mut files = vec![
+            ("summary.json".to_string(), Some(r.json)),
+            ("summary.csv".to_string(), Some(r.csv)),
+            ("diagnostics.md".to_string(), r.diagnostics),
+            ("table.md".to_string(), Some(r.table)),
+        ];
+        let mut stems: Vec<String> = std::fs::read_dir(dir)?
+            .flatten()
+            .filter_map(|e| e.file_name().to_str().map(str::to_string))
+            .filter_map(|n| Some(n.strip_suffix(".csv")?.to_string()))
+            .filter(|n| n.starts_with("compare_"))
+            .collect();
+        stems.sort();
+        let mut unreadable = Vec::new();
+        for stem in stems {
+            let csv = committed(dir, &format!("{stem}.csv")).unwrap_or_default();
+            match rebuild_comparison(&results, &stem, &csv) {
+                Ok((md, csv)) => {
+                    files.push((format!("{stem}.md"), Some(md)));
+                    files.push((format!("{stem}.csv"), Some(csv)));
+                }
+                Err(e) => unreadable.push((format!("{stem}.csv"), e)),
+            }
+        }
+        Ok(Self { files, unreadable })
     }
-    Ok((files, unreadable))
 }
 
 /// Today's Markdown and CSV of the comparison committed as `<stem>.csv` (text `csv`).

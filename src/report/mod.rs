@@ -32,6 +32,16 @@ pub enum Spread {
 }
 
 impl Spread {
+    /// The spread a `table.md` is written with, read from its caption (the standard
+    /// error unless it names the standard deviation).
+    pub fn of_table(table: &str) -> Self {
+        if table.contains(Self::StandardDeviation.caption()) {
+            Self::StandardDeviation
+        } else {
+            Self::StandardError
+        }
+    }
+
     fn caption(self) -> &'static str {
         match self {
             Self::StandardError => {

@@ -162,6 +162,24 @@ impl JobConfig {
         }
     }
 
+    /// The name of the pre-training this job shares with other seeds (`train.pretraining
+    /// = "shared"`, a method that pre-trains): a hash of what pre-training computes from,
+    /// the same for every seed index of the method and sweep point.
+    pub fn shared_pretraining(&self) -> Option<String> {
+        let shared = self.settings.train.pretraining == Pretraining::Shared;
+        if !shared || !self.method.uses_demos() {
+            return None;
+        }
+        // The seed pre-training draws from (seed index 0's); target training's is not
+        // part of what it computes.
+        let (seed, _) = self.seeds();
+        let content = serde_json::json!({
+            "method": self.method, "numerics": self.method.numerics(),
+            "seed": seed, "settings": id_settings(&self.settings),
+        });
+        Some(blake3::hash(content.to_string().as_bytes()).to_hex()[..16].to_string())
+    }
+
     /// Row label in tables: the method, and the sweep point if any.
     pub fn row_label(&self) -> String {
         row_label(self.method.as_str(), &self.point)
@@ -223,6 +241,10 @@ pub struct JobPaths {
     pub demo_cache: PathBuf,
     /// Directory for this job's network checkpoints.
     pub checkpoints: PathBuf,
+    /// Directory of the pre-trainings that seeds share ([`JobConfig::shared_pretraining`]),
+    /// each computed by the first job that needs it; `None`: every job pre-trains itself
+    /// (as `dqaas verify` does, which checks the computation).
+    pub pretrained: Option<PathBuf>,
 }
 
 /// The demonstrations of a job and the file they live in: the spec's file, or a cached
@@ -336,7 +358,12 @@ impl Visit for Train<'_, '_> {
                 let method = Method::new(name, s.loss);
                 let (seed, target_seed) = job.seeds();
                 let trainer = DqFamily::trainer(learner, method, target, seed).with_eval(s.eval);
-                train_saving(with_seed(trainer, target_seed), dir, on_checkpoint)
+                let mut trainer = with_seed(trainer, target_seed);
+                let cache = self.paths.pretrained.as_ref();
+                if let Some(pre) = cache.zip(job.shared_pretraining()) {
+                    trainer.pretrain_cached(&pre.0.join(pre.1))?;
+                }
+                train_saving(trainer, dir, on_checkpoint)
             }
             MethodName::Cds(name) => {
                 let cds = s.cds.ok_or_else(|| {

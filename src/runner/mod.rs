@@ -151,6 +151,7 @@ pub fn run(jobs: &[JobConfig], opts: &RunOptions) -> anyhow::Result<RunSummary> 
 /// jobs another run left unfinished).
 fn run_jobs(jobs: &[JobConfig], opts: &RunOptions) -> anyhow::Result<RunSummary> {
     let cache = opts.out.join("cache").join("demos");
+    let pretrained = opts.out.join("cache").join("pretrained");
     let mut summary = RunSummary::default();
     let mut todo = Vec::new();
     let mut reuse = reuse::Reuse::new(&opts.out);
@@ -195,6 +196,7 @@ fn run_jobs(jobs: &[JobConfig], opts: &RunOptions) -> anyhow::Result<RunSummary>
                 let paths = JobPaths {
                     demo_cache: cache.clone(),
                     checkpoints: store.checkpoint_dir(&j.id),
+                    pretrained: Some(pretrained.clone()),
                 };
                 let bar = progress.start(j);
                 let r = job::run_job(j, &paths, &mut |m| bar.checkpoint(m));

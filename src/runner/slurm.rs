@@ -229,7 +229,9 @@ fn absolute(p: &Path) -> anyhow::Result<PathBuf> {
     std::path::absolute(p).with_context(|| format!("{}: cannot make it absolute", p.display()))
 }
 
-/// The sbatch script of one array running `ids` of the experiment in `exp_dir`.
+/// The sbatch script of one array running `ids` of the experiment in `exp_dir`, with the
+/// demonstrations in `cache` and the shared pre-trainings beside it (`../pretrained`, as
+/// a local run lays them out).
 fn script(
     exp_dir: &Path,
     experiment: &str,
@@ -279,7 +281,7 @@ fn script(
          fi\n\
          echo \"dqaas job $id: task ${{SLURM_ARRAY_JOB_ID}}_${{SLURM_ARRAY_TASK_ID}} on $(hostname)\"\n\
          export RAYON_NUM_THREADS=${{SLURM_CPUS_PER_TASK:-1}}\n\
-         {exe} job \"$config\" --out {jobs}$id.json --demo-cache {cache} --checkpoints {checkpoints}$id\n\
+         {exe} job \"$config\" --out {jobs}$id.json --demo-cache {cache} --pretrained-cache {pretrained} --checkpoints {checkpoints}$id\n\
          code=$?\n\
          echo \"dqaas job $id: exit status $code\"\n\
          [ \"$code\" != 0 ] || rm -f \"$config\"\n\
@@ -288,6 +290,7 @@ fn script(
         exe = sh_quote(&exe.display().to_string()),
         jobs = path(&exp_dir.join("jobs")),
         cache = sh_quote(&cache.display().to_string()),
+        pretrained = sh_quote(&cache.with_file_name("pretrained").display().to_string()),
         checkpoints = path(&exp_dir.join("checkpoints")),
     ));
     Ok(s)

@@ -18,6 +18,15 @@ pub enum Depth {
     Whole,
 }
 
+/// A job's evaluations, as [`verify`] compares them.
+#[derive(Clone, Debug, Default)]
+pub struct Evaluations {
+    /// At its checkpoints (the first alone at [`Depth::First`]).
+    pub checkpoints: Vec<EvalMetrics>,
+    /// Along its learning curve (none at [`Depth::First`]).
+    pub curve: Vec<EvalMetrics>,
+}
+
 /// The verdict on one job.
 #[derive(Clone, Debug)]
 pub struct Verdict {
@@ -25,34 +34,66 @@ pub struct Verdict {
     pub job: String,
     /// `<method> seed <i>`.
     pub label: String,
-    /// The job file's evaluations that were rerun: its checkpoints (the first alone at
-    /// [`Depth::First`]), then its curve at [`Depth::Whole`].
-    pub committed: Vec<EvalMetrics>,
-    /// Today's, in the same order, or why they could not be computed.
-    pub recomputed: Result<Vec<EvalMetrics>, String>,
+    /// The job file's evaluations that were rerun.
+    pub committed: Evaluations,
+    /// Today's, or why they could not be computed.
+    pub recomputed: Result<Evaluations, String>,
     /// Seconds the rerun took.
     pub seconds: f64,
+}
+
+/// Where today's run first departs from the job file.
+#[derive(Debug, PartialEq)]
+pub enum Difference<'a> {
+    /// The rerun failed, with why.
+    Failed(&'a str),
+    /// The first evaluation of a kind that differs.
+    Differs {
+        /// `checkpoint` or `curve`.
+        kind: &'static str,
+        /// The job file's (`None`: it has fewer evaluations of the kind).
+        committed: Option<&'a EvalMetrics>,
+        /// Today's (`None`: the rerun gave fewer).
+        today: Option<&'a EvalMetrics>,
+    },
 }
 
 impl Verdict {
     /// Whether today's evaluations are the committed ones, bit for bit (training
     /// diagnostics included).
     pub fn same(&self) -> bool {
-        self.first_difference().is_none()
+        self.difference().is_none()
     }
 
-    /// The first committed evaluation today's run does not give, with today's (`None`
-    /// when the rerun failed or gave fewer evaluations); `None` when all are the same.
-    pub fn first_difference(&self) -> Option<(&EvalMetrics, Option<&EvalMetrics>)> {
-        let today = self.recomputed.as_deref().unwrap_or_default();
-        if self.recomputed.is_ok() && today.len() > self.committed.len() {
-            return today.get(self.committed.len()).map(|m| (m, None));
+    /// The first difference between the job file and today's run: the checkpoints
+    /// compared first, then the curve, each in order and then by count.
+    pub fn difference(&self) -> Option<Difference<'_>> {
+        let today = match &self.recomputed {
+            Err(e) => return Some(Difference::Failed(e)),
+            Ok(t) => t,
+        };
+        let kinds = [
+            (
+                "checkpoint",
+                &self.committed.checkpoints,
+                &today.checkpoints,
+            ),
+            ("curve", &self.committed.curve, &today.curve),
+        ];
+        for (kind, committed, today) in kinds {
+            let differs = |i: &usize| match (committed.get(*i), today.get(*i)) {
+                (Some(c), Some(t)) => !equal(c, t),
+                _ => true,
+            };
+            if let Some(i) = (0..committed.len().max(today.len())).find(differs) {
+                return Some(Difference::Differs {
+                    kind,
+                    committed: committed.get(i),
+                    today: today.get(i),
+                });
+            }
         }
-        self.committed
-            .iter()
-            .enumerate()
-            .find(|(i, c)| today.get(*i).is_none_or(|m| !equal(c, m)))
-            .map(|(i, c)| (c, today.get(i)))
+        None
     }
 }
 
@@ -70,7 +111,8 @@ fn equal(committed: &EvalMetrics, today: &EvalMetrics) -> bool {
 }
 
 /// The job files of `dir` (an experiment's results folder) that [`verify`] reruns, and
-/// those it cannot: the first finished current job by id of each learner family, so that
+/// those it cannot: the first finished current job of each learner family by seed index,
+/// then id (a seed-0 job where one is finished), so that
 /// every family's numbers are checked, and the `<method> seed <i>` of every job file the
 /// current code would not reproduce ([`super::job::JobConfig::current`]: written under
 /// another numerics version or id rule).
@@ -108,30 +150,35 @@ fn label(r: &JobResult) -> String {
 /// and `scratch` for the networks it saves.
 pub fn verify(r: &JobResult, depth: Depth, cache: &Path, scratch: &Path) -> Verdict {
     let mut job = r.config.clone();
-    let mut committed = r.checkpoints.clone();
-    match depth {
+    if depth == Depth::First {
         // Pre-training and the step-0 evaluation do not depend on the target budget.
-        Depth::First => {
-            job.settings.train.target_steps = 0;
-            committed.truncate(1);
-        }
-        Depth::Whole => committed.extend(r.curve.iter().cloned()),
+        job.settings.train.target_steps = 0;
     }
+    let rerun_of = |checkpoints: &[EvalMetrics], curve: &[EvalMetrics]| match depth {
+        Depth::First => Evaluations {
+            checkpoints: checkpoints.iter().take(1).cloned().collect(),
+            curve: Vec::new(),
+        },
+        Depth::Whole => Evaluations {
+            checkpoints: checkpoints.to_vec(),
+            curve: curve.to_vec(),
+        },
+    };
     let paths = JobPaths {
         demo_cache: cache.to_path_buf(),
         checkpoints: scratch.join(&job.id),
+        pretrained: None,
     };
     let start = std::time::Instant::now();
     let rerun = run_job(&job, &paths, &mut |_| {});
-    let recomputed = match (rerun.error, depth) {
-        (Some(e), _) => Err(e),
-        (None, Depth::First) => Ok(rerun.checkpoints.into_iter().take(1).collect()),
-        (None, Depth::Whole) => Ok(rerun.checkpoints.into_iter().chain(rerun.curve).collect()),
+    let recomputed = match rerun.error {
+        Some(e) => Err(e),
+        None => Ok(rerun_of(&rerun.checkpoints, &rerun.curve)),
     };
     Verdict {
         job: format!("{}/{}", r.config.experiment, r.config.id),
         label: label(r),
-        committed,
+        committed: rerun_of(&r.checkpoints, &r.curve),
         recomputed,
         seconds: start.elapsed().as_secs_f64(),
     }

@@ -328,7 +328,11 @@ fn experiments_with_the_same_jobs_give_the_same_means() {
     let dir = tempfile::tempdir().unwrap();
     let many = TINY.replace("seeds = 2", "seeds = 8");
     spec(dir.path(), "tiny.toml", &many);
-    spec(dir.path(), "copy.toml", "extends = \"tiny.toml\"\nname = \"tiny_copy\"\n");
+    spec(
+        dir.path(),
+        "copy.toml",
+        "extends = \"tiny.toml\"\nname = \"tiny_copy\"\n",
+    );
     for s in ["tiny.toml", "copy.toml"] {
         let out = dqaas(dir.path(), &["run", s, "--out", "a"], &[]);
         assert!(out.status.success(), "{}", stderr(&out));
@@ -784,13 +788,30 @@ fn verify_tells_same_differing_and_stale_job_files() {
     altered(&mut job, last);
     // The first checkpoint alone is still the job file's (the tables are not).
     let first = String::from_utf8_lossy(&verify().stdout).into_owned();
-    assert!(first.starts_with("same") && !first.contains("DIFFERS"), "{first}");
+    assert!(
+        first.starts_with("same") && !first.contains("DIFFERS"),
+        "{first}"
+    );
     let whole = dqaas(d, &["verify", "res/tiny", "--whole"], &[]);
     let out = String::from_utf8_lossy(&whole.stdout).into_owned();
     assert_eq!(whole.status.code(), Some(1), "{out}");
     let step = job["checkpoints"][last]["step"].as_u64().unwrap();
     assert!(
         out.contains(&format!("committed: step {step}: reward")),
+        "{out}"
+    );
+    // A curve point missing from the job file: today's run has one more.
+    let mut job: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let curve = job["curve"].as_array_mut().unwrap();
+    let last_curve = curve.pop().unwrap();
+    std::fs::write(file, job.to_string()).unwrap();
+    let whole = dqaas(d, &["verify", "res/tiny", "--whole"], &[]);
+    let out = String::from_utf8_lossy(&whole.stdout).into_owned();
+    assert_eq!(whole.status.code(), Some(1), "{out}");
+    let step = last_curve["step"].as_u64().unwrap();
+    assert!(
+        out.contains("committed: no such curve evaluation")
+            && out.contains(&format!("today:     curve step {step}: reward")),
         "{out}"
     );
     let mut job: serde_json::Value = serde_json::from_str(&text).unwrap();
@@ -885,6 +906,137 @@ fn verify_tells_derived_files_that_are_not_what_the_jobs_give() {
     assert!(
         out.contains("STALE   res/tiny/compare_DQN_dtw.csv"),
         "{out}"
+    );
+}
+
+/// `verify --rebuild` keeps the spread a table is committed with, and a folder whose jobs
+/// record no training diagnostics (the CDS family's) has no `diagnostics.md` to miss.
+#[test]
+fn verify_rebuilds_with_the_tables_spread_and_misses_no_absent_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let s = spec(d, "tiny.toml", TINY);
+    let run = dqaas(d, &["run", s.to_str().unwrap(), "--out", "res"], &[]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let sd = dqaas(d, &["table", "res/tiny", "--spread", "sd"], &[]);
+    assert!(sd.status.success(), "{}", stderr(&sd));
+    let table = std::fs::read_to_string(d.join("res/tiny/table.md")).unwrap();
+    std::fs::write(
+        d.join("res/tiny/table.md"),
+        table.replacen("DQN", "DQN*", 1),
+    )
+    .unwrap();
+    let rebuilt = dqaas(d, &["verify", "res/tiny", "--rebuild"], &[]);
+    assert!(rebuilt.status.success(), "{}", stderr(&rebuilt));
+    assert_eq!(
+        std::fs::read_to_string(d.join("res/tiny/table.md")).unwrap(),
+        table
+    );
+
+    let cds = [
+        "run",
+        s.to_str().unwrap(),
+        "--out",
+        "res",
+        "--set",
+        "name=\"tiny_cds\"",
+        "--set",
+        "methods=[\"CDS\"]",
+    ];
+    let run = dqaas(d, &cds, &[]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    assert!(!d.join("res/tiny_cds/diagnostics.md").exists());
+    let v = dqaas(d, &["verify", "res/tiny_cds"], &[]);
+    let out = String::from_utf8_lossy(&v.stdout).into_owned();
+    assert!(v.status.success(), "{out}{}", stderr(&v));
+    assert!(!out.contains("STALE"), "{out}");
+}
+
+/// A shared pre-training is computed once, by the first job that needs it, and read by
+/// the other seeds from `cache/pretrained/` beside the demonstrations: the same numbers
+/// as a job that pre-trains itself. A cached one that cannot be read is an error that
+/// names it.
+#[test]
+fn a_shared_pretraining_is_computed_once_and_gives_the_same_numbers() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let s = spec(d, "tiny.toml", TINY);
+    let set = [
+        "--set",
+        "name=\"tiny_shared\"",
+        "--set",
+        "train.pretraining=\"shared\"",
+        "--set",
+        "methods=[\"DQAAS\"]",
+    ];
+    let mut args = vec!["run", s.to_str().unwrap(), "--out", "res", "--jobs", "1"];
+    args.extend(set);
+    let run = dqaas(d, &args, &[]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let cached: Vec<_> = std::fs::read_dir(d.join("res/cache/pretrained"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(cached.len(), 1, "{cached:?}");
+    // Each seed alone, pre-training itself (an empty cache): whichever job computed it
+    // and whichever read it, the numbers are these.
+    let mut plan = vec!["plan", s.to_str().unwrap(), "--json"];
+    plan.extend(set);
+    let plan = dqaas(d, &plan, &[]);
+    assert!(plan.status.success(), "{}", stderr(&plan));
+    std::fs::write(d.join("plan.json"), &plan.stdout).unwrap();
+    let configs: serde_json::Value = serde_json::from_slice(&plan.stdout).unwrap();
+    let job = |id: &str, cache: &str| {
+        dqaas(
+            d,
+            &[
+                "job",
+                "plan.json",
+                "--id",
+                id,
+                "--out",
+                "alone.json",
+                "--demo-cache",
+                "res/cache/demos",
+                "--pretrained-cache",
+                cache,
+            ],
+            &[],
+        )
+    };
+    let read = |p: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+    };
+    let ids: Vec<&str> = configs
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|j| j["id"].as_str().unwrap())
+        .collect();
+    assert_eq!(ids.len(), 2);
+    for id in &ids {
+        let alone = job(id, "empty");
+        assert!(alone.status.success(), "{}", stderr(&alone));
+        let (a, b) = (
+            read(&d.join("alone.json")),
+            read(&d.join(format!("res/tiny_shared/jobs/{id}.json"))),
+        );
+        assert_eq!(a["checkpoints"], b["checkpoints"], "{id}");
+        assert_eq!(a["curve"], b["curve"], "{id}");
+    }
+    // A cached pre-training that cannot be read.
+    let state = std::fs::read_dir(&cached[0])
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.to_string_lossy().contains("trainer"))
+        .unwrap();
+    std::fs::write(&state, b"not a snapshot").unwrap();
+    let broken = job(ids[1], "res/cache/pretrained");
+    assert_eq!(broken.status.code(), Some(1), "{}", stderr(&broken));
+    assert!(
+        stderr(&broken).contains("it is a cached pre-training: delete"),
+        "{}",
+        stderr(&broken)
     );
 }
 
