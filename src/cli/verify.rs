@@ -66,13 +66,19 @@ pub fn run(args: Args) -> CliResult {
     }
     if found.stale_files > 0 {
         let fix = if args.rebuild {
-            "they are comparisons that cannot be rebuilt: delete those no README refers to"
+            "comparisons that cannot be rebuilt (their CSV names no baseline): delete them, \
+             or the README line that refers to them"
         } else {
-            "rebuild them with `dqaas verify --rebuild DIR`, or delete those no README refers to"
+            "rebuild with `dqaas verify --rebuild DIR`"
+        };
+        let n = found.stale_files;
+        let files = if n == 1 {
+            "derived file is"
+        } else {
+            "derived files are"
         };
         return Err(CliError::Failed(anyhow::anyhow!(
-            "{} derived files are not what the job files give today: {fix}",
-            found.stale_files
+            "{n} {files} not what the job files give today: {fix}"
         )));
     }
     Ok(())

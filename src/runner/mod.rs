@@ -171,8 +171,9 @@ fn run_jobs(jobs: &[JobConfig], opts: &RunOptions) -> anyhow::Result<RunSummary>
     let mut mine = Vec::new();
     for (j, store) in todo {
         match claim::claim(&store, &j.id)? {
-            // Another run may have finished it since it was looked at.
-            Some(_) if store.finished(&j.id).is_some() => summary.skipped += 1,
+            // Another run may have finished it since it was looked at (`--fresh` reruns
+            // finished jobs on purpose).
+            Some(_) if !opts.fresh && store.finished(&j.id).is_some() => summary.skipped += 1,
             Some(c) => {
                 claims.push(c);
                 mine.push((j, store));

@@ -320,6 +320,29 @@ fn runs_resume_are_deterministic_and_tables_rebuild_byte_for_byte() {
     }
 }
 
+/// `--fresh` reruns finished jobs (and gives their numbers again); without it a second
+/// run skips them.
+#[test]
+fn fresh_reruns_finished_jobs() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let s = spec(d, "tiny.toml", TINY);
+    let run = |extra: &[&str]| {
+        let mut args = vec!["run", s.to_str().unwrap(), "--out", "res"];
+        args.extend(extra);
+        let o = dqaas(d, &args, &[]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        stderr(&o)
+    };
+    let table = || std::fs::read(d.join("res/tiny/summary.csv")).unwrap();
+    assert!(run(&[]).contains("4 jobs run, 0 skipped"));
+    let first = table();
+    assert!(run(&[]).contains("0 jobs run, 4 skipped"));
+    let again = run(&["--fresh"]);
+    assert!(again.contains("4 jobs run, 0 skipped"), "{again}");
+    assert_eq!(table(), first);
+}
+
 /// Two experiments that hold the same jobs (here all copied) give the same means to the
 /// last bit: a table adds its seeds in seed order, not in the order of the job ids, which
 /// differ between experiments.
