@@ -771,16 +771,26 @@ fn empty_specs_short_budgets_and_misspelt_baselines_are_told() {
     );
 }
 
+/// A folder with the TINY spec, run into `res/tiny`; the spec's path.
+fn tiny_in_res() -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let s = spec(dir.path(), "tiny.toml", TINY);
+    let run = dqaas(
+        dir.path(),
+        &["run", s.to_str().unwrap(), "--out", "res"],
+        &[],
+    );
+    assert!(run.status.success(), "{}", stderr(&run));
+    (dir, s)
+}
+
 /// `dqaas verify` reruns a finished job's first checkpoint (or the whole job, `--whole`)
 /// and says whether it is the job file's; an altered number or a job file of another
 /// numerics version makes it fail.
 #[test]
 fn verify_tells_same_differing_and_stale_job_files() {
-    let dir = tempfile::tempdir().unwrap();
+    let (dir, _) = tiny_in_res();
     let d = dir.path();
-    let s = spec(d, "tiny.toml", TINY);
-    let run = dqaas(d, &["run", s.to_str().unwrap(), "--out", "res"], &[]);
-    assert!(run.status.success(), "{}", stderr(&run));
     let verify = || dqaas(d, &["verify", "res/tiny"], &[]);
     let ok = verify();
     let out = String::from_utf8_lossy(&ok.stdout).into_owned();
@@ -865,11 +875,8 @@ fn verify_tells_same_differing_and_stale_job_files() {
 /// and `--rebuild` writes today's back.
 #[test]
 fn verify_tells_derived_files_that_are_not_what_the_jobs_give() {
-    let dir = tempfile::tempdir().unwrap();
+    let (dir, _) = tiny_in_res();
     let d = dir.path();
-    let s = spec(d, "tiny.toml", TINY);
-    let run = dqaas(d, &["run", s.to_str().unwrap(), "--out", "res"], &[]);
-    assert!(run.status.success(), "{}", stderr(&run));
     let compare = dqaas(
         d,
         &[
@@ -936,11 +943,8 @@ fn verify_tells_derived_files_that_are_not_what_the_jobs_give() {
 /// record no training diagnostics (the CDS family's) has no `diagnostics.md` to miss.
 #[test]
 fn verify_rebuilds_with_the_tables_spread_and_misses_no_absent_file() {
-    let dir = tempfile::tempdir().unwrap();
+    let (dir, s) = tiny_in_res();
     let d = dir.path();
-    let s = spec(d, "tiny.toml", TINY);
-    let run = dqaas(d, &["run", s.to_str().unwrap(), "--out", "res"], &[]);
-    assert!(run.status.success(), "{}", stderr(&run));
     let sd = dqaas(d, &["table", "res/tiny", "--spread", "sd"], &[]);
     assert!(sd.status.success(), "{}", stderr(&sd));
     let table = std::fs::read_to_string(d.join("res/tiny/table.md")).unwrap();
