@@ -167,7 +167,7 @@ fn plan(args: &Args, loaded: &[Loaded], jobs: usize) -> CliResult {
         let c = compare(&args.results, &args.out, &l.spec.name)?;
         count += c.jobs;
         outln!(
-            "{:<42} {:>4} jobs  {:>6.0} s of job time",
+            "{:<42} {:>4} jobs  {:>6.0} s of job time (copies included)",
             l.spec.name,
             c.jobs,
             c.job_s

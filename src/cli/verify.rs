@@ -163,6 +163,12 @@ fn verify_files(args: &Args, dir: &Path, found: &mut Found) -> CliResult {
     for (file, why) in &stale {
         outln!("STALE   {}: {why}", dir.join(file).display())?;
     }
+    if stale.is_empty() {
+        outln!(
+            "same    {}: summaries, table and comparisons as the job files give them",
+            dir.display()
+        )?;
+    }
     found.stale_files += stale.len();
     Ok(())
 }

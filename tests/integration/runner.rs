@@ -900,6 +900,10 @@ fn verify_tells_derived_files_that_are_not_what_the_jobs_give() {
     let (code, out) = verify();
     assert_eq!(code, Some(0), "{out}");
     assert!(!out.contains("STALE"), "{out}");
+    assert!(
+        out.contains("same    res/tiny: summaries, table and comparisons"),
+        "{out}"
+    );
     let edit = |name: &str, from: &str, to: &str| {
         let path = d.join("res/tiny").join(name);
         let text = std::fs::read_to_string(&path).unwrap();
