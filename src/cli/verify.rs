@@ -6,7 +6,7 @@ use dqaas::runner::verify::{sample, verify, Depth, Difference};
 use std::path::{Path, PathBuf};
 
 /// Arguments of `dqaas verify`.
-#[derive(clap::Args, Clone)]
+#[derive(clap::Args)]
 pub struct Args {
     /// Experiment results directories (default: every one under `results/`).
     dirs: Vec<PathBuf>,
@@ -18,8 +18,8 @@ pub struct Args {
     /// its learning curve (default: the first checkpoint alone).
     #[arg(long)]
     whole: bool,
-    /// Write today's tables and comparisons over those not what the job files give
-    /// (default: name them and fail).
+    /// Write today's derived files (summaries, tables, comparisons) over those that are
+    /// not what the job files give (default: name them and fail).
     #[arg(long)]
     rebuild: bool,
 }

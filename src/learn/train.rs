@@ -306,10 +306,10 @@ impl<'a, E: MultiAgentEnv + Clone, F: Resumable> Trainer<'a, E, F> {
     }
 
     /// Pre-trains from the snapshot in `dir` if one is there, else here, saving the
-    /// result there for the jobs that share it ([`TrainConfig::pretraining`]); returns
-    /// whether it was read. [`Trainer::run`] then goes straight to the first evaluation;
-    /// the numbers are the same either way, only the time differs.
-    pub fn pretrain_cached(&mut self, dir: &Path) -> anyhow::Result<bool> {
+    /// result there for the jobs that share it ([`TrainConfig::pretraining`]).
+    /// [`Trainer::run`] then goes straight to the first evaluation; the numbers are the
+    /// same either way, only the time differs.
+    pub fn pretrain_cached(&mut self, dir: &Path) -> anyhow::Result<()> {
         if dir.join(STATE_FILE).is_file() {
             self.restore(dir).map_err(|e| {
                 anyhow::anyhow!(
@@ -318,7 +318,7 @@ impl<'a, E: MultiAgentEnv + Clone, F: Resumable> Trainer<'a, E, F> {
                 )
             })?;
             self.pretrained = true;
-            return Ok(true);
+            return Ok(());
         }
         self.pretrain()?;
         // Written beside `dir` and renamed into place, so that a job reading it never
@@ -334,7 +334,7 @@ impl<'a, E: MultiAgentEnv + Clone, F: Resumable> Trainer<'a, E, F> {
         if std::fs::rename(part.path(), dir).is_err() && !dir.join(STATE_FILE).is_file() {
             anyhow::bail!("cannot move a pre-training snapshot to {}", dir.display());
         }
-        Ok(false)
+        Ok(())
     }
 
     /// A slot whose environment has replayed the snapshot's episode in progress.

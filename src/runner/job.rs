@@ -128,9 +128,14 @@ impl JobConfig {
     /// work give the same result (runs are deterministic), which lets one experiment reuse
     /// another's finished job ([`super::reuse`]).
     pub fn work(&self) -> String {
+        self.work_from(self.seed)
+    }
+
+    /// The hash of [`JobConfig::work`] with its networks and pre-training drawn from `seed`.
+    fn work_from(&self, seed: u64) -> String {
         let content = serde_json::json!({
             "method": self.method, "numerics": self.method.numerics(),
-            "seed": self.seed, "settings": id_settings(&self.settings),
+            "seed": seed, "settings": id_settings(&self.settings),
         });
         blake3::hash(content.to_string().as_bytes()).to_hex()[..16].to_string()
     }
@@ -172,12 +177,7 @@ impl JobConfig {
         }
         // The seed pre-training draws from (seed index 0's); target training's is not
         // part of what it computes.
-        let (seed, _) = self.seeds();
-        let content = serde_json::json!({
-            "method": self.method, "numerics": self.method.numerics(),
-            "seed": seed, "settings": id_settings(&self.settings),
-        });
-        Some(blake3::hash(content.to_string().as_bytes()).to_hex()[..16].to_string())
+        Some(self.work_from(self.seeds().0))
     }
 
     /// Row label in tables: the method, and the sweep point if any.
@@ -360,8 +360,8 @@ impl Visit for Train<'_, '_> {
                 let trainer = DqFamily::trainer(learner, method, target, seed).with_eval(s.eval);
                 let mut trainer = with_seed(trainer, target_seed);
                 let cache = self.paths.pretrained.as_ref();
-                if let Some(pre) = cache.zip(job.shared_pretraining()) {
-                    trainer.pretrain_cached(&pre.0.join(pre.1))?;
+                if let Some((root, name)) = cache.zip(job.shared_pretraining()) {
+                    trainer.pretrain_cached(&root.join(name))?;
                 }
                 train_saving(trainer, dir, on_checkpoint)
             }

@@ -59,14 +59,9 @@ pub enum Difference<'a> {
 }
 
 impl Verdict {
-    /// Whether today's evaluations are the committed ones, bit for bit (training
-    /// diagnostics included).
-    pub fn same(&self) -> bool {
-        self.difference().is_none()
-    }
-
-    /// The first difference between the job file and today's run: the checkpoints
-    /// compared first, then the curve, each in order and then by count.
+    /// The first difference between the job file and today's run, bit for bit (training
+    /// diagnostics included; `None`: the same): the checkpoints compared first, then the
+    /// curve, each in order and then by count.
     pub fn difference(&self) -> Option<Difference<'_>> {
         let today = match &self.recomputed {
             Err(e) => return Some(Difference::Failed(e)),
