@@ -107,6 +107,18 @@ impl Weights {
         }
     }
 
+    /// [`Self::times_values`] of `rows` rows out of a product of `whole` rows, each row
+    /// the bits the whole product gives it (see [`affine_values_of`]).
+    pub fn times_values_of(&self, x: &[f32], rows: usize, whole: usize) -> Vec<f32> {
+        let [k, n] = self.w.dims();
+        match &self.host {
+            Some((w, b)) if packed_by_gemm(whole, n, k) => {
+                kernel_values(x, rows, k, w, b.as_deref(), n)
+            }
+            _ => at_whole_shape(x, rows, whole, k, n, |x| self.times_values(x, whole)),
+        }
+    }
+
     /// `x w (+ b)` (see [`times`]).
     pub fn times(&self, x: &Tensor<2>) -> Tensor<2> {
         let [k, n] = self.w.dims();
@@ -203,16 +215,34 @@ fn kernel_transpose_values(x: &[f32], rows: usize, a: usize, d: &[f32], b: usize
 /// `relu(x w + b)` (with `relu`) or `x w + b` on host rows: `x` `rows x k`, `w` `k x n`,
 /// `b` `n` values; the bits of burn's [`times`] (and `relu`) on tensors.
 pub fn affine_values(x: &[f32], rows: usize, w: &[f32], b: &[f32], relu: bool) -> Vec<f32> {
+    affine_values_of(x, rows, rows, w, b, relu)
+}
+
+/// [`affine_values`] of `rows` rows out of a product of `whole` rows (the rows of
+/// padded transitions left out), each row the bits the whole product gives it: a
+/// product the kernels compute sums each row on its own whatever the number of rows,
+/// while the shapes left to burn ([`packed_by_gemm`]) run at the whole shape, the
+/// missing rows zero.
+pub fn affine_values_of(
+    x: &[f32],
+    rows: usize,
+    whole: usize,
+    w: &[f32],
+    b: &[f32],
+    relu: bool,
+) -> Vec<f32> {
     let n = b.len();
     let k = w.len() / n;
-    if !(packed_by_gemm(rows, n, k) && k <= ROW_BLOCK) {
+    if !(packed_by_gemm(whole, n, k) && k <= ROW_BLOCK) {
         let dev = Device::default();
-        let y = times(
-            &host_tensor(x, [rows, k], &dev),
-            &host_tensor(w, [k, n], &dev),
-            Some(&host_tensor(b, [1, n], &dev)),
-        );
-        return values(&if relu { activation::relu(y) } else { y });
+        return at_whole_shape(x, rows, whole, k, n, |x| {
+            let y = times(
+                &host_tensor(x, [whole, k], &dev),
+                &host_tensor(w, [k, n], &dev),
+                Some(&host_tensor(b, [1, n], &dev)),
+            );
+            values(&if relu { activation::relu(y) } else { y })
+        });
     }
     let (w, b) = (padded(w, n), padded(b, n));
     let epi = if relu {
@@ -225,14 +255,65 @@ pub fn affine_values(x: &[f32], rows: usize, w: &[f32], b: &[f32], relu: bool) -
     unpadded_columns(out, n)
 }
 
+/// `product` (of `whole` rows of `k` values, giving rows of `n`) on the `rows` rows of
+/// `x` followed by zero rows: the first `rows` rows of its result.
+fn at_whole_shape(
+    x: &[f32],
+    rows: usize,
+    whole: usize,
+    k: usize,
+    n: usize,
+    product: impl FnOnce(&[f32]) -> Vec<f32>,
+) -> Vec<f32> {
+    assert!(rows <= whole, "{rows} rows out of a product of {whole}");
+    let mut full = x[..rows * k].to_vec();
+    full.resize(whole * k, 0.0);
+    let mut y = product(&full);
+    y.truncate(rows * n);
+    y
+}
+
+/// The rows `at` of `v` (rows of `width` values), in that order.
+pub fn gather_rows(v: &[f32], width: usize, at: &[usize]) -> Vec<f32> {
+    let mut out = Vec::with_capacity(at.len() * width);
+    for &r in at {
+        out.extend_from_slice(&v[r * width..(r + 1) * width]);
+    }
+    out
+}
+
+/// [`gather_rows`]'s inverse: `rows` rows of `width` values, row `at[i]` being row `i`
+/// of `v` and the others zero.
+pub fn scatter_rows(v: &[f32], width: usize, at: &[usize], rows: usize) -> Vec<f32> {
+    let mut out = vec![0.0; rows * width];
+    for (src, &r) in v.chunks_exact(width).zip(at) {
+        out[r * width..(r + 1) * width].copy_from_slice(src);
+    }
+    out
+}
+
 /// `d w^T` on host rows (an input gradient): `d` `rows x n`, `w` `k x n`, giving `rows x
 /// k`; the bits of burn's `d.matmul(w.transpose())`.
 pub fn times_transposed_values(d: &[f32], rows: usize, w: &[f32], k: usize) -> Vec<f32> {
+    times_transposed_values_of(d, rows, rows, w, k)
+}
+
+/// [`times_transposed_values`] of `rows` rows out of a product of `whole` rows, each
+/// row the bits the whole product gives it (as [`affine_values_of`]).
+pub fn times_transposed_values_of(
+    d: &[f32],
+    rows: usize,
+    whole: usize,
+    w: &[f32],
+    k: usize,
+) -> Vec<f32> {
     let n = w.len() / k;
-    if !(packed_by_gemm(rows, k, n) && n <= ROW_BLOCK) {
+    if !(packed_by_gemm(whole, k, n) && n <= ROW_BLOCK) {
         let dev = Device::default();
-        let w = host_tensor(w, [k, n], &dev).transpose();
-        return values(&host_tensor(d, [rows, n], &dev).matmul(w));
+        return at_whole_shape(d, rows, whole, n, k, |d| {
+            let w = host_tensor(w, [k, n], &dev).transpose();
+            values(&host_tensor(d, [whole, n], &dev).matmul(w))
+        });
     }
     let mut wt = vec![0.0; n * k];
     for (i, row) in w.chunks_exact(n).enumerate() {
@@ -244,6 +325,33 @@ pub fn times_transposed_values(d: &[f32], rows: usize, w: &[f32], k: usize) -> V
     let mut out = vec![0.0; rows * p];
     kernels::linear(d, n, rows, n, &wt, p, Epilogue::Plain, &mut out);
     unpadded_columns(out, k)
+}
+
+/// [`transpose_times_values`] over a contraction of `whole` rows of which only the
+/// rows `active` (sorted) have a nonzero `d`: `x` and `d` hold those rows alone. A
+/// zero term adds nothing to a sum from zero, so the kernels leave those rows out,
+/// keeping the whole contraction's blocks ([`kernels::row_blocks`]); burn's shapes run
+/// whole, the other rows zero.
+pub fn transpose_times_values_of(
+    x: &[f32],
+    a: usize,
+    d: &[f32],
+    b: usize,
+    active: &[usize],
+    whole: usize,
+) -> Vec<f32> {
+    if !packed_by_gemm(a, b, whole) {
+        let (x, d) = (
+            scatter_rows(x, a, active, whole),
+            scatter_rows(d, b, active, whole),
+        );
+        return transpose_times_values(&x, whole, a, &d, b);
+    }
+    let p = kernels::padded(b);
+    let d = padded(d, b);
+    let mut out = vec![0.0; a * p];
+    kernels::transpose_times(x, a, a, &d, p, &kernels::row_blocks(active), &mut out);
+    unpadded_columns(out, b)
 }
 
 /// [`transpose_times`] on host rows: `x` `rows x a`, `d` `rows x b`, giving `a x b`.

@@ -228,7 +228,7 @@ fn the_policy_term_averages_over_the_cyclic_permutations() {
             .swap_dims(0, 1)
             .reshape([n, l * b, hd])
     };
-    let h = per_agent(agent.unroll(&x, l, n * b));
+    let h = per_agent(agent.unroll(&x, l, n * b, None));
     let (q, _) = agent.q_values(h.clone());
     let beta1 = 0.5;
     let got = host(policy_divergence(q.clone(), agent.cross_q(h), beta1));
@@ -245,7 +245,7 @@ fn the_policy_term_averages_over_the_cyclic_permutations() {
                 }
             }
         }
-        let hp = per_agent(agent.unroll(&xp, l, n * b));
+        let hp = per_agent(agent.unroll(&xp, l, n * b, None));
         let p = host(softmax(agent.q_values(hp).0, 2));
         for (m, v) in mean.iter_mut().zip(p) {
             *m += f64::from(v) / n as f64;

@@ -15,9 +15,10 @@
 //! hand-written gradients against autodiff through the tensor formulation.
 
 use super::dense::{uniform, Dense, Init};
-use super::gru::{GruCell, GruTape};
+use super::gru::{live_slots, GruCell, GruTape};
 use crate::learn::linalg::{
-    affine_values, column_sums, rows_times, times_transposed_values, transpose_times_values, values,
+    affine_values, affine_values_of, column_sums, gather_rows, rows_times, scatter_rows,
+    times_transposed_values, transpose_times_values, values,
 };
 use burn::module::{Module, Param, ParamId};
 use burn::optim::GradientsParams;
@@ -120,28 +121,61 @@ impl CdsAgent {
 
     /// Unrolls the network over whole episodes from a zero state, as the public code
     /// does: `inputs` is `[L, N, input]` values (steps, then rows); returns the hidden
-    /// state after every step, `[L, N, H]`.
-    pub fn unroll(&self, inputs: &[f32], steps: usize, rows: usize) -> Vec<f32> {
-        let tape = self.unroll_with(inputs.to_vec(), steps, rows, false);
+    /// state after every step, `[L, N, H]`. With `lens` (one per row), a row stops after
+    /// that many steps: the hidden states of its padding are zero, not computed.
+    pub fn unroll(
+        &self,
+        inputs: &[f32],
+        steps: usize,
+        rows: usize,
+        lens: Option<&[usize]>,
+    ) -> Vec<f32> {
+        let tape = self.unroll_with(inputs.to_vec(), steps, rows, false, lens);
         tape.gru.into_hidden_states()
     }
 
     /// [`Self::unroll`] with its tape. `fc1` and the GRU's input product run once over all
     /// steps; only the recurrence runs step by step ([`GruCell::unroll`]). All on host
     /// rows, through the products [`Dense::forward`] takes (the same bits).
-    pub fn unroll_taped(&self, inputs: Vec<f32>, steps: usize, rows: usize) -> UnrollTape {
-        self.unroll_with(inputs, steps, rows, true)
+    pub fn unroll_taped(
+        &self,
+        inputs: Vec<f32>,
+        steps: usize,
+        rows: usize,
+        lens: Option<&[usize]>,
+    ) -> UnrollTape {
+        self.unroll_with(inputs, steps, rows, true, lens)
     }
 
-    /// The unroll, its GRU tape whole with `taped`.
-    fn unroll_with(&self, x: Vec<f32>, steps: usize, rows: usize, taped: bool) -> UnrollTape {
+    /// The unroll, its GRU tape whole with `taped`; `fc1` and the input product only on
+    /// the rows `lens` keeps (zero on the others), each row the bits of the whole product.
+    fn unroll_with(
+        &self,
+        x: Vec<f32>,
+        steps: usize,
+        rows: usize,
+        taped: bool,
+        lens: Option<&[usize]>,
+    ) -> UnrollTape {
         let all = steps * rows;
         assert_eq!(x.len(), all * self.input_dim(), "inputs are [L, N, input]");
         let (w1, b1) = (values(&self.fc1.weight.val()), values(&self.fc1.bias.val()));
-        let a1 = affine_values(&x, all, &w1, &b1, true);
-        let gi = self.gru.input_product_values(&a1, all);
+        let live = live_slots(lens, 0..steps, rows);
+        let (a1, gi) = if live.len() == all {
+            let a1 = affine_values(&x, all, &w1, &b1, true);
+            let gi = self.gru.input_product_values(&a1, all);
+            (a1, gi)
+        } else {
+            let (d, hd, m) = (self.input_dim(), self.hidden(), live.len());
+            let a1 = affine_values_of(&gather_rows(&x, d, &live), m, all, &w1, &b1, true);
+            let gi = self.gru.input_product_values_of(&a1, m, all);
+            (
+                scatter_rows(&a1, hd, &live, all),
+                scatter_rows(&gi, 3 * hd, &live, all),
+            )
+        };
         let h0 = vec![0.0; rows * self.hidden()];
-        let gru = self.gru.unroll(&gi, &h0, steps, rows, taped);
+        let gru = self.gru.unroll(&gi, &h0, steps, rows, taped, lens);
         UnrollTape { x, a1, gru }
     }
 
@@ -442,7 +476,7 @@ mod tests {
         let h = crate::learn::cds::gru::tests::tensor_unroll(&agent.gru, a1, l);
         let grads = (h * w.clone()).sum().backward();
         let valid = agent.valid();
-        let tape = valid.unroll_taped(values(&x.inner()), l, n);
+        let tape = valid.unroll_taped(values(&x.inner()), l, n, None);
         for (id, got) in valid.backward(&tape, &values(&w.inner())) {
             let want = [
                 &agent.fc1.weight,

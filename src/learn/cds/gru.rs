@@ -16,11 +16,14 @@
 use super::dense::uniform;
 use crate::learn::expf;
 use crate::learn::linalg::{
-    column_sums, times, times_transposed_values, transpose_times_values, values, Weights,
+    column_sums, gather_rows, scatter_rows, times, times_transposed_values_of,
+    transpose_times_values_of, values, Weights,
 };
 use burn::module::{Module, Param, ParamId};
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::Rng;
+use std::borrow::Cow;
+use std::ops::Range;
 
 /// One GRU cell: `r = s(W_ir x + b_ir + W_hr h + b_hr)`, `z = s(W_iz x + .. )`,
 /// `n = tanh(W_in x + b_in + r (W_hn h + b_hn))`, `h' = (1 - z) n + z h`.
@@ -42,6 +45,8 @@ pub struct GruCell {
 pub struct GruTape {
     steps: usize,
     rows: usize,
+    /// The steps each row ran ([`GruCell::unroll`]'s `lens`); `None`: every step.
+    lens: Option<Vec<usize>>,
     /// `[steps, rows, H]`.
     hs: Vec<f32>,
     /// `[steps, rows, 2 H]`.
@@ -105,17 +110,32 @@ impl GruCell {
         Weights::new(&self.w_ih.val(), Some(&self.b_ih.val())).times_values(x, rows)
     }
 
+    /// [`Self::input_product_values`] of `rows` rows out of a product of `whole` rows,
+    /// each row the bits the whole product gives it.
+    pub fn input_product_values_of(&self, x: &[f32], rows: usize, whole: usize) -> Vec<f32> {
+        Weights::new(&self.w_ih.val(), Some(&self.b_ih.val())).times_values_of(x, rows, whole)
+    }
+
     /// The next hidden state `[N, H]` from the input `x` `[N, d_in]` and `h` `[N, H]`.
     pub fn forward(&self, x: Tensor<2>, h: Tensor<2>) -> Tensor<2> {
         let n = x.dims()[0];
-        let tape = self.unroll(&values(&self.input_product(&x)), &values(&h), 1, n, false);
+        let tape = self.unroll(
+            &values(&self.input_product(&x)),
+            &values(&h),
+            1,
+            n,
+            false,
+            None,
+        );
         Tensor::from_data(TensorData::new(tape.hs, [n, self.hidden()]), &x.device())
     }
 
     /// Runs `steps` steps of `rows` rows from the state `h0` (`rows x H`), given every
     /// step's input product `gi` (`[steps, rows, 3 H]`, [`Self::input_product`]). With
     /// `taped`, the tape keeps every step's gates for [`Self::backward`]; without, only
-    /// the hidden states are whole.
+    /// the hidden states are whole. `lens` (one per row) stops a row after that many
+    /// steps (an episode's padding): its later hidden states and gates stay zero, the
+    /// other rows' are the bits of the whole unroll.
     pub fn unroll(
         &self,
         gi: &[f32],
@@ -123,6 +143,7 @@ impl GruCell {
         steps: usize,
         rows: usize,
         taped: bool,
+        lens: Option<&[usize]>,
     ) -> GruTape {
         let hd = self.hidden();
         let (size, kept) = (rows * hd, if taped { steps } else { 1 });
@@ -131,6 +152,7 @@ impl GruCell {
         let mut tape = GruTape {
             steps,
             rows,
+            lens: lens.map(<[usize]>::to_vec),
             hs: vec![0.0; steps * size],
             rz: vec![0.0; kept * 2 * size],
             n: vec![0.0; kept * size],
@@ -139,9 +161,10 @@ impl GruCell {
         let hh = Weights::new(&self.w_hh.val(), Some(&self.b_hh.val()));
         let mut scratch = vec![0.0; 2 * size];
         for t in 0..steps {
+            let live = live_rows(lens, t, rows);
             let (done, rest) = tape.hs.split_at_mut(t * size);
             let h = if t == 0 { h0 } else { &done[(t - 1) * size..] };
-            let gh = hh.times_values(h, rows);
+            let gi = &gi[t * 3 * size..(t + 1) * 3 * size];
             let s = if taped { t } else { 0 };
             let out = StepOut {
                 rz: &mut tape.rz[s * 2 * size..(s + 1) * 2 * size],
@@ -149,21 +172,20 @@ impl GruCell {
                 ghn: &mut tape.ghn[s * size..(s + 1) * size],
                 next: &mut rest[..size],
             };
-            gates(
-                &gi[t * 3 * size..(t + 1) * 3 * size],
-                &gh,
-                h,
-                hd,
-                &mut scratch,
-                out,
-            );
+            if live.len() == rows {
+                let gh = hh.times_values(h, rows);
+                gates(gi, &gh, h, hd, &mut scratch, out);
+            } else if !live.is_empty() {
+                live_step(&hh, [gi, h], &live, hd, &mut scratch, out);
+            }
         }
         tape
     }
 
     /// Back-propagation through time of a taped unroll from a zero state, given the loss
     /// gradient `dh` of every step's hidden state (`[steps, rows, H]`) and the unroll's
-    /// inputs `x` (`[steps * rows, d_in]` values).
+    /// inputs `x` (`[steps * rows, d_in]` values). The steps an unroll's `lens` left out
+    /// have no gradient (their `dh` must be zero) and are left out here too.
     pub fn backward(&self, tape: &GruTape, x: &[f32], dh: &[f32]) -> GruGradients {
         let (hd, rows, steps) = (self.hidden(), tape.rows, tape.steps);
         let size = rows * hd;
@@ -171,9 +193,10 @@ impl GruCell {
         assert_eq!(dh.len(), steps * size, "dh is [steps, rows, H]");
         let w_hh_t = Weights::new(&self.w_hh.val().inner().transpose(), None);
         let (mut dgi, mut dgh) = (vec![0.0; steps * 3 * size], vec![0.0; steps * 3 * size]);
-        let (mut carry, mut gz) = (vec![0.0; size], vec![0.0; size]);
+        let mut carry = vec![0.0; size];
         let zeros = vec![0.0; size];
         for t in (0..steps).rev() {
+            let live = live_rows(tape.lens.as_deref(), t, rows);
             let h_prev = if t == 0 {
                 &zeros[..]
             } else {
@@ -185,44 +208,50 @@ impl GruCell {
                 ghn: &tape.ghn[t * size..(t + 1) * size],
                 h_prev,
             };
-            let (dgi_t, dgh_t) = (
+            let dh_t = &dh[t * size..(t + 1) * size];
+            let out = [
                 &mut dgi[t * 3 * size..(t + 1) * 3 * size],
                 &mut dgh[t * 3 * size..(t + 1) * 3 * size],
-            );
-            let dh_t = &dh[t * size..(t + 1) * size];
-            gates_backward(step, dh_t, &carry, hd, dgi_t, dgh_t, &mut gz);
-            let through = w_hh_t.times_values(dgh_t, rows);
-            for ((c, &gz), &p) in carry.iter_mut().zip(&gz).zip(&through) {
-                *c = gz + p;
-            }
+            ];
+            step_back(&w_hh_t, step, dh_t, &live, hd, &mut carry, out);
         }
         let mut h_prev = zeros;
         h_prev.extend_from_slice(&tape.hs[..steps.saturating_sub(1) * size]);
-        let all = steps * rows;
+        let active = live_slots(tape.lens.as_deref(), 0..steps, rows);
+        self.gradients(x, &h_prev, [&dgi, &dgh], &active)
+    }
+
+    /// The weight gradients and the input's from every step's gradients of the input and
+    /// hidden products (`[dgi, dgh]`, zero outside the slots `active`), each product
+    /// over the rows `active` of all steps.
+    fn gradients(
+        &self,
+        x: &[f32],
+        h_prev: &[f32],
+        [dgi, dgh]: [&[f32]; 2],
+        active: &[usize],
+    ) -> GruGradients {
+        let (hd, all) = (self.hidden(), h_prev.len() / self.hidden());
         let (d_in, dev) = (x.len() / all, self.w_ih.val().device());
         let tensor = |v: Vec<f32>, shape: [usize; 2]| {
             Tensor::<2>::from_data(TensorData::new(v, shape), &dev)
         };
+        let (dgi_a, dgh_a) = (rows_of(dgi, 3 * hd, active), rows_of(dgh, 3 * hd, active));
         let w_ih = values(&self.w_ih.val());
-        let input = times_transposed_values(&dgi, all, &w_ih, d_in);
+        let input = times_transposed_values_of(&dgi_a, active.len(), all, &w_ih, d_in);
+        let input = match active.len() == all {
+            true => input,
+            false => scatter_rows(&input, d_in, active, all),
+        };
+        let (x, h_prev) = (rows_of(x, d_in, active), rows_of(h_prev, hd, active));
+        let dw_ih = transpose_times_values_of(&x, d_in, &dgi_a, 3 * hd, active, all);
+        let dw_hh = transpose_times_values_of(&h_prev, hd, &dgh_a, 3 * hd, active, all);
         GruGradients {
             params: vec![
-                (
-                    self.w_ih.id,
-                    tensor(
-                        transpose_times_values(x, all, d_in, &dgi, 3 * hd),
-                        [d_in, 3 * hd],
-                    ),
-                ),
-                (self.b_ih.id, tensor(column_sums(&dgi, 3 * hd), [1, 3 * hd])),
-                (
-                    self.w_hh.id,
-                    tensor(
-                        transpose_times_values(&h_prev, all, hd, &dgh, 3 * hd),
-                        [hd, 3 * hd],
-                    ),
-                ),
-                (self.b_hh.id, tensor(column_sums(&dgh, 3 * hd), [1, 3 * hd])),
+                (self.w_ih.id, tensor(dw_ih, [d_in, 3 * hd])),
+                (self.b_ih.id, tensor(column_sums(dgi, 3 * hd), [1, 3 * hd])),
+                (self.w_hh.id, tensor(dw_hh, [hd, 3 * hd])),
+                (self.b_hh.id, tensor(column_sums(dgh, 3 * hd), [1, 3 * hd])),
             ],
             input,
         }
@@ -275,6 +304,40 @@ fn gates(gi: &[f32], gh: &[f32], h: &[f32], hd: usize, scratch: &mut [f32], out:
     }
 }
 
+/// One step of the rows `live` only: [`gates`] on those rows of `gi` and `h` (`[gi, h]`),
+/// written to their places in `out` (the other rows left as they are).
+fn live_step(
+    hh: &Weights,
+    [gi, h]: [&[f32]; 2],
+    live: &[usize],
+    hd: usize,
+    scratch: &mut [f32],
+    out: StepOut,
+) {
+    let (m, rows) = (live.len(), h.len() / hd);
+    let (gi, h) = (gather_rows(gi, 3 * hd, live), gather_rows(h, hd, live));
+    let gh = hh.times_values_of(&h, m, rows);
+    let (mut rz, mut n) = (vec![0.0; m * 2 * hd], vec![0.0; m * hd]);
+    let (mut ghn, mut next) = (vec![0.0; m * hd], vec![0.0; m * hd]);
+    let compact = StepOut {
+        rz: &mut rz,
+        n: &mut n,
+        ghn: &mut ghn,
+        next: &mut next,
+    };
+    gates(&gi, &gh, &h, hd, scratch, compact);
+    for (i, &r) in live.iter().enumerate() {
+        out.rz[r * 2 * hd..(r + 1) * 2 * hd].copy_from_slice(&rz[i * 2 * hd..(i + 1) * 2 * hd]);
+        for (dst, src) in [
+            (&mut *out.n, &n),
+            (&mut *out.ghn, &ghn),
+            (&mut *out.next, &next),
+        ] {
+            dst[r * hd..(r + 1) * hd].copy_from_slice(&src[i * hd..(i + 1) * hd]);
+        }
+    }
+}
+
 /// `1 / (exp(q) + 1)` for each `q` of `v`, in place (the sigmoid of `-q`, in the
 /// operations of `1 / (1 + exp(-x))`); `scratch` is as long as `v`.
 fn sigmoid_of_negated(v: &mut [f32], scratch: &mut [f32]) {
@@ -282,6 +345,69 @@ fn sigmoid_of_negated(v: &mut [f32], scratch: &mut [f32]) {
     expf::exp_each(v, e);
     for (v, &e) in v.iter_mut().zip(e.iter()) {
         *v = 1.0 / (e + 1.0);
+    }
+}
+
+/// The rows that run at step `t` (every row without `lens`).
+fn live_rows(lens: Option<&[usize]>, t: usize, rows: usize) -> Vec<usize> {
+    (0..rows)
+        .filter(|&r| lens.is_none_or(|l| l[r] > t))
+        .collect()
+}
+
+/// The slots `t * rows + r` of the steps `steps` whose row `r` runs at step `t`.
+pub fn live_slots(lens: Option<&[usize]>, steps: Range<usize>, rows: usize) -> Vec<usize> {
+    steps
+        .flat_map(|t| {
+            live_rows(lens, t, rows)
+                .into_iter()
+                .map(move |r| t * rows + r)
+        })
+        .collect()
+}
+
+/// The rows `at` of `v` (rows of `width`), borrowed when they are all of them.
+fn rows_of<'a>(v: &'a [f32], width: usize, at: &[usize]) -> Cow<'a, [f32]> {
+    match at.len() * width == v.len() {
+        true => Cow::Borrowed(v),
+        false => Cow::Owned(gather_rows(v, width, at)),
+    }
+}
+
+/// One step back through the rows `live` of a step: [`gates_backward`] and the hidden
+/// product's transpose on those rows, their `[dgi, dgh]` written to `out` and `carry`
+/// (the gradient reaching the step before) updated; the other rows' stay zero.
+fn step_back(
+    w_hh_t: &Weights,
+    s: StepTape,
+    dh: &[f32],
+    live: &[usize],
+    hd: usize,
+    carry: &mut [f32],
+    [dgi, dgh]: [&mut [f32]; 2],
+) {
+    let (rows, m) = (dh.len() / hd, live.len());
+    if m == 0 {
+        return;
+    }
+    let step = StepTape {
+        rz: &rows_of(s.rz, 2 * hd, live),
+        n: &rows_of(s.n, hd, live),
+        ghn: &rows_of(s.ghn, hd, live),
+        h_prev: &rows_of(s.h_prev, hd, live),
+    };
+    let w = 3 * hd;
+    let (mut dgi_l, mut dgh_l, mut gz) = (vec![0.0; m * w], vec![0.0; m * w], vec![0.0; m * hd]);
+    let carry_l = rows_of(carry, hd, live).into_owned();
+    let dh = rows_of(dh, hd, live);
+    gates_backward(step, &dh, &carry_l, hd, &mut dgi_l, &mut dgh_l, &mut gz);
+    let through = w_hh_t.times_values_of(&dgh_l, m, rows);
+    for (i, &r) in live.iter().enumerate() {
+        dgi[r * w..(r + 1) * w].copy_from_slice(&dgi_l[i * w..(i + 1) * w]);
+        dgh[r * w..(r + 1) * w].copy_from_slice(&dgh_l[i * w..(i + 1) * w]);
+        for c in 0..hd {
+            carry[r * hd + c] = gz[i * hd + c] + through[i * hd + c];
+        }
     }
 }
 
@@ -392,15 +518,48 @@ pub(crate) mod tests {
             let x = Tensor::<2>::from_data(TensorData::new(x, [steps * rows, d]), &dev);
             let want = values(&tensor_unroll(&cell, x.clone(), steps));
             let gi = values(&cell.input_product(&x));
-            let tape = cell.unroll(&gi, &vec![0.0; rows * hd], steps, rows, true);
+            let tape = cell.unroll(&gi, &vec![0.0; rows * hd], steps, rows, true, None);
             let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(tape.hidden_states()), bits(&want), "{rows} x {hd}");
-            let last = cell.unroll(&gi, &vec![0.0; rows * hd], steps, rows, false);
+            let last = cell.unroll(&gi, &vec![0.0; rows * hd], steps, rows, false, None);
             assert_eq!(
                 bits(last.hidden_states()),
                 bits(&want),
                 "untaped {rows} x {hd}"
             );
+        }
+    }
+
+    #[test]
+    fn rows_stopped_by_their_lengths_keep_the_whole_unrolls_bits() {
+        // 8 rows of 64 (a 2vs2 batch's): lengths from 1 to every step; the one-row tail
+        // is a product `gemm` would not pack on its own.
+        let (rows, d, hd, steps) = (8, 64, 64, 9);
+        let cell = GruCell::init(
+            d,
+            hd,
+            &mut rand_chacha::ChaCha8Rng::seed_from_u64(4),
+            &Device::flex(),
+        );
+        let gi: Vec<f32> = (0..steps * rows * 3 * hd)
+            .map(|i| (i as f32 * 0.13).sin())
+            .collect();
+        let lens = [9, 1, 4, 9, 2, 7, 3, 5];
+        let h0 = vec![0.0; rows * hd];
+        let whole = cell.unroll(&gi, &h0, steps, rows, true, None);
+        let cut = cell.unroll(&gi, &h0, steps, rows, true, Some(&lens));
+        for t in 0..steps {
+            for r in 0..rows {
+                let at = (t * rows + r) * hd..(t * rows + r + 1) * hd;
+                let (w, c) = (&whole.hs[at.clone()], &cut.hs[at.clone()]);
+                if t < lens[r] {
+                    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(w), bits(c), "step {t}, row {r}");
+                    assert_eq!(whole.ghn[at.clone()], cut.ghn[at], "step {t}, row {r}");
+                } else {
+                    assert!(c.iter().all(|&v| v == 0.0), "padding at step {t}, row {r}");
+                }
+            }
         }
     }
 

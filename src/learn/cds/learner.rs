@@ -27,7 +27,7 @@ use crate::learn::acting::QValues;
 use crate::learn::diagnostics::NumericError;
 use crate::learn::dq::losses::double_q_next;
 use crate::learn::dq::losses::{action_supervision_loss, margin_loss};
-use crate::learn::linalg::values;
+use crate::learn::linalg::{scatter_rows, values};
 use crate::learn::replay::NO_TARGET;
 use crate::learn::supervision::Supervision;
 use burn::module::{Module, ParamId};
@@ -378,10 +378,10 @@ impl CdsLearner {
     /// The online and target unrolls of `b`'s inputs: the online one's tape, and the
     /// target's hidden states per agent (`[agents, (T + 1) * B, H]` values).
     fn unrolls(&self, b: &EpisodeBatch) -> (UnrollTape, Vec<f32>) {
-        let (l, rows) = (b.steps + 1, b.agents * b.episodes);
+        let (l, rows, lens) = (b.steps + 1, b.agents * b.episodes, unroll_lens(b));
         let x = self.step_inputs(b);
-        let target = self.target.agent.unroll(&x, l, rows);
-        let tape = self.acting.agent.unroll_taped(x, l, rows);
+        let target = self.target.agent.unroll(&x, l, rows, Some(&lens));
+        let tape = self.acting.agent.unroll_taped(x, l, rows, Some(&lens));
         (tape, self.per_agent(&target, b.episodes))
     }
 
@@ -403,8 +403,9 @@ impl CdsLearner {
     }
 
     /// The predictors' rows ([`PredictorRows`], without gradient) from the hidden states
-    /// `h` (`[agents, (T + 1) * B, H]` values) of the online network.
-    fn predictor_data(&self, b: &EpisodeBatch, h: &[f32]) -> PredictorRows {
+    /// `h` (`[agents, (T + 1) * B, H]` values) of the online network: every transition
+    /// slot's (agent-major, then time-major), or with `real_only` the real transitions'.
+    fn predictor_data(&self, b: &EpisodeBatch, h: &[f32], real_only: bool) -> PredictorRows {
         let (n, t_max, k, d, od, a) = (
             b.episodes,
             b.steps,
@@ -416,9 +417,10 @@ impl CdsLearner {
         let (hd, m) = (self.hidden(), k * t_max * n);
         let mut features = Vec::with_capacity(m * (hd + od + a));
         let mut next_obs = Vec::with_capacity(m * od);
+        let mut ids = Vec::with_capacity(m * k);
         for ag in 0..k {
             for t in 0..t_max {
-                for e in 0..n {
+                for e in (0..n).filter(|&e| !real_only || b.mask[e * t_max + t] > 0.0) {
                     // h_{t-1}: the hidden state after step t - 1, zero before the first step.
                     match t {
                         0 => features.resize(features.len() + hd, 0.0),
@@ -433,13 +435,10 @@ impl CdsLearner {
                     features.resize(act + a, 0.0);
                     features[act + b.actions[(e * t_max + t) * k + ag] as usize] = 1.0;
                     next_obs.extend_from_slice(&b.inputs[at(t + 1)..at(t + 1) + od]);
+                    ids.extend((0..k).map(|i| f32::from(u8::from(i == ag))));
                 }
             }
         }
-        let rows = t_max * n;
-        let ids = (0..m * k)
-            .map(|i| f32::from(u8::from(i % k == i / k / rows)))
-            .collect();
         PredictorRows {
             features,
             next_obs,
@@ -629,10 +628,16 @@ impl CdsLearner {
         dev: &Device,
     ) -> Tensor<1> {
         let (k, rows, beta1) = (b.agents, b.steps * b.episodes, self.cfg.beta1);
+        // The real transitions only; the padding's terms are zero (and masked).
+        let mask = b.time_major(&b.mask);
+        let real: Vec<usize> = (0..k * rows).filter(|&i| mask[i % rows] > 0.0).collect();
         let [log_p, log_q] = self
             .target_predictors
-            .log_liks(&self.predictor_data(b, h_rows))
-            .map(|v| Tensor::<2>::from_data(TensorData::new(v, [k, rows]), dev));
+            .log_liks_of(&self.predictor_data(b, h_rows, true), k * rows)
+            .map(|v| {
+                let v = scatter_rows(&v, 1, &real, k * rows);
+                Tensor::<2>::from_data(TensorData::new(v, [k, rows]), dev)
+            });
         let obs_div = obs_divergence(log_q, log_p, beta1);
         let cross = self.acting.agent.cross_q(h.narrow(1, 0, rows));
         let pi_div = policy_divergence(q, cross, beta1);
@@ -820,8 +825,12 @@ impl CdsLearner {
     pub fn train_predictors(&mut self, batch: &EpisodeBatch) -> PredictorStats {
         let (n, k) = (batch.episodes, batch.agents);
         let x = self.step_inputs(batch);
-        let h = self.acting.agent.unroll(&x, batch.steps + 1, k * n);
-        let data = self.predictor_data(batch, &self.per_agent(&h, n));
+        let lens = unroll_lens(batch);
+        let h = self
+            .acting
+            .agent
+            .unroll(&x, batch.steps + 1, k * n, Some(&lens));
+        let data = self.predictor_data(batch, &self.per_agent(&h, n), false);
         let mask: Vec<f32> = (0..k).flat_map(|_| batch.time_major(&batch.mask)).collect();
         let (mut sum, mut count) = ([0.0f32; 2], 0usize);
         let mut order: Vec<usize> = (0..mask.len()).collect();
@@ -844,6 +853,20 @@ impl CdsLearner {
             with_id: sum[1] / c,
         }
     }
+}
+
+/// The states each unroll row (agent-major, then episode) runs: its episode's
+/// transitions and the state after the last; the padding after them is left out (no
+/// loss term reads it: the mask, the targets and the next-state values see to that).
+fn unroll_lens(b: &EpisodeBatch) -> Vec<usize> {
+    let (n, t) = (b.episodes, b.steps);
+    let len = |e: usize| {
+        b.mask[e * t..(e + 1) * t]
+            .iter()
+            .filter(|&&m| m > 0.0)
+            .count()
+    };
+    (0..b.agents * n).map(|r| len(r % n) + 1).collect()
 }
 
 /// Every agent's taken action `[agents, T * B, 1]`, rows agent-major then time-major.

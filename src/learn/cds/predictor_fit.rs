@@ -8,7 +8,7 @@
 use super::predictor::{Predictor, Predictors};
 use crate::learn::dq::optim::{clip_scale, Adam};
 use crate::learn::linalg::{
-    affine_values, column_sums, times_transposed_values, transpose_times_values, values,
+    affine_values_of, column_sums, times_transposed_values, transpose_times_values, values,
 };
 use std::borrow::Cow;
 
@@ -51,16 +51,23 @@ impl PredictorParams {
     /// `log p(o'|.)` and `log q(o'|., id)` of every row of `data`: `-sum_c (pred_c -
     /// o'_c)^2`, the squares summed in order (the tensor formulation's bits).
     pub fn log_liks(&self, data: &PredictorRows) -> [Vec<f32>; 2] {
+        self.log_liks_of(data, data.ids.len() / self.agents)
+    }
+
+    /// [`Self::log_liks`] of rows taken out of `whole` rows, each the bits it has among
+    /// them ([`affine_values_of`]).
+    pub fn log_liks_of(&self, data: &PredictorRows, whole: usize) -> [Vec<f32>; 2] {
         let m = data.ids.len() / self.agents;
-        let w = data.next_obs.len() / m;
+        let w = data.next_obs.len() / m.max(1);
         [0, 1].map(|net| {
             let id = (net == 1).then_some(&data.ids[..]);
+            let rows = Rows { m, whole };
             let f = forward(
                 &self.params[6 * net..6 * net + 6],
                 &data.features,
                 id,
                 self.agents,
-                m,
+                rows,
             );
             f.pred
                 .chunks_exact(w)
@@ -79,6 +86,13 @@ impl PredictorParams {
 pub struct HostPredictors {
     nets: PredictorParams,
     adam: Adam,
+}
+
+/// A forward pass's `m` rows, out of a product of `whole` rows ([`affine_values_of`]).
+#[derive(Clone, Copy)]
+struct Rows {
+    m: usize,
+    whole: usize,
 }
 
 /// One predictor's activations on a minibatch.
@@ -138,7 +152,7 @@ impl HostPredictors {
         for net in [0, 1] {
             let id = (net == 1).then_some(&ids[..]);
             let p = &self.nets.params[6 * net..6 * net + 6];
-            let f = forward(p, &x, id, k, r);
+            let f = forward(p, &x, id, k, Rows { m: r, whole: r });
             let (loss, d_pred) = loss_gradient(&f.pred, &next, &mask, n);
             losses[net] = loss;
             let mut g = backward(p, &f, d_pred, r);
@@ -177,16 +191,17 @@ fn forward<'a>(
     x: &'a [f32],
     id: Option<&[f32]>,
     k: usize,
-    rows: usize,
+    Rows { m, whole }: Rows,
 ) -> Forward<'a> {
     let in1 = match id {
-        Some(id) => Cow::Owned(with_ids(x, x.len() / rows, id, k)),
+        Some(id) => Cow::Owned(with_ids(x, x.len() / m.max(1), id, k)),
         None => Cow::Borrowed(x),
     };
-    let a1 = affine_values(&in1, rows, &p[0], &p[1], true);
+    let layer = |x: &[f32], w: &[f32], b: &[f32], relu| affine_values_of(x, m, whole, w, b, relu);
+    let a1 = layer(&in1, &p[0], &p[1], true);
     let a1_ids = id.map(|id| with_ids(&a1, p[1].len(), id, k));
-    let a2 = affine_values(a1_ids.as_deref().unwrap_or(&a1), rows, &p[2], &p[3], true);
-    let pred = affine_values(&a2, rows, &p[4], &p[5], false);
+    let a2 = layer(a1_ids.as_deref().unwrap_or(&a1), &p[2], &p[3], true);
+    let pred = layer(&a2, &p[4], &p[5], false);
     Forward {
         in1,
         a1,
@@ -269,6 +284,7 @@ fn clip_norm(g: &mut [Vec<f32>], max_norm: f32) {
 pub(crate) mod tests {
     use super::*;
     use crate::learn::cds::learner::clip_grad_norm;
+    use crate::learn::linalg::gather_rows;
     use burn::module::{Module, ParamId};
     use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
     use burn::tensor::activation::relu;
@@ -376,6 +392,21 @@ pub(crate) mod tests {
             let got = PredictorParams::new(&nets).log_liks(&data);
             for (g, w) in got.iter().zip(&want) {
                 assert_eq!(bits(g), bits(w), "{obs} x {width}");
+            }
+            // The real rows only, and two rows alone (a product `gemm` would not pack on
+            // its own): each row keeps its bits among all `m`.
+            let real = (0..m).filter(|r| r % 5 != 3).collect::<Vec<_>>();
+            for keep in [real, vec![1, m - 1]] {
+                let pick = |v: &[f32], w: usize| gather_rows(v, w, &keep);
+                let sub = PredictorRows {
+                    features: pick(&data.features, 64 + obs + 13),
+                    next_obs: pick(&data.next_obs, obs),
+                    ids: pick(&data.ids, agents),
+                };
+                let got = PredictorParams::new(&nets).log_liks_of(&sub, m);
+                for (g, w) in got.iter().zip(&want) {
+                    assert_eq!(bits(g), bits(&pick(w, 1)), "{obs} x {width}, {keep:?}");
+                }
             }
         }
     }
