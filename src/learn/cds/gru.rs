@@ -564,6 +564,37 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn back_through_time_without_the_padding_gives_the_whole_gradients_bits() {
+        // 4vs8's 32 rows over 20 steps: 640 slots, more than one block of a weight
+        // gradient's contraction, so leaving rows out must keep the blocks.
+        let (rows, d, hd, steps) = (32, 64, 64, 20);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        let cell = GruCell::init(d, hd, &mut rng, &Device::flex());
+        let wave = |n: usize, f: f32| (0..n).map(|i| (i as f32 * f).sin()).collect::<Vec<_>>();
+        let (x, gi) = (
+            wave(steps * rows * d, 0.29),
+            wave(steps * rows * 3 * hd, 0.13),
+        );
+        let lens: Vec<usize> = (0..rows).map(|r| 1 + (r * 7) % steps).collect();
+        let h0 = vec![0.0; rows * hd];
+        // The loss gradient of the padding is zero, as in the update.
+        let mut dh = wave(steps * rows * hd, 0.71);
+        for (i, v) in dh.iter_mut().enumerate() {
+            if lens[(i / hd) % rows] <= i / hd / rows {
+                *v = 0.0;
+            }
+        }
+        let whole = cell.unroll(&gi, &h0, steps, rows, true, None);
+        let cut = cell.unroll(&gi, &h0, steps, rows, true, Some(&lens));
+        let (w, c) = (cell.backward(&whole, &x, &dh), cell.backward(&cut, &x, &dh));
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        for ((_, gw), (_, gc)) in w.params.iter().zip(&c.params) {
+            assert_eq!(bits(&values(gw)), bits(&values(gc)));
+        }
+        assert_eq!(w.input, c.input);
+    }
+
+    #[test]
     fn the_gru_cell_follows_pytorch_equations() {
         let dev = Device::flex();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
