@@ -199,16 +199,27 @@ fn kernel_transpose_times(x: &Tensor<2>, d: &Tensor<2>) -> Tensor<2> {
     Tensor::from_data(TensorData::new(out, [a, b]), &x.device())
 }
 
-/// [`kernel_transpose_times`] on host rows: `x` `rows x a`, `d` `rows x b`.
+/// [`kernel_transpose_times`] on host rows: `x` `rows x a`, `d` `rows x b`, every row.
 fn kernel_transpose_values(x: &[f32], rows: usize, a: usize, d: &[f32], b: usize) -> Vec<f32> {
-    let p = kernels::padded(b);
-    let d = padded(d, b);
     let blocks: Vec<_> = (0..rows)
         .step_by(ROW_BLOCK)
         .map(|r| r..(r + ROW_BLOCK).min(rows))
         .collect();
+    kernel_transpose_blocks(x, a, d, b, &blocks)
+}
+
+/// `x^T d` summed over `blocks` of rows, block by block, by [`kernels::transpose_times`].
+fn kernel_transpose_blocks(
+    x: &[f32],
+    a: usize,
+    d: &[f32],
+    b: usize,
+    blocks: &[std::ops::Range<usize>],
+) -> Vec<f32> {
+    let p = kernels::padded(b);
+    let d = padded(d, b);
     let mut out = vec![0.0; a * p];
-    kernels::transpose_times(x, a, a, &d, p, &blocks, &mut out);
+    kernels::transpose_times(x, a, a, &d, p, blocks, &mut out);
     unpadded_columns(out, b)
 }
 
@@ -266,6 +277,9 @@ fn at_whole_shape(
     product: impl FnOnce(&[f32]) -> Vec<f32>,
 ) -> Vec<f32> {
     assert!(rows <= whole, "{rows} rows out of a product of {whole}");
+    if rows == whole {
+        return product(x);
+    }
     let mut full = x[..rows * k].to_vec();
     full.resize(whole * k, 0.0);
     let mut y = product(&full);
@@ -347,11 +361,7 @@ pub fn transpose_times_values_of(
         );
         return transpose_times_values(&x, whole, a, &d, b);
     }
-    let p = kernels::padded(b);
-    let d = padded(d, b);
-    let mut out = vec![0.0; a * p];
-    kernels::transpose_times(x, a, a, &d, p, &kernels::row_blocks(active), &mut out);
-    unpadded_columns(out, b)
+    kernel_transpose_blocks(x, a, d, b, &kernels::row_blocks(active))
 }
 
 /// [`transpose_times`] on host rows: `x` `rows x a`, `d` `rows x b`, giving `a x b`.
