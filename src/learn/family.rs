@@ -11,7 +11,7 @@ use super::replay::StoredEpisode;
 use super::supervision::{ActionTarget, Coverage, SupervisedRows, Supervision};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use serde::{de::DeserializeOwned, Serialize};
+use serde::{de::DeserializeOwned, Deserialize, Serialize};
 use std::path::Path;
 
 /// The RNG of a job's initial networks, whatever the family (stream 1 of `seed`; the
@@ -20,6 +20,25 @@ pub fn init_rng(seed: u64) -> ChaCha8Rng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(1);
     rng
+}
+
+/// Where a ChaCha8 generator is (its seed, stream and word position), for snapshots.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
+pub struct RngState([u8; 32], u64, u128);
+
+impl RngState {
+    /// The position of `rng`.
+    pub fn of(rng: &ChaCha8Rng) -> Self {
+        Self(rng.get_seed(), rng.get_stream(), rng.get_word_pos())
+    }
+
+    /// A generator at this position.
+    pub fn rng(self) -> ChaCha8Rng {
+        let mut rng = ChaCha8Rng::from_seed(self.0);
+        rng.set_stream(self.1);
+        rng.set_word_pos(self.2);
+        rng
+    }
 }
 
 /// Which expert actions the loop attaches to a finished episode.

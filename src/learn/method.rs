@@ -64,6 +64,26 @@ impl MethodName {
         )
     }
 
+    /// The method that pre-trains exactly as this one: of the pairs that differ only in
+    /// the action targets of target training (DQfD/DQfAD, DQAS/DQAAS, CDS+fD/CDS+fAD,
+    /// CDS+AS/CDS+AAS), the other one. Pre-training learns from the demonstrations, whose
+    /// targets are their own actions whichever alignment the method uses later.
+    pub fn twin(self) -> Option<Self> {
+        use CdsMethodName as C;
+        use DqMethodName as D;
+        let pairs = [
+            (Self::Dq(D::Dqfd), Self::Dq(D::Dqfad)),
+            (Self::Dq(D::Dqas), Self::Dq(D::Dqaas)),
+            (Self::Cds(C::CdsFd), Self::Cds(C::CdsFad)),
+            (Self::Cds(C::CdsAs), Self::Cds(C::CdsAas)),
+        ];
+        pairs.into_iter().find_map(|(a, b)| match self {
+            m if m == a => Some(b),
+            m if m == b => Some(a),
+            _ => None,
+        })
+    }
+
     /// Every name, comma-separated, for messages.
     pub fn list() -> String {
         Self::ALL.map(Self::as_str).join(", ")

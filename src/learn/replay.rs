@@ -442,7 +442,7 @@ pub enum NewPriority {
 /// episode buffer): demonstrations in fixed slots, agent episodes in a ring of
 /// `capacity` slots, each episode drawn with probability proportional to its priority
 /// (`p^alpha`; a new episode's is `new`'s). `T` is what an episode carries.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct EpisodeReplay<T> {
     alpha: f64,
     new: NewPriority,

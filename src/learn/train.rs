@@ -10,7 +10,7 @@ use super::acting::{
 };
 use super::diagnostics::NumericError;
 use super::eval::{evaluate, EvalConfig, EvalMetrics};
-use super::family::{Family, Labelling, Resumable};
+use super::family::{Family, Labelling, Resumable, RngState};
 use super::replay::{StoredEpisode, NO_TARGET};
 use super::supervision::{ActionTarget, Coverage, SupervisedRows, Supervision};
 use super::targets::{adapted_targets, same_time_targets};
@@ -200,8 +200,8 @@ struct TrainerState<S> {
     steps: usize,
     updates: usize,
     target_started: bool,
-    /// `(seed, stream, word position)` of the trainer's ChaCha8 generator.
-    rng: ([u8; 32], u64, u128),
+    /// The trainer's generator.
+    rng: RngState,
     slots: Option<Vec<SlotState>>,
     episodes: EpisodeStats,
     family: S,
@@ -253,11 +253,7 @@ impl<'a, E: MultiAgentEnv + Clone, F: Resumable> Trainer<'a, E, F> {
             steps: self.steps,
             updates: self.updates,
             target_started: self.target_started,
-            rng: (
-                self.rng.get_seed(),
-                self.rng.get_stream(),
-                self.rng.get_word_pos(),
-            ),
+            rng: RngState::of(&self.rng),
             slots: self.slots.as_ref().map(|slots| {
                 slots
                     .iter()
@@ -292,10 +288,7 @@ impl<'a, E: MultiAgentEnv + Clone, F: Resumable> Trainer<'a, E, F> {
         self.steps = state.steps;
         self.updates = state.updates;
         self.target_started = state.target_started;
-        let (seed, stream, word) = state.rng;
-        self.rng = ChaCha8Rng::from_seed(seed);
-        self.rng.set_stream(stream);
-        self.rng.set_word_pos(word);
+        self.rng = state.rng.rng();
         self.episodes = state.episodes;
         self.slots = state.slots.map(|slots| {
             let slots: Vec<Slot<E>> = slots.into_iter().map(|s| self.replayed_slot(s)).collect();
@@ -310,6 +303,14 @@ impl<'a, E: MultiAgentEnv + Clone, F: Resumable> Trainer<'a, E, F> {
     /// [`Trainer::run`] then goes straight to the first evaluation; the numbers are the
     /// same either way, only the time differs.
     pub fn pretrain_cached(&mut self, dir: &Path) -> anyhow::Result<()> {
+        let start = Instant::now();
+        self.pretrain_or_read(dir)?;
+        self.timings.total += start.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// [`Self::pretrain_cached`]'s work.
+    fn pretrain_or_read(&mut self, dir: &Path) -> anyhow::Result<()> {
         if dir.join(STATE_FILE).is_file() {
             self.restore(dir).map_err(|e| {
                 anyhow::anyhow!(
@@ -473,7 +474,8 @@ impl<'a, E: MultiAgentEnv + Clone, F: Family> Trainer<'a, E, F> {
         self.begin_target();
         self.target_phase(self.cfg.target_steps, &mut evaluation)?;
         let target_s = target_start.elapsed().as_secs_f64();
-        self.timings.total = start.elapsed().as_secs_f64();
+        // Added to the time `pretrain_cached` took before.
+        self.timings.total += start.elapsed().as_secs_f64();
         Ok(TrainOutcome {
             checkpoints,
             curve,

@@ -8,7 +8,7 @@ use crate::learn::cds::method::CdsMethod;
 use crate::learn::dq::family::{DqConfig, DqFamily};
 use crate::learn::dq::method::Method;
 use crate::learn::eval::EvalMetrics;
-use crate::learn::family::Family;
+use crate::learn::family::{Family, Resumable};
 use crate::learn::method::MethodName;
 use crate::learn::train::{Pretraining, Timings, TrainOutcome, Trainer};
 use crate::spec::Settings;
@@ -128,13 +128,14 @@ impl JobConfig {
     /// work give the same result (runs are deterministic), which lets one experiment reuse
     /// another's finished job ([`super::reuse`]).
     pub fn work(&self) -> String {
-        self.work_from(self.seed)
+        self.work_from(self.method, self.seed)
     }
 
-    /// The hash of [`JobConfig::work`] with its networks and pre-training drawn from `seed`.
-    fn work_from(&self, seed: u64) -> String {
+    /// The hash of [`JobConfig::work`] for `method`, its networks and pre-training drawn
+    /// from `seed`.
+    fn work_from(&self, method: MethodName, seed: u64) -> String {
         let content = serde_json::json!({
-            "method": self.method, "numerics": self.method.numerics(),
+            "method": method, "numerics": method.numerics(),
             "seed": seed, "settings": id_settings(&self.settings),
         });
         blake3::hash(content.to_string().as_bytes()).to_hex()[..16].to_string()
@@ -159,25 +160,33 @@ impl JobConfig {
     /// training when that differs: seed index 0's for a pre-training shared by the seeds
     /// (`train.pretraining`), for the methods that pre-train.
     pub fn seeds(&self) -> (u64, Option<u64>) {
-        let shared = self.settings.train.pretraining == Pretraining::Shared;
-        if shared && self.method.uses_demos() && self.seed_index != 0 {
+        if self.shares_seeds_pretraining() && self.seed_index != 0 {
             (job_seed(self.base_seed, 0), Some(self.seed))
         } else {
             (self.seed, None)
         }
     }
 
-    /// The name of the pre-training this job shares with other seeds (`train.pretraining
-    /// = "shared"`, a method that pre-trains): a hash of what pre-training computes from,
-    /// the same for every seed index of the method and sweep point.
+    /// The name of the pre-training this job shares with other jobs: with the other seeds
+    /// (`train.pretraining = "shared"`) and with its twin method, which pre-trains the same
+    /// ([`MethodName::twin`]). A hash of what pre-training computes from: the pair's first
+    /// method, the seed it draws from (seed index 0's when shared; target training's is
+    /// not part of it) and the settings. `None` for a job whose pre-training no other job
+    /// computes.
     pub fn shared_pretraining(&self) -> Option<String> {
-        let shared = self.settings.train.pretraining == Pretraining::Shared;
-        if !shared || !self.method.uses_demos() {
+        let twin = self.method.twin();
+        if !self.method.uses_demos() || (twin.is_none() && !self.shares_seeds_pretraining()) {
             return None;
         }
-        // The seed pre-training draws from (seed index 0's); target training's is not
-        // part of what it computes.
-        Some(self.work_from(self.seeds().0))
+        let method = twin.map_or(self.method, |t| t.min(self.method));
+        Some(self.work_from(method, self.seeds().0))
+    }
+
+    /// Whether the seeds share this job's pre-training (`train.pretraining = "shared"`):
+    /// the cached pre-training then serves later runs too, while one only twins share is
+    /// removed once both have finished.
+    pub fn shares_seeds_pretraining(&self) -> bool {
+        self.settings.train.pretraining == Pretraining::Shared && self.method.uses_demos()
     }
 
     /// Row label in tables: the method, and the sweep point if any.
@@ -358,12 +367,8 @@ impl Visit for Train<'_, '_> {
                 let method = Method::new(name, s.loss);
                 let (seed, target_seed) = job.seeds();
                 let trainer = DqFamily::trainer(learner, method, target, seed).with_eval(s.eval);
-                let mut trainer = with_seed(trainer, target_seed);
-                let cache = self.paths.pretrained.as_ref();
-                if let Some((root, name)) = cache.zip(job.shared_pretraining()) {
-                    trainer.pretrain_cached(&root.join(name))?;
-                }
-                train_saving(trainer, dir, on_checkpoint)
+                let trainer = with_seed(trainer, target_seed);
+                train_saving(pretrained(trainer, job, self.paths)?, dir, on_checkpoint)
             }
             MethodName::Cds(name) => {
                 let cds = s.cds.ok_or_else(|| {
@@ -373,10 +378,24 @@ impl Visit for Train<'_, '_> {
                 let (seed, target_seed) = job.seeds();
                 let trainer = CdsFamily::trainer(s.train.clone(), cds, method, target, seed)
                     .with_eval(s.eval);
-                train_saving(with_seed(trainer, target_seed), dir, on_checkpoint)
+                let trainer = with_seed(trainer, target_seed);
+                train_saving(pretrained(trainer, job, self.paths)?, dir, on_checkpoint)
             }
         }
     }
+}
+
+/// `trainer`, pre-trained from the cache when another job shares its pre-training
+/// ([`JobConfig::shared_pretraining`]; computed and cached here if not there yet).
+fn pretrained<'t, E: MultiAgentEnv + Clone, F: Resumable>(
+    mut trainer: Trainer<'t, E, F>,
+    job: &JobConfig,
+    paths: &JobPaths,
+) -> anyhow::Result<Trainer<'t, E, F>> {
+    if let Some((root, name)) = paths.pretrained.as_ref().zip(job.shared_pretraining()) {
+        trainer.pretrain_cached(&root.join(name))?;
+    }
+    Ok(trainer)
 }
 
 /// `trainer`, with target training on `target_seed`'s generator when given.

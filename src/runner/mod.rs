@@ -4,6 +4,7 @@
 
 pub mod claim;
 pub mod job;
+pub mod pretrained;
 pub mod progress;
 pub mod reproduce;
 pub mod reuse;
@@ -17,6 +18,7 @@ use crate::spec::error::SpecError;
 use crate::spec::load::Loaded;
 use job::{JobConfig, JobPaths, JobResult};
 use rayon::prelude::*;
+use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use store::Store;
 
@@ -124,34 +126,59 @@ pub fn shared_inputs<'a>(
 }
 
 /// Runs `jobs` (which may span experiments) and writes every result, after setting
-/// aside the job files of their experiments that they do not include. Identical work
-/// (the same method, seed and settings under several experiments or sweep labels) runs
-/// once: the first such job, then the others are copied from it ([`reuse`]). With
-/// `opts.fresh` every job runs (a copy could otherwise come from an old file).
+/// aside the job files of their experiments that they do not include, in the rounds of
+/// [`rounds`]: identical work (the same method, seed and settings under several
+/// experiments or sweep labels) runs once and the others are copied from it ([`reuse`];
+/// with `opts.fresh` every job runs, as a copy could come from an old file), and a job
+/// whose pre-training another computes reads it from the cache ([`pretrained`]).
 pub fn run(jobs: &[JobConfig], opts: &RunOptions) -> anyhow::Result<RunSummary> {
     set_aside_stale(jobs, &opts.out)?;
-    if opts.fresh {
-        return run_jobs(jobs, opts);
+    let mut summary = RunSummary::default();
+    let round = rounds(jobs.iter(), opts.fresh);
+    for r in 0..3 {
+        let these: Vec<JobConfig> = (jobs.iter().zip(&round))
+            .filter(|(_, &of)| of == r)
+            .map(|(j, _)| j.clone())
+            .collect();
+        if these.is_empty() {
+            continue;
+        }
+        let more = run_jobs(&these, opts)?;
+        summary.ran += more.ran;
+        summary.skipped += more.skipped;
+        summary.reused += more.reused;
+        summary.failed += more.failed;
     }
-    let mut seen = std::collections::BTreeSet::new();
-    let (first, copies): (Vec<JobConfig>, Vec<JobConfig>) =
-        jobs.iter().cloned().partition(|j| seen.insert(j.work()));
-    let mut summary = run_jobs(&first, opts)?;
-    if !copies.is_empty() {
-        let again = run_jobs(&copies, opts)?;
-        summary.ran += again.ran;
-        summary.skipped += again.skipped;
-        summary.reused += again.reused;
-        summary.failed += again.failed;
-    }
+    pretrained::forget_finished_twins(jobs, &opts.out, &pretrained::cache_dir(&opts.out));
     Ok(summary)
+}
+
+/// The round (0, 1, 2) each of `jobs` runs in, each round done before the next starts:
+/// the jobs that compute something new; those whose pre-training a job of the first round
+/// computes (a twin method's, seed index 0's when the seeds share it); the copies of
+/// identical work (none when `fresh`). So no two jobs compute one pre-training side by
+/// side, where the executor keeps the order.
+pub fn rounds<'a>(jobs: impl Iterator<Item = &'a JobConfig>, fresh: bool) -> Vec<usize> {
+    let (mut work, mut pretrainings) = (BTreeSet::new(), BTreeSet::new());
+    jobs.map(|j| {
+        let copy = !work.insert(j.work()) && !fresh;
+        let reads = j
+            .shared_pretraining()
+            .is_some_and(|p| !pretrainings.insert(p));
+        if copy {
+            2
+        } else {
+            usize::from(reads)
+        }
+    })
+    .collect()
 }
 
 /// [`run`] without the setting aside or the ordering of identical work (also for the
 /// jobs another run left unfinished).
 fn run_jobs(jobs: &[JobConfig], opts: &RunOptions) -> anyhow::Result<RunSummary> {
     let cache = opts.out.join("cache").join("demos");
-    let pretrained = opts.out.join("cache").join("pretrained");
+    let pretrained = pretrained::cache_dir(&opts.out);
     let mut summary = RunSummary::default();
     let mut todo = Vec::new();
     let mut reuse = reuse::Reuse::new(&opts.out);

@@ -461,6 +461,12 @@ pub fn run(jobs: &[JobConfig], opts: &SlurmOptions) -> anyhow::Result<SlurmSumma
             summary.skipped
         );
     }
+    // Within an array, the twins and the later seeds of a shared pre-training come after
+    // the job that computes it: they read it when it is done by the time they start.
+    let round = super::rounds(todo.iter().map(|(_, j)| *j), opts.fresh);
+    let mut todo: Vec<_> = round.into_iter().zip(todo).collect();
+    todo.sort_by_key(|(r, _)| *r);
+    let todo: Vec<(usize, &JobConfig)> = todo.into_iter().map(|(_, t)| t).collect();
     shared_inputs(todo.iter().map(|(_, j)| *j), &cache)?;
     submit_todo(
         &mut experiments,
@@ -484,6 +490,8 @@ pub fn run(jobs: &[JobConfig], opts: &SlurmOptions) -> anyhow::Result<SlurmSumma
     }
     if opts.wait {
         wait(&mut experiments, &mut tracked, opts.poll_s, &mut summary)?;
+        let cache = super::pretrained::cache_dir(&opts.out);
+        super::pretrained::forget_finished_twins(jobs, &opts.out, &cache);
     }
     Ok(summary)
 }

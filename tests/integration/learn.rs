@@ -1,13 +1,17 @@
 //! The learners on small budgets of the real code paths.
 
 use dqaas::learn::acting::greedy_by_episode;
+use dqaas::learn::cds::config::CdsConfig;
+use dqaas::learn::cds::family::CdsFamily;
+use dqaas::learn::cds::method::{CdsMethod, CdsMethodName};
 use dqaas::learn::dq::family::{DqConfig, DqFamily};
 use dqaas::learn::dq::method::{DqMethodName, LossWeights, Method};
 use dqaas::learn::task::{Score, Task};
-use dqaas::learn::train::TrainConfig;
+use dqaas::learn::train::{TrainConfig, Trainer};
 use dqaas::tasks::chase::env::{Chase, ChaseConfig};
 use dqaas::tasks::chase::expert::ScriptedChase;
 use dqaas::tasks::chase::{record_demos, ChaseSpec};
+use std::path::Path;
 
 fn chase_task(data: &dqaas::demo::Dataset) -> Task<'_, Chase> {
     Task {
@@ -422,4 +426,64 @@ fn fine_tuning_takes_its_own_learning_rate_and_weight() {
     };
     assert_eq!(w.finetuning().sup, 10.0);
     assert_eq!(LossWeights::default().finetuning(), LossWeights::default());
+}
+
+/// Every float parameter's values, in the module's order.
+struct Values(Vec<f32>);
+
+impl burn::module::ModuleVisitor for Values {
+    fn visit_float<const D: usize>(&mut self, param: &burn::module::Param<burn::Tensor<D>>) {
+        self.0.extend(dqaas::learn::linalg::values(&param.val()));
+    }
+}
+
+/// The values of the networks `trainer` ends with, pre-trained from the cache `dir` if
+/// given ([`Trainer::pretrain_cached`]).
+fn last_networks<E, F>(mut trainer: Trainer<'_, E, F>, dir: Option<&Path>) -> Vec<f32>
+where
+    E: dqaas::env::MultiAgentEnv + Clone,
+    F: dqaas::learn::family::Resumable,
+{
+    if let Some(dir) = dir {
+        trainer.pretrain_cached(dir).unwrap();
+    }
+    trainer.run(&mut |_, _| {}).unwrap();
+    let mut values = Values(Vec::new());
+    burn::module::Module::visit(trainer.networks(), &mut values);
+    values.0
+}
+
+/// Twin methods (DQfD/DQfAD, CDS+AS/CDS+AAS) pre-train the same, then part: the second
+/// reading the first's cached pre-training ends with the networks it gets pre-training
+/// itself, not the first's, in both families.
+#[test]
+fn a_twin_reading_the_others_pretraining_ends_with_its_own_networks() {
+    let data = scripted_demos(60, 4);
+    let train = TrainConfig {
+        pretrain_updates: 20,
+        target_steps: 8000,
+        eval_every: 8000,
+        ..TrainConfig::default()
+    };
+    let dq = |name| {
+        let method = Method::new(name, LossWeights::default());
+        DqFamily::trainer(learner(train.clone()), method, chase_task(&data), 1)
+    };
+    let cds = |name| {
+        let method = CdsMethod::new(name, LossWeights::default());
+        let cfg = CdsConfig::default();
+        CdsFamily::trainer(train.clone(), cfg, method, chase_task(&data), 1)
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("dq"), dir.path().join("cds"));
+    let first = last_networks(dq(DqMethodName::Dqfd), Some(&a));
+    let second = last_networks(dq(DqMethodName::Dqfad), Some(&a));
+    assert_eq!(first, last_networks(dq(DqMethodName::Dqfd), None));
+    assert_eq!(second, last_networks(dq(DqMethodName::Dqfad), None));
+    assert_ne!(first, second);
+    let first = last_networks(cds(CdsMethodName::CdsAs), Some(&b));
+    let second = last_networks(cds(CdsMethodName::CdsAas), Some(&b));
+    assert_eq!(first, last_networks(cds(CdsMethodName::CdsAs), None));
+    assert_eq!(second, last_networks(cds(CdsMethodName::CdsAas), None));
+    assert_ne!(first, second);
 }

@@ -1071,6 +1071,99 @@ fn a_shared_pretraining_is_computed_once_and_gives_the_same_numbers() {
     );
 }
 
+/// Twin methods (DQfD/DQfAD, CDS+AS/CDS+AAS, ...) pre-train the same: the first computes
+/// it into `cache/pretrained/`, the other reads it there, each giving the numbers it gives
+/// alone. The run removes the cached pre-training once both have finished; a twin reading
+/// a broken one names it.
+#[test]
+fn twin_methods_pretrain_once_and_keep_their_own_numbers() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let s = spec(d, "tiny.toml", TINY);
+    let set = [
+        "--set",
+        "name=\"tiny_twins\"",
+        "--set",
+        "seeds=1",
+        "--set",
+        "methods=[\"DQfD\", \"DQfAD\", \"CDS+AS\", \"CDS+AAS\"]",
+        // Long enough for CDS to update in target training.
+        "--set",
+        "train.target_steps=8000",
+        "--set",
+        "train.eval_every=8000",
+    ];
+    let mut args = vec!["run", s.to_str().unwrap(), "--out", "res", "--jobs", "2"];
+    args.extend(set);
+    let run = dqaas(d, &args, &[]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let left = std::fs::read_dir(d.join("res/cache/pretrained")).map_or(0, |r| r.count());
+    assert_eq!(
+        left, 0,
+        "the twins' pre-trainings are removed once both finished"
+    );
+    let mut plan = vec!["plan", s.to_str().unwrap(), "--json"];
+    plan.extend(set);
+    let plan = dqaas(d, &plan, &[]);
+    assert!(plan.status.success(), "{}", stderr(&plan));
+    std::fs::write(d.join("plan.json"), &plan.stdout).unwrap();
+    let configs: serde_json::Value = serde_json::from_slice(&plan.stdout).unwrap();
+    let ids: Vec<&str> = configs
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|j| j["id"].as_str().unwrap())
+        .collect();
+    let job = |id: &str, cache: &str| {
+        let out = format!("{id}-{cache}.json");
+        let args = ["job", "plan.json", "--id", id, "--out", &out];
+        let more = [
+            "--demo-cache",
+            "res/cache/demos",
+            "--pretrained-cache",
+            cache,
+        ];
+        let o = dqaas(d, &[&args[..], &more[..]].concat(), &[]);
+        let r = std::fs::read_to_string(d.join(&out)).ok();
+        (
+            o,
+            r.map(|t| serde_json::from_str::<serde_json::Value>(&t).unwrap()),
+        )
+    };
+    let read = |id: &str| -> serde_json::Value {
+        let file = d.join(format!("res/tiny_twins/jobs/{id}.json"));
+        serde_json::from_str(&std::fs::read_to_string(file).unwrap()).unwrap()
+    };
+    // Each job alone, pre-training itself: the run's numbers.
+    for id in &ids {
+        let (o, r) = job(id, &format!("alone-{id}"));
+        assert!(o.status.success(), "{}", stderr(&o));
+        let r = r.unwrap();
+        assert_eq!(r["checkpoints"], read(id)["checkpoints"], "{id}");
+        assert_eq!(r["curve"], read(id)["curve"], "{id}");
+    }
+    for pair in [0, 2] {
+        // The second of a pair reads the first's pre-training (its networks are tested in
+        // `learn.rs`): a broken one is its error.
+        let cache = format!("cache{pair}");
+        let (o, _) = job(ids[pair], &cache);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let cached: Vec<_> = std::fs::read_dir(d.join(&cache)).unwrap().collect();
+        assert_eq!(cached.len(), 1, "{cached:?}");
+        let snapshot = cached[0].as_ref().unwrap().path();
+        let state = std::fs::read_dir(&snapshot)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .find(|p| p.to_string_lossy().contains("trainer"))
+            .unwrap();
+        std::fs::write(&state, b"not a snapshot").unwrap();
+        let (o, _) = job(ids[pair + 1], &cache);
+        assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+        let e = stderr(&o);
+        assert!(e.contains("it is a cached pre-training: delete"), "{e}");
+    }
+}
+
 /// `train.pretraining = "shared"`: every seed of a pre-training method starts target
 /// training from seed index 0's pre-trained networks (the same first checkpoint), then
 /// goes its own way; DQN, which does not pre-train, keeps its own networks; seed index 0

@@ -10,19 +10,33 @@
 
 use super::batch::EpisodeBatch;
 use super::config::{CdsConfig, PredictorSample};
-use super::learner::{CdsLearner, CdsNets};
+use super::learner::{CdsLearner, CdsNets, LearnerState};
 use super::method::CdsMethod;
 use crate::env::MultiAgentEnv;
 use crate::learn::diagnostics::NumericError;
-use crate::learn::family::{init_rng, Family, Labelling};
+use crate::learn::dq::method::LossWeights;
+use crate::learn::family::{init_rng, Family, Labelling, Resumable};
 use crate::learn::replay::{EpisodeReplay, StoredEpisode};
 use crate::learn::supervision::{Coverage, SupervisedRows};
 use crate::learn::task::{demo_indices, demo_states, stored_demo, Task};
 use crate::learn::train::{TrainConfig, Trainer};
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
 
 /// A stored episode and its global states (`(len + 1) x state_dim`).
 type WithStates = (StoredEpisode, Vec<f32>);
+
+/// The family's state besides the files of its learner, in a snapshot.
+#[derive(Serialize, Deserialize)]
+pub struct CdsState {
+    learner: LearnerState,
+    replay: EpisodeReplay<WithStates>,
+    clock: usize,
+    pending: usize,
+    /// The method's weights (switched to fine-tuning once target training started).
+    weights: LossWeights,
+}
 
 /// The CDS learning agents with their replay (see the module docs).
 pub struct CdsFamily {
@@ -205,5 +219,35 @@ impl Family for CdsFamily {
             updates += 1;
         }
         Ok(updates)
+    }
+}
+
+impl Resumable for CdsFamily {
+    type State = CdsState;
+
+    fn snapshot(&self, dir: &Path) -> anyhow::Result<CdsState> {
+        Ok(CdsState {
+            learner: self.learner.snapshot(dir)?,
+            replay: self.replay.clone(),
+            clock: self.clock,
+            pending: self.pending,
+            weights: self.method.weights,
+        })
+    }
+
+    fn restore(&mut self, dir: &Path, state: CdsState, target_started: bool) -> anyhow::Result<()> {
+        self.learner.restore(dir, state.learner)?;
+        if target_started && self.method.demos {
+            if let Some(lr) = self.cfg().finetune_lr {
+                self.learner.set_lr(lr);
+            }
+        }
+        self.replay = state.replay;
+        self.clock = state.clock;
+        self.pending = state.pending;
+        // The job's own method with the snapshot's weights: a twin's pre-training differs
+        // only in the action targets to come.
+        self.method.weights = state.weights;
+        Ok(())
     }
 }

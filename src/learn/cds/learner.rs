@@ -27,6 +27,7 @@ use crate::learn::acting::QValues;
 use crate::learn::diagnostics::NumericError;
 use crate::learn::dq::losses::double_q_next;
 use crate::learn::dq::losses::{action_supervision_loss, margin_loss};
+use crate::learn::family::RngState;
 use crate::learn::linalg::{scatter_rows, values};
 use crate::learn::replay::NO_TARGET;
 use crate::learn::supervision::Supervision;
@@ -35,6 +36,8 @@ use burn::optim::{GradientsParams, ModuleOptimizer, RmsPropConfig};
 use burn::tensor::{Bool, Device, Int, Tensor, TensorData};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
 
 /// The networks trained by the TD loss: the shared agent network and the mixer (one
 /// optimiser and one gradient clip for both, as the code's `params`).
@@ -258,6 +261,22 @@ pub struct CdsLearner {
     device: Device,
 }
 
+/// A snapshot's files of the online networks (as they act), their targets and RMSprop.
+const ONLINE_FILE: &str = "online.bpk";
+const TARGET_FILE: &str = "target.bpk";
+const RMSPROP_FILE: &str = "rmsprop.bpk";
+
+/// What a snapshot keeps of a [`CdsLearner`] besides its files: the predictors with their
+/// Adam state and targets, the generator of their minibatches and the counters.
+#[derive(Serialize, Deserialize)]
+pub struct LearnerState {
+    predictors: HostPredictors,
+    target_predictors: PredictorParams,
+    rng: RngState,
+    updates: usize,
+    last_sync_episode: usize,
+}
+
 /// Host values to tensors on `device`.
 fn t1(v: Vec<f32>, device: &Device) -> Tensor<1> {
     let n = v.len();
@@ -329,6 +348,54 @@ impl CdsLearner {
         self.online = nets.clone().to_device(&self.device.clone().autodiff());
         self.target = nets.clone();
         self.acting = nets;
+        Ok(())
+    }
+
+    /// Saves the networks, their targets and RMSprop's state into `dir` and returns the
+    /// rest ([`crate::learn::family::Resumable`]).
+    pub fn snapshot(&self, dir: &Path) -> anyhow::Result<LearnerState> {
+        let saving = |name: &str, e: &dyn std::fmt::Display| {
+            anyhow::anyhow!("saving {name} in {}: {e}", dir.display())
+        };
+        for (nets, name) in [(&self.acting, ONLINE_FILE), (&self.target, TARGET_FILE)] {
+            let file = dir.join(name);
+            nets.clone().save_file(file).map_err(|e| saving(name, &e))?;
+        }
+        // The record keys RMSprop's state by parameter id, which the network files keep.
+        let file = dir.join(RMSPROP_FILE);
+        self.optim
+            .save(file)
+            .map_err(|e| saving(RMSPROP_FILE, &e))?;
+        Ok(LearnerState {
+            predictors: self.predictors.clone(),
+            target_predictors: self.target_predictors.clone(),
+            rng: RngState::of(&self.rng),
+            updates: self.updates,
+            last_sync_episode: self.last_sync_episode,
+        })
+    }
+
+    /// Continues from what [`Self::snapshot`] saved in `dir` (and returned), into this
+    /// learner built with the same shapes.
+    pub fn restore(&mut self, dir: &Path, state: LearnerState) -> anyhow::Result<()> {
+        let loading = |name: &str, e: &dyn std::fmt::Display| {
+            anyhow::anyhow!("{}: cannot load: {e}", dir.join(name).display())
+        };
+        let load = |nets: &CdsNets, name: &str| {
+            let nets = nets.clone().try_load_file(dir.join(name));
+            nets.map_err(|e| loading(name, &e))
+        };
+        // Into the online networks as they train (on the autodiff device, tracked).
+        self.online = load(&self.online, ONLINE_FILE)?;
+        self.target = load(&self.target, TARGET_FILE)?;
+        self.acting = self.online.valid();
+        let optim = self.optim.clone().load(dir.join(RMSPROP_FILE));
+        self.optim = optim.map_err(|e| loading(RMSPROP_FILE, &e))?;
+        self.predictors = state.predictors;
+        self.target_predictors = state.target_predictors;
+        self.rng = state.rng.rng();
+        self.updates = state.updates;
+        self.last_sync_episode = state.last_sync_episode;
         Ok(())
     }
 

@@ -10,6 +10,7 @@ use crate::learn::dq::optim::{clip_scale, Adam};
 use crate::learn::linalg::{
     affine_values_of, column_sums, times_transposed_values, transpose_times_values, values,
 };
+use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
 
 /// PyTorch's Adam epsilon, the reference's (burn's default is 1e-5).
@@ -28,7 +29,7 @@ pub struct PredictorRows {
 
 /// Both predictors' parameters on the host: `p`'s then `q`'s, each layer's weight
 /// `[in, out]` and bias, `l1`, `l2`, `out`.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct PredictorParams {
     params: Vec<Vec<f32>>,
     /// `q`'s id columns (the number of agents).
@@ -83,6 +84,7 @@ impl PredictorParams {
 }
 
 /// The predictors in training: their parameters and Adam state.
+#[derive(Clone, Serialize, Deserialize)]
 pub struct HostPredictors {
     nets: PredictorParams,
     adam: Adam,

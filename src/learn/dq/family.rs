@@ -255,7 +255,9 @@ impl Resumable for DqFamily {
         }
         self.updates = state.updates;
         self.pending = state.pending;
-        self.method = state.method;
+        // The job's own method with the snapshot's weights (switched to fine-tuning or
+        // not): a twin's pre-training differs only in the action targets to come.
+        self.method.weights = state.method.weights;
         self.replay = state.replay;
         self.diagnostics = state.diagnostics;
         Ok(())
