@@ -108,8 +108,9 @@ pub struct JobArgs {
     /// Directory of generated demonstrations (shared by jobs; written atomically).
     #[arg(long, default_value = "results/cache/demos")]
     demo_cache: PathBuf,
-    /// Directory of the pre-trainings seeds share (`train.pretraining = "shared"`),
-    /// computed by the first job that needs one and read by the others.
+    /// Directory of the pre-trainings jobs share (the seeds', `train.pretraining =
+    /// "shared"`; twin methods'), computed by the first job that needs one and read by the
+    /// others.
     #[arg(long, default_value = "results/cache/pretrained")]
     pretrained_cache: PathBuf,
     /// Directory for the network checkpoints [default: beside the result, as `dqaas run`

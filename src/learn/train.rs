@@ -302,15 +302,19 @@ impl<'a, E: MultiAgentEnv + Clone, F: Resumable> Trainer<'a, E, F> {
     /// result there for the jobs that share it ([`TrainConfig::pretraining`]).
     /// [`Trainer::run`] then goes straight to the first evaluation; the numbers are the
     /// same either way, only the time differs.
-    pub fn pretrain_cached(&mut self, dir: &Path) -> anyhow::Result<()> {
+    ///
+    /// Returns a warning when the pre-training computed here could not be saved (a full
+    /// disk, a folder without write access): the job goes on, and the jobs sharing it
+    /// compute it themselves.
+    pub fn pretrain_cached(&mut self, dir: &Path) -> anyhow::Result<Option<String>> {
         let start = Instant::now();
-        self.pretrain_or_read(dir)?;
+        let warning = self.pretrain_or_read(dir)?;
         self.timings.total += start.elapsed().as_secs_f64();
-        Ok(())
+        Ok(warning)
     }
 
     /// [`Self::pretrain_cached`]'s work.
-    fn pretrain_or_read(&mut self, dir: &Path) -> anyhow::Result<()> {
+    fn pretrain_or_read(&mut self, dir: &Path) -> anyhow::Result<Option<String>> {
         if dir.join(STATE_FILE).is_file() {
             self.restore(dir).map_err(|e| {
                 anyhow::anyhow!(
@@ -319,11 +323,19 @@ impl<'a, E: MultiAgentEnv + Clone, F: Resumable> Trainer<'a, E, F> {
                 )
             })?;
             self.pretrained = true;
-            return Ok(());
+            return Ok(None);
         }
         self.pretrain()?;
-        // Written beside `dir` and renamed into place, so that a job reading it never
-        // sees half a snapshot; of two jobs writing it at once, the first rename wins.
+        let warning = self.save_pretraining(dir).err().map(|e| {
+            format!("{e:#}: the pre-training is not cached, the jobs sharing it compute it again")
+        });
+        Ok(warning)
+    }
+
+    /// Saves the snapshot of a pre-training as `dir`: written beside it and renamed into
+    /// place, so that a job reading it never sees half a snapshot; of two jobs writing it
+    /// at once, the first rename wins.
+    fn save_pretraining(&self, dir: &Path) -> anyhow::Result<()> {
         let parent = dir.parent().unwrap_or(Path::new("."));
         std::fs::create_dir_all(parent)
             .map_err(|e| anyhow::anyhow!("creating {}: {e}", parent.display()))?;

@@ -393,7 +393,9 @@ fn pretrained<'t, E: MultiAgentEnv + Clone, F: Resumable>(
     paths: &JobPaths,
 ) -> anyhow::Result<Trainer<'t, E, F>> {
     if let Some((root, name)) = paths.pretrained.as_ref().zip(job.shared_pretraining()) {
-        trainer.pretrain_cached(&root.join(name))?;
+        if let Some(warning) = trainer.pretrain_cached(&root.join(name))? {
+            note_on_stderr(&format!("job {}: {warning}", job.id));
+        }
     }
     Ok(trainer)
 }

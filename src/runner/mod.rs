@@ -133,6 +133,9 @@ pub fn shared_inputs<'a>(
 /// whose pre-training another computes reads it from the cache ([`pretrained`]).
 pub fn run(jobs: &[JobConfig], opts: &RunOptions) -> anyhow::Result<RunSummary> {
     set_aside_stale(jobs, &opts.out)?;
+    if opts.fresh {
+        pretrained::forget(jobs, &opts.out);
+    }
     let mut summary = RunSummary::default();
     let round = rounds(jobs.iter(), opts.fresh);
     for r in 0..3 {
@@ -149,15 +152,15 @@ pub fn run(jobs: &[JobConfig], opts: &RunOptions) -> anyhow::Result<RunSummary> 
         summary.reused += more.reused;
         summary.failed += more.failed;
     }
-    pretrained::forget_finished_twins(jobs, &opts.out, &pretrained::cache_dir(&opts.out));
+    pretrained::forget_finished_twins(jobs, &opts.out);
     Ok(summary)
 }
 
 /// The round (0, 1, 2) each of `jobs` runs in, each round done before the next starts:
 /// the jobs that compute something new; those whose pre-training a job of the first round
 /// computes (a twin method's, seed index 0's when the seeds share it); the copies of
-/// identical work (none when `fresh`). So no two jobs compute one pre-training side by
-/// side, where the executor keeps the order.
+/// identical work (none when `fresh`). So two jobs compute one pre-training side by side
+/// only when the first failed before caching it (or an array runs them at once).
 pub fn rounds<'a>(jobs: impl Iterator<Item = &'a JobConfig>, fresh: bool) -> Vec<usize> {
     let (mut work, mut pretrainings) = (BTreeSet::new(), BTreeSet::new());
     jobs.map(|j| {

@@ -14,10 +14,11 @@ pub fn cache_dir(out: &Path) -> PathBuf {
     out.join("cache").join("pretrained")
 }
 
-/// Removes from `cache` the pre-trainings that only twins of `jobs` share, where every
-/// job reading it has a successful result in `out`; one a job still needs (failed,
+/// Removes from `out`'s cache the pre-trainings that only twins of `jobs` share, where
+/// every job reading it has a successful result in `out`; one a job still needs (failed,
 /// unfinished) stays for its rerun.
-pub fn forget_finished_twins(jobs: &[JobConfig], out: &Path, cache: &Path) {
+pub fn forget_finished_twins(jobs: &[JobConfig], out: &Path) {
+    let cache = cache_dir(out);
     let mut done: BTreeMap<String, bool> = BTreeMap::new();
     for j in jobs.iter().filter(|j| !j.shares_seeds_pretraining()) {
         if let Some(name) = j.shared_pretraining() {
@@ -27,6 +28,15 @@ pub fn forget_finished_twins(jobs: &[JobConfig], out: &Path, cache: &Path) {
     }
     for (name, _) in done.into_iter().filter(|(_, done)| *done) {
         // Absent when a copy or an earlier result made computing it unnecessary.
+        let _ = std::fs::remove_dir_all(cache.join(name));
+    }
+}
+
+/// Removes the cached pre-trainings of `jobs` from `out`'s cache (`--fresh`: every job
+/// computes again what it runs).
+pub fn forget(jobs: &[JobConfig], out: &Path) {
+    let cache = cache_dir(out);
+    for name in jobs.iter().filter_map(JobConfig::shared_pretraining) {
         let _ = std::fs::remove_dir_all(cache.join(name));
     }
 }

@@ -410,6 +410,9 @@ pub fn current_state(
 pub fn run(jobs: &[JobConfig], opts: &SlurmOptions) -> anyhow::Result<SlurmSummary> {
     let cache = absolute(&opts.out.join("cache").join("demos"))?;
     set_aside_stale(jobs, &opts.out)?;
+    if opts.fresh {
+        super::pretrained::forget(jobs, &opts.out);
+    }
     let mut summary = SlurmSummary::default();
     let mut experiments: Vec<Experiment> = Vec::new();
     let mut by_name: BTreeMap<&str, usize> = BTreeMap::new();
@@ -490,8 +493,7 @@ pub fn run(jobs: &[JobConfig], opts: &SlurmOptions) -> anyhow::Result<SlurmSumma
     }
     if opts.wait {
         wait(&mut experiments, &mut tracked, opts.poll_s, &mut summary)?;
-        let cache = super::pretrained::cache_dir(&opts.out);
-        super::pretrained::forget_finished_twins(jobs, &opts.out, &cache);
+        super::pretrained::forget_finished_twins(jobs, &opts.out);
     }
     Ok(summary)
 }

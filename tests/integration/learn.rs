@@ -445,7 +445,7 @@ where
     F: dqaas::learn::family::Resumable,
 {
     if let Some(dir) = dir {
-        trainer.pretrain_cached(dir).unwrap();
+        assert_eq!(trainer.pretrain_cached(dir).unwrap(), None);
     }
     trainer.run(&mut |_, _| {}).unwrap();
     let mut values = Values(Vec::new());

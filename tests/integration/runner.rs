@@ -986,7 +986,7 @@ fn verify_rebuilds_with_the_tables_spread_and_misses_no_absent_file() {
 /// A shared pre-training is computed once, by the first job that needs it, and read by
 /// the other seeds from `cache/pretrained/` beside the demonstrations: the same numbers
 /// as a job that pre-trains itself. A cached one that cannot be read is an error that
-/// names it.
+/// names it, and `--fresh` replaces it.
 #[test]
 fn a_shared_pretraining_is_computed_once_and_gives_the_same_numbers() {
     let dir = tempfile::tempdir().unwrap();
@@ -1069,6 +1069,10 @@ fn a_shared_pretraining_is_computed_once_and_gives_the_same_numbers() {
         "{}",
         stderr(&broken)
     );
+    // `--fresh` computes every pre-training again: the broken one is not read.
+    args.push("--fresh");
+    let fresh = dqaas(d, &args, &[]);
+    assert!(fresh.status.success(), "{}", stderr(&fresh));
 }
 
 /// Twin methods (DQfD/DQfAD, CDS+AS/CDS+AAS, ...) pre-train the same: the first computes
@@ -1162,6 +1166,16 @@ fn twin_methods_pretrain_once_and_keep_their_own_numbers() {
         let e = stderr(&o);
         assert!(e.contains("it is a cached pre-training: delete"), "{e}");
     }
+    // A cache that cannot be written costs the sharing, not the job.
+    std::fs::write(d.join("a-file"), "").unwrap();
+    let (o, r) = job(ids[0], "a-file");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("the pre-training is not cached"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(r.unwrap()["curve"], read(ids[0])["curve"]);
 }
 
 /// `train.pretraining = "shared"`: every seed of a pre-training method starts target
