@@ -983,6 +983,20 @@ fn verify_rebuilds_with_the_tables_spread_and_misses_no_absent_file() {
     assert!(!out.contains("STALE"), "{out}");
 }
 
+/// Writes `dqaas plan SPEC --json SET` to `d/plan.json` and returns its job ids.
+fn plan_json(d: &Path, spec: &Path, set: &[&str]) -> Vec<String> {
+    let mut args = vec!["plan", spec.to_str().unwrap(), "--json"];
+    args.extend(set);
+    let plan = dqaas(d, &args, &[]);
+    assert!(plan.status.success(), "{}", stderr(&plan));
+    std::fs::write(d.join("plan.json"), &plan.stdout).unwrap();
+    let configs: Vec<serde_json::Value> = serde_json::from_slice(&plan.stdout).unwrap();
+    configs
+        .iter()
+        .map(|j| j["id"].as_str().unwrap().to_string())
+        .collect()
+}
+
 /// A shared pre-training is computed once, by the first job that needs it, and read by
 /// the other seeds from `cache/pretrained/` beside the demonstrations: the same numbers
 /// as a job that pre-trains itself. A cached one that cannot be read is an error that
@@ -1011,12 +1025,7 @@ fn a_shared_pretraining_is_computed_once_and_gives_the_same_numbers() {
     assert_eq!(cached.len(), 1, "{cached:?}");
     // Each seed alone, pre-training itself (an empty cache): whichever job computed it
     // and whichever read it, the numbers are these.
-    let mut plan = vec!["plan", s.to_str().unwrap(), "--json"];
-    plan.extend(set);
-    let plan = dqaas(d, &plan, &[]);
-    assert!(plan.status.success(), "{}", stderr(&plan));
-    std::fs::write(d.join("plan.json"), &plan.stdout).unwrap();
-    let configs: serde_json::Value = serde_json::from_slice(&plan.stdout).unwrap();
+    let ids = plan_json(d, &s, &set);
     let job = |id: &str, cache: &str| {
         dqaas(
             d,
@@ -1038,12 +1047,7 @@ fn a_shared_pretraining_is_computed_once_and_gives_the_same_numbers() {
     let read = |p: &Path| -> serde_json::Value {
         serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
     };
-    let ids: Vec<&str> = configs
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|j| j["id"].as_str().unwrap())
-        .collect();
+    let ids: Vec<&str> = ids.iter().map(String::as_str).collect();
     assert_eq!(ids.len(), 2);
     for id in &ids {
         let alone = job(id, "empty");
@@ -1106,18 +1110,8 @@ fn twin_methods_pretrain_once_and_keep_their_own_numbers() {
         left, 0,
         "the twins' pre-trainings are removed once both finished"
     );
-    let mut plan = vec!["plan", s.to_str().unwrap(), "--json"];
-    plan.extend(set);
-    let plan = dqaas(d, &plan, &[]);
-    assert!(plan.status.success(), "{}", stderr(&plan));
-    std::fs::write(d.join("plan.json"), &plan.stdout).unwrap();
-    let configs: serde_json::Value = serde_json::from_slice(&plan.stdout).unwrap();
-    let ids: Vec<&str> = configs
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|j| j["id"].as_str().unwrap())
-        .collect();
+    let ids = plan_json(d, &s, &set);
+    let ids: Vec<&str> = ids.iter().map(String::as_str).collect();
     let job = |id: &str, cache: &str| {
         let out = format!("{id}-{cache}.json");
         let args = ["job", "plan.json", "--id", id, "--out", &out];
